@@ -1,0 +1,1 @@
+"""One robot: pure control maths and the thin process shell that wires it to Zenoh."""

@@ -1,0 +1,79 @@
+"""Control law (11) as DESIGN.md reads it, with a sound phi' and phi''. Pure maths.
+
+``alpha = F . (cos theta, sin theta) - k1 v`` (the force projected on the heading),
+``beta = -k2 e - k3 (omega - phi') + phi''`` with ``phi = atan2(F_y, F_x)`` and
+``e = wrap(theta - phi)``.
+
+- phi' is analytic: ``phi' = (F x F') / |F|^2``, where F' is the directional derivative
+  of the force field along the current velocities of every robot it depends on
+  (computed by the caller); no differencing of noisy headings.
+- phi'' is the finite difference of phi' over one tick, low-pass filtered (time constant
+  tau) and clipped to +-phi_ddot_max.
+- Dead band: when |F| falls to the dead band, phi means nothing. Heading tracking is
+  weighted by ``s = smoothstep((|F| - db) / db)`` (0 at db, 1 at 2 db) and the rest of
+  beta only damps the turn rate (``-k3 omega``): no jump in the command at the edge.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def wrap(angle_rad: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    w = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if w == -math.pi else w
+
+
+def smoothstep(x: float) -> float:
+    x = min(1.0, max(0.0, x))
+    return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass
+class HeadingMemory:
+    """What law (11) keeps between ticks for phi''."""
+    prev_phi_dot: float | None = None
+    phi_ddot: float = 0.0
+
+
+@dataclass(frozen=True)
+class Law11Out:
+    alpha_mps2: float
+    beta_radps2: float
+    phi_rad: float
+    phi_dot_radps: float
+    e_rad: float
+    tracking_weight: float
+
+
+def law11(*, theta_rad, v_mps, omega_radps, force, force_dot, gains, dt_s, memory,
+          phi_dot_max_radps=10.0) -> Law11Out:
+    fx, fy = float(force[0]), float(force[1])
+    dfx, dfy = float(force_dot[0]), float(force_dot[1])
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    alpha = fx * c + fy * s - gains["k1"] * v_mps
+    norm2 = fx * fx + fy * fy
+    norm = math.sqrt(norm2)
+    db = gains["force_dead_band"]
+    weight = smoothstep((norm - db) / db)
+    if weight > 0.0:
+        phi = math.atan2(fy, fx)
+        phi_dot = (fx * dfy - fy * dfx) / norm2
+        phi_dot = max(-phi_dot_max_radps, min(phi_dot_max_radps, phi_dot))
+    else:
+        phi, phi_dot = theta_rad, 0.0
+    if memory.prev_phi_dot is None or weight == 0.0:
+        raw = 0.0
+    else:
+        raw = (phi_dot - memory.prev_phi_dot) / dt_s
+    tau = gains["phi_ddot_tau_s"]
+    memory.phi_ddot += dt_s / (tau + dt_s) * (raw - memory.phi_ddot)
+    lim = gains["phi_ddot_max_radps2"]
+    memory.phi_ddot = max(-lim, min(lim, memory.phi_ddot))
+    memory.prev_phi_dot = phi_dot if weight > 0.0 else None
+    e = wrap(theta_rad - phi)
+    track = -gains["k2"] * e - gains["k3"] * (omega_radps - phi_dot) + memory.phi_ddot
+    hold = -gains["k3"] * omega_radps
+    beta = weight * track + (1.0 - weight) * hold
+    return Law11Out(alpha, beta, phi, phi_dot, e, weight)

@@ -1,0 +1,80 @@
+"""The agent's loop logic without I/O: what to keep, when a tick may be decided, and the
+command. The process shell (agents.process) feeds it from Zenoh; the in-process reference
+(scripts.centralized) feeds it directly, so both give the same numbers.
+
+Lockstep rule (DESIGN.md): at tick k a robot uses its own state of tick k and its
+neighbours' poses of tick k-1 at the latest; it waits for exactly those (from every
+neighbour still alive), never for "whatever arrived". Poses are dead-reckoned to tick k.
+At tick 0 the neighbours' scenario starts stand in for the poses of tick -1.
+"""
+from __future__ import annotations
+
+from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
+from protocol import scenario as scn
+from protocol.messages import Command, Pose, RobotState
+
+
+class AgentCore:
+    def __init__(self, sc: dict, robot_id: int) -> None:
+        scn.start_of(sc, robot_id)
+        self.robot_id = robot_id
+        self.dt_s = sc["dt_s"]
+        self.setup = Setup.from_scenario(sc, robot_id)
+        self.law = resolve(sc["formation"]["law"])
+        self.memory: dict = {}
+        self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
+        self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
+        self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
+        for rid in self.watch:
+            r = scn.start_of(sc, rid)
+            self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
+
+    @staticmethod
+    def pose_of(state: RobotState, stamp_ns: int = 0) -> Pose:
+        return Pose(state.robot_id, state.tick, state.t_s, state.x_m, state.y_m, state.theta_rad,
+                    state.v_mps, state.omega_radps, stamp_ns)
+
+    def offer(self, pose: Pose, usable_from_tick: int | None = None) -> bool:
+        """Store a neighbour's pose; it may be used from ``usable_from_tick`` on (default:
+        the tick after it was taken). False if it is from no neighbour or already stale."""
+        if pose.robot_id not in self.known or pose.tick <= self.known[pose.robot_id].tick:
+            return False
+        usable = pose.tick + 1 if usable_from_tick is None else usable_from_tick
+        box = self.inbox.setdefault(pose.robot_id, {})
+        if len(box) >= 64:                  # bounded: keep the newest poses
+            del box[min(box)]
+        box[pose.tick] = (usable, Kin(pose.x_m, pose.y_m, pose.theta_rad, pose.v_mps,
+                                      pose.omega_radps, pose.tick))
+        return True
+
+    def _promote(self, tick: int) -> None:
+        for j, box in self.inbox.items():
+            ready = [t for t, (usable, _) in box.items() if usable <= tick]
+            if ready:
+                best = max(ready)
+                if best > self.known[j].tick:
+                    self.known[j] = box[best][1]
+                for t in [t for t in box if t <= best]:
+                    del box[t]
+
+    def expected_tick(self, j: int, tick: int) -> int:
+        """The tick of the pose from j that must be in hand to decide ``tick``."""
+        return tick - 1
+
+    def missing(self, tick: int, live: set | None = None) -> list[int]:
+        """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
+        self._promote(tick)
+        return [j for j in self.watch if (live is None or j in live)
+                and self.known[j].tick < self.expected_tick(j, tick)]
+
+    def decide(self, state: RobotState, live: set | None = None) -> Command:
+        self._promote(state.tick)
+        neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
+                      for j, k in self.known.items() if live is None or j in live}
+        obs = Observation(self.robot_id, state.tick, state.t_s, self.dt_s,
+                          Kin(state.x_m, state.y_m, state.theta_rad, state.v_mps,
+                              state.omega_radps, state.tick), neighbours)
+        d = self.law(obs, self.setup, self.memory)
+        return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
+                       float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
+                       bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps))

@@ -1,0 +1,142 @@
+"""Control-law registry, the law's inputs and outputs, and the potential law (11).
+
+A law is a function ``law(obs: Observation, setup: Setup, memory: dict) -> Decision``.
+Ours are registered by name; a scenario may instead name a user's own function as
+``package.module:function`` with the same signature (``formation.law``).
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents import potential as pot
+from agents.control import HeadingMemory, law11
+from protocol import formation
+
+
+@dataclass(frozen=True)
+class Kin:
+    """A robot's kinematic state as a law sees it (own odometry or a neighbour's pose)."""
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    omega_radps: float
+    tick: int = 0
+
+    @property
+    def xy(self):
+        return (self.x_m, self.y_m)
+
+    @property
+    def velocity(self):
+        return (self.v_mps * math.cos(self.theta_rad), self.v_mps * math.sin(self.theta_rad))
+
+
+@dataclass(frozen=True)
+class Observation:
+    robot_id: int
+    tick: int
+    t_s: float
+    dt_s: float
+    own: Kin
+    neighbours: dict            # {robot id: Kin}, dead-reckoned to this tick
+
+
+@dataclass
+class Setup:
+    """Everything a law needs from the scenario, computed once per robot."""
+    scenario: dict
+    robot_id: int
+    desired: dict               # {neighbour id: d_ij}
+    gains: dict
+    target: tuple
+    obstacles: list
+    robot_radius_m: float
+    limits: dict
+    params: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_scenario(cls, sc: dict, robot_id: int) -> "Setup":
+        return cls(scenario=sc, robot_id=robot_id, desired=formation.neighbours(sc, robot_id),
+                   gains=sc["gains"], target=tuple(sc["target"]["position_m"]),
+                   obstacles=sc["obstacles"], robot_radius_m=sc["robot"]["radius_m"],
+                   limits=sc["robot"], params=sc.get("params", {}))
+
+
+@dataclass(frozen=True)
+class Decision:
+    alpha_mps2: float
+    beta_radps2: float
+    force: tuple = (0.0, 0.0)
+    phi_rad: float = 0.0
+    phi_dot_radps: float = 0.0
+    e_rad: float = 0.0
+    active: bool = False
+    mode: str = ""
+    weight: float = 0.0
+
+
+def dead_reckon(k: Kin, age_s: float) -> Kin:
+    """A neighbour's pose carried forward by age_s along its heading at its speed (the
+    best guess of where it is now from a pose that is age_s old)."""
+    if age_s <= 0:
+        return k
+    th = k.theta_rad + k.omega_radps * age_s
+    mid = k.theta_rad + 0.5 * k.omega_radps * age_s
+    return Kin(k.x_m + k.v_mps * age_s * math.cos(mid), k.y_m + k.v_mps * age_s * math.sin(mid),
+               th, k.v_mps, k.omega_radps, k.tick)
+
+
+def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_on=True):
+    """(F, F') at this robot: F' is the directional derivative of F along the current
+    velocities of this robot and its neighbours (central difference, h = dt / 10)."""
+    def at(h):
+        own = np.add(obs.own.xy, np.multiply(obs.own.velocity, h))
+        others = {j: np.add(k.xy, np.multiply(k.velocity, h)) for j, k in obs.neighbours.items()}
+        return pot.total_force(own, others, setup.desired, target=setup.target,
+                               obstacles=setup.obstacles, gains=setup.gains,
+                               robot_radius_m=setup.robot_radius_m,
+                               formation=formation_on, use_target=target_on)
+    h = obs.dt_s / 10.0
+    return at(0.0), (at(h) - at(-h)) / (2.0 * h)
+
+
+def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+    """Potential-function formation control with law (11)."""
+    force, force_dot = force_and_rate(obs, setup)
+    heading = memory.setdefault("heading", HeadingMemory())
+    out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
+                force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
+                memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
+    return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
+                    out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
+                    "potential", 1.0)
+
+
+REGISTRY = {"potential": potential_law}
+
+
+class LawError(ValueError):
+    """A law name that resolves to nothing callable."""
+
+
+def resolve(name: str):
+    """Our law by name, or a user's ``package.module:function``."""
+    if name in REGISTRY:
+        return REGISTRY[name]
+    if ":" not in name:
+        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
+                       f"or give package.module:function)")
+    mod_name, _, fn_name = name.partition(":")
+    try:
+        module = importlib.import_module(mod_name)
+    except Exception as exc:
+        raise LawError(f"formation.law: cannot import {mod_name!r}: {exc}") from None
+    fn = getattr(module, fn_name, None)
+    if not callable(fn):
+        raise LawError(f"formation.law: {mod_name!r} has no function {fn_name!r}")
+    return fn

@@ -1,0 +1,150 @@
+"""Potential functions and forces (paper eqs. 6-9, plus target and obstacles). Pure numpy.
+
+All forces are minus the gradient of a potential, so the Lyapunov candidate of eq. (12)
+is well defined:
+
+- pair (eq. 6, shifted so the minimum is 0 for every K):
+  ``V = K (q asinh q - sqrt(q^2 + 1) + 1)``, ``q = |r_ij| - d_ij``; force (eq. 7)
+  ``f_ij = K asinh(q) (r_j - r_i) / |r_ij|``.
+- target, applied at the formation centroid c and equally to every robot (pseudo-Huber):
+  ``V_t = K_t (sqrt(|c - T|^2 + s^2) - s)``, force ``-K_t (c - T) / sqrt(|c - T|^2 + s^2)``:
+  bounded by K_t everywhere, linear (a spring of stiffness K_t / s) near the target.
+- obstacle, with rho the surface-to-surface gap (robot radius counted) and rho0 the
+  influence distance: ``V_o = K_o rho0 / 3 ((rho0 - rho) / rho0)^3`` for rho < rho0, else 0;
+  the force ``K_o ((rho0 - rho) / rho0)^2`` points away from the centre, is zero with zero
+  slope at rho0 (no jump when a robot enters the region) and is K_o at contact.
+- safety repulsion between any two robots closer than a safety distance d_s (centre to
+  centre), the same cubic shape with gain K_s.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def pair_potential(q, k=1.0):
+    q = np.asarray(q, dtype=float)
+    return k * (q * np.arcsinh(q) - np.sqrt(q * q + 1.0) + 1.0)
+
+
+def pair_potential_printed(q, k=1.0):
+    """Eq. (6) exactly as printed: its minimum is 1 - K, not 0."""
+    q = np.asarray(q, dtype=float)
+    return k * (q * np.log(q + np.sqrt(q * q + 1.0)) - np.sqrt(q * q + 1.0)) + 1.0
+
+
+def pair_force(r_i, r_j, d_ij, k=1.0):
+    """Force on robot i from robot j (eq. 7): attractive beyond d_ij, repulsive inside."""
+    diff = np.asarray(r_j, dtype=float) - np.asarray(r_i, dtype=float)
+    dist = math.hypot(diff[0], diff[1])
+    if dist < 1e-9:
+        return np.zeros(2)
+    return k * math.asinh(dist - d_ij) * diff / dist
+
+
+def target_potential(c, target, k, soft_m):
+    diff = np.asarray(c, dtype=float) - np.asarray(target, dtype=float)
+    return k * (math.sqrt(diff @ diff + soft_m * soft_m) - soft_m)
+
+
+def target_force(c, target, k, soft_m):
+    diff = np.asarray(c, dtype=float) - np.asarray(target, dtype=float)
+    return -k * diff / math.sqrt(diff @ diff + soft_m * soft_m)
+
+
+def _cubic_repulsion(gap, reach, k):
+    """(potential, force magnitude) of the cubic repulsion for one gap."""
+    if gap >= reach:
+        return 0.0, 0.0
+    u = (reach - gap) / reach
+    return k * reach / 3.0 * u ** 3, k * u * u
+
+
+def obstacle_potential(r, center, radius_m, robot_radius_m, k, influence_m):
+    diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
+    gap = math.hypot(diff[0], diff[1]) - radius_m - robot_radius_m
+    return _cubic_repulsion(gap, influence_m, k)[0]
+
+
+def obstacle_force(r, center, radius_m, robot_radius_m, k, influence_m):
+    diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
+    dist = math.hypot(diff[0], diff[1])
+    _, mag = _cubic_repulsion(dist - radius_m - robot_radius_m, influence_m, k)
+    if mag == 0.0 or dist < 1e-9:
+        return np.zeros(2)
+    return mag * diff / dist
+
+
+def safety_potential(r_i, r_j, k, distance_m):
+    dist = math.dist(r_i, r_j)
+    return _cubic_repulsion(dist, distance_m, k)[0]
+
+
+def safety_force(r_i, r_j, k, distance_m):
+    diff = np.asarray(r_i, dtype=float) - np.asarray(r_j, dtype=float)
+    dist = math.hypot(diff[0], diff[1])
+    _, mag = _cubic_repulsion(dist, distance_m, k)
+    if mag == 0.0 or dist < 1e-9:
+        return np.zeros(2)
+    return mag * diff / dist
+
+
+def obstacle_gap(r, obstacles, robot_radius_m) -> float:
+    """Smallest surface-to-surface gap from a robot at r to any obstacle (inf if none)."""
+    best = math.inf
+    for o in obstacles:
+        best = min(best, math.dist(r, o["center_m"]) - o["radius_m"] - robot_radius_m)
+    return best
+
+
+def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
+                formation=True, use_target=True):
+    """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
+
+    others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
+    formation neighbours among them. The target pulls at the centroid of own + others.
+    """
+    own = np.asarray(own, dtype=float)
+    force = np.zeros(2)
+    if formation:
+        for j, d in desired.items():
+            if j in others:
+                force += pair_force(own, others[j], d, gains["pair_k"])
+    if gains["safety_k"] > 0:
+        for r_j in others.values():
+            force += safety_force(own, r_j, gains["safety_k"], gains["safety_distance_m"])
+    if use_target and gains["target_k"] > 0:
+        pts = [own] + [np.asarray(p, dtype=float) for p in others.values()]
+        centroid = np.mean(pts, axis=0)
+        force += target_force(centroid, target, gains["target_k"], gains["target_soft_m"])
+    for o in obstacles:
+        force += obstacle_force(own, o["center_m"], o["radius_m"], robot_radius_m,
+                                gains["obstacle_k"], gains["obstacle_influence_m"])
+    return force
+
+
+def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius_m) -> float:
+    """Sum of all potentials of a configuration, each pair counted once: the potential part
+    of eq. (12). The target term is N V_t(c), whose gradient for each robot is the full
+    target force applied to it."""
+    ids = sorted(positions)
+    pos = {i: np.asarray(positions[i], dtype=float) for i in ids}
+    total = 0.0
+    for i, j, d in edges:
+        if i in pos and j in pos:
+            q = float(np.linalg.norm(pos[i] - pos[j])) - d
+            total += float(pair_potential(q, gains["pair_k"]))
+    if gains["safety_k"] > 0:
+        for a, i in enumerate(ids):
+            for j in ids[a + 1:]:
+                total += safety_potential(pos[i], pos[j], gains["safety_k"], gains["safety_distance_m"])
+    if gains["target_k"] > 0 and ids:
+        centroid = np.mean([pos[i] for i in ids], axis=0)
+        total += len(ids) * target_potential(centroid, target, gains["target_k"],
+                                             gains["target_soft_m"])
+    for i in ids:
+        for o in obstacles:
+            total += obstacle_potential(pos[i], o["center_m"], o["radius_m"], robot_radius_m,
+                                        gains["obstacle_k"], gains["obstacle_influence_m"])
+    return total

@@ -1,0 +1,1 @@
+"""The contract between zswarm processes: keys, messages, codec, session config, scenario."""

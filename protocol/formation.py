@@ -1,0 +1,66 @@
+"""The desired formation: slot positions and the desired-distance graph.
+
+Shared by the world (formation error) and the agents (pair forces), so it is part of
+the contract. Slots are in a formation frame; only their relative geometry matters.
+"""
+from __future__ import annotations
+
+import math
+
+
+def slots(sc: dict) -> dict[int, tuple[float, float]]:
+    """Slot of each robot id in the formation frame."""
+    form = sc["formation"]
+    robots = sc["robots"]
+    if form["shape"] == "offsets":
+        return {r["id"]: tuple(r["offset_m"]) for r in robots}
+    if form["shape"] == "lphi" or form["law"] in ("lphi", "combined"):
+        return lphi_slots(sc)
+    n = len(robots)
+    if n == 1:
+        return {robots[0]["id"]: (0.0, 0.0)}
+    if n == 2:
+        return {robots[0]["id"]: (0.0, 0.0), robots[1]["id"]: (form["side_m"], 0.0)}
+    radius = form["side_m"] / (2.0 * math.sin(math.pi / n))
+    return {r["id"]: (radius * math.cos(math.pi / 2 + 2 * math.pi * k / n),
+                      radius * math.sin(math.pi / 2 + 2 * math.pi * k / n))
+            for k, r in enumerate(robots)}
+
+
+def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
+    """Slots in the leader's frame (leader at the origin heading along +x): a follower's
+    slot is at distance l and bearing phi (counter-clockwise) from its own leader's slot.
+    The follower's reference point, d ahead of its axle, is what sits on the slot."""
+    form = sc["formation"]
+    followers = {f["id"]: f for f in form["followers"]}
+    out = {form["leader"]: (0.0, 0.0)}
+
+    def place(rid):
+        if rid in out:
+            return out[rid]
+        f = followers[rid]
+        lx, ly = place(f["leader"])
+        out[rid] = (lx + f["l_m"] * math.cos(f["phi_rad"]), ly + f["l_m"] * math.sin(f["phi_rad"]))
+        return out[rid]
+
+    for rid in followers:
+        place(rid)
+    return out
+
+
+def edges(sc: dict) -> list[tuple[int, int, float]]:
+    """Desired-distance edges (i, j, d_ij) with i < j: every pair of robots."""
+    s = slots(sc)
+    ids = sorted(s)
+    return [(i, j, math.dist(s[i], s[j])) for a, i in enumerate(ids) for j in ids[a + 1:]]
+
+
+def neighbours(sc: dict, robot_id: int) -> dict[int, float]:
+    """The robots robot_id is bound to, with the desired distance to each."""
+    out = {}
+    for i, j, d in edges(sc):
+        if i == robot_id:
+            out[j] = d
+        elif j == robot_id:
+            out[i] = d
+    return out

@@ -1,0 +1,91 @@
+"""Every Zenoh key expression zswarm uses is built here, and nowhere else.
+
+Layout, all under ``zswarm/<run_id>/``:
+
+====================  =========================  ===================================
+key                   publisher -> subscriber    message
+====================  =========================  ===================================
+state/<id>            world -> agent <id>        RobotState (the robot's odometry)
+pose/<id>             agent <id> -> neighbours   Pose (robot-to-robot broadcast)
+cmd/<id>              agent <id> -> world        Command
+events                world -> anyone            Event
+status                world -> anyone            Status
+alive/world           liveliness token of the world
+alive/robot/<id>      liveliness token of agent <id>
+alive/launcher        liveliness token of the launcher
+====================  =========================  ===================================
+"""
+from __future__ import annotations
+
+import re
+
+ROOT = "zswarm"
+_RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+
+
+class KeyError_(ValueError):
+    """A key that does not belong to this run's layout."""
+
+
+class Keys:
+    """The key expressions of one run. ``run_id`` keeps two runs apart on one router."""
+
+    def __init__(self, run_id: str) -> None:
+        if not isinstance(run_id, str) or not _RUN_ID.match(run_id):
+            raise ValueError(f"run id must match [A-Za-z0-9_-]{{1,64}}, got {run_id!r}")
+        self.run_id = run_id
+        self.base = f"{ROOT}/{run_id}"
+
+    # data
+    def state(self, robot_id: int) -> str:
+        return f"{self.base}/state/{int(robot_id)}"
+
+    def pose(self, robot_id: int) -> str:
+        return f"{self.base}/pose/{int(robot_id)}"
+
+    def cmd(self, robot_id: int) -> str:
+        return f"{self.base}/cmd/{int(robot_id)}"
+
+    @property
+    def cmd_all(self) -> str:
+        return f"{self.base}/cmd/*"
+
+    @property
+    def pose_all(self) -> str:
+        return f"{self.base}/pose/*"
+
+    @property
+    def events(self) -> str:
+        return f"{self.base}/events"
+
+    @property
+    def status(self) -> str:
+        return f"{self.base}/status"
+
+    # liveliness
+    @property
+    def alive_world(self) -> str:
+        return f"{self.base}/alive/world"
+
+    @property
+    def alive_launcher(self) -> str:
+        return f"{self.base}/alive/launcher"
+
+    def alive_robot(self, robot_id: int) -> str:
+        return f"{self.base}/alive/robot/{int(robot_id)}"
+
+    @property
+    def alive_robot_all(self) -> str:
+        return f"{self.base}/alive/robot/*"
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.base}/alive/**"
+
+    # parsing
+    def robot_id_of(self, key: str) -> int:
+        """The robot id in the last chunk of a per-robot key (state/pose/cmd/alive/robot)."""
+        head, _, last = str(key).rpartition("/")
+        if not head.startswith(self.base + "/") or not last.isdigit() or len(last) > 9:
+            raise KeyError_(f"not a per-robot key of run {self.run_id}: {key!r}")
+        return int(last)

@@ -1,0 +1,185 @@
+"""Wire messages: frozen, versioned records encoded as msgpack maps.
+
+Every message is a msgpack map with ``"v"`` (schema version, int, currently 1),
+``"k"`` (message kind, str) and the fields below. Schema evolution follows msgspec's
+rules: a decoder ignores fields it does not know, fields added later always have a
+default, a field is never renamed or retyped, and an unknown ``v`` is rejected.
+Floats are IEEE-754 doubles and must be finite; ints are msgpack ints (never bools).
+
+A robot written in another language joins a swarm by speaking these records on the
+keys of ``protocol.keys``.
+
+RobotState ("state", world -> agent, key state/<id>): the robot's own odometry at a tick.
+    robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],
+    theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float [rad/s].
+Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
+    same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
+    epoch; 0 when not stamped).
+Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
+    robot_id int, tick int, alpha_mps2 float [m/s^2] translational acceleration,
+    beta_radps2 float [rad/s^2] angular acceleration, and diagnostics the world records:
+    force_x, force_y float [N-like, m/s^2] resultant potential force F_i,
+    phi_rad float desired heading atan2(F_y, F_x), e_rad float orientation error
+    wrap(theta - phi), active bool (|F_i| above the dead band, so e_rad is meaningful),
+    mode str (which law produced it: "potential", "lphi", "blend", ...),
+    weight float (blend weight of the potential law, 0..1),
+    phi_dot_radps float [rad/s] the desired heading's rate phi'.
+Event ("event", world -> anyone, key events): something that happened in the run.
+    kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
+    robots list[int], obstacle int (index from 0, or -1 for none), text str.
+Status ("status", world -> anyone, key status): progress, every few ticks.
+    state str ("waiting" | "running" | "done"), tick int, t_s float,
+    distance_to_target_m float, result str ("" while running, else the summary status).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import msgpack
+
+VERSION = 1
+MAX_MESSAGE_BYTES = 4096
+_UNPACK_LIMITS = dict(max_str_len=1024, max_bin_len=1024, max_array_len=256, max_map_len=64,
+                      max_ext_len=0)
+
+
+class ProtocolError(ValueError):
+    """Raised for any bytes that are not a valid message of the expected kind."""
+
+
+@dataclass(frozen=True)
+class RobotState:
+    KIND = "state"
+    robot_id: int
+    tick: int
+    t_s: float
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    omega_radps: float
+
+
+@dataclass(frozen=True)
+class Pose:
+    KIND = "pose"
+    robot_id: int
+    tick: int
+    t_s: float
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    omega_radps: float
+    stamp_ns: int = 0
+
+
+@dataclass(frozen=True)
+class Command:
+    KIND = "cmd"
+    robot_id: int
+    tick: int
+    alpha_mps2: float
+    beta_radps2: float
+    force_x: float = 0.0
+    force_y: float = 0.0
+    phi_rad: float = 0.0
+    e_rad: float = 0.0
+    active: bool = False
+    mode: str = ""
+    weight: float = 0.0
+    phi_dot_radps: float = 0.0
+
+
+@dataclass(frozen=True)
+class Event:
+    KIND = "event"
+    kind: str
+    tick: int
+    t_s: float
+    robots: tuple = field(default=())
+    obstacle: int = -1
+    text: str = ""
+
+
+@dataclass(frozen=True)
+class Status:
+    KIND = "status"
+    state: str
+    tick: int
+    t_s: float
+    distance_to_target_m: float = 0.0
+    result: str = ""
+
+
+MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
+_SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
+                      and f.default_factory is dataclasses.MISSING)
+                     for f in dataclasses.fields(cls)) for cls in MESSAGE_TYPES}
+
+
+def encode(msg) -> bytes:
+    """Pack a message record; fields are checked on the way out as on the way in."""
+    cls = type(msg)
+    if cls not in _SPECS:
+        raise ProtocolError(f"not a message record: {cls.__name__}")
+    body = {"v": VERSION, "k": cls.KIND}
+    for name, typ, _ in _SPECS[cls]:
+        body[name] = _check(cls, name, typ, getattr(msg, name))
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def decode(data: bytes, cls):
+    """Unpack bytes into a ``cls`` record or raise ProtocolError (and nothing else)."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise ProtocolError(f"{cls.KIND}: payload must be bytes, got {type(data).__name__}")
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise ProtocolError(f"{cls.KIND}: message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
+    try:
+        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, use_list=True,
+                               **_UNPACK_LIMITS)
+    except Exception as exc:  # msgpack raises ValueError subclasses, but be total
+        raise ProtocolError(f"{cls.KIND}: undecodable msgpack ({type(exc).__name__})") from None
+    if not isinstance(body, dict):
+        raise ProtocolError(f"{cls.KIND}: expected a map, got {type(body).__name__}")
+    version = body.get("v")
+    if type(version) is not int or version != VERSION:
+        raise ProtocolError(f"{cls.KIND}: unsupported version {version!r} (expected {VERSION})")
+    if body.get("k") != cls.KIND:
+        raise ProtocolError(f"{cls.KIND}: wrong message kind {body.get('k')!r}")
+    values = {}
+    for name, typ, required in _SPECS[cls]:
+        if name not in body:
+            if required:
+                raise ProtocolError(f"{cls.KIND}: missing field {name!r}")
+            continue
+        values[name] = _check(cls, name, typ, body[name])
+    return cls(**values)
+
+
+def _check(cls, name, typ, value):
+    if typ in ("float", float):
+        if type(value) is int:
+            value = float(value)
+        if type(value) is not float or not math.isfinite(value):
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a finite float, got {value!r:.40}")
+        return value
+    if typ in ("int", int):
+        if type(value) is not int or not -(2**62) < value < 2**62:
+            raise ProtocolError(f"{cls.KIND}.{name}: expected an int, got {value!r:.40}")
+        return value
+    if typ in ("bool", bool):
+        if type(value) is not bool:
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a bool, got {value!r:.40}")
+        return value
+    if typ in ("str", str):
+        if type(value) is not str:
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a str, got {value!r:.40}")
+        return value
+    if typ in ("tuple", tuple):
+        if not isinstance(value, (list, tuple)) or not all(type(v) is int for v in value):
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of ints, got {value!r:.40}")
+        return tuple(value)
+    raise ProtocolError(f"{cls.KIND}.{name}: unsupported field type {typ!r}")

@@ -1,0 +1,354 @@
+"""Scenario files: TOML, validated on load, with ``--set`` overrides.
+
+Every process of a run reads the same resolved ``scenario.toml``. Validation errors are
+``ScenarioError`` with one line that names the key and says what was expected.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names the key."""
+
+
+@dataclass(frozen=True)
+class F:
+    """One field of the schema: kind, default (``REQUIRED`` when none), extra check."""
+    kind: str
+    default: Any = None
+    check: Callable[[Any], str | None] | None = None
+    sub: dict | None = None
+    choices: tuple = ()
+
+
+REQUIRED = object()
+
+
+def positive(x):
+    return None if x > 0 else "a value > 0"
+
+
+def non_negative(x):
+    return None if x >= 0 else "a value >= 0"
+
+
+def unit_interval(x):
+    return None if 0 <= x <= 1 else "a value in [0, 1]"
+
+
+ROBOT = {
+    "id": F("int", REQUIRED, positive),
+    "start_m": F("vec2", REQUIRED),
+    "heading_rad": F("float", 0.0),
+    "offset_m": F("vec2", None),
+}
+FOLLOWER = {
+    "id": F("int", REQUIRED, positive),
+    "leader": F("int", REQUIRED, positive),
+    "l_m": F("float", REQUIRED, positive),
+    "phi_rad": F("float", REQUIRED),
+}
+SCHEMA = {
+    "name": F("str", REQUIRED),
+    "description": F("str", ""),
+    "dt_s": F("float", REQUIRED, positive),
+    "max_time_s": F("float", REQUIRED, positive),
+    "seed": F("int", 0),
+    "clock": F("enum", "lockstep", choices=("lockstep", "realtime")),
+    "target": F("table", REQUIRED, sub={
+        "position_m": F("vec2", REQUIRED),
+        "tolerance_m": F("float", 0.3, positive),
+    }),
+    "obstacles": F("tables", [], sub={
+        "center_m": F("vec2", REQUIRED),
+        "radius_m": F("float", REQUIRED, positive),
+    }),
+    "robot": F("table", {}, sub={
+        "radius_m": F("float", 0.2, positive),
+        "max_speed_mps": F("float", 1.5, positive),
+        "max_omega_radps": F("float", 3.0, positive),
+        "max_accel_mps2": F("float", 2.0, positive),
+        "max_angular_accel_radps2": F("float", 6.0, positive),
+    }),
+    "robots": F("tables", REQUIRED, sub=ROBOT),
+    "formation": F("table", REQUIRED, sub={
+        "law": F("str", "potential"),
+        "shape": F("enum", "polygon", choices=("polygon", "offsets", "lphi")),
+        "side_m": F("float", 3.0, positive),
+        "leader": F("int", None, positive),
+        "followers": F("tables", [], sub=FOLLOWER),
+    }),
+    "gains": F("table", {}, sub={
+        "pair_k": F("float", 1.0, positive),
+        "k1": F("float", 1.0, positive),
+        "k2": F("float", 4.0, positive),
+        "k3": F("float", 4.0, positive),
+        "target_k": F("float", 1.0, non_negative),
+        "target_soft_m": F("float", 2.0, positive),
+        "obstacle_k": F("float", 4.0, non_negative),
+        "obstacle_influence_m": F("float", 1.5, positive),
+        "safety_k": F("float", 0.0, non_negative),
+        "safety_distance_m": F("float", 1.0, positive),
+        "force_dead_band": F("float", 0.05, positive),
+        "phi_ddot_max_radps2": F("float", 5.0, non_negative),
+        "phi_ddot_tau_s": F("float", 0.2, positive),
+        "lphi_a1": F("float", 1.0, positive),
+        "lphi_a2": F("float", 1.0, positive),
+        "lphi_d_m": F("float", 0.3, positive),
+        "lphi_inner_k_v": F("float", 4.0, positive),
+        "lphi_inner_k_omega": F("float", 8.0, positive),
+        "blend_weight": F("float", 0.8, unit_interval),
+        "blend_ramp_m": F("float", 0.5, positive),
+    }),
+    "arrival": F("table", {}, sub={
+        "speed_tolerance_mps": F("float", 0.02, positive),
+        "formation_tolerance_m": F("float", 0.05, positive),
+        "lphi_l_tolerance_m": F("float", 0.1, positive),
+        "lphi_phi_tolerance_rad": F("float", 0.1, positive),
+    }),
+    "params": F("any", {}),
+    "runtime": F("table", {}, sub={
+        "liveness_timeout_s": F("float", 10.0, positive),
+        "ready_timeout_s": F("float", 60.0, positive),
+        "status_every_ticks": F("int", 20, positive),
+        "flush_every_ticks": F("int", 100, positive),
+    }),
+}
+
+
+def validate(raw: dict) -> dict:
+    """A complete scenario (defaults filled in) from a parsed TOML table, or ScenarioError."""
+    out = _table(raw, SCHEMA, "")
+    _check_semantics(out)
+    return out
+
+
+def _table(raw, schema, prefix):
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'}: expected a table, got {_show(raw)}")
+    for key in raw:
+        if key not in schema:
+            where = prefix.rstrip(".") or "the top level"
+            raise ScenarioError(f"unknown key '{prefix}{key}' in {where} "
+                                f"(known: {', '.join(schema)})")
+    out = {}
+    for key, spec in schema.items():
+        path = f"{prefix}{key}"
+        if key not in raw:
+            if spec.default is REQUIRED:
+                raise ScenarioError(f"missing required key {path!r} (expected {_kind(spec)})")
+            default = spec.default
+            if spec.kind == "table":
+                default = _table(default or {}, spec.sub, path + ".")
+            if default is not None:
+                out[key] = _copy(default)
+            continue
+        out[key] = _value(raw[key], spec, path)
+    return out
+
+
+def _value(value, spec, path):
+    kind = spec.kind
+    if kind == "table":
+        return _table(value, spec.sub, path + ".")
+    if kind == "tables":
+        if not isinstance(value, list):
+            raise ScenarioError(f"{path}: expected an array of tables, got {_show(value)}")
+        return [_table(v, spec.sub, f"{path}.{i}.") for i, v in enumerate(value)]
+    if kind == "any":
+        return _copy(value)
+    if kind == "float":
+        if type(value) is int:
+            value = float(value)
+        if type(value) is not float or not math.isfinite(value):
+            raise ScenarioError(f"{path}: expected a finite number, got {_show(value)}")
+    elif kind == "int":
+        if type(value) is not int:
+            raise ScenarioError(f"{path}: expected an integer, got {_show(value)}")
+    elif kind in ("str", "enum"):
+        if type(value) is not str:
+            raise ScenarioError(f"{path}: expected a string, got {_show(value)}")
+        if kind == "enum" and value not in spec.choices:
+            raise ScenarioError(f"{path}: expected one of {', '.join(map(repr, spec.choices))}, "
+                                f"got {value!r}")
+    elif kind == "vec2":
+        ok = (isinstance(value, list) and len(value) == 2
+              and all(type(v) in (int, float) and math.isfinite(v) for v in value))
+        if not ok:
+            raise ScenarioError(f"{path}: expected [x, y] of two finite numbers, got {_show(value)}")
+        value = [float(v) for v in value]
+    if spec.check is not None:
+        problem = spec.check(value)
+        if problem:
+            raise ScenarioError(f"{path}: expected {problem}, got {_show(value)}")
+    return value
+
+
+def _check_semantics(sc: dict) -> None:
+    ids = [r["id"] for r in sc["robots"]]
+    if not ids:
+        raise ScenarioError("robots: expected at least one robot")
+    seen = set()
+    for i, rid in enumerate(ids):
+        if rid in seen:
+            raise ScenarioError(f"robots.{i}.id: robot id {rid} appears twice")
+        seen.add(rid)
+    radius = sc["robot"]["radius_m"]
+    for i, r in enumerate(sc["robots"]):
+        for j, o in enumerate(sc["obstacles"]):
+            gap = math.dist(r["start_m"], o["center_m"]) - o["radius_m"] - radius
+            if gap <= 0:
+                raise ScenarioError(f"robots.{i}.start_m: robot {r['id']} starts inside "
+                                    f"obstacles.{j} (overlap {-gap:.3f} m)")
+        for k in range(i):
+            other = sc["robots"][k]
+            if math.dist(r["start_m"], other["start_m"]) <= 2 * radius:
+                raise ScenarioError(f"robots.{i}.start_m: robot {r['id']} starts overlapping "
+                                    f"robot {other['id']}")
+    form = sc["formation"]
+    if form["shape"] == "offsets":
+        for i, r in enumerate(sc["robots"]):
+            if r.get("offset_m") is None:
+                raise ScenarioError(f"robots.{i}.offset_m: required when formation.shape = 'offsets'")
+    if form["law"] in ("lphi", "combined") or form["shape"] == "lphi":
+        if form.get("leader") is None:
+            raise ScenarioError("formation.leader: required for leader-follower laws")
+        if form["leader"] not in seen:
+            raise ScenarioError(f"formation.leader: no robot has id {form['leader']}")
+        followers = {f["id"]: f for f in form["followers"]}
+        for i, f in enumerate(form["followers"]):
+            for key in ("id", "leader"):
+                if f[key] not in seen:
+                    raise ScenarioError(f"formation.followers.{i}.{key}: no robot has id {f[key]}")
+            if f["id"] == form["leader"]:
+                raise ScenarioError(f"formation.followers.{i}.id: the formation leader cannot follow")
+            if f["l_m"] <= sc["gains"]["lphi_d_m"]:
+                raise ScenarioError(f"formation.followers.{i}.l_m: expected > gains.lphi_d_m "
+                                    f"({sc['gains']['lphi_d_m']}), got {f['l_m']}")
+        missing = seen - set(followers) - {form["leader"]}
+        if missing:
+            raise ScenarioError(f"formation.followers: robots {sorted(missing)} have no leader slot")
+        for fid in followers:  # chains must end at the formation leader
+            hops, cur = 0, fid
+            while cur != form["leader"]:
+                cur = followers[cur]["leader"]
+                hops += 1
+                if hops > len(followers):
+                    raise ScenarioError(f"formation.followers: robot {fid} is in a leader cycle")
+
+
+def load(path: str, overrides: list[str] = (), seed: int | None = None) -> dict:
+    """Read, override and validate a scenario file."""
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror}") from None
+    for item in overrides:
+        apply_override(raw, item)
+    if seed is not None:
+        raw["seed"] = seed
+    return validate(raw)
+
+
+def parse_value(text: str):
+    """A TOML value (``1.5``, ``[20, 10]``, ``"x"``, ``true``); bare words are strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if text and all(c.isalnum() or c in "_-.:" for c in text):
+            return text
+        raise ScenarioError(f"--set: cannot read {text!r} as a TOML value") from None
+
+
+def apply_override(raw: dict, item: str) -> None:
+    """Apply ``a.b.0.c=VALUE`` to a raw scenario table (arrays indexed from 0)."""
+    path, eq, text = item.partition("=")
+    if not eq or not path:
+        raise ScenarioError(f"--set: expected KEY=VALUE, got {item!r}")
+    parts = path.strip().split(".")
+    node = raw
+    for depth, part in enumerate(parts[:-1]):
+        here = ".".join(parts[:depth + 1])
+        if isinstance(node, list):
+            node = _index(node, part, here)
+        elif isinstance(node, dict):
+            if part not in node:
+                node[part] = {}
+            node = node[part]
+        else:
+            raise ScenarioError(f"--set {path}: {here} is not a table or array")
+    last = parts[-1]
+    value = parse_value(text.strip())
+    if isinstance(node, list):
+        i = _index_pos(node, last, path)
+        node[i] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(f"--set {path}: parent is not a table or array")
+
+
+def _index_pos(node: list, part: str, here: str) -> int:
+    if not part.isdigit():
+        raise ScenarioError(f"--set: {here}: expected an array index from 0, got {part!r}")
+    i = int(part)
+    if i >= len(node):
+        raise ScenarioError(f"--set: {here}: index {i} out of range (array has {len(node)})")
+    return i
+
+
+def _index(node: list, part: str, here: str):
+    return node[_index_pos(node, part, here)]
+
+
+def _kind(spec: F) -> str:
+    return {"vec2": "[x, y]", "tables": "an array of tables", "float": "a number",
+            "enum": "one of " + "/".join(spec.choices)}.get(spec.kind, f"a {spec.kind}")
+
+
+def _show(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _copy(value):
+    if isinstance(value, dict):
+        return {k: _copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy(v) for v in value]
+    return value
+
+
+def dumps(sc: dict) -> str:
+    """The resolved scenario as TOML (round-trips through ``load``)."""
+    import tomli_w
+    return tomli_w.dumps(_drop_none(sc))
+
+
+def _drop_none(value):
+    if isinstance(value, dict):
+        return {k: _drop_none(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list):
+        return [_drop_none(v) for v in value]
+    return value
+
+
+# Convenience accessors shared by world and agents
+def robot_ids(sc: dict) -> list[int]:
+    return [r["id"] for r in sc["robots"]]
+
+
+def start_of(sc: dict, robot_id: int) -> dict:
+    for r in sc["robots"]:
+        if r["id"] == robot_id:
+            return r
+    raise ScenarioError(f"--robot: no robot has id {robot_id} (ids: {robot_ids(sc)})")

@@ -1,0 +1,1 @@
+"""The zswarm command: run, replay, report; the launcher."""

@@ -1,0 +1,1 @@
+"""The world: physics, obstacles, collision and arrival checks, the clock, recording."""

@@ -1,0 +1,126 @@
+"""Collision episodes, arrival and run metrics. Pure: no I/O, no Zenoh.
+
+A collision is counted once per contact episode: it starts when two robots come closer
+than two radii (or a robot's surface touches an obstacle's) and ends when they part;
+it is recorded, never raised. Distances: ``min_pair_distance_m`` is centre to centre;
+``min_obstacle_clearance_m`` is surface to surface with the robot radius counted
+(negative means overlap).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Monitor:
+    ids: list                      # robot ids, in state-row order
+    obstacles: list                # [{center_m, radius_m}]
+    edges: list                    # [(i, j, d_ij)]
+    robot_radius_m: float
+    target: tuple
+    contacts: set = field(default_factory=set)
+    collisions: list = field(default_factory=list)
+    min_clearance_m: float = math.inf
+    min_clearance_by_robot: dict = field(default_factory=dict)
+    min_pair_m: float = math.inf
+    sq_err_sum: float = 0.0
+    sq_err_count: int = 0
+    last_formation_error_m: float = 0.0
+    last_orientation_error_rad: float | None = None
+
+    def observe(self, tick: int, t_s: float, state: np.ndarray, live=None) -> list[dict]:
+        """Update metrics with the state of one tick; return the collisions that began."""
+        pos = state[:, :2]
+        index = {rid: k for k, rid in enumerate(self.ids)}
+        now = set()
+        n = len(self.ids)
+        for a in range(n):
+            for b in range(a + 1, n):
+                dist = float(np.hypot(*(pos[a] - pos[b])))
+                self.min_pair_m = min(self.min_pair_m, dist)
+                if dist < 2 * self.robot_radius_m:
+                    now.add(("robot-robot", self.ids[a], self.ids[b], None))
+        for a in range(n):
+            rid = self.ids[a]
+            for o_idx, o in enumerate(self.obstacles):
+                gap = float(np.hypot(*(pos[a] - o["center_m"]))) - o["radius_m"] - self.robot_radius_m
+                self.min_clearance_m = min(self.min_clearance_m, gap)
+                self.min_clearance_by_robot[rid] = min(self.min_clearance_by_robot.get(rid, math.inf), gap)
+                if gap < 0:
+                    now.add(("robot-obstacle", rid, None, o_idx))
+        began = []
+        for contact in sorted(now - self.contacts, key=str):
+            kind, i, j, o_idx = contact
+            began.append({"kind": kind, "t_s": t_s, "tick": tick,
+                          "robots": [i] if j is None else [i, j], "obstacle": o_idx})
+        self.collisions.extend(began)
+        self.contacts = now
+        errs = [abs(float(np.hypot(*(pos[index[i]] - pos[index[j]]))) - d)
+                for i, j, d in self.edges if i in index and j in index
+                and (live is None or (i in live and j in live))]
+        if errs:
+            self.last_formation_error_m = max(errs)
+            self.sq_err_sum += sum(e * e for e in errs)
+            self.sq_err_count += len(errs)
+        return began
+
+    def observe_orientation(self, errors_rad: list) -> None:
+        """Orientation errors |e_i| of the robots whose |F_i| is above the dead band."""
+        if errors_rad:
+            self.last_orientation_error_rad = max(abs(e) for e in errors_rad)
+
+    @property
+    def formation_error_rms_m(self) -> float:
+        return math.sqrt(self.sq_err_sum / self.sq_err_count) if self.sq_err_count else 0.0
+
+
+def edge_errors(state: np.ndarray, ids: list, edges: list) -> list[float]:
+    """Signed |r_ij| - d_ij of every desired edge, in edge order."""
+    index = {rid: k for k, rid in enumerate(ids)}
+    return [float(np.hypot(*(state[index[i], :2] - state[index[j], :2]))) - d for i, j, d in edges]
+
+
+def centroid_distance(state: np.ndarray, target) -> float:
+    c = state[:, :2].mean(axis=0)
+    return float(np.hypot(*(c - np.asarray(target, dtype=float))))
+
+
+def arrived_potential(state, target, tolerance_m, speed_tol_mps, formation_error_m,
+                      formation_tol_m) -> bool:
+    """Potential law: the formation centroid within tolerance of the target, every robot
+    nearly at rest, and the formation settled (DESIGN.md section 4, 'Arrival')."""
+    return (centroid_distance(state, target) <= tolerance_m
+            and float(np.max(np.abs(state[:, 3]))) <= speed_tol_mps
+            and formation_error_m <= formation_tol_m)
+
+
+def lphi_errors(state, ids, followers, d_m) -> dict:
+    """|l - l_d| and |phi - phi_d| of each follower, from the state (eqs. 2-5 geometry)."""
+    index = {rid: k for k, rid in enumerate(ids)}
+    out = {}
+    for f in followers:
+        lead = state[index[f["leader"]]]
+        fol = state[index[f["id"]]]
+        px = fol[0] + d_m * math.cos(fol[2]) - lead[0]
+        py = fol[1] + d_m * math.sin(fol[2]) - lead[1]
+        l = math.hypot(px, py)
+        phi = math.remainder(math.atan2(py, px) - lead[2], 2 * math.pi)
+        out[f["id"]] = {"l_m": l, "phi_rad": phi, "l_error_m": abs(l - f["l_m"]),
+                        "phi_error_rad": abs(math.remainder(phi - f["phi_rad"], 2 * math.pi))}
+    return out
+
+
+def arrived_leader_follower(state, ids, leader, target, tolerance_m, followers, d_m,
+                            l_tol_m, phi_tol_rad, speed_tol_mps) -> bool:
+    """Leader-follower laws: the leader within tolerance of the target and at rest, every
+    follower settled in its slot."""
+    lead = state[ids.index(leader)]
+    if math.hypot(lead[0] - target[0], lead[1] - target[1]) > tolerance_m:
+        return False
+    if float(np.max(np.abs(state[:, 3]))) > speed_tol_mps:
+        return False
+    errs = lphi_errors(state, ids, followers, d_m)
+    return all(e["l_error_m"] <= l_tol_m and e["phi_error_rad"] <= phi_tol_rad for e in errs.values())

@@ -1,0 +1,125 @@
+"""The world's tick without I/O: states out, commands in, one physics step, checks.
+
+The process shell (world.process) moves the messages; the in-process reference
+(scripts.centralized) calls it directly.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from protocol import formation
+from protocol import scenario as scn
+from protocol.messages import Command, RobotState
+from world import checks, physics
+
+LEADER_FOLLOWER_LAWS = ("lphi", "combined")
+
+
+class WorldCore:
+    def __init__(self, sc: dict) -> None:
+        self.sc = sc
+        self.ids = scn.robot_ids(sc)
+        self.dt_s = sc["dt_s"]
+        self.max_ticks = int(math.ceil(sc["max_time_s"] / self.dt_s - 1e-9))
+        self.state = np.array([[r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0]
+                               for r in sc["robots"]], dtype=float)
+        self.tick = 0
+        self.live = set(self.ids)
+        self.edges = formation.edges(sc)
+        self.target = tuple(sc["target"]["position_m"])
+        self.monitor = checks.Monitor(self.ids, sc["obstacles"], self.edges,
+                                      sc["robot"]["radius_m"], self.target)
+        self.leader_follower = sc["formation"]["law"] in LEADER_FOLLOWER_LAWS
+        self.arrived = False
+        self.arrival_tick: int | None = None
+        self.monitor.observe(0, 0.0, self.state)
+
+    @property
+    def t_s(self) -> float:
+        return self.tick * self.dt_s
+
+    def states(self) -> list[RobotState]:
+        """The state message of every live robot for the current tick."""
+        return [RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]))
+                for k, rid in enumerate(self.ids) if rid in self.live]
+
+    def step(self, commands: dict[int, Command]) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+        """Apply the commands of the current tick (a lost robot brakes: alpha = -v/dt
+        within limits, beta likewise), advance one tick. Returns (applied alpha, applied
+        beta, events that began)."""
+        alpha = np.zeros(len(self.ids))
+        beta = np.zeros(len(self.ids))
+        for k, rid in enumerate(self.ids):
+            cmd = commands.get(rid)
+            if cmd is not None and rid in self.live:
+                alpha[k], beta[k] = cmd.alpha_mps2, cmd.beta_radps2
+            else:
+                alpha[k] = -self.state[k, physics.V] / self.dt_s
+                beta[k] = -self.state[k, physics.W] / self.dt_s
+        self.state, a, b = physics.step(self.state, alpha, beta, self.dt_s, self.sc["robot"])
+        self.tick += 1
+        events = [dict(c, kind="collision", collision=c["kind"]) for c in
+                  self.monitor.observe(self.tick, self.t_s, self.state, self.live)]
+        active = [c.e_rad for c in commands.values() if c.active]
+        self.monitor.observe_orientation(active)
+        if not self.arrived and self.check_arrival():
+            self.arrived = True
+            self.arrival_tick = self.tick
+            events.append({"kind": "arrival", "t_s": self.t_s, "tick": self.tick,
+                           "robots": [], "obstacle": None})
+        return a, b, events
+
+    def check_arrival(self) -> bool:
+        arr = self.sc["arrival"]
+        tol = self.sc["target"]["tolerance_m"]
+        if self.leader_follower:
+            form = self.sc["formation"]
+            return checks.arrived_leader_follower(
+                self.state, self.ids, form["leader"], self.target, tol, form["followers"],
+                self.sc["gains"]["lphi_d_m"], arr["lphi_l_tolerance_m"],
+                arr["lphi_phi_tolerance_rad"], arr["speed_tolerance_mps"])
+        return checks.arrived_potential(self.state, self.target, tol, arr["speed_tolerance_mps"],
+                                        self.monitor.last_formation_error_m,
+                                        arr["formation_tolerance_m"])
+
+    @property
+    def finished(self) -> bool:
+        return self.arrived or self.tick >= self.max_ticks
+
+    def distance_to_target_m(self) -> float:
+        if self.leader_follower:
+            lead = self.state[self.ids.index(self.sc["formation"]["leader"])]
+            return float(math.hypot(lead[0] - self.target[0], lead[1] - self.target[1]))
+        return checks.centroid_distance(self.state, self.target)
+
+    def final_states(self) -> dict:
+        return {str(rid): dict(zip(("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"),
+                                   map(float, self.state[k])))
+                for k, rid in enumerate(self.ids)}
+
+    def metrics(self) -> dict:
+        m = self.monitor
+        out = {
+            "arrived": self.arrived,
+            "arrival_time_s": None if self.arrival_tick is None else self.arrival_tick * self.dt_s,
+            "ticks": self.tick,
+            "sim_time_s": self.t_s,
+            "collisions": m.collisions,
+            "min_obstacle_clearance_m": None if m.min_clearance_m == math.inf else m.min_clearance_m,
+            "min_obstacle_clearance_by_robot_m": {str(k): v for k, v in m.min_clearance_by_robot.items()},
+            "min_pair_distance_m": None if m.min_pair_m == math.inf else m.min_pair_m,
+            "formation_error_final_m": m.last_formation_error_m,
+            "formation_error_rms_m": m.formation_error_rms_m,
+            "orientation_error_final_rad": m.last_orientation_error_rad,
+            "edge_lengths_final_m": {f"{i}-{j}": d + e for (i, j, d), e in
+                                     zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
+            "final_states": self.final_states(),
+        }
+        if self.leader_follower:
+            form = self.sc["formation"]
+            out["lphi_error_final"] = {
+                str(k): v for k, v in checks.lphi_errors(self.state, self.ids, form["followers"],
+                                                         self.sc["gains"]["lphi_d_m"]).items()}
+        return out
