@@ -77,4 +77,5 @@ class AgentCore:
         d = self.law(obs, self.setup, self.memory)
         return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
                        float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
-                       bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps))
+                       bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps),
+                       float(d.lyapunov_share))

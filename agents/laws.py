@@ -78,6 +78,32 @@ class Decision:
     active: bool = False
     mode: str = ""
     weight: float = 0.0
+    lyapunov_share: float = 0.0
+
+
+def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: float) -> float:
+    """This robot's share of W (eq. 12): half of each pair potential it is in, the target
+    potential at its centroid estimate, its obstacle potentials, and its own
+    k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
+    W with each pair counted once."""
+    g = setup.gains
+    own = obs.own.xy
+    share = 0.0
+    for j, d in setup.desired.items():
+        if j in obs.neighbours:
+            q = math.dist(own, obs.neighbours[j].xy) - d
+            share += 0.5 * float(pot.pair_potential(q, g["pair_k"]))
+    if g["safety_k"] > 0:
+        for k in obs.neighbours.values():
+            share += 0.5 * pot.safety_potential(own, k.xy, g["safety_k"], g["safety_distance_m"])
+    if g["target_k"] > 0:
+        c = np.mean([own] + [k.xy for k in obs.neighbours.values()], axis=0)
+        share += pot.target_potential(c, setup.target, g["target_k"], g["target_soft_m"])
+    for o in setup.obstacles:
+        share += pot.obstacle_potential(own, o["center_m"], o["radius_m"], setup.robot_radius_m,
+                                        g["obstacle_k"], g["obstacle_influence_m"])
+    e_dot = obs.own.omega_radps - phi_dot_radps
+    return share + 0.5 * g["k2"] * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
 
 
 def dead_reckon(k: Kin, age_s: float) -> Kin:
@@ -114,7 +140,8 @@ def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
                 memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
-                    "potential", 1.0)
+                    "potential", 1.0,
+                    lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps))
 
 
 REGISTRY = {"potential": potential_law}

@@ -23,7 +23,8 @@ Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
     wrap(theta - phi), active bool (|F_i| above the dead band, so e_rad is meaningful),
     mode str (which law produced it: "potential", "lphi", "blend", ...),
     weight float (blend weight of the potential law, 0..1),
-    phi_dot_radps float [rad/s] the desired heading's rate phi'.
+    phi_dot_radps float [rad/s] the desired heading's rate phi',
+    lyapunov_share float this robot's share of the Lyapunov candidate W of eq. (12).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -91,6 +92,7 @@ class Command:
     mode: str = ""
     weight: float = 0.0
     phi_dot_radps: float = 0.0
+    lyapunov_share: float = 0.0
 
 
 @dataclass(frozen=True)

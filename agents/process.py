@@ -1,0 +1,188 @@
+"""One robot's process: receives its odometry from the world, broadcasts its pose, keeps
+its neighbours' poses, and publishes its command each tick.
+
+    python -m agents.process --scenario RUN/scenario.toml --robot 2 \
+        --connect tcp/127.0.0.1:7447 --run-id ID
+
+It exits by itself when the world's liveliness token goes (the run ended or the world
+died), on SIGTERM/SIGINT, or if the world never shows up within the ready timeout.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import queue
+import signal
+import sys
+import time
+
+import zenoh
+
+from agents.core import AgentCore
+from agents.laws import LawError
+from protocol import scenario as scn
+from protocol.keys import Keys, KeyError_
+from protocol.messages import Pose, ProtocolError, RobotState, decode, encode
+from protocol.session import client_config
+
+ROBOT_LEASE_MS = 1000
+
+
+class Shutdown(Exception):
+    pass
+
+
+class AgentShell:
+    def __init__(self, sc: dict, robot_id: int, keys: Keys) -> None:
+        self.sc, self.keys, self.robot_id = sc, keys, robot_id
+        self.core = AgentCore(sc, robot_id)
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.live = set(self.core.watch)
+        self.world_seen = False
+        self.world_gone = False
+        self.stop = False
+        self.rejected: dict[str, int] = {}
+        self.last_tick = -1
+
+    # callbacks: decode, validate, store
+    def on_state(self, sample) -> None:
+        try:
+            msg = decode(sample.payload.to_bytes(), RobotState)
+            if msg.robot_id != self.robot_id:
+                raise ProtocolError(f"state for robot {msg.robot_id} on robot {self.robot_id}'s key")
+        except ProtocolError as exc:
+            self.inbox.put(("bad", str(sample.key_expr), str(exc)))
+            return
+        self.inbox.put(("state", msg))
+
+    def on_pose(self, sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            rid = self.keys.robot_id_of(key)
+            msg = decode(sample.payload.to_bytes(), Pose)
+            if msg.robot_id != rid:
+                raise ProtocolError(f"pose of robot {msg.robot_id} on the key of robot {rid}")
+        except (ProtocolError, KeyError_) as exc:
+            self.inbox.put(("bad", key, str(exc)))
+            return
+        self.inbox.put(("pose", msg))
+
+    def on_alive(self, sample) -> None:
+        key = str(sample.key_expr)
+        up = sample.kind == zenoh.SampleKind.PUT
+        if key == self.keys.alive_world:
+            self.inbox.put(("world", up))
+            return
+        try:
+            self.inbox.put(("peer", self.keys.robot_id_of(key), up))
+        except KeyError_:
+            pass
+
+    def handle(self, item) -> RobotState | None:
+        kind = item[0]
+        if kind == "state":
+            msg = item[1]
+            if msg.tick <= self.last_tick:
+                self.reject(self.keys.state(self.robot_id), f"stale tick {msg.tick}")
+                return None
+            return msg
+        if kind == "pose":
+            self.core.offer(item[1])
+        elif kind == "bad":
+            self.reject(item[1], item[2])
+        elif kind == "world":
+            if item[1]:
+                self.world_seen = True
+            elif self.world_seen:
+                self.world_gone = True
+        elif kind == "peer":
+            rid, up = item[1], item[2]
+            if not up and rid in self.live:
+                self.live.discard(rid)
+        return None
+
+    def reject(self, key: str, why: str) -> None:
+        if key not in self.rejected:
+            print(f"[robot {self.robot_id}] rejected {key}: {why}", flush=True)
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+
+    def next_item(self, timeout_s: float):
+        if self.stop or self.world_gone:
+            raise Shutdown()
+        try:
+            return self.inbox.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    def run(self, session: zenoh.Session) -> None:
+        block = zenoh.CongestionControl.BLOCK
+        pub_pose = session.declare_publisher(self.keys.pose(self.robot_id), congestion_control=block)
+        pub_cmd = session.declare_publisher(self.keys.cmd(self.robot_id), congestion_control=block)
+        deadline = time.monotonic() + self.sc["runtime"]["ready_timeout_s"]
+        pending: RobotState | None = None
+        while True:
+            if not self.world_seen and time.monotonic() > deadline:
+                raise RuntimeError("the world never showed up")
+            item = self.next_item(0.05)
+            if item is None:
+                continue
+            state = self.handle(item)
+            if state is None:
+                continue
+            pending = state
+            pub_pose.put(encode(AgentCore.pose_of(pending)))
+            while self.core.missing(pending.tick, self.live):
+                item = self.next_item(0.05)
+                if item is not None:
+                    newer = self.handle(item)
+                    if newer is not None:       # the world moved on (we were declared lost)
+                        pending = newer
+                        pub_pose.put(encode(AgentCore.pose_of(pending)))
+            cmd = self.core.decide(pending, self.live)
+            pub_cmd.put(encode(cmd))
+            self.last_tick = pending.tick
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="agents.process", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--robot", type=int, required=True)
+    ap.add_argument("--connect", action="append", required=True)
+    ap.add_argument("--run-id", required=True)
+    args = ap.parse_args(argv)
+    try:
+        sc = scn.load(args.scenario)
+        keys = Keys(args.run_id)
+        shell = AgentShell(sc, args.robot, keys)
+    except (scn.ScenarioError, LawError, ValueError) as exc:
+        print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
+        return 2
+
+    def on_signal(signum, frame):
+        shell.stop = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    code = 0
+    with zenoh.open(client_config(args.connect, lease_ms=ROBOT_LEASE_MS)) as session:
+        subs = [session.declare_subscriber(keys.state(args.robot), shell.on_state)]
+        subs += [session.declare_subscriber(keys.pose(j), shell.on_pose) for j in shell.core.watch]
+        subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,
+                                                            history=True))
+        token = session.liveliness().declare_token(keys.alive_robot(args.robot))
+        try:
+            shell.run(session)
+        except Shutdown:
+            pass
+        except RuntimeError as exc:
+            print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
+            code = 1
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+    if shell.rejected:
+        print(f"[robot {args.robot}] rejected messages: {shell.rejected}", flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

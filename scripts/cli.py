@@ -1,0 +1,142 @@
+"""The `zswarm` command.
+
+Exit status: 0 the run completed (arrived or timed out) and its files are whole; 1 the run
+failed; 2 invalid input (scenario, flags); 130 interrupted, files still whole.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+
+from protocol import scenario as scn
+
+EXIT_INVALID = 2
+
+
+class UsageError(Exception):
+    pass
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):   # one line, exit 2, no usage dump
+        raise UsageError(message)
+
+
+def build_parser() -> Parser:
+    ap = Parser(prog="zswarm", description="Distributed formation-control swarm over Zenoh.")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
+    run = sub.add_parser("run", help="run a scenario: one world process and one process per robot")
+    run.add_argument("scenario", help="scenario TOML file")
+    run.add_argument("--out", required=True, help="run directory to create")
+    run.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario field (dotted path, TOML value), repeatable")
+    run.add_argument("--seed", type=int, help="override the scenario seed")
+    run.add_argument("--no-replay", action="store_true", help="do not write replay.rrd")
+    run.add_argument("--no-figures", action="store_true", help="do not write figures/")
+    run.add_argument("--quiet", action="store_true", help="no progress line")
+    check = sub.add_parser("check", help="validate a scenario and print it resolved")
+    check.add_argument("scenario")
+    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    check.add_argument("--seed", type=int)
+    rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
+    rep.add_argument("run_dir")
+    play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
+    play.add_argument("run_dir")
+    play.add_argument("--check", action="store_true",
+                      help="headless: print what the file holds; non-zero if it is not valid")
+    return ap
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+    except UsageError as exc:
+        print(f"zswarm: error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        if args.cmd == "run":
+            return cmd_run(args, argv)
+        if args.cmd == "check":
+            sc = scn.load(args.scenario, args.overrides, args.seed)
+            print(scn.dumps(sc), end="")
+            return 0
+        if args.cmd == "report":
+            from scripts import report
+            return report.main(args.run_dir)
+        if args.cmd == "replay":
+            from scripts import replay
+            return replay.main(args.run_dir, check=args.check)
+    except (scn.ScenarioError, UsageError) as exc:
+        print(f"zswarm: error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("zswarm: interrupted", file=sys.stderr)
+        return 130
+    return EXIT_INVALID
+
+
+def cmd_run(args, argv) -> int:
+    from agents.laws import LawError, resolve
+    from scripts import launcher, rundir
+    sc = scn.load(args.scenario, args.overrides, args.seed)
+    try:
+        resolve(sc["formation"]["law"])
+    except LawError as exc:
+        raise scn.ScenarioError(str(exc)) from None
+    try:
+        run_dir = rundir.prepare(args.out, args.overwrite)
+    except rundir.RunDirError as exc:
+        raise UsageError(str(exc)) from None
+    command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
+    code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
+                                 command=command)
+    if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
+        from scripts import report
+        try:
+            report.write_figures(run_dir)
+        except Exception as exc:      # figures are a convenience: the run's files are whole
+            print(f"zswarm: warning: figures not written: {exc}", file=sys.stderr)
+    print_summary(summary, run_dir)
+    if code == 1:
+        print(f"zswarm: error: run failed: {summary.get('reason') or 'see the logs'}", file=sys.stderr)
+    return code
+
+
+def print_summary(s: dict, run_dir: str) -> None:
+    status = s.get("status", "?")
+    lines = [f"status: {status}"]
+    if s.get("arrived"):
+        lines[0] += f" (arrived at t = {s['arrival_time_s']:.2f} s)"
+    if "ticks" in s:
+        lines.append(f"ticks: {s['ticks']}  sim time: {s.get('sim_time_s', 0):.2f} s  "
+                     f"wall time: {s.get('wall_time_s', 0):.2f} s")
+    cols = s.get("collisions", [])
+    if cols:
+        lines.append(f"collisions: {len(cols)}")
+        for c in cols[:5]:
+            who = (f"robots {c['robots'][0]} and {c['robots'][1]}" if c["kind"] == "robot-robot"
+                   else f"robot {c['robots'][0]} hit obstacle {c['obstacle']}")
+            lines.append(f"  t = {c['t_s']:.2f} s  {c['kind']}: {who}")
+    elif "collisions" in s:
+        lines.append("collisions: none")
+    if s.get("formation_error_final_m") is not None:
+        lines.append(f"formation error: final {s['formation_error_final_m']:.4f} m, "
+                     f"rms {s.get('formation_error_rms_m', 0):.4f} m")
+    if s.get("min_obstacle_clearance_m") is not None:
+        lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "
+                     f"min pair distance: {s.get('min_pair_distance_m') or 0:.3f} m")
+    for rid, e in (s.get("lphi_error_final") or {}).items():
+        lines.append(f"  follower {rid}: |l - l_d| = {e['l_error_m']:.3f} m, "
+                     f"|phi - phi_d| = {e['phi_error_rad']:.3f} rad")
+    for lost in s.get("lost_robots", []):
+        lines.append(f"robot {lost['robot']} lost at t = {lost['t_s']:.2f} s ({lost['reason']})")
+    lines.append(f"files: {run_dir}")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,284 @@
+"""`zswarm run`: one world process and one process per robot on this host.
+
+It validates the scenario before anything starts, writes the resolved scenario, starts
+the world (the Zenoh hub) and the robots with ``subprocess`` (never a fork after a Zenoh
+session is open), waits for every process through Zenoh liveliness, shows progress,
+tears everything down (also on Ctrl-C / SIGTERM) and completes summary.json with the
+processes' ids and exit codes.
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import uuid
+
+import zenoh
+
+from protocol import scenario as scn
+from protocol.keys import Keys, KeyError_
+from protocol.messages import ProtocolError, Status, decode
+from protocol.session import client_config, free_tcp_endpoint
+from world.record import write_atomic, write_json_atomic
+
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class Launch:
+    def __init__(self, sc: dict, run_dir: str, *, replay: bool = True, quiet: bool = False,
+                 command: str = "") -> None:
+        self.sc, self.run_dir, self.replay, self.quiet = sc, run_dir, replay, quiet
+        self.run_id = f"{sc['name'][:40]}-{uuid.uuid4().hex[:8]}".replace(".", "-")
+        self.keys = Keys("".join(c if c.isalnum() or c in "_-" else "-" for c in self.run_id))
+        self.endpoint = free_tcp_endpoint()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, str] = {}
+        self.events: queue.SimpleQueue = queue.SimpleQueue()
+        self.alive: set[str] = set()
+        self.interrupted = False
+        self.command = command
+        self.last_status: Status | None = None
+
+    # --- processes ---------------------------------------------------------------------
+    def spawn(self, name: str, args: list[str]) -> None:
+        log_path = os.path.join(self.run_dir, "logs", f"{name}.log")
+        self.logs[name] = log_path
+        env = dict(os.environ, PYTHONUNBUFFERED="1", ZSWARM_COMMAND=self.command)
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        with open(log_path, "wb") as log:
+            self.procs[name] = subprocess.Popen([sys.executable, "-m", *args], stdout=log,
+                                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                start_new_session=True, env=env)
+
+    def last_line(self, name: str) -> str:
+        try:
+            with open(self.logs[name], encoding="utf-8", errors="replace") as fh:
+                lines = [ln.strip() for ln in fh if ln.strip()]
+            return lines[-1] if lines else "(no output)"
+        except OSError:
+            return "(no log)"
+
+    # --- zenoh callbacks ---------------------------------------------------------------
+    def on_alive(self, sample) -> None:
+        key = str(sample.key_expr)
+        up = sample.kind == zenoh.SampleKind.PUT
+        if key == self.keys.alive_world:
+            self.events.put(("alive", "world", up))
+            return
+        try:
+            self.events.put(("alive", f"robot-{self.keys.robot_id_of(key)}", up))
+        except KeyError_:
+            pass
+
+    def on_status(self, sample) -> None:
+        try:
+            self.events.put(("status", decode(sample.payload.to_bytes(), Status)))
+        except ProtocolError:
+            pass
+
+    # --- the run -----------------------------------------------------------------------
+    def start(self) -> None:
+        scenario_path = os.path.join(self.run_dir, "scenario.toml")
+        common = ["--scenario", scenario_path, "--run-id", self.keys.run_id]
+        world_args = ["world.process", *common, "--listen", self.endpoint, "--out", self.run_dir]
+        if not self.replay:
+            world_args.append("--no-replay")
+        self.spawn("world", world_args)
+        for rid in scn.robot_ids(self.sc):
+            self.spawn(f"robot-{rid}", ["agents.process", *common, "--robot", str(rid),
+                                        "--connect", self.endpoint])
+
+    def open_session(self, timeout_s: float):
+        """Connect to the world's hub, giving up if the world dies or takes too long."""
+        box: list = []
+        th = threading.Thread(target=lambda: box.append(zenoh.open(client_config([self.endpoint]))),
+                              daemon=True)
+        th.start()
+        deadline = time.monotonic() + timeout_s
+        while th.is_alive():
+            th.join(0.05)
+            code = self.procs["world"].poll()
+            if code is not None:
+                raise RuntimeError(f"world exited with code {code} before it was ready: "
+                                   f"{self.last_line('world')}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"could not connect to the world at {self.endpoint} within {timeout_s:g} s")
+            if self.interrupted:
+                raise KeyboardInterrupt
+        return box[0]
+
+    def wait(self, session) -> int:
+        want = {"world"} | {f"robot-{r}" for r in scn.robot_ids(self.sc)}
+        ready_timeout = self.sc["runtime"]["ready_timeout_s"]
+        t0 = time.monotonic()
+        ready = False
+        progress = Progress(self.sc, quiet=self.quiet)
+        while True:
+            if self.interrupted:
+                return self.stop_world(progress)
+            try:
+                item = self.events.get(timeout=0.1)
+            except queue.Empty:
+                item = None
+            if item and item[0] == "alive":
+                (self.alive.add if item[2] else self.alive.discard)(item[1])
+            elif item and item[0] == "status":
+                self.last_status = item[1]
+                progress.show(item[1])
+            if not ready and want <= self.alive:
+                ready = True
+                progress.note(f"all {len(want)} processes ready in {time.monotonic() - t0:.2f} s")
+            if not ready:
+                for name, proc in self.procs.items():
+                    code = proc.poll()
+                    if code is not None and name not in self.alive:
+                        progress.clear()
+                        raise RuntimeError(f"{name} exited with code {code} before it was ready: "
+                                           f"{self.last_line(name)}")
+                if time.monotonic() - t0 > ready_timeout:
+                    missing = ", ".join(sorted(want - self.alive))
+                    raise RuntimeError(f"{missing} did not become ready within {ready_timeout:g} s")
+            code = self.procs["world"].poll()
+            if code is not None:
+                progress.clear()
+                return code
+
+    def stop_world(self, progress) -> int:
+        progress.clear()
+        proc = self.procs["world"]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+        try:
+            return proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            return proc.wait()
+
+    def teardown(self, grace_s: float = 5.0) -> None:
+        """Every child gone: agents exit by themselves once the world is gone; stragglers
+        get SIGTERM, then SIGKILL."""
+        deadline = time.monotonic() + grace_s
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+        for sig_name in ("SIGTERM", "SIGKILL"):
+            left = [p for p in self.procs.values() if p.poll() is None]
+            for p in left:
+                try:
+                    os.killpg(p.pid, getattr(signal, sig_name))
+                except ProcessLookupError:
+                    pass
+            for p in left:
+                try:
+                    p.wait(timeout=3)
+                except subprocess.TimeoutExpired:
+                    pass
+
+    def finish_summary(self, failure: str | None) -> dict:
+        path = os.path.join(self.run_dir, "summary.json")
+        try:
+            with open(path, encoding="utf-8") as fh:
+                summary = json.load(fh)
+        except (OSError, ValueError):
+            summary = {"status": "failed", "reason": failure or "the world wrote no summary",
+                       "arrived": False, "collisions": [], "events": []}
+        if failure and summary.get("status") != "failed":
+            summary["status"], summary["reason"] = "failed", failure
+        if self.interrupted:
+            summary["status"] = "interrupted"
+            summary["reason"] = summary.get("reason") or "interrupted by the user"
+        host = socket.gethostname()
+        procs = summary.setdefault("processes", {})
+        for name, p in self.procs.items():
+            entry = procs.setdefault(name, {})
+            entry.update({"pid": p.pid, "host": entry.get("host", host), "exit_code": p.poll(),
+                          "log": os.path.relpath(self.logs[name], self.run_dir)})
+        write_json_atomic(path, summary)
+        return summary
+
+
+class Progress:
+    """One progress line: rewritten in place on a terminal, a line every few seconds else."""
+
+    def __init__(self, sc: dict, quiet: bool) -> None:
+        self.tty = sys.stderr.isatty()
+        self.quiet = quiet
+        self.max_time_s = sc["max_time_s"]
+        self.last_print = 0.0
+        self.dirty = False
+
+    def show(self, st: Status) -> None:
+        if self.quiet or st.state != "running":
+            return
+        line = (f"t = {st.t_s:7.2f} s / {self.max_time_s:g} s   tick {st.tick:6d}   "
+                f"distance to target {st.distance_to_target_m:7.2f} m")
+        if self.tty:
+            sys.stderr.write("\r" + line)
+            sys.stderr.flush()
+            self.dirty = True
+        elif time.monotonic() - self.last_print > 2.0:
+            print(line, file=sys.stderr, flush=True)
+            self.last_print = time.monotonic()
+
+    def note(self, text: str) -> None:
+        if not self.quiet:
+            self.clear()
+            print(text, file=sys.stderr, flush=True)
+
+    def clear(self) -> None:
+        if self.dirty:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+            self.dirty = False
+
+
+def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="") -> tuple[int, dict]:
+    """Run a scenario; returns (exit status, summary)."""
+    write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
+    launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command)
+
+    def on_signal(signum, frame):
+        launch.interrupted = True
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    failure = None
+    world_code = None
+    session = None
+    try:
+        launch.start()
+        session = launch.open_session(sc["runtime"]["ready_timeout_s"])
+        subs = [session.liveliness().declare_subscriber(launch.keys.alive_all, launch.on_alive,
+                                                        history=True),
+                session.declare_subscriber(launch.keys.status, launch.on_status)]
+        world_code = launch.wait(session)
+        for s in subs:
+            s.undeclare()
+    except KeyboardInterrupt:
+        launch.interrupted = True
+        world_code = launch.stop_world(Progress(sc, True))
+    except RuntimeError as exc:
+        failure = str(exc)
+    finally:
+        if session is not None:
+            session.close()
+        if failure:
+            launch.stop_world(Progress(sc, True))
+        launch.teardown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    if world_code not in (None, 0, 130) and not failure:
+        failure = f"world exited with code {world_code}: {launch.last_line('world')}"
+    summary = launch.finish_summary(failure)
+    if launch.interrupted:
+        return EXIT_INTERRUPTED, summary
+    if failure or summary.get("status") == "failed":
+        return EXIT_FAILED, summary
+    return EXIT_OK, summary

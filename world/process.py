@@ -1,0 +1,310 @@
+"""The world process: the Zenoh hub of a run, the lockstep clock, physics and the recording.
+
+    python -m world.process --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
+        --out RUN --run-id ID
+
+Exit status: 0 the run completed (arrived or timed out), 1 it failed (robots never
+joined, every robot lost), 130 interrupted (SIGINT/SIGTERM); the files are whole in
+every case.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import queue
+import signal
+import socket
+import sys
+import time
+
+import zenoh
+
+from protocol import scenario as scn
+from protocol.keys import Keys, KeyError_
+from protocol.messages import Command, Event, ProtocolError, Status, decode, encode
+from protocol.session import hub_config
+from world import record
+from world.core import WorldCore
+
+
+class Stop(Exception):
+    """SIGINT/SIGTERM arrived."""
+
+
+class WorldShell:
+    def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True) -> None:
+        self.sc, self.keys, self.out = sc, keys, out_dir
+        self.core = WorldCore(sc)
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.alive: set[int] = set()
+        self.ever_alive: set[int] = set()
+        self.lost: dict[int, dict] = {}
+        self.events: list[dict] = []
+        self.rejected: dict[str, int] = {}
+        self.stop_requested = False
+        self.started_wall = time.monotonic()
+        self.replay = None
+        if replay:
+            from world.replay import Replay
+            self.replay = Replay(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
+
+    # --- callbacks: decode, check, store; nothing else -------------------------------
+    def on_cmd(self, sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            rid = self.keys.robot_id_of(key)
+            msg = decode(sample.payload.to_bytes(), Command)
+            if msg.robot_id != rid:
+                raise ProtocolError(f"cmd: robot_id {msg.robot_id} on the key of robot {rid}")
+        except (ProtocolError, KeyError_) as exc:
+            self.inbox.put(("bad", key, str(exc)))
+            return
+        self.inbox.put(("cmd", msg))
+
+    def on_alive(self, sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr))
+        except KeyError_:
+            return
+        self.inbox.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
+
+    # --- main-thread handling ----------------------------------------------------------
+    def handle(self, item, cmds: dict | None) -> None:
+        kind = item[0]
+        if kind == "bad":
+            self.reject(item[1], item[2])
+        elif kind == "alive":
+            rid, up = item[1], item[2]
+            if rid not in self.core.ids:
+                return
+            if up:
+                if rid in self.lost:
+                    self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
+                                                   "not re-admitted in this run")
+                else:
+                    self.alive.add(rid)
+                    self.ever_alive.add(rid)
+            elif rid in self.alive:
+                self.alive.discard(rid)
+                if self.core.tick > 0 or rid in self.core.live:
+                    self.mark_lost(rid, "liveliness token gone")
+        elif kind == "cmd":
+            msg: Command = item[1]
+            rid = msg.robot_id
+            key = self.keys.cmd(rid)
+            if rid not in self.core.ids:
+                self.reject(key, f"no robot {rid} in this run")
+            elif rid in self.lost:
+                self.reject(key, f"command from lost robot {rid}")
+            elif cmds is None or msg.tick != self.core.tick:
+                self.reject(key, f"command for tick {msg.tick} at tick {self.core.tick}")
+            elif rid in cmds:
+                self.reject(key, f"second command for tick {msg.tick}")
+            else:
+                cmds[rid] = msg
+
+    def reject(self, key: str, why: str) -> None:
+        first = key not in self.rejected
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        if first:
+            self.event("rejected", [], f"{key}: {why}", quiet=True)
+
+    def mark_lost(self, rid: int, why: str) -> None:
+        if rid in self.lost:
+            return
+        self.core.live.discard(rid)
+        info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why}
+        self.lost[rid] = info
+        self.event("robot-lost", [rid], f"robot {rid} lost: {why}")
+
+    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False) -> None:
+        ev = {"kind": kind, "t_s": self.core.t_s, "tick": self.core.tick,
+              "robots": list(robots), "obstacle": obstacle, "text": text}
+        self.events.append(ev)
+        if self.replay:
+            self.replay.log_event(ev)
+        if not quiet:
+            print(f"[world] t={ev['t_s']:.2f}s {kind}: {text}", flush=True)
+        self.publish_event(ev)
+
+    def publish_event(self, ev: dict) -> None:
+        if getattr(self, "pub_events", None) is not None:
+            self.pub_events.put(encode(Event(ev["kind"], ev["tick"], ev["t_s"], tuple(ev["robots"]),
+                                             -1 if ev["obstacle"] is None else ev["obstacle"],
+                                             ev["text"][:1000])))
+
+    def pump(self, cmds: dict | None, timeout_s: float) -> None:
+        try:
+            item = self.inbox.get(timeout=timeout_s)
+        except queue.Empty:
+            return
+        self.handle(item, cmds)
+        while True:
+            try:
+                self.handle(self.inbox.get_nowait(), cmds)
+            except queue.Empty:
+                return
+
+    def check_stop(self) -> None:
+        if self.stop_requested:
+            raise Stop()
+
+    # --- the run -----------------------------------------------------------------------
+    def wait_ready(self) -> None:
+        deadline = time.monotonic() + self.sc["runtime"]["ready_timeout_s"]
+        want = set(self.core.ids)
+        while not want <= self.alive:
+            self.check_stop()
+            if time.monotonic() > deadline:
+                missing = sorted(want - self.alive)
+                raise RuntimeError(f"robots {missing} never joined within "
+                                   f"{self.sc['runtime']['ready_timeout_s']:g} s")
+            self.pump(None, 0.05)
+
+    def run(self, session: zenoh.Session) -> str:
+        pubs = {rid: session.declare_publisher(self.keys.state(rid),
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+                for rid in self.core.ids}
+        self.pub_events = session.declare_publisher(self.keys.events)
+        pub_status = session.declare_publisher(self.keys.status)
+        traj = record.TrajectoryWriter(os.path.join(self.out, "trajectory.csv"),
+                                       self.sc["runtime"]["flush_every_ticks"])
+        status = "failed"
+        self.reason = ""
+        try:
+            pub_status.put(encode(Status("waiting", 0, 0.0, self.core.distance_to_target_m())))
+            self.wait_ready()
+            self.event("start", [], f"all {len(self.core.ids)} robots joined")
+            liveness_s = self.sc["runtime"]["liveness_timeout_s"]
+            every = self.sc["runtime"]["status_every_ticks"]
+            while not self.core.finished:
+                self.check_stop()
+                if not self.core.live:
+                    raise RuntimeError("every robot was lost")
+                for st in self.core.states():
+                    pubs[st.robot_id].put(encode(st))
+                cmds: dict[int, Command] = {}
+                last_progress = time.monotonic()
+                while not self.core.live <= set(cmds):
+                    self.check_stop()
+                    before = len(cmds)
+                    self.pump(cmds, 0.05)
+                    if len(cmds) > before:
+                        last_progress = time.monotonic()
+                    elif time.monotonic() - last_progress > liveness_s:
+                        for rid in sorted(self.core.live - set(cmds)):
+                            self.mark_lost(rid, f"no command for {liveness_s:g} s")
+                tick, t_s = self.core.tick, self.core.t_s
+                state_before = self.core.state.copy()
+                a, b, events = self.core.step(cmds)
+                traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
+                if self.replay:
+                    self.replay.log_tick(tick, t_s, self.core, state_before, cmds)
+                for ev in events:
+                    self.record_core_event(ev)
+                if self.core.tick % every == 0 or self.core.finished:
+                    pub_status.put(encode(Status("running", self.core.tick, self.core.t_s,
+                                                 self.core.distance_to_target_m())))
+            status = "arrived" if self.core.arrived else "timeout"
+        except Stop:
+            status = "interrupted"
+            self.reason = "interrupted by a signal"
+        except RuntimeError as exc:
+            status = "failed"
+            self.reason = str(exc)
+            print(f"[world] run failed: {exc}", flush=True)
+        finally:
+            traj.close()
+            if self.replay:
+                self.replay.close(self.core)
+            self.write_summary(status)
+            pub_status.put(encode(Status("done", self.core.tick, self.core.t_s,
+                                         self.core.distance_to_target_m(), status)))
+        return status
+
+    def record_core_event(self, ev: dict) -> None:
+        if ev["kind"] == "collision":
+            kind = ev["collision"]
+            what = (f"robots {ev['robots'][0]} and {ev['robots'][1]}" if kind == "robot-robot"
+                    else f"robot {ev['robots'][0]} hit obstacle {ev['obstacle']}")
+            self.event("collision", ev["robots"], f"{kind}: {what}", ev["obstacle"])
+        else:
+            self.event(ev["kind"], ev["robots"], f"{ev['kind']} at t={ev['t_s']:.2f} s")
+
+    def write_summary(self, status: str) -> None:
+        summary = {"status": status, "reason": self.reason, "scenario": self.sc["name"],
+                   "run_id": self.keys.run_id, "clock": self.sc["clock"], "seed": self.sc["seed"],
+                   "law": self.sc["formation"]["law"]}
+        summary.update(self.core.metrics())
+        summary["wall_time_s"] = time.monotonic() - self.started_wall
+        summary["events"] = self.events
+        summary["lost_robots"] = list(self.lost.values())
+        summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
+                                          "exit_code": None}}
+        summary["links"] = {}
+        summary["rejected_messages"] = dict(sorted(self.rejected.items()))
+        summary["recording_id"] = self.replay.recording_id if self.replay else None
+        summary["versions"] = versions()
+        record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
+
+
+def versions() -> dict:
+    from importlib import metadata
+    import platform
+    import subprocess
+
+    def ver(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+    commit = None
+    try:
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        commit = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"zswarm": ver("zswarm"), "zenoh": ver("eclipse-zenoh"), "rerun": ver("rerun-sdk"),
+            "python": platform.python_version(), "command": os.environ.get("ZSWARM_COMMAND",
+                                                                           " ".join(sys.argv)),
+            "git_commit": commit}
+
+
+EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="world.process", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--listen", action="append", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--run-id", required=True)
+    ap.add_argument("--no-replay", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        sc = scn.load(args.scenario)
+        keys = Keys(args.run_id)
+    except (scn.ScenarioError, ValueError) as exc:
+        print(f"world: error: {exc}", file=sys.stderr)
+        return 2
+    shell = WorldShell(sc, keys, args.out, replay=not args.no_replay)
+
+    def on_signal(signum, frame):
+        shell.stop_requested = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    with zenoh.open(hub_config(args.listen)) as session:
+        subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
+                session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
+                                                        history=True)]
+        token = session.liveliness().declare_token(keys.alive_world)
+        status = shell.run(session)
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+    return EXIT[status]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Run files written by the world: trajectory.csv (incremental), summary.json (atomic).
+
+Nothing here reads a wall clock into the trajectory: two equal runs give equal bytes.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+TRAJECTORY_COLUMNS = ("tick", "t_s", "robot_id", "x_m", "y_m", "theta_rad", "v_mps",
+                      "omega_radps", "alpha", "beta")
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write a whole file or nothing: a temporary file in the same folder, then rename."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json_atomic(path: str, data: dict) -> None:
+    write_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
+
+
+class TrajectoryWriter:
+    """One row per tick per robot; flushed every ``flush_every`` ticks."""
+
+    def __init__(self, path: str, flush_every: int) -> None:
+        self.fh = open(path, "w", encoding="utf-8", newline="")
+        self.fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        self.flush_every = flush_every
+        self.rows = 0
+
+    def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
+        lines = []
+        for k, rid in enumerate(ids):
+            x, y, th, v, w = state[k]
+            lines.append(f"{tick},{t_s!r},{rid},{float(x)!r},{float(y)!r},{float(th)!r},"
+                         f"{float(v)!r},{float(w)!r},{float(alpha[k])!r},{float(beta[k])!r}\n")
+        self.fh.write("".join(lines))
+        self.rows += 1
+        if self.rows % self.flush_every == 0:
+            self.fh.flush()
+
+    def close(self) -> None:
+        if not self.fh.closed:
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+            self.fh.close()
+
+
+def read_trajectory(path: str) -> list[dict]:
+    """Rows of a trajectory.csv as dicts of numbers."""
+    import csv
+    with open(path, encoding="utf-8") as fh:
+        return [{k: (int(v) if k in ("tick", "robot_id") else float(v)) for k, v in row.items()}
+                for row in csv.DictReader(fh)]
