@@ -169,6 +169,8 @@ def main(argv=None) -> int:
         subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,
                                                             history=True))
         token = session.liveliness().declare_token(keys.alive_robot(args.robot))
+        print(f"[robot {args.robot}] pid {os.getpid()} ready: law {sc['formation']['law']}, "
+              f"neighbours {shell.core.watch}", flush=True)
         try:
             shell.run(session)
         except Shutdown:

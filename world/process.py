@@ -169,6 +169,8 @@ class WorldShell:
         pub_status = session.declare_publisher(self.keys.status)
         traj = record.TrajectoryWriter(os.path.join(self.out, "trajectory.csv"),
                                        self.sc["runtime"]["flush_every_ticks"])
+        diag = record.DiagnosticsWriter(os.path.join(self.out, "diagnostics.csv"),
+                                        self.sc["runtime"]["flush_every_ticks"])
         status = "failed"
         self.reason = ""
         try:
@@ -198,6 +200,7 @@ class WorldShell:
                 state_before = self.core.state.copy()
                 a, b, events = self.core.step(cmds)
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
+                diag.write_cmds(tick, self.core.ids, cmds)
                 if self.replay:
                     self.replay.log_tick(tick, t_s, self.core, state_before, cmds)
                 for ev in events:
@@ -215,6 +218,7 @@ class WorldShell:
             print(f"[world] run failed: {exc}", flush=True)
         finally:
             traj.close()
+            diag.close()
             if self.replay:
                 self.replay.close(self.core)
             self.write_summary(status)

@@ -59,9 +59,35 @@ class TrajectoryWriter:
             self.fh.close()
 
 
+DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi_dot_radps",
+                       "e_rad", "active", "mode", "weight")
+
+
+class DiagnosticsWriter(TrajectoryWriter):
+    """What each robot's law reported with its command, one row per tick per robot."""
+
+    def __init__(self, path: str, flush_every: int) -> None:
+        self.fh = open(path, "w", encoding="utf-8", newline="")
+        self.fh.write(",".join(DIAGNOSTICS_COLUMNS) + "\n")
+        self.flush_every = flush_every
+        self.rows = 0
+
+    def write_cmds(self, tick: int, ids, cmds: dict) -> None:
+        lines = []
+        for rid in ids:
+            c = cmds.get(rid)
+            if c is not None:
+                lines.append(f"{tick},{rid},{c.force_x!r},{c.force_y!r},{c.phi_rad!r},"
+                             f"{c.phi_dot_radps!r},{c.e_rad!r},{int(c.active)},{c.mode},{c.weight!r}\n")
+        self.fh.write("".join(lines))
+        self.rows += 1
+        if self.rows % self.flush_every == 0:
+            self.fh.flush()
+
+
 def read_trajectory(path: str) -> list[dict]:
     """Rows of a trajectory.csv as dicts of numbers."""
     import csv
     with open(path, encoding="utf-8") as fh:
-        return [{k: (int(v) if k in ("tick", "robot_id") else float(v)) for k, v in row.items()}
-                for row in csv.DictReader(fh)]
+        return [{k: (int(v) if k in ("tick", "robot_id", "active") else v if k == "mode"
+                     else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]

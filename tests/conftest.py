@@ -1,0 +1,28 @@
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENARIOS = os.path.join(ROOT, "scenarios")
+
+
+def zswarm(*args, timeout=600, **kw):
+    """Run the zswarm command as a user would (the installed entry point's module)."""
+    return subprocess.run([sys.executable, "-m", "scripts.cli", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def load_summary(run_dir):
+    with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+@pytest.fixture(scope="session")
+def paper_potential_run(tmp_path_factory):
+    """One real run of the paper's first scenario, shared by every test that reads it."""
+    out = str(tmp_path_factory.mktemp("runs") / "paper_potential")
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out)
+    return proc, out

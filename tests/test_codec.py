@@ -1,0 +1,104 @@
+import math
+
+import msgpack
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from protocol.keys import Keys, KeyError_
+from protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, RobotState,
+                               Status, decode, encode)
+
+SAMPLES = [
+    RobotState(2, 10, 0.5, 1.0, -2.0, 0.3, 0.4, -0.1),
+    Pose(3, 11, 0.55, 1.5, 2.5, -3.1, 0.0, 0.0, 123456789),
+    Command(1, 12, 0.25, -0.75, 1.0, 2.0, 0.3, -0.01, True, "potential", 1.0, 0.2, 4.5),
+    Event("collision", 40, 2.0, (1, 2), -1, "robot-robot: robots 1 and 2"),
+    Status("running", 100, 5.0, 12.5, ""),
+]
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+def test_round_trip(msg):
+    assert decode(encode(msg), type(msg)) == msg
+
+
+def body(msg):
+    return msgpack.unpackb(encode(msg))
+
+
+@pytest.mark.parametrize("field,value", [("x_m", float("nan")), ("x_m", float("inf")),
+                                          ("x_m", "1.0"), ("tick", 1.5), ("tick", True),
+                                          ("robot_id", None), ("v_mps", [1.0])])
+def test_wrong_values_are_rejected(field, value):
+    b = body(SAMPLES[0])
+    b[field] = value
+    with pytest.raises(ProtocolError, match=field):
+        decode(msgpack.packb(b), RobotState)
+
+
+def test_unknown_version_missing_field_wrong_kind():
+    b = body(SAMPLES[0])
+    with pytest.raises(ProtocolError, match="version"):
+        decode(msgpack.packb(dict(b, v=2)), RobotState)
+    del b["x_m"]
+    with pytest.raises(ProtocolError, match="missing field 'x_m'"):
+        decode(msgpack.packb(b), RobotState)
+    with pytest.raises(ProtocolError, match="kind"):
+        decode(encode(SAMPLES[1]), RobotState)
+
+
+def test_unknown_fields_are_ignored_for_evolution():
+    b = body(SAMPLES[2])
+    b["added_in_v1_later"] = [1, 2, 3]
+    assert decode(msgpack.packb(b), Command) == SAMPLES[2]
+
+
+def test_sizes_are_capped():
+    with pytest.raises(ProtocolError, match="exceeds"):
+        decode(b"\x90" * (MAX_MESSAGE_BYTES + 1), Pose)
+    huge = msgpack.packb({"v": 1, "k": "event", "kind": "x", "tick": 1, "t_s": 0.0,
+                          "robots": list(range(1000))})
+    with pytest.raises(ProtocolError):
+        decode(huge, Event)
+
+
+def test_truncations_are_rejected():
+    data = encode(SAMPLES[2])
+    for n in range(len(data)):
+        with pytest.raises(ProtocolError):
+            decode(data[:n], Command)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(max_size=600))
+def test_random_bytes_raise_only_protocol_error(data):
+    for cls in (RobotState, Pose, Command):
+        try:
+            decode(data, cls)
+        except ProtocolError:
+            pass
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from(["v", "k", "robot_id", "tick", "t_s", "x_m", "y_m",
+                                        "theta_rad", "v_mps", "omega_radps", "zz"]),
+                       st.one_of(st.integers(-2**63, 2**64 - 1), st.floats(), st.text(max_size=5), st.none(),
+                                 st.booleans(), st.lists(st.integers(-2**63, 2**64 - 1), max_size=3))))
+def test_random_maps_raise_only_protocol_error(d):
+    try:
+        msg = decode(msgpack.packb(d), RobotState)
+    except ProtocolError:
+        return
+    assert all(math.isfinite(getattr(msg, f)) for f in ("t_s", "x_m", "y_m", "theta_rad"))
+
+
+def test_keys_are_built_and_parsed_in_one_place():
+    k = Keys("run-1")
+    assert k.pose(3) == "zswarm/run-1/pose/3"
+    assert k.robot_id_of(k.cmd(12)) == 12
+    with pytest.raises(KeyError_):
+        k.robot_id_of("zswarm/other/cmd/1")
+    with pytest.raises(KeyError_):
+        k.robot_id_of("zswarm/run-1/cmd/x")
+    with pytest.raises(ValueError):
+        Keys("bad/run")

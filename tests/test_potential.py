@@ -1,0 +1,84 @@
+import math
+
+import numpy as np
+import pytest
+
+from agents import potential as pot
+
+GAINS = {"pair_k": 1.3, "safety_k": 0.7, "safety_distance_m": 1.0, "target_k": 1.0,
+         "target_soft_m": 2.0, "obstacle_k": 4.0, "obstacle_influence_m": 1.5}
+
+
+@pytest.mark.parametrize("k", [0.5, 1.0, 2.0, 7.5])
+def test_pair_potential_minimum_is_zero_at_q0(k):
+    q = np.linspace(-3, 3, 6001)
+    v = pot.pair_potential(q, k)
+    assert abs(float(pot.pair_potential(0.0, k))) < 1e-15
+    assert q[np.argmin(v)] == pytest.approx(0.0, abs=1e-9)
+    assert np.all(v >= -1e-15)
+    # the printed eq. (6) has the same shape but its minimum is 1 - K
+    assert float(pot.pair_potential_printed(0.0, k)) == pytest.approx(1.0 - k)
+
+
+def test_pair_force_attracts_beyond_d_and_repels_inside():
+    ri, d = np.array([0.0, 0.0]), 3.0
+    far = pot.pair_force(ri, [4.0, 0.0], d)
+    near = pot.pair_force(ri, [2.0, 0.0], d)
+    assert far[0] > 0 and abs(far[1]) < 1e-15       # toward j
+    assert near[0] < 0                               # away from j
+    assert np.allclose(pot.pair_force(ri, [3.0, 0.0], d), 0.0)
+    assert far[0] == pytest.approx(math.asinh(1.0))
+
+
+def num_grad(f, x, h=1e-6):
+    x = np.asarray(x, dtype=float)
+    g = np.zeros_like(x)
+    for i in range(len(x)):
+        e = np.zeros_like(x)
+        e[i] = h
+        g[i] = (f(x + e) - f(x - e)) / (2 * h)
+    return g
+
+
+@pytest.mark.parametrize("rj", [[4.0, 1.0], [1.0, -0.5], [-2.5, 2.5]])
+def test_pair_force_is_minus_gradient(rj):
+    d, k = 3.0, 1.3
+    f = pot.pair_force([0.2, 0.1], rj, d, k)
+    grad = num_grad(lambda r: float(pot.pair_potential(np.linalg.norm(r - rj) - d, k)), [0.2, 0.1])
+    assert np.allclose(f, -grad, atol=1e-6)
+
+
+@pytest.mark.parametrize("r", [[7.0, 11.3], [8.9, 9.4], [7.2, 10.05]])
+def test_obstacle_force_is_minus_gradient_and_zero_outside(r):
+    args = ([7.0, 9.0], 1.0, 0.2, 4.0, 1.5)
+    f = pot.obstacle_force(r, *args)
+    grad = num_grad(lambda x: pot.obstacle_potential(x, *args), r)
+    assert np.allclose(f, -grad, atol=1e-5)
+    assert np.all(pot.obstacle_force([7.0, 11.75], *args) == 0.0)   # gap 1.55 > 1.5
+    assert pot.obstacle_potential([7.0, 11.75], *args) == 0.0
+
+
+def test_target_force_is_bounded():
+    for dist in (0.1, 1.0, 10.0, 1e4):
+        f = pot.target_force([dist, 0.0], [0.0, 0.0], 1.0, 2.0)
+        assert np.linalg.norm(f) < 1.0 and f[0] < 0
+
+
+def test_total_force_is_minus_gradient_of_total_potential():
+    """Every term (pairs, safety, target at the centroid, obstacles) is a gradient field:
+    F_i = -dU/dr_i with U the potential part of eq. (12), each pair counted once."""
+    positions = {1: [0.3, 0.2], 2: [2.1, 2.4], 3: [2.6, -0.4]}
+    edges = [(1, 2, 3.0), (1, 3, 3.0), (2, 3, 3.0)]
+    target, obstacles = (25.0, 20.0), [{"center_m": [1.0, 3.2], "radius_m": 0.5}]
+    for rid in positions:
+        others = {j: np.array(p) for j, p in positions.items() if j != rid}
+        desired = {j: 3.0 for j in others}
+        f = pot.total_force(positions[rid], others, desired, target=target, obstacles=obstacles,
+                            gains=GAINS, robot_radius_m=0.2)
+
+        def energy(x, rid=rid):
+            pos = dict(positions)
+            pos[rid] = x
+            return pot.potential_energy(pos, edges, target=target, obstacles=obstacles,
+                                        gains=GAINS, robot_radius_m=0.2)
+        assert np.allclose(f, -num_grad(energy, positions[rid]), atol=1e-5)

@@ -1,0 +1,53 @@
+import os
+
+import pytest
+
+from protocol import scenario as scn
+from protocol import formation
+from tests.conftest import SCENARIOS
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+
+
+def test_paper_scenario_loads_with_defaults():
+    sc = scn.load(PAPER)
+    assert sc["target"]["position_m"] == [25.0, 20.0]
+    assert sc["runtime"]["liveness_timeout_s"] > 0
+    d = [e[2] for e in formation.edges(sc)]
+    assert d == pytest.approx([3.0, 3.0, 3.0])
+
+
+@pytest.mark.parametrize("override,message", [
+    ("targte.position_m=[1,2]", "unknown key 'targte'"),
+    ("gains.k9=1", "unknown key 'gains.k9'"),
+    ("dt_s=-1", "dt_s: expected a value > 0"),
+    ("dt_s=\"fast\"", "dt_s: expected a finite number"),
+    ("target.position_m=[1]", "target.position_m: expected [x, y]"),
+    ("clock=\"warp\"", "clock: expected one of"),
+    ("robots.1.id=1", "robots.1.id: robot id 1 appears twice"),
+    ("robots.0.start_m=[7.0,9.5]", "robots.0.start_m: robot 1 starts inside obstacles.0"),
+    ("robots.5.id=2", "index 5 out of range"),
+])
+def test_bad_scenarios_give_one_line_errors(override, message):
+    with pytest.raises(scn.ScenarioError) as err:
+        scn.load(PAPER, [override])
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_overrides_and_round_trip(tmp_path):
+    sc = scn.load(PAPER, ["target.position_m=[20,10]", "obstacles.0.radius_m=1.5", "name=x"], seed=7)
+    assert sc["target"]["position_m"] == [20.0, 10.0]
+    assert sc["obstacles"][0]["radius_m"] == 1.5 and sc["seed"] == 7 and sc["name"] == "x"
+    path = tmp_path / "s.toml"
+    path.write_text(scn.dumps(sc))
+    assert scn.load(str(path)) == sc
+
+
+def test_missing_file_and_missing_key(tmp_path):
+    with pytest.raises(scn.ScenarioError, match="not found"):
+        scn.load(str(tmp_path / "nope.toml"))
+    p = tmp_path / "s.toml"
+    p.write_text('name = "x"\n')
+    with pytest.raises(scn.ScenarioError, match="missing required key 'dt_s'"):
+        scn.load(str(p))
