@@ -153,6 +153,7 @@ class LawError(ValueError):
 
 def resolve(name: str):
     """Our law by name, or a user's ``package.module:function``."""
+    import agents.lphi  # noqa: F401  (registers the leader-follower laws)
     if name in REGISTRY:
         return REGISTRY[name]
     if ":" not in name:

@@ -28,10 +28,12 @@ def slots(sc: dict) -> dict[int, tuple[float, float]]:
 
 
 def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
-    """Slots in the leader's frame (leader at the origin heading along +x): a follower's
-    slot is at distance l and bearing phi (counter-clockwise) from its own leader's slot.
-    The follower's reference point, d ahead of its axle, is what sits on the slot."""
+    """Axle-centre slots in the leader's frame (leader at the origin heading along +x), with
+    every robot heading along +x as in steady straight motion: a follower's reference
+    point, d ahead of its axle, sits at distance l and bearing phi (counter-clockwise)
+    from its own leader's axle centre."""
     form = sc["formation"]
+    d = sc["gains"]["lphi_d_m"]
     followers = {f["id"]: f for f in form["followers"]}
     out = {form["leader"]: (0.0, 0.0)}
 
@@ -40,7 +42,7 @@ def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
             return out[rid]
         f = followers[rid]
         lx, ly = place(f["leader"])
-        out[rid] = (lx + f["l_m"] * math.cos(f["phi_rad"]), ly + f["l_m"] * math.sin(f["phi_rad"]))
+        out[rid] = (lx + f["l_m"] * math.cos(f["phi_rad"]) - d, ly + f["l_m"] * math.sin(f["phi_rad"]))
         return out[rid]
 
     for rid in followers:

@@ -20,9 +20,23 @@ def load_summary(run_dir):
         return json.load(fh)
 
 
+def _shared_run(tmp_path_factory, name, *extra):
+    out = str(tmp_path_factory.mktemp("runs") / name)
+    proc = zswarm("run", os.path.join(SCENARIOS, f"{name}.toml"), "--out", out, *extra)
+    return proc, out
+
+
 @pytest.fixture(scope="session")
 def paper_potential_run(tmp_path_factory):
     """One real run of the paper's first scenario, shared by every test that reads it."""
-    out = str(tmp_path_factory.mktemp("runs") / "paper_potential")
-    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out)
-    return proc, out
+    return _shared_run(tmp_path_factory, "paper_potential")
+
+
+@pytest.fixture(scope="session")
+def paper_lphi_only_run(tmp_path_factory):
+    return _shared_run(tmp_path_factory, "paper_lphi_only")
+
+
+@pytest.fixture(scope="session")
+def paper_leader_follower_run(tmp_path_factory):
+    return _shared_run(tmp_path_factory, "paper_leader_follower")

@@ -1,0 +1,197 @@
+"""Leader-follower l-phi control (paper eqs. 2-5, after Das et al. 2002) and the paper's
+combination with the potential function near obstacles (section 4.2). Pure maths.
+
+Geometry: the follower's reference point is d ahead of its axle centre,
+``p2 = (x2 + d cos th2, y2 + d sin th2)``; ``l = |p2 - p1|``, ``phi = wrap(atan2(p2 - p1) - th1)``
+(counter-clockwise from the leader's heading) and ``gamma = th1 + phi - th2``.
+
+The feedback-linearising law (eq. 5: ``l' = a1 (l_d - l)``, ``phi' = a2 (phi_d - phi)``) is
+solved without the division by cos(gamma) (DESIGN.md): with
+``A = a1 (l_d - l) + v1 cos phi`` and ``B = a2 l (phi_d - phi) - v1 sin phi + l omega1``,
+``v2 = A cos gamma - B sin gamma`` and ``omega2 = (A sin gamma + B cos gamma) / d``; the 2x2
+system has determinant d, so the only singularity is l -> 0 (phi undefined). There the
+bearing term is dropped (phi is taken as phi_d), which keeps the command finite.
+
+Our robots take accelerations: an inner loop ``alpha = k_v (v2 - v)``,
+``beta = k_omega (omega2 - omega)`` tracks (v2, omega2), clipped to the speed limits.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents import potential as pot
+from agents.control import HeadingMemory, law11, smoothstep, wrap
+from agents.laws import REGISTRY, Decision, Kin, Observation, Setup
+
+L_MIN_M = 1e-9
+
+
+def advance(k: Kin, h_s: float) -> Kin:
+    """A robot moved h_s seconds along its current arc (negative h goes back)."""
+    th = k.theta_rad + k.omega_radps * h_s
+    mid = k.theta_rad + 0.5 * k.omega_radps * h_s
+    return Kin(k.x_m + k.v_mps * h_s * math.cos(mid), k.y_m + k.v_mps * h_s * math.sin(mid),
+               th, k.v_mps, k.omega_radps, k.tick)
+
+
+def reference_point(k: Kin, d_m: float) -> tuple[float, float]:
+    return (k.x_m + d_m * math.cos(k.theta_rad), k.y_m + d_m * math.sin(k.theta_rad))
+
+
+def lphi_of(leader: Kin, follower: Kin, d_m: float) -> tuple[float, float, float]:
+    """(l, phi, gamma) of a follower with respect to its leader."""
+    px, py = reference_point(follower, d_m)
+    dx, dy = px - leader.x_m, py - leader.y_m
+    l = math.hypot(dx, dy)
+    phi = wrap(math.atan2(dy, dx) - leader.theta_rad) if l > L_MIN_M else 0.0
+    gamma = leader.theta_rad + phi - follower.theta_rad
+    return l, phi, gamma
+
+
+def lphi_rates(l, phi, gamma, v1, w1, v2, w2, d_m) -> tuple[float, float]:
+    """(l', phi') of eq. (2)."""
+    l_dot = v2 * math.cos(gamma) - v1 * math.cos(phi) + d_m * w2 * math.sin(gamma)
+    phi_dot = (v1 * math.sin(phi) - v2 * math.sin(gamma) + d_m * w2 * math.cos(gamma) - l * w1) / l
+    return l_dot, phi_dot
+
+
+def lphi_control(l, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float, float]:
+    """(v2, omega2) that make l' = a1 (l_d - l) and phi' = a2 (phi_d - phi) (eqs. 3-5)."""
+    if l < L_MIN_M:
+        phi = phi_d            # no bearing at l = 0: drop the phi error term
+    A = a1 * (l_d - l) + v1 * math.cos(phi)
+    B = a2 * l * wrap(phi_d - phi) - v1 * math.sin(phi) + l * w1
+    v2 = A * math.cos(gamma) - B * math.sin(gamma)
+    w2 = (A * math.sin(gamma) + B * math.cos(gamma)) / d_m
+    return v2, w2
+
+
+def inner_loop(v_des, w_des, v, w, gains, limits) -> tuple[float, float]:
+    """Accelerations that track (v_des, w_des), the targets clipped to the speed limits."""
+    v_des = max(-limits["max_speed_mps"], min(limits["max_speed_mps"], v_des))
+    w_des = max(-limits["max_omega_radps"], min(limits["max_omega_radps"], w_des))
+    return gains["lphi_inner_k_v"] * (v_des - v), gains["lphi_inner_k_omega"] * (w_des - w)
+
+
+@dataclass(frozen=True)
+class Slot:
+    leader: int
+    l_m: float
+    phi_rad: float
+
+
+def slot_of(setup: Setup) -> Slot | None:
+    for f in setup.scenario["formation"]["followers"]:
+        if f["id"] == setup.robot_id:
+            return Slot(f["leader"], f["l_m"], f["phi_rad"])
+    return None
+
+
+def _law11(obs, setup, memory, force, force_dot, mode, weight=1.0) -> Decision:
+    heading = memory.setdefault("heading", HeadingMemory())
+    out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
+                force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
+                memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
+    return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
+                    out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
+                    mode, weight)
+
+
+def _rate(field, obs: Observation, h_s: float):
+    """(F, F') of a force field of the robots' states, F' along their current motion."""
+    def at(h):
+        return field(advance(obs.own, h), {j: advance(k, h) for j, k in obs.neighbours.items()})
+    return at(0.0), (at(h_s) - at(-h_s)) / (2.0 * h_s)
+
+
+def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+    """The formation leader: law (11) on the target's pull and the obstacles' push."""
+    g = setup.gains
+
+    def field(own, _others):
+        return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
+                               gains=dict(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m)
+    force, force_dot = _rate(field, obs, obs.dt_s / 10.0)
+    return _law11(obs, setup, memory, force, force_dot, "leader")
+
+
+def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, float, dict]:
+    """(alpha, beta, info) of pure l-phi control toward the slot behind ``slot.leader``."""
+    g = setup.gains
+    lead = obs.neighbours.get(slot.leader)
+    if lead is None:                       # leader unknown (lost): brake
+        return -g["lphi_inner_k_v"] * obs.own.v_mps, -g["lphi_inner_k_omega"] * obs.own.omega_radps, {}
+    l, phi, gamma = lphi_of(lead, obs.own, g["lphi_d_m"])
+    v2, w2 = lphi_control(l, phi, gamma, lead.v_mps, lead.omega_radps, slot.l_m, slot.phi_rad,
+                          g["lphi_a1"], g["lphi_a2"], g["lphi_d_m"])
+    a, b = inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
+    return a, b, {"l": l, "phi": phi}
+
+
+def follower_potential_field(setup: Setup, slot: Slot):
+    """Force field for a follower near an obstacle: the formation potential toward its
+    slot (eq. 6-7 with d = 0, acting on the reference point), the obstacles' repulsion and
+    the bounded safety repulsion from every other robot inside the safety distance."""
+    g = setup.gains
+
+    def field(own: Kin, others: dict):
+        force = np.zeros(2)
+        lead = others.get(slot.leader)
+        if lead is not None:
+            sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
+            sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
+            force += pot.pair_force(reference_point(own, g["lphi_d_m"]), (sx, sy), 0.0, g["pair_k"])
+        for k in others.values():
+            force += pot.safety_force(own.xy, k.xy, g["safety_k"], g["safety_distance_m"])
+        for o in setup.obstacles:
+            force += pot.obstacle_force(own.xy, o["center_m"], o["radius_m"], setup.robot_radius_m,
+                                        g["obstacle_k"], g["obstacle_influence_m"])
+        return force
+    return field
+
+
+def blend_weight(obs: Observation, setup: Setup) -> float:
+    """Weight of the potential law in the combination: 0 outside every obstacle's influence
+    region and with no robot inside the safety distance; rising smoothly (smoothstep over
+    ``blend_ramp_m``) to ``blend_weight`` inside. Continuous in the robot's position, so the
+    command never jumps at the switch."""
+    g = setup.gains
+    ramp = g["blend_ramp_m"]
+    gap = pot.obstacle_gap(obs.own.xy, setup.obstacles, setup.robot_radius_m)
+    w_obs = smoothstep((g["obstacle_influence_m"] - gap) / ramp)
+    w_safe = 0.0
+    if g["safety_k"] > 0:
+        for k in obs.neighbours.values():
+            w_safe = max(w_safe, smoothstep((g["safety_distance_m"] - math.dist(obs.own.xy, k.xy)) / ramp))
+    return g["blend_weight"] * max(w_obs, w_safe)
+
+
+def lphi_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+    """Pure leader-follower l-phi (paper Figure 7): followers ignore obstacles."""
+    slot = slot_of(setup)
+    if slot is None:
+        return leader_law(obs, setup, memory)
+    a, b, info = follower_lphi(obs, setup, slot)
+    return Decision(a, b, mode="lphi", weight=0.0)
+
+
+def combined_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+    """The paper's combination (Figure 8): l-phi, blended with law (11) on the follower's
+    potential field inside an obstacle's influence region or near another robot."""
+    slot = slot_of(setup)
+    if slot is None:
+        return leader_law(obs, setup, memory)
+    a_l, b_l, _ = follower_lphi(obs, setup, slot)
+    w = blend_weight(obs, setup)
+    force, force_dot = _rate(follower_potential_field(setup, slot), obs, obs.dt_s / 10.0)
+    p = _law11(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
+    if w <= 0.0:
+        return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)
+    return Decision((1 - w) * a_l + w * p.alpha_mps2, (1 - w) * b_l + w * p.beta_radps2, p.force,
+                    p.phi_rad, p.phi_dot_radps, p.e_rad, p.active, "blend", w)
+
+
+REGISTRY.update({"lphi": lphi_law, "combined": combined_law})
