@@ -55,7 +55,10 @@ class Replay:
     def __init__(self, sc: dict, path: str, recording_id: str) -> None:
         self.sc = sc
         self.recording_id = recording_id
-        self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
+        # no time-based batching: chunk boundaries then depend only on the ticks, so equal
+        # runs give equal files (`rerun rrd compare`)
+        self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id,
+                                      batcher_config=rr.ChunkBatcherConfig.NEVER())
         self.rec.save(path, default_blueprint=blueprint())
         self.ids = [r["id"] for r in sc["robots"]]
         self.radius = sc["robot"]["radius_m"]
