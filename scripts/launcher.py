@@ -57,6 +57,17 @@ class Launch:
                                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                                 start_new_session=True, env=env)
 
+    def describe_exit(self, name: str, code: int) -> str:
+        when = f" at t = {self.last_status.t_s:.2f} s" if self.last_status else ""
+        log = os.path.relpath(self.logs[name], self.run_dir)
+        if code < 0:
+            try:
+                how = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"killed by signal {-code}"
+            return f"{name} process died ({how}){when}; see {log}"
+        return f"{name} exited with code {code}{when}: {self.last_line(name)}"
+
     def last_line(self, name: str) -> str:
         try:
             with open(self.logs[name], encoding="utf-8", errors="replace") as fh:
@@ -140,8 +151,7 @@ class Launch:
                     code = proc.poll()
                     if code is not None and name not in self.alive:
                         progress.clear()
-                        raise RuntimeError(f"{name} exited with code {code} before it was ready: "
-                                           f"{self.last_line(name)}")
+                        raise RuntimeError(self.describe_exit(name, code) + " (before it was ready)")
                 if time.monotonic() - t0 > ready_timeout:
                     missing = ", ".join(sorted(want - self.alive))
                     raise RuntimeError(f"{missing} did not become ready within {ready_timeout:g} s")
@@ -275,7 +285,7 @@ def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="") -> tupl
         for s, h in old.items():
             signal.signal(s, h)
     if world_code not in (None, 0, 130) and not failure:
-        failure = f"world exited with code {world_code}: {launch.last_line('world')}"
+        failure = launch.describe_exit("world", world_code)
     summary = launch.finish_summary(failure)
     if launch.interrupted:
         return EXIT_INTERRUPTED, summary
