@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
 from protocol import scenario as scn
+from protocol.faults import LinkStats, links_into
 from protocol.messages import Command, Pose, RobotState
 
 
@@ -25,6 +26,8 @@ class AgentCore:
         self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
         self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
+        self.links = links_into(sc, robot_id, self.watch)
+        self.stats = {j: LinkStats() for j in self.watch}
         for rid in self.watch:
             r = scn.start_of(sc, rid)
             self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
@@ -33,6 +36,32 @@ class AgentCore:
     def pose_of(state: RobotState, stamp_ns: int = 0) -> Pose:
         return Pose(state.robot_id, state.tick, state.t_s, state.x_m, state.y_m, state.theta_rad,
                     state.v_mps, state.omega_radps, stamp_ns)
+
+    def receive(self, pose: Pose) -> bool:
+        """A neighbour's pose as it arrives: the link-fault emulation decides whether it is
+        lost, when it becomes usable and what noise it carries. True if it was kept."""
+        link = self.links.get(pose.robot_id)
+        if link is None:
+            return False
+        st = self.stats[pose.robot_id]
+        st.sent += 1
+        seq = pose.tick
+        if link.duplicated(seq):
+            st.duplicated += 1
+        if link.faulty:
+            if link.lost(seq):
+                st.dropped += 1
+                return False
+            dx, dy, dth = link.noise(seq)
+            if dx or dy or dth:
+                pose = Pose(pose.robot_id, pose.tick, pose.t_s, pose.x_m + dx, pose.y_m + dy,
+                            pose.theta_rad + dth, pose.v_mps, pose.omega_radps, pose.stamp_ns)
+            usable = link.usable_from(seq)
+        else:
+            usable = seq + 1
+        st.delivered += 1
+        st.delay_ms_sum += (usable - seq - 1) * self.dt_s * 1000.0
+        return self.offer(pose, usable)
 
     def offer(self, pose: Pose, usable_from_tick: int | None = None) -> bool:
         """Store a neighbour's pose; it may be used from ``usable_from_tick`` on (default:
@@ -58,8 +87,10 @@ class AgentCore:
                     del box[t]
 
     def expected_tick(self, j: int, tick: int) -> int:
-        """The tick of the pose from j that must be in hand to decide ``tick``."""
-        return tick - 1
+        """The tick of the pose from j that must be in hand to decide ``tick``: tick - 1,
+        or on a faulty link the newest one the emulation lets through by then."""
+        link = self.links[j]
+        return link.expected_tick(tick) if link.faulty else tick - 1
 
     def missing(self, tick: int, live: set | None = None) -> list[int]:
         """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
@@ -75,7 +106,15 @@ class AgentCore:
                           Kin(state.x_m, state.y_m, state.theta_rad, state.v_mps,
                               state.omega_radps, state.tick), neighbours)
         d = self.law(obs, self.setup, self.memory)
+        order = [j for j in self.watch if j in neighbours]
+        st = [self.stats[j] for j in order]
+        links = dict(link_from=tuple(order),
+                     link_age_ms=tuple((state.tick - self.known[j].tick) * self.dt_s * 1000.0 for j in order),
+                     link_sent=tuple(s.sent for s in st), link_delivered=tuple(s.delivered for s in st),
+                     link_dropped=tuple(s.dropped for s in st),
+                     link_duplicated=tuple(s.duplicated for s in st),
+                     link_delay_ms_sum=tuple(s.delay_ms_sum for s in st))
         return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
                        float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
                        bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps),
-                       float(d.lyapunov_share))
+                       float(d.lyapunov_share), **links)

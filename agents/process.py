@@ -87,7 +87,7 @@ class AgentShell:
                 return None
             return msg
         if kind == "pose":
-            self.core.offer(item[1])
+            self.core.receive(item[1])
         elif kind == "bad":
             self.reject(item[1], item[2])
         elif kind == "world":

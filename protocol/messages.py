@@ -24,7 +24,11 @@ Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
     mode str (which law produced it: "potential", "lphi", "blend", ...),
     weight float (blend weight of the potential law, 0..1),
     phi_dot_radps float [rad/s] the desired heading's rate phi',
-    lyapunov_share float this robot's share of the Lyapunov candidate W of eq. (12).
+    lyapunov_share float this robot's share of the Lyapunov candidate W of eq. (12),
+    and per incoming link, in the order of link_from list[int] (the sending robots):
+    link_age_ms list[float] [ms] age of the pose used at this tick, and the cumulative
+    counters link_sent, link_delivered, link_dropped, link_duplicated list[int] and
+    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -93,6 +97,13 @@ class Command:
     weight: float = 0.0
     phi_dot_radps: float = 0.0
     lyapunov_share: float = 0.0
+    link_from: tuple = field(default=())
+    link_age_ms: tuple = field(default=())
+    link_sent: tuple = field(default=())
+    link_delivered: tuple = field(default=())
+    link_dropped: tuple = field(default=())
+    link_duplicated: tuple = field(default=())
+    link_delay_ms_sum: tuple = field(default=())
 
 
 @dataclass(frozen=True)
@@ -116,6 +127,7 @@ class Status:
     result: str = ""
 
 
+_FLOAT_TUPLES = ("link_age_ms", "link_delay_ms_sum")
 MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
 _SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
                       and f.default_factory is dataclasses.MISSING)
@@ -180,6 +192,11 @@ def _check(cls, name, typ, value):
         if type(value) is not str:
             raise ProtocolError(f"{cls.KIND}.{name}: expected a str, got {value!r:.40}")
         return value
+    if name in _FLOAT_TUPLES:
+        if not isinstance(value, (list, tuple)) or not all(
+                type(v) in (int, float) and math.isfinite(v) for v in value):
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of finite floats, got {value!r:.40}")
+        return tuple(float(v) for v in value)
     if typ in ("tuple", tuple):
         if not isinstance(value, (list, tuple)) or not all(type(v) is int for v in value):
             raise ProtocolError(f"{cls.KIND}.{name}: expected a list of ints, got {value!r:.40}")

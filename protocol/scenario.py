@@ -110,6 +110,41 @@ SCHEMA = {
         "lphi_l_tolerance_m": F("float", 0.1, positive),
         "lphi_phi_tolerance_rad": F("float", 0.1, positive),
     }),
+    "network": F("table", {}, sub={
+        **{k: spec for k, spec in (
+            ("delay_ms", F("float", 0.0, non_negative)),
+            ("jitter_ms", F("float", 0.0, non_negative)),
+            ("reorder", F("bool", False)),
+            ("loss", F("float", 0.0, unit_interval)),
+            ("ge_p", F("float", 0.0, unit_interval)),
+            ("ge_r", F("float", 1.0, unit_interval)),
+            ("ge_loss_good", F("float", 0.0, unit_interval)),
+            ("ge_loss_bad", F("float", 1.0, unit_interval)),
+            ("duplicate", F("float", 0.0, unit_interval)),
+            ("noise_position_m", F("float", 0.0, non_negative)),
+            ("noise_heading_rad", F("float", 0.0, non_negative)),
+        )},
+        "links": F("tables", [], sub={
+            "from": F("int", REQUIRED, positive),
+            "to": F("int", REQUIRED, positive),
+            "delay_ms": F("float", None, non_negative),
+            "jitter_ms": F("float", None, non_negative),
+            "reorder": F("bool", None),
+            "loss": F("float", None, unit_interval),
+            "ge_p": F("float", None, unit_interval),
+            "ge_r": F("float", None, unit_interval),
+            "ge_loss_good": F("float", None, unit_interval),
+            "ge_loss_bad": F("float", None, unit_interval),
+            "duplicate": F("float", None, unit_interval),
+            "noise_position_m": F("float", None, non_negative),
+            "noise_heading_rad": F("float", None, non_negative),
+        }),
+        "partitions": F("tables", [], sub={
+            "groups": F("any", REQUIRED),
+            "start_s": F("float", REQUIRED, non_negative),
+            "end_s": F("float", REQUIRED, non_negative),
+        }),
+    }),
     "params": F("any", {}),
     "runtime": F("table", {}, sub={
         "liveness_timeout_s": F("float", 10.0, positive),
@@ -169,6 +204,9 @@ def _value(value, spec, path):
     elif kind == "int":
         if type(value) is not int:
             raise ScenarioError(f"{path}: expected an integer, got {_show(value)}")
+    elif kind == "bool":
+        if type(value) is not bool:
+            raise ScenarioError(f"{path}: expected true or false, got {_show(value)}")
     elif kind in ("str", "enum"):
         if type(value) is not str:
             raise ScenarioError(f"{path}: expected a string, got {_show(value)}")
@@ -209,6 +247,19 @@ def _check_semantics(sc: dict) -> None:
             if math.dist(r["start_m"], other["start_m"]) <= 2 * radius:
                 raise ScenarioError(f"robots.{i}.start_m: robot {r['id']} starts overlapping "
                                     f"robot {other['id']}")
+    net = sc["network"]
+    for i, link in enumerate(net["links"]):
+        for key in ("from", "to"):
+            if link[key] not in seen:
+                raise ScenarioError(f"network.links.{i}.{key}: no robot has id {link[key]}")
+    for i, part in enumerate(net["partitions"]):
+        groups = part["groups"]
+        ok = (isinstance(groups, list) and len(groups) >= 2
+              and all(isinstance(g, list) and all(type(r) is int and r in seen for r in g) for g in groups))
+        if not ok:
+            raise ScenarioError(f"network.partitions.{i}.groups: expected two or more lists of robot ids")
+        if part["end_s"] <= part["start_s"]:
+            raise ScenarioError(f"network.partitions.{i}.end_s: expected > start_s ({part['start_s']})")
     form = sc["formation"]
     if form["shape"] == "offsets":
         for i, r in enumerate(sc["robots"]):

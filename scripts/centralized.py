@@ -18,7 +18,7 @@ def run(sc: dict, *, on_tick=None) -> tuple[WorldCore, float]:
         for p in poses:            # tick-k poses are usable from tick k+1 on
             for rid, agent in agents.items():
                 if rid != p.robot_id:
-                    agent.offer(p)
+                    agent.receive(p)
         commands = {s.robot_id: agents[s.robot_id].decide(s) for s in states}
         a, b, events = world.step(commands)
         if on_tick:

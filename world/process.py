@@ -42,6 +42,8 @@ class WorldShell:
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
+        self.link_ages: dict[str, list] = {}
+        self.link_counts: dict[str, tuple] = {}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -201,6 +203,7 @@ class WorldShell:
                 a, b, events = self.core.step(cmds)
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
                 diag.write_cmds(tick, self.core.ids, cmds)
+                self.note_links(cmds)
                 if self.replay:
                     self.replay.log_tick(tick, t_s, self.core, state_before, cmds)
                 for ev in events:
@@ -226,6 +229,30 @@ class WorldShell:
                                          self.core.distance_to_target_m(), status)))
         return status
 
+    def note_links(self, cmds: dict) -> None:
+        """Per-link pose age and counters, as each robot reports them for its incoming links."""
+        for rid, c in cmds.items():
+            for k, j in enumerate(c.link_from):
+                try:
+                    key = f"{j}->{rid}"
+                    self.link_ages.setdefault(key, []).append(c.link_age_ms[k])
+                    self.link_counts[key] = (c.link_sent[k], c.link_delivered[k], c.link_dropped[k],
+                                             c.link_duplicated[k], c.link_delay_ms_sum[k])
+                except IndexError:      # ragged diagnostics: keep what is consistent
+                    break
+
+    def links_summary(self) -> dict:
+        from protocol.faults import percentile
+        out = {}
+        for key in sorted(self.link_counts, key=lambda k: tuple(map(int, k.split("->")))):
+            sent, delivered, dropped, dup, delay_sum = self.link_counts[key]
+            ages = self.link_ages.get(key, [])
+            out[key] = {"sent": sent, "delivered": delivered, "dropped": dropped, "duplicated": dup,
+                        "drop_ratio": dropped / sent if sent else 0.0,
+                        "delay_ms_mean": delay_sum / delivered if delivered else 0.0,
+                        "age_ms_p50": percentile(ages, 50), "age_ms_p99": percentile(ages, 99)}
+        return out
+
     def record_core_event(self, ev: dict) -> None:
         if ev["kind"] == "collision":
             kind = ev["collision"]
@@ -245,7 +272,10 @@ class WorldShell:
         summary["lost_robots"] = list(self.lost.values())
         summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
                                           "exit_code": None}}
-        summary["links"] = {}
+        summary["links"] = self.links_summary()
+        sent = sum(v["sent"] for v in summary["links"].values())
+        summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
+                                 if sent else 0.0)
         summary["rejected_messages"] = dict(sorted(self.rejected.items()))
         summary["recording_id"] = self.replay.recording_id if self.replay else None
         summary["versions"] = versions()

@@ -10,7 +10,8 @@ Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 - ``/events`` text log: collisions, arrival, robot lost, rejected messages
 - ``/series/orientation_error/<id>`` e_i (only while |F_i| is above the dead band),
   ``/series/edge_error/<i>-<j>``, ``/series/speed/<id>``, ``/series/lyapunov`` (the sum of
-  the robots' shares of W, eq. 12)
+  the robots' shares of W, eq. 12), ``/series/link/<j>-><i>/age_ms`` and ``.../dropped``
+  (the age of the pose robot i used from robot j, and the cumulative drops on that link)
 
 Per-tick data is buffered and sent in columns every ``flush_every_ticks`` ticks, then the
 file is flushed: never on a wall-clock timer, so equal runs give equal files, and after a
@@ -43,6 +44,7 @@ def blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(origin="/series/edge_error", name="edge error (m)"),
                 rrb.TimeSeriesView(origin="/series/speed", name="speed (m/s)"),
                 rrb.TimeSeriesView(origin="/series/lyapunov", name="Lyapunov W"),
+                rrb.TimeSeriesView(origin="/series/link", name="links: pose age (ms), drops"),
                 rrb.TextLogView(origin="/events", name="events"),
             ),
             column_shares=[3, 2],
@@ -105,6 +107,10 @@ class Replay:
                 if cmd.active:
                     self._push(f"e/{rid}", tick, t_s, cmd.e_rad)
                 w_total += cmd.lyapunov_share
+                for n, j in enumerate(cmd.link_from[:len(cmd.link_age_ms)]):
+                    self._push(f"link/{j}->{rid}/age_ms", tick, t_s, cmd.link_age_ms[n])
+                    if n < len(cmd.link_dropped):
+                        self._push(f"link/{j}->{rid}/dropped", tick, t_s, float(cmd.link_dropped[n]))
             if tick % TRAIL_EVERY == 0:
                 self.trail[rid].append((x, y))
         if cmds:
@@ -163,6 +169,8 @@ class Replay:
         for i, j, _ in self.edges:
             self._cols(f"/series/edge_error/{i}-{j}", f"edge/{i}-{j}",
                        lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
+        for key in [k for k in self.buf if k.startswith("link/")]:
+            self._cols(f"/series/{key}", key, lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
         self._cols("/series/lyapunov", "lyapunov", lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
         self._cols("/map/edges", "edges", lambda vals: rr.LineStrips2D.columns(
             strips=[s for strips, _ in vals for s in strips],

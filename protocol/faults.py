@@ -1,0 +1,196 @@
+"""Link-fault emulation on the robot-to-robot pose broadcasts, applied where a pose is
+received, per directed link j -> i. No kernel netem here: faults are emulated in the
+application.
+
+Every decision is a pure function of (seed, link, sequence number) — the sequence number
+of a pose is the tick it was taken at — never of thread timing or wall time, so lockstep
+runs reproduce exactly. Faults (scenario table ``[network]``, per-link overrides in
+``[[network.links]]``):
+
+- ``delay_ms`` fixed delay and ``jitter_ms`` extra delay drawn uniformly from
+  [0, jitter_ms]; in lockstep both are in simulated time and rounded **up** to whole ticks:
+  a pose of tick k with D ticks of delay is usable from tick k + 1 + D. With
+  ``reorder = false`` (default) delivery stays FIFO (a pose is never usable before the one
+  sent before it); with ``reorder = true`` jitter may reorder.
+- ``loss``: independent (Bernoulli) loss.
+- Gilbert-Elliott burst loss when ``ge_p`` > 0: a good/bad Markov chain over the sequence
+  numbers (good -> bad with probability ``ge_p``, bad -> good with ``ge_r``), losing a pose
+  with ``ge_loss_good`` / ``ge_loss_bad``. Long-run loss rate
+  ``(r * loss_good + p * loss_bad) / (p + r)``; mean bad-burst length 1 / r.
+- ``duplicate``: probability that a pose arrives twice (the copy is counted and ignored:
+  a robot keeps the newest pose of each neighbour).
+- ``noise_position_m`` / ``noise_heading_rad``: Gaussian noise on the received pose.
+- ``[[network.partitions]] groups = [[...], [...]], start_s, end_s``: every link between
+  two different groups is cut for poses taken in [start_s, end_s).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+M64 = (1 << 64) - 1
+STREAM_LOSS, STREAM_GE, STREAM_DELAY, STREAM_DUP, STREAM_NOISE = range(1, 6)
+LINK_KEYS = ("delay_ms", "jitter_ms", "reorder", "loss", "ge_p", "ge_r", "ge_loss_good",
+             "ge_loss_bad", "duplicate", "noise_position_m", "noise_heading_rad")
+
+
+def _mix(x: int) -> int:
+    """splitmix64's finaliser: a bijective 64-bit mixer."""
+    x = (x + 0x9E3779B97F4A7C15) & M64
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & M64
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & M64
+    return x ^ (x >> 31)
+
+
+def uniform(seed: int, src: int, dst: int, seq: int, stream: int) -> float:
+    """A uniform number in [0, 1) that depends only on its arguments."""
+    h = _mix(seed & M64)
+    for v in (src, dst, seq, stream):
+        h = _mix(h ^ (v & M64))
+    return (h >> 11) * (1.0 / (1 << 53))
+
+
+def link_params(sc: dict, src: int, dst: int) -> dict:
+    """The fault settings of link src -> dst: the [network] defaults, then overrides."""
+    net = sc.get("network", {})
+    params = {k: net[k] for k in LINK_KEYS}
+    for link in net.get("links", []):
+        if link["from"] == src and link["to"] == dst:
+            params.update({k: v for k, v in link.items() if k in LINK_KEYS})
+    return params
+
+
+@dataclass
+class LinkStats:
+    sent: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    duplicated: int = 0
+    delay_ms_sum: float = 0.0
+
+
+@dataclass
+class Link:
+    """Fault decisions of one directed link src -> dst."""
+    seed: int
+    src: int
+    dst: int
+    params: dict
+    dt_s: float
+    partitions: list = field(default_factory=list)
+    _bad: list = field(default_factory=list)
+    _usable: list = field(default_factory=list)
+    _fifo_floor: int = 0
+
+    def _u(self, seq: int, stream: int) -> float:
+        return uniform(self.seed, self.src, self.dst, seq, stream)
+
+    @property
+    def faulty(self) -> bool:
+        p = self.params
+        return bool(p["delay_ms"] or p["jitter_ms"] or p["loss"] or p["ge_p"] or p["duplicate"]
+                    or p["noise_position_m"] or p["noise_heading_rad"] or self.partitions)
+
+    def bad_state(self, seq: int) -> bool:
+        """Gilbert-Elliott state for sequence number seq (the chain starts good at 0)."""
+        p, r = self.params["ge_p"], self.params["ge_r"]
+        while len(self._bad) <= seq:
+            t = len(self._bad)
+            prev = self._bad[-1] if self._bad else False
+            u = self._u(t, STREAM_GE)
+            self._bad.append((u >= r) if prev else (u < p))
+        return self._bad[seq]
+
+    def cut(self, seq: int) -> bool:
+        t_s = seq * self.dt_s
+        for part in self.partitions:
+            if part["start_s"] <= t_s < part["end_s"]:
+                side = {rid: g for g, members in enumerate(part["groups"]) for rid in members}
+                if self.src in side and self.dst in side and side[self.src] != side[self.dst]:
+                    return True
+        return False
+
+    def lost(self, seq: int) -> bool:
+        if seq < 0:
+            return False
+        if self.cut(seq):
+            return True
+        p = self.params
+        if p["loss"] and self._u(seq, STREAM_LOSS) < p["loss"]:
+            return True
+        if p["ge_p"] > 0:
+            rate = p["ge_loss_bad"] if self.bad_state(seq) else p["ge_loss_good"]
+            # a separate draw for the loss itself; rate 1 or 0 needs no draw
+            if rate >= 1.0 or (rate > 0 and self._u(seq, STREAM_LOSS + 16) < rate):
+                return True
+        return False
+
+    def delay_ms(self, seq: int) -> float:
+        p = self.params
+        return p["delay_ms"] + (p["jitter_ms"] * self._u(seq, STREAM_DELAY) if p["jitter_ms"] else 0.0)
+
+    def delay_ticks(self, seq: int) -> int:
+        """Emulated delay rounded up to whole ticks."""
+        ms = self.delay_ms(seq)
+        return 0 if ms <= 0 else int(math.ceil(ms / (self.dt_s * 1000.0) - 1e-9))
+
+    def usable_from(self, seq: int) -> int:
+        """The first tick at which the pose of tick seq may be used (when it is not lost).
+        FIFO: never before the last pose sent before it that was not lost."""
+        if seq < 0:
+            return 0
+        while len(self._usable) <= seq:          # filled in order: no recursion
+            t = len(self._usable)
+            own = t + 1 + self.delay_ticks(t)
+            if not self.params["reorder"]:
+                own = max(own, self._fifo_floor)
+                if not self.lost(t):
+                    self._fifo_floor = own
+            self._usable.append(own)
+        return self._usable[seq]
+
+    def duplicated(self, seq: int) -> bool:
+        return bool(self.params["duplicate"]) and self._u(seq, STREAM_DUP) < self.params["duplicate"]
+
+    def noise(self, seq: int) -> tuple[float, float, float]:
+        """Gaussian (dx, dy, dtheta) for the pose of tick seq (Box-Muller on seeded draws)."""
+        sp, sh = self.params["noise_position_m"], self.params["noise_heading_rad"]
+        if not (sp or sh):
+            return 0.0, 0.0, 0.0
+        out = []
+        for k in range(2):
+            u1 = max(self._u(seq, STREAM_NOISE + 8 * k), 1e-300)
+            u2 = self._u(seq, STREAM_NOISE + 8 * k + 4)
+            rad = math.sqrt(-2.0 * math.log(u1))
+            out += [rad * math.cos(2 * math.pi * u2), rad * math.sin(2 * math.pi * u2)]
+        return sp * out[0], sp * out[1], sh * out[2]
+
+    def expected_tick(self, tick: int, horizon: int = 100_000) -> int:
+        """The newest pose tick the receiver must hold to decide ``tick`` (lockstep): the
+        largest seq <= tick - 1 not lost and usable by ``tick``; -1 when there is none
+        (then the scenario start stands in)."""
+        seq = tick - 1
+        stop = max(-1, tick - 1 - horizon)
+        while seq > stop:
+            if not self.lost(seq) and self.usable_from(seq) <= tick:
+                return seq
+            seq -= 1
+        return -1
+
+
+def links_into(sc: dict, dst: int, sources) -> dict[int, Link]:
+    """The incoming links of robot dst from each source robot."""
+    net = sc.get("network", {})
+    return {src: Link(sc["seed"], src, dst, link_params(sc, src, dst), sc["dt_s"],
+                      net.get("partitions", [])) for src in sources}
+
+
+def percentile(values: list, q: float) -> float | None:
+    """The q-th percentile (0..100) by linear interpolation; None for no values."""
+    if not values:
+        return None
+    s = sorted(values)
+    pos = (len(s) - 1) * q / 100.0
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, len(s) - 1)
+    return s[lo] + (s[hi] - s[lo]) * (pos - lo)

@@ -1,0 +1,97 @@
+"""Link-fault emulation: pure functions of (seed, link, sequence number)."""
+import math
+
+import pytest
+
+from protocol.faults import LINK_KEYS, Link, percentile, uniform
+
+BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
+        "ge_loss_good": 0.0, "ge_loss_bad": 1.0, "duplicate": 0.0, "noise_position_m": 0.0,
+        "noise_heading_rad": 0.0}
+N = 20_000
+
+
+def link(seed=7, src=1, dst=2, dt_s=0.05, partitions=(), **kw):
+    assert set(kw) <= set(LINK_KEYS)
+    return Link(seed, src, dst, dict(BASE, **kw), dt_s, list(partitions))
+
+
+def test_draws_are_pure_functions_of_their_arguments():
+    assert uniform(1, 2, 3, 4, 5) == uniform(1, 2, 3, 4, 5)
+    assert len({uniform(1, 2, 3, k, 1) for k in range(1000)}) == 1000
+    assert uniform(1, 2, 3, 4, 1) != uniform(1, 3, 2, 4, 1)      # directed links differ
+
+
+@pytest.mark.parametrize("rate", [0.05, 0.2, 0.5])
+def test_bernoulli_loss_inside_binomial_interval(rate):
+    lost = sum(link(loss=rate).lost(k) for k in range(N))
+    sd = math.sqrt(N * rate * (1 - rate))
+    assert abs(lost - N * rate) < 3.9 * sd     # 99.99 % interval
+
+
+def test_gilbert_elliott_rate_and_burst_length():
+    p, r = 0.05, 0.25
+    l = link(ge_p=p, ge_r=r, ge_loss_good=0.0, ge_loss_bad=1.0)
+    losses = [l.lost(k) for k in range(N)]
+    assert sum(losses) / N == pytest.approx(p / (p + r), abs=0.03)
+    runs, cur = [], 0
+    for x in losses:
+        if x:
+            cur += 1
+        elif cur:
+            runs.append(cur)
+            cur = 0
+    assert sum(runs) / len(runs) == pytest.approx(1 / r, rel=0.12)
+    # with losses in the good state too: the mixture rate
+    l2 = link(ge_p=p, ge_r=r, ge_loss_good=0.02, ge_loss_bad=0.6)
+    expected = (r * 0.02 + p * 0.6) / (p + r)
+    assert sum(l2.lost(k) for k in range(N)) / N == pytest.approx(expected, abs=0.02)
+
+
+def test_partition_drops_exactly_its_links_and_ticks():
+    part = [{"groups": [[1], [2, 3]], "start_s": 1.0, "end_s": 2.0}]
+    cross = link(src=1, dst=2, partitions=part)
+    inside = link(src=2, dst=3, partitions=part)
+    dropped = [k for k in range(100) if cross.lost(k)]
+    assert dropped == list(range(20, 40))                  # t in [1.0, 2.0) at dt 0.05
+    assert not any(inside.lost(k) for k in range(100))
+    back = link(src=3, dst=1, partitions=part)
+    assert [k for k in range(100) if back.lost(k)] == list(range(20, 40))
+
+
+def test_delay_rounds_up_to_whole_ticks_and_fifo_never_reorders():
+    l = link(delay_ms=120.0)                               # 2.4 ticks -> 3
+    assert [l.usable_from(k) for k in range(4)] == [4, 5, 6, 7]
+    fifo = link(jitter_ms=300.0)
+    usable = [fifo.usable_from(k) for k in range(2000)]
+    assert all(b >= a for a, b in zip(usable, usable[1:]))
+    re = link(jitter_ms=300.0, reorder=True)
+    usable_re = [re.usable_from(k) for k in range(2000)]
+    inversions = sum(1 for a, b in zip(usable_re, usable_re[1:]) if b < a)
+    assert inversions > 100
+    assert usable_re == [link(jitter_ms=300.0, reorder=True).usable_from(k) for k in range(2000)]
+
+
+def test_duplicates_and_noise_are_seeded():
+    a, b, c = link(duplicate=0.1), link(duplicate=0.1), link(seed=8, duplicate=0.1)
+    dups = [a.duplicated(k) for k in range(N)]
+    assert dups == [b.duplicated(k) for k in range(N)] != [c.duplicated(k) for k in range(N)]
+    assert sum(dups) / N == pytest.approx(0.1, abs=0.01)
+    n = link(noise_position_m=0.1, noise_heading_rad=0.02)
+    xs = [n.noise(k)[0] for k in range(N)]
+    assert sum(xs) / N == pytest.approx(0.0, abs=0.005)
+    assert math.sqrt(sum(x * x for x in xs) / N) == pytest.approx(0.1, rel=0.03)
+
+
+def test_expected_tick_skips_lost_and_late_poses():
+    l = link(loss=0.3, delay_ms=100.0)                     # 2 ticks
+    for tick in range(5, 300):
+        e = l.expected_tick(tick)
+        assert e <= tick - 3 and not l.lost(e) and l.usable_from(e) <= tick
+        assert all(l.lost(s) or l.usable_from(s) > tick for s in range(e + 1, tick))
+
+
+def test_percentile():
+    assert percentile([], 50) is None
+    assert percentile([1.0, 2.0, 3.0, 4.0], 50) == 2.5
+    assert percentile(list(range(101)), 99) == 99

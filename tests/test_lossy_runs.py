@@ -1,0 +1,57 @@
+"""Lockstep determinism with link faults on, through real processes."""
+import os
+
+import pytest
+
+from protocol import scenario as scn
+from scripts import centralized
+from tests.conftest import SCENARIOS, load_summary, zswarm
+
+FAULTS = ["--set", "network.loss=0.2", "--set", "network.delay_ms=100",
+          "--set", "network.jitter_ms=60", "--set", "network.reorder=true",
+          "--set", "network.duplicate=0.05", "--set", "max_time_s=12", "--no-figures", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def lossy_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("lossy")
+    runs = {}
+    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
+        out = str(base / name)
+        proc = zswarm("run", os.path.join(SCENARIOS, "paper_leader_follower.toml"), "--out", out,
+                      "--seed", str(seed), *FAULTS)
+        assert proc.returncode == 0, proc.stderr
+        runs[name] = out
+    return runs
+
+
+def traj(out):
+    with open(os.path.join(out, "trajectory.csv"), "rb") as fh:
+        return fh.read()
+
+
+def test_same_seed_same_bytes_other_seed_differs(lossy_runs):
+    assert traj(lossy_runs["a"]) == traj(lossy_runs["b"])
+    assert traj(lossy_runs["a"]) != traj(lossy_runs["c"])
+
+
+def test_links_are_counted_in_the_summary(lossy_runs):
+    s = load_summary(lossy_runs["a"])
+    assert set(s["links"]) == {"1->2", "1->3", "2->1", "2->3", "3->1", "3->2"}
+    for key, link in s["links"].items():
+        assert link["sent"] == link["delivered"] + link["dropped"]
+        assert link["sent"] >= s["ticks"] - 1
+        assert 0.1 < link["dropped"] / link["sent"] < 0.3
+        assert link["duplicated"] > 0
+        assert 100.0 <= link["delay_ms_mean"] <= 200.0       # 100 ms + up to 60 ms, rounded up
+        assert link["age_ms_p50"] >= 150.0 and link["age_ms_p99"] >= link["age_ms_p50"]
+    assert 0.1 < s["drop_ratio"] < 0.3
+
+
+def test_lossy_distributed_run_equals_in_process_reference(lossy_runs):
+    out = lossy_runs["a"]
+    sc = scn.load(os.path.join(out, "scenario.toml"))
+    world, _ = centralized.run(sc)
+    s = load_summary(out)
+    assert world.final_states() == s["final_states"]
+    assert world.tick == s["ticks"]
