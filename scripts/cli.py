@@ -41,6 +41,10 @@ def build_parser() -> Parser:
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     check.add_argument("--seed", type=int)
+    sw = sub.add_parser("sweep", help="run a grid of overrides x seeds; results table and plots")
+    sw.add_argument("sweep_file")
+    sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
+    sw.add_argument("--parallel", type=int, help="runs at once (default from the sweep file)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
@@ -64,6 +68,12 @@ def main(argv=None) -> int:
             sc = scn.load(args.scenario, args.overrides, args.seed)
             print(scn.dumps(sc), end="")
             return 0
+        if args.cmd == "sweep":
+            from scripts import sweep
+            try:
+                return sweep.main(args.sweep_file, args.out, args.parallel)
+            except sweep.SweepError as exc:
+                raise UsageError(str(exc)) from None
         if args.cmd == "report":
             from scripts import report
             return report.main(args.run_dir)

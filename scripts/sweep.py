@@ -1,0 +1,274 @@
+"""`zswarm sweep SWEEP.toml --out DIR`: a grid of overrides x seeds over a base scenario.
+
+The sweep file::
+
+    base = "paper_leader_follower.toml"     # relative to the sweep file
+    seeds = [1, 2, 3]                       # or a count: seeds = 3 (1..3)
+    parallel = 2                            # runs at once (default: fits 2 cores)
+    set = ["max_time_s=90"]                 # overrides applied to every run
+    [grid]
+    "network.loss" = [0.0, 0.1, 0.2, 0.4]
+    "network.delay_ms" = [0, 50, 200]
+
+Writes DIR/runs/<cell>-seed<k>/ (each a normal run directory), DIR/results.csv (one row
+per run), DIR/aggregate.csv (per cell: mean and 95 % confidence interval) and
+DIR/plots/<metric>.png. Re-running the same command skips runs already complete; a run
+that fails is recorded as failed with its reason and the sweep goes on.
+"""
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from concurrent.futures import ThreadPoolExecutor, as_completed
+
+from protocol import scenario as scn
+
+METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
+           "formation_error_final_m", "formation_error_rms_m", "drop_ratio", "wall_time_s")
+SWEEP_KEYS = {"base", "seeds", "parallel", "set", "grid", "name", "description"}
+T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+       9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
+
+
+class SweepError(ValueError):
+    pass
+
+
+def load_sweep(path: str) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except FileNotFoundError:
+        raise SweepError(f"sweep file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+    for key in raw:
+        if key not in SWEEP_KEYS:
+            raise SweepError(f"unknown key '{key}' in sweep file (known: {', '.join(sorted(SWEEP_KEYS))})")
+    if "base" not in raw or not isinstance(raw["base"], str):
+        raise SweepError("missing required key 'base' (the scenario file, relative to the sweep file)")
+    base = os.path.join(os.path.dirname(os.path.abspath(path)), raw["base"])
+    seeds = raw.get("seeds", [1])
+    if type(seeds) is int and seeds > 0:
+        seeds = list(range(1, seeds + 1))
+    if not (isinstance(seeds, list) and seeds and all(type(s) is int for s in seeds)):
+        raise SweepError(f"seeds: expected a positive count or a list of ints, got {seeds!r}")
+    grid = raw.get("grid", {})
+    if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
+        raise SweepError("grid: expected a table of key = [values, ...]")
+    fixed = raw.get("set", [])
+    if not (isinstance(fixed, list) and all(isinstance(s, str) for s in fixed)):
+        raise SweepError("set: expected a list of \"KEY=VALUE\" strings")
+    parallel = raw.get("parallel", max(1, (os.cpu_count() or 2)))
+    if type(parallel) is not int or parallel < 1:
+        raise SweepError(f"parallel: expected an int >= 1, got {parallel!r}")
+    # every cell must give a valid scenario: check them all before anything runs
+    for values in itertools.product(*grid.values()):
+        overrides = fixed + [f"{k}={_toml(v)}" for k, v in zip(grid, values)]
+        scn.load(base, overrides)
+    return {"base": base, "seeds": seeds, "grid": grid, "set": fixed, "parallel": parallel}
+
+
+def _toml(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(v)
+
+
+def _cell_name(keys, values) -> str:
+    return "_".join(f"{k.split('.')[-1]}={v}" for k, v in zip(keys, values)) or "base"
+
+
+def plan(sw: dict) -> list[dict]:
+    keys = list(sw["grid"])
+    out = []
+    for values in itertools.product(*sw["grid"].values()):
+        for seed in sw["seeds"]:
+            out.append({"cell": dict(zip(keys, values)), "seed": seed,
+                        "name": f"{_cell_name(keys, values)}-seed{seed}",
+                        "overrides": sw["set"] + [f"{k}={_toml(v)}" for k, v in zip(keys, values)]})
+    return out
+
+
+def _done(run_dir: str):
+    try:
+        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
+            s = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return s if s.get("status") in ("arrived", "timeout", "failed") else None
+
+
+def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
+    run_dir = os.path.join(runs_dir, job["name"])
+    cmd = [sys.executable, "-m", "scripts.cli", "run", sw["base"], "--out", run_dir, "--overwrite",
+           "--seed", str(job["seed"]), "--no-figures", "--quiet"]
+    for o in job["overrides"]:
+        cmd += ["--set", o]
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.run(cmd, cwd=here, capture_output=True, text=True)
+    s = _done(run_dir)
+    if s is None:
+        reason = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+        s = {"status": "failed", "reason": reason}
+        os.makedirs(run_dir, exist_ok=True)
+        from world.record import write_json_atomic
+        write_json_atomic(os.path.join(run_dir, "summary.json"), s)
+    return s
+
+
+def row_of(job: dict, s: dict) -> dict:
+    row = dict(job["cell"])
+    row["seed"] = job["seed"]
+    row["status"] = s.get("status")
+    for m in METRICS:
+        v = s.get(m)
+        row[m] = len(v) if m == "collisions" and isinstance(v, list) else v
+    row["reason"] = s.get("reason", "")
+    return row
+
+
+def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
+    cells: dict[tuple, list] = {}
+    for r in rows:
+        cells.setdefault(tuple(r[k] for k in keys), []).append(r)
+    out = []
+    for cell, rs in cells.items():
+        ok = [r for r in rs if r["status"] != "failed"]
+        agg = dict(zip(keys, cell))
+        agg["runs"], agg["failed"] = len(rs), len(rs) - len(ok)
+        for m in METRICS:
+            vals = [float(r[m]) for r in ok if r[m] is not None and r[m] != ""]
+            mean, half = mean_ci(vals)
+            agg[f"{m}_mean"], agg[f"{m}_ci95"] = mean, half
+        out.append(agg)
+    return out
+
+
+def mean_ci(vals: list[float]) -> tuple[float | None, float | None]:
+    """Mean and half-width of a 95 % Student-t confidence interval."""
+    n = len(vals)
+    if n == 0:
+        return None, None
+    mean = sum(vals) / n
+    if n == 1:
+        return mean, None
+    sd = math.sqrt(sum((v - mean) ** 2 for v in vals) / (n - 1))
+    df = n - 1
+    t = T95.get(df) or T95[max(k for k in T95 if k <= df)] if df <= 30 else 1.96
+    return mean, t * sd / math.sqrt(n)
+
+
+def write_csv(path: str, rows: list[dict]) -> None:
+    from world.record import write_atomic
+    import io
+    if not rows:
+        write_atomic(path, "")
+        return
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    write_atomic(path, buf.getvalue())
+
+
+def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    os.makedirs(os.path.join(out_dir, "plots"), exist_ok=True)
+    paths = []
+    x_key = keys[0] if keys else None
+    line_key = keys[1] if len(keys) > 1 else None
+    for m in METRICS:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        groups: dict = {}
+        for a in agg:
+            groups.setdefault(a.get(line_key) if line_key else None, []).append(a)
+        for g, items in sorted(groups.items(), key=lambda kv: (kv[0] is None, kv[0])):
+            items = sorted(items, key=lambda a: a[x_key] if x_key else 0)
+            xs = [a[x_key] if x_key else 0 for a in items]
+            ys = [a[f"{m}_mean"] if a[f"{m}_mean"] is not None else float("nan") for a in items]
+            es = [a[f"{m}_ci95"] or 0.0 for a in items]
+            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3,
+                        label=f"{line_key.split('.')[-1]} = {g}" if line_key else None)
+        ax.set_xlabel(x_key or "")
+        ax.set_ylabel(m)
+        ax.set_title(f"{m} (mean, 95 % CI)")
+        ax.grid(True, alpha=0.3)
+        if line_key:
+            ax.legend()
+        fig.tight_layout()
+        path = os.path.join(out_dir, "plots", f"{m}.png")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def main(sweep_path: str, out_dir: str, parallel: int | None = None) -> int:
+    from tqdm import tqdm
+    sw = load_sweep(sweep_path)
+    out_dir = os.path.abspath(out_dir)
+    runs_dir = os.path.join(out_dir, "runs")
+    os.makedirs(runs_dir, exist_ok=True)
+    jobs = plan(sw)
+    done = {j["name"]: _done(os.path.join(runs_dir, j["name"])) for j in jobs}
+    todo = [j for j in jobs if done[j["name"]] is None]
+    for j in todo:                          # a half-written run from an interrupted sweep
+        shutil.rmtree(os.path.join(runs_dir, j["name"]), ignore_errors=True)
+    print(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run",
+          file=sys.stderr)
+    results = {n: s for n, s in done.items() if s is not None}
+    workers = parallel or sw["parallel"]
+    failed = 0
+    with ThreadPoolExecutor(max_workers=workers) as pool, \
+            tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not todo) as bar:
+        futures = {pool.submit(run_one, sw, j, runs_dir): j for j in todo}
+        try:
+            for fut in as_completed(futures):
+                j = futures[fut]
+                results[j["name"]] = s = fut.result()
+                if s.get("status") == "failed":
+                    failed += 1
+                    tqdm.write(f"run {j['name']} failed: {s.get('reason')}", file=sys.stderr)
+                bar.update(1)
+        except KeyboardInterrupt:
+            for f in futures:
+                f.cancel()
+            print("sweep: interrupted; run the same command again to resume", file=sys.stderr)
+            return 130
+    rows = [row_of(j, results[j["name"]]) for j in jobs]
+    write_csv(os.path.join(out_dir, "results.csv"), rows)
+    keys = list(sw["grid"])
+    agg = aggregate(rows, keys)
+    write_csv(os.path.join(out_dir, "aggregate.csv"), agg)
+    plot(out_dir, agg, keys)
+    print_table(agg, keys)
+    print(f"files: {out_dir} (results.csv, aggregate.csv, plots/)")
+    return 0
+
+
+def print_table(agg: list[dict], keys: list[str]) -> None:
+    cols = [*keys, "runs", "arrived", "collisions", "min clearance m", "form. err final m",
+            "form. err rms m", "drop ratio"]
+    print(" | ".join(cols))
+    print(" | ".join("---" for _ in cols))
+    for a in agg:
+        def f(m, digits=3):
+            v, e = a[f"{m}_mean"], a[f"{m}_ci95"]
+            if v is None:
+                return "-"
+            return f"{v:.{digits}f}" + (f" ± {e:.{digits}f}" if e else "")
+        print(" | ".join([*(str(a[k]) for k in keys), str(a["runs"]), f("arrived", 2),
+                          f("collisions", 2), f("min_obstacle_clearance_m"),
+                          f("formation_error_final_m"), f("formation_error_rms_m"), f("drop_ratio")]))

@@ -1,0 +1,48 @@
+"""A small sweep end to end through the CLI, then again to show it resumes."""
+import csv
+import os
+
+from tests.conftest import SCENARIOS, zswarm
+
+
+def write_sweep(tmp_path, grid_loss="[0.0, 0.3]"):
+    path = tmp_path / "small.toml"
+    base = os.path.join(SCENARIOS, "paper_leader_follower.toml")
+    path.write_text(f'base = "{base}"\nseeds = [1, 2]\nparallel = 2\nset = ["max_time_s=4"]\n'
+                    f'[grid]\n"network.loss" = {grid_loss}\n"network.delay_ms" = [0, 100]\n')
+    return str(path)
+
+
+def test_small_sweep_runs_then_resumes(tmp_path):
+    sweep, out = write_sweep(tmp_path), str(tmp_path / "sweep")
+    first = zswarm("sweep", sweep, "--out", out)
+    assert first.returncode == 0, first.stderr
+    assert "8 to run" in first.stderr
+    with open(os.path.join(out, "results.csv")) as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 8
+    assert {(r["network.loss"], r["network.delay_ms"], r["seed"]) for r in rows} == {
+        (l, d, s) for l in ("0.0", "0.3") for d in ("0", "100") for s in ("1", "2")}
+    assert all(r["status"] == "timeout" for r in rows)      # 4 s is too short to arrive
+    lossy = [float(r["drop_ratio"]) for r in rows if r["network.loss"] == "0.3"]
+    assert all(0.1 < x < 0.5 for x in lossy)
+    assert all(float(r["drop_ratio"]) == 0.0 for r in rows if r["network.loss"] == "0.0")
+    with open(os.path.join(out, "aggregate.csv")) as fh:
+        agg = list(csv.DictReader(fh))
+    assert len(agg) == 4 and all(a["runs"] == "2" for a in agg)
+    assert os.path.getsize(os.path.join(out, "plots", "formation_error_final_m.png")) > 5000
+    mtimes = {d: os.path.getmtime(os.path.join(out, "runs", d, "summary.json"))
+              for d in os.listdir(os.path.join(out, "runs"))}
+    again = zswarm("sweep", sweep, "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert "8 already done, 0 to run" in again.stderr
+    assert mtimes == {d: os.path.getmtime(os.path.join(out, "runs", d, "summary.json"))
+                      for d in os.listdir(os.path.join(out, "runs"))}
+
+
+def test_sweep_with_a_bad_cell_is_refused_before_running(tmp_path):
+    sweep = write_sweep(tmp_path, grid_loss="[0.0, 1.5]")
+    proc = zswarm("sweep", sweep, "--out", str(tmp_path / "bad"))
+    assert proc.returncode == 2
+    assert "network.loss: expected a value in [0, 1]" in proc.stderr
+    assert not (tmp_path / "bad").exists()
