@@ -6,6 +6,10 @@ Lockstep rule (DESIGN.md): at tick k a robot uses its own state of tick k and it
 neighbours' poses of tick k-1 at the latest; it waits for exactly those (from every
 neighbour still alive), never for "whatever arrived". Poses are dead-reckoned to tick k.
 At tick 0 the neighbours' scenario starts stand in for the poses of tick -1.
+
+Realtime clock: a robot decides as soon as its state arrives, with whatever poses are
+usable by then; an emulated delay is then in wall milliseconds from the pose's arrival
+(FIFO unless ``reorder``), and pose age is measured from the publisher's stamp.
 """
 from __future__ import annotations
 
@@ -23,6 +27,10 @@ class AgentCore:
         self.setup = Setup.from_scenario(sc, robot_id)
         self.law = resolve(sc["formation"]["law"])
         self.memory: dict = {}
+        self.realtime = sc["clock"] == "realtime"
+        self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
+        self._rt_floor: dict[int, int] = {}
+        self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
         self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
         self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
@@ -32,12 +40,20 @@ class AgentCore:
             r = scn.start_of(sc, rid)
             self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
 
+    def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
+        """Age of the pose held from j: simulated time in lockstep; in realtime wall time
+        from the publisher's stamp (exact on one host; across hosts it includes the
+        clocks' offset). The scenario stand-in counts from tick -1."""
+        if self.realtime and self.stamp_ns.get(j):
+            return max(0.0, (now_ns - self.stamp_ns[j]) / 1e6)
+        return (state.tick - self.known[j].tick) * self.dt_s * 1000.0
+
     @staticmethod
     def pose_of(state: RobotState, stamp_ns: int = 0) -> Pose:
         return Pose(state.robot_id, state.tick, state.t_s, state.x_m, state.y_m, state.theta_rad,
                     state.v_mps, state.omega_radps, stamp_ns)
 
-    def receive(self, pose: Pose) -> bool:
+    def receive(self, pose: Pose, now_ns: int = 0) -> bool:
         """A neighbour's pose as it arrives: the link-fault emulation decides whether it is
         lost, when it becomes usable and what noise it carries. True if it was kept."""
         link = self.links.get(pose.robot_id)
@@ -56,16 +72,26 @@ class AgentCore:
             if dx or dy or dth:
                 pose = Pose(pose.robot_id, pose.tick, pose.t_s, pose.x_m + dx, pose.y_m + dy,
                             pose.theta_rad + dth, pose.v_mps, pose.omega_radps, pose.stamp_ns)
-            usable = link.usable_from(seq)
+        if self.realtime:
+            delay_ms = link.delay_ms(seq) if link.faulty else 0.0
+            usable = now_ns + int(delay_ms * 1e6)
+            if not link.params["reorder"]:
+                usable = max(usable, self._rt_floor.get(pose.robot_id, 0))
+                self._rt_floor[pose.robot_id] = usable
+            st.delay_ms_sum += (usable - now_ns) / 1e6
         else:
-            usable = seq + 1
+            usable = link.usable_from(seq) if link.faulty else seq + 1
+            st.delay_ms_sum += (usable - seq - 1) * self.dt_s * 1000.0
         st.delivered += 1
-        st.delay_ms_sum += (usable - seq - 1) * self.dt_s * 1000.0
+        if self.realtime and pose.stamp_ns and self.offer(pose, usable):
+            self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
+            return True
         return self.offer(pose, usable)
 
     def offer(self, pose: Pose, usable_from_tick: int | None = None) -> bool:
         """Store a neighbour's pose; it may be used from ``usable_from_tick`` on (default:
-        the tick after it was taken). False if it is from no neighbour or already stale."""
+        the tick after it was taken; in realtime a wall time in ns). False if it is from no
+        neighbour or already stale."""
         if pose.robot_id not in self.known or pose.tick <= self.known[pose.robot_id].tick:
             return False
         usable = pose.tick + 1 if usable_from_tick is None else usable_from_tick
@@ -73,16 +99,18 @@ class AgentCore:
         if len(box) >= 64:                  # bounded: keep the newest poses
             del box[min(box)]
         box[pose.tick] = (usable, Kin(pose.x_m, pose.y_m, pose.theta_rad, pose.v_mps,
-                                      pose.omega_radps, pose.tick))
+                                      pose.omega_radps, pose.tick), pose.stamp_ns)
         return True
 
-    def _promote(self, tick: int) -> None:
+    def _promote(self, bound: int) -> None:
+        """Make usable every stored pose whose usable time (tick, or ns in realtime) has come."""
         for j, box in self.inbox.items():
-            ready = [t for t, (usable, _) in box.items() if usable <= tick]
+            ready = [t for t, entry in box.items() if entry[0] <= bound]
             if ready:
                 best = max(ready)
                 if best > self.known[j].tick:
                     self.known[j] = box[best][1]
+                    self.stamp_ns[j] = box[best][2]
                 for t in [t for t in box if t <= best]:
                     del box[t]
 
@@ -93,13 +121,16 @@ class AgentCore:
         return link.expected_tick(tick) if link.faulty else tick - 1
 
     def missing(self, tick: int, live: set | None = None) -> list[int]:
-        """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
+        """Neighbours (alive) whose expected pose for ``tick`` has not come yet (in
+        realtime, none: a robot never waits)."""
+        if self.realtime:
+            return []
         self._promote(tick)
         return [j for j in self.watch if (live is None or j in live)
                 and self.known[j].tick < self.expected_tick(j, tick)]
 
-    def decide(self, state: RobotState, live: set | None = None) -> Command:
-        self._promote(state.tick)
+    def decide(self, state: RobotState, live: set | None = None, now_ns: int = 0) -> Command:
+        self._promote(now_ns if self.realtime else state.tick)
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
                       for j, k in self.known.items() if live is None or j in live}
         obs = Observation(self.robot_id, state.tick, state.t_s, self.dt_s,
@@ -109,7 +140,8 @@ class AgentCore:
         order = [j for j in self.watch if j in neighbours]
         st = [self.stats[j] for j in order]
         links = dict(link_from=tuple(order),
-                     link_age_ms=tuple((state.tick - self.known[j].tick) * self.dt_s * 1000.0 for j in order),
+                     link_age_ms=tuple(self.age_ms(j, state, now_ns) for j in order),
+                     link_transit_ms=tuple(self.transit_ms.get(j, 0.0) for j in order),
                      link_sent=tuple(s.sent for s in st), link_delivered=tuple(s.delivered for s in st),
                      link_dropped=tuple(s.dropped for s in st),
                      link_duplicated=tuple(s.duplicated for s in st),

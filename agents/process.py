@@ -65,7 +65,7 @@ class AgentShell:
         except (ProtocolError, KeyError_) as exc:
             self.inbox.put(("bad", key, str(exc)))
             return
-        self.inbox.put(("pose", msg))
+        self.inbox.put(("pose", msg, time.time_ns()))
 
     def on_alive(self, sample) -> None:
         key = str(sample.key_expr)
@@ -87,7 +87,7 @@ class AgentShell:
                 return None
             return msg
         if kind == "pose":
-            self.core.receive(item[1])
+            self.core.receive(item[1], item[2])
         elif kind == "bad":
             self.reject(item[1], item[2])
         elif kind == "world":
@@ -130,6 +130,9 @@ class AgentShell:
             if state is None:
                 continue
             pending = state
+            if self.core.realtime:
+                self.decide_now(session, pending, pub_pose, pub_cmd)
+                continue
             pub_pose.put(encode(AgentCore.pose_of(pending)))
             while self.core.missing(pending.tick, self.live):
                 item = self.next_item(0.05)
@@ -141,6 +144,25 @@ class AgentShell:
             cmd = self.core.decide(pending, self.live)
             pub_cmd.put(encode(cmd))
             self.last_tick = pending.tick
+
+
+    def decide_now(self, session, state: RobotState, pub_pose, pub_cmd) -> None:
+        """Realtime: take in what has arrived (the newest state wins), stamp and broadcast
+        the pose with the session's timestamp, and answer at once."""
+        while True:
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                break
+            newer = self.handle(item)
+            if newer is not None and newer.tick > state.tick:
+                state = newer
+        ts = session.new_timestamp()
+        stamp_ns = int(ts.get_time().timestamp() * 1e9)
+        pub_pose.put(encode(AgentCore.pose_of(state, stamp_ns)), timestamp=ts)
+        cmd = self.core.decide(state, self.live, time.time_ns())
+        pub_cmd.put(encode(cmd))
+        self.last_tick = state.tick
 
 
 def main(argv=None) -> int:

@@ -28,7 +28,9 @@ Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
     and per incoming link, in the order of link_from list[int] (the sending robots):
     link_age_ms list[float] [ms] age of the pose used at this tick, and the cumulative
     counters link_sent, link_delivered, link_dropped, link_duplicated list[int] and
-    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses).
+    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses);
+    link_transit_ms list[float] [ms] (realtime: arrival time minus the publisher's stamp
+    of the newest pose received, the transport's own latency; 0 in lockstep).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -104,6 +106,7 @@ class Command:
     link_dropped: tuple = field(default=())
     link_duplicated: tuple = field(default=())
     link_delay_ms_sum: tuple = field(default=())
+    link_transit_ms: tuple = field(default=())
 
 
 @dataclass(frozen=True)
@@ -127,7 +130,7 @@ class Status:
     result: str = ""
 
 
-_FLOAT_TUPLES = ("link_age_ms", "link_delay_ms_sum")
+_FLOAT_TUPLES = ("link_age_ms", "link_delay_ms_sum", "link_transit_ms")
 MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
 _SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
                       and f.default_factory is dataclasses.MISSING)

@@ -42,8 +42,14 @@ class WorldShell:
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
+        self.realtime = sc["clock"] == "realtime"
+        self.late: dict[int, int] = {}       # realtime: {ticks late: commands}
+        self.on_time = 0
+        self.missed = 0                      # realtime: ticks a robot had no new command for
+        self.overruns = 0
         self.link_ages: dict[str, list] = {}
         self.link_counts: dict[str, tuple] = {}
+        self.link_transit: dict[str, list] = {}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -98,6 +104,14 @@ class WorldShell:
                 self.reject(key, f"no robot {rid} in this run")
             elif rid in self.lost:
                 self.reject(key, f"command from lost robot {rid}")
+            elif self.realtime and cmds is not None and 0 <= msg.tick <= self.core.tick:
+                held = cmds.get(rid)
+                if held is None or msg.tick > held.tick:
+                    cmds[rid] = msg
+                    if msg.tick < self.core.tick:
+                        self.late[self.core.tick - msg.tick] = self.late.get(self.core.tick - msg.tick, 0) + 1
+                    else:
+                        self.on_time += 1
             elif cmds is None or msg.tick != self.core.tick:
                 self.reject(key, f"command for tick {msg.tick} at tick {self.core.tick}")
             elif rid in cmds:
@@ -181,23 +195,19 @@ class WorldShell:
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
             liveness_s = self.sc["runtime"]["liveness_timeout_s"]
             every = self.sc["runtime"]["status_every_ticks"]
+            held: dict[int, Command] = {}
+            self.t0 = time.monotonic()
             while not self.core.finished:
                 self.check_stop()
                 if not self.core.live:
                     raise RuntimeError("every robot was lost")
                 for st in self.core.states():
                     pubs[st.robot_id].put(encode(st))
-                cmds: dict[int, Command] = {}
-                last_progress = time.monotonic()
-                while not self.core.live <= set(cmds):
-                    self.check_stop()
-                    before = len(cmds)
-                    self.pump(cmds, 0.05)
-                    if len(cmds) > before:
-                        last_progress = time.monotonic()
-                    elif time.monotonic() - last_progress > liveness_s:
-                        for rid in sorted(self.core.live - set(cmds)):
-                            self.mark_lost(rid, f"no command for {liveness_s:g} s")
+                if self.realtime:
+                    cmds = self.realtime_tick(held)
+                    held = cmds
+                else:
+                    cmds = self.lockstep_tick(liveness_s)
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
                 a, b, events = self.core.step(cmds)
@@ -229,6 +239,42 @@ class WorldShell:
                                          self.core.distance_to_target_m(), status)))
         return status
 
+    def lockstep_tick(self, liveness_s: float) -> dict:
+        """Every live robot's command for this tick: no wall-clock deadline replaces one; a
+        robot silent for the liveness timeout is lost."""
+        cmds: dict[int, Command] = {}
+        last_progress = time.monotonic()
+        while not self.core.live <= set(cmds):
+            self.check_stop()
+            before = len(cmds)
+            self.pump(cmds, 0.05)
+            if len(cmds) > before:
+                last_progress = time.monotonic()
+            elif time.monotonic() - last_progress > liveness_s:
+                for rid in sorted(self.core.live - set(cmds)):
+                    self.mark_lost(rid, f"no command for {liveness_s:g} s")
+        return cmds
+
+    def realtime_tick(self, held: dict) -> dict:
+        """Realtime: collect commands until this tick's wall deadline; each robot's newest
+        command (of this tick, or late from an earlier one) is applied; a robot with none
+        new holds its last one."""
+        deadline = self.t0 + (self.core.tick + 1) * self.core.dt_s
+        cmds = dict(held)
+        fresh_before = {rid: c.tick for rid, c in cmds.items()}
+        while True:
+            self.check_stop()
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            self.pump(cmds, min(left, 0.05))
+        if time.monotonic() - deadline > self.core.dt_s:
+            self.overruns += 1
+        for rid in self.core.live:
+            if rid not in cmds or cmds[rid].tick == fresh_before.get(rid):
+                self.missed += 1
+        return cmds
+
     def note_links(self, cmds: dict) -> None:
         """Per-link pose age and counters, as each robot reports them for its incoming links."""
         for rid, c in cmds.items():
@@ -236,6 +282,8 @@ class WorldShell:
                 try:
                     key = f"{j}->{rid}"
                     self.link_ages.setdefault(key, []).append(c.link_age_ms[k])
+                    if self.realtime and k < len(c.link_transit_ms):
+                        self.link_transit.setdefault(key, []).append(c.link_transit_ms[k])
                     self.link_counts[key] = (c.link_sent[k], c.link_delivered[k], c.link_dropped[k],
                                              c.link_duplicated[k], c.link_delay_ms_sum[k])
                 except IndexError:      # ragged diagnostics: keep what is consistent
@@ -251,6 +299,10 @@ class WorldShell:
                         "drop_ratio": dropped / sent if sent else 0.0,
                         "delay_ms_mean": delay_sum / delivered if delivered else 0.0,
                         "age_ms_p50": percentile(ages, 50), "age_ms_p99": percentile(ages, 99)}
+            if self.realtime:
+                transit = self.link_transit.get(key, [])
+                out[key]["transit_ms_p50"] = percentile(transit, 50)
+                out[key]["transit_ms_p99"] = percentile(transit, 99)
         return out
 
     def record_core_event(self, ev: dict) -> None:
@@ -272,6 +324,14 @@ class WorldShell:
         summary["lost_robots"] = list(self.lost.values())
         summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
                                           "exit_code": None}}
+        if self.realtime:
+            n = self.on_time + sum(self.late.values()) + self.missed
+            summary["realtime"] = {
+                "commands_on_time": self.on_time,
+                "commands_late_by_ticks": {str(k): v for k, v in sorted(self.late.items())},
+                "ticks_without_new_command": self.missed,
+                "late_command_share": (sum(self.late.values()) + self.missed) / n if n else 0.0,
+                "tick_overruns": self.overruns}
         summary["links"] = self.links_summary()
         sent = sum(v["sent"] for v in summary["links"].values())
         summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent

@@ -1,0 +1,22 @@
+"""The realtime clock: the world steps at wall rate, robots answer with what has arrived."""
+import os
+
+from tests.conftest import SCENARIOS, load_summary, zswarm
+
+
+def test_realtime_run_measures_pose_age_and_late_commands(tmp_path):
+    out = str(tmp_path / "rt")
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out,
+                  "--set", 'clock="realtime"', "--set", "max_time_s=3", "--set", "network.delay_ms=20",
+                  "--no-figures", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    s = load_summary(out)
+    assert s["clock"] == "realtime" and s["ticks"] == 60
+    assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]          # stepped at wall rate
+    rt = s["realtime"]
+    total = rt["commands_on_time"] + sum(rt["commands_late_by_ticks"].values()) + rt["ticks_without_new_command"]
+    assert total >= 3 * 59 and 0.0 <= rt["late_command_share"] < 0.5
+    for key, link in s["links"].items():
+        # the pose used is at least the emulated 20 ms old, plus real transport time
+        assert link["age_ms_p50"] > 20.0 and link["transit_ms_p50"] > 0.0
+        assert link["delay_ms_mean"] >= 20.0
