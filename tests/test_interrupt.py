@@ -5,6 +5,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
 from world.record import read_trajectory
 
@@ -74,6 +76,7 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     assert "status: interrupted" in stdout
 
 
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_world_killed_robots_exit_and_run_is_reported_failed(tmp_path):
     out = str(tmp_path / "world-killed")
     proc = start_long_run(out)
