@@ -14,6 +14,7 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 from __future__ import annotations
 
 from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
+from protocol import formation
 from protocol import scenario as scn
 from protocol.faults import LinkStats, links_into
 from protocol.messages import Command, Pose, RobotState
@@ -27,6 +28,8 @@ class AgentCore:
         self.setup = Setup.from_scenario(sc, robot_id)
         self.law = resolve(sc["formation"]["law"])
         self.memory: dict = {}
+        self.sc = sc
+        self.lost: set[int] = set()
         self.realtime = sc["clock"] == "realtime"
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
         self._rt_floor: dict[int, int] = {}
@@ -39,6 +42,22 @@ class AgentCore:
         for rid in self.watch:
             r = scn.start_of(sc, rid)
             self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
+
+    def note_state(self, state: RobotState) -> None:
+        """Take in the world's word on lost robots: they leave the formation (the rest close
+        it, protocol.formation.reformed) and become obstacles of the robot's radius."""
+        lost = set(state.lost)
+        if lost != self.lost:
+            self.lost = lost
+            live = set(scn.robot_ids(self.sc)) - lost
+            self.setup = Setup.from_scenario(formation.reformed(self.sc, live), self.robot_id)
+            self.memory.pop("heading", None)
+        if lost:
+            xy = state.lost_xy_m
+            radius = self.sc["robot"]["radius_m"]
+            self.setup.obstacles = list(self.sc["obstacles"]) + [
+                {"center_m": [xy[2 * k], xy[2 * k + 1]], "radius_m": radius}
+                for k in range(min(len(state.lost), len(xy) // 2))]
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         """Age of the pose held from j: simulated time in lockstep; in realtime wall time
@@ -126,13 +145,15 @@ class AgentCore:
         if self.realtime:
             return []
         self._promote(tick)
-        return [j for j in self.watch if (live is None or j in live)
+        return [j for j in self.watch if (live is None or j in live) and j not in self.lost
                 and self.known[j].tick < self.expected_tick(j, tick)]
 
     def decide(self, state: RobotState, live: set | None = None, now_ns: int = 0) -> Command:
+        self.note_state(state)
         self._promote(now_ns if self.realtime else state.tick)
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
-                      for j, k in self.known.items() if live is None or j in live}
+                      for j, k in self.known.items()
+                      if (live is None or j in live) and j not in self.lost}
         obs = Observation(self.robot_id, state.tick, state.t_s, self.dt_s,
                           Kin(state.x_m, state.y_m, state.theta_rad, state.v_mps,
                               state.omega_radps, state.tick), neighbours)

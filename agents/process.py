@@ -130,6 +130,7 @@ class AgentShell:
             if state is None:
                 continue
             pending = state
+            self.core.note_state(pending)
             if self.core.realtime:
                 self.decide_now(session, pending, pub_pose, pub_cmd)
                 continue
@@ -140,6 +141,7 @@ class AgentShell:
                     newer = self.handle(item)
                     if newer is not None:       # the world moved on (we were declared lost)
                         pending = newer
+                        self.core.note_state(pending)
                         pub_pose.put(encode(AgentCore.pose_of(pending)))
             cmd = self.core.decide(pending, self.live)
             pub_cmd.put(encode(cmd))

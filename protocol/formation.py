@@ -66,3 +66,50 @@ def neighbours(sc: dict, robot_id: int) -> dict[int, float]:
         elif j == robot_id:
             out[i] = d
     return out
+
+
+def reformed(sc: dict, live) -> dict:
+    """The scenario as the robots still alive fly it, a rule every process computes the
+    same way from the same live set:
+
+    - the lost robots leave ``robots``; a regular polygon closes up into a polygon of the
+      remaining robots with the same side; explicit offsets keep their slots;
+    - leader-follower: if the formation leader is lost, the lowest live id leads; every
+      follower whose chain to the leader passes through a lost robot (or whose leader
+      changed) re-targets its slot to the new leader directly: its reference point's slot
+      in the old formation frame, seen from the new leader's slot, gives the new (l, phi).
+    """
+    live = set(live)
+    ids = [r["id"] for r in sc["robots"]]
+    if live >= set(ids):
+        return sc
+    out = dict(sc)
+    out["robots"] = [r for r in sc["robots"] if r["id"] in live]
+    form = sc["formation"]
+    if not (form["shape"] == "lphi" or form["law"] in ("lphi", "combined")) or not out["robots"]:
+        return out
+    d = sc["gains"]["lphi_d_m"]
+    old = lphi_slots(sc)
+    leader = form["leader"] if form["leader"] in live else min(live)
+    by_id = {f["id"]: f for f in form["followers"]}
+
+    def chain_ok(rid):
+        cur = rid
+        while cur != form["leader"]:
+            cur = by_id[cur]["leader"]
+            if cur not in live:
+                return False
+        return True
+    followers = []
+    for f in form["followers"]:
+        if f["id"] not in live or f["id"] == leader:
+            continue
+        if leader == form["leader"] and chain_ok(f["id"]):
+            followers.append(f)
+            continue
+        ref = (old[f["id"]][0] + d, old[f["id"]][1])
+        lx, ly = old[leader]
+        followers.append({"id": f["id"], "leader": leader, "l_m": math.dist(ref, (lx, ly)),
+                          "phi_rad": math.atan2(ref[1] - ly, ref[0] - lx)})
+    out["formation"] = dict(form, leader=leader, followers=followers)
+    return out

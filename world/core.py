@@ -27,6 +27,7 @@ class WorldCore:
                                for r in sc["robots"]], dtype=float)
         self.tick = 0
         self.live = set(self.ids)
+        self.formation_now = sc
         self.edges = formation.edges(sc)
         self.target = tuple(sc["target"]["position_m"])
         self.monitor = checks.Monitor(self.ids, sc["obstacles"], self.edges,
@@ -42,8 +43,29 @@ class WorldCore:
 
     def states(self) -> list[RobotState]:
         """The state message of every live robot for the current tick."""
-        return [RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]))
+        lost = tuple(rid for rid in self.ids if rid not in self.live)
+        lost_xy = tuple(float(v) for k, rid in enumerate(self.ids) if rid not in self.live
+                        for v in self.state[k, :2])
+        return [RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]), lost, lost_xy)
                 for k, rid in enumerate(self.ids) if rid in self.live]
+
+    def lose(self, rid: int) -> list[dict]:
+        """A robot is lost: it brakes to rest from now on, leaves the formation (the rest
+        close it, protocol.formation.reformed) and is an obstacle to the others. Returns the
+        events it causes (a leader change)."""
+        if rid not in self.live:
+            return []
+        old_leader = self.formation_now["formation"].get("leader")
+        self.live.discard(rid)
+        self.formation_now = formation.reformed(self.sc, self.live)
+        self.edges = formation.edges(self.formation_now)
+        self.monitor.edges = self.edges
+        new_leader = self.formation_now["formation"].get("leader")
+        if self.leader_follower and self.live and new_leader != old_leader:
+            return [{"kind": "leader-change", "t_s": self.t_s, "tick": self.tick,
+                     "robots": [new_leader], "obstacle": None,
+                     "text": f"robot {old_leader} lost: robot {new_leader} leads; followers re-target to it"}]
+        return []
 
     def step(self, commands: dict[int, Command]) -> tuple[np.ndarray, np.ndarray, list[dict]]:
         """Apply the commands of the current tick (a lost robot brakes: alpha = -v/dt
@@ -74,13 +96,17 @@ class WorldCore:
     def check_arrival(self) -> bool:
         arr = self.sc["arrival"]
         tol = self.sc["target"]["tolerance_m"]
+        live = [k for k, rid in enumerate(self.ids) if rid in self.live]
+        if not live:
+            return False
         if self.leader_follower:
-            form = self.sc["formation"]
+            form = self.formation_now["formation"]
             return checks.arrived_leader_follower(
-                self.state, self.ids, form["leader"], self.target, tol, form["followers"],
+                self.state[live], [self.ids[k] for k in live], form["leader"], self.target, tol,
+                form["followers"],
                 self.sc["gains"]["lphi_d_m"], arr["lphi_l_tolerance_m"],
                 arr["lphi_phi_tolerance_rad"], arr["speed_tolerance_mps"])
-        return checks.arrived_potential(self.state, self.target, tol, arr["speed_tolerance_mps"],
+        return checks.arrived_potential(self.state[live], self.target, tol, arr["speed_tolerance_mps"],
                                         self.monitor.last_formation_error_m,
                                         arr["formation_tolerance_m"])
 
@@ -90,9 +116,10 @@ class WorldCore:
 
     def distance_to_target_m(self) -> float:
         if self.leader_follower:
-            lead = self.state[self.ids.index(self.sc["formation"]["leader"])]
+            lead = self.state[self.ids.index(self.formation_now["formation"]["leader"])]
             return float(math.hypot(lead[0] - self.target[0], lead[1] - self.target[1]))
-        return checks.centroid_distance(self.state, self.target)
+        live = [k for k, rid in enumerate(self.ids) if rid in self.live] or list(range(len(self.ids)))
+        return checks.centroid_distance(self.state[live], self.target)
 
     def final_states(self) -> dict:
         return {str(rid): dict(zip(("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"),
@@ -117,8 +144,8 @@ class WorldCore:
                                      zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
             "final_states": self.final_states(),
         }
-        if self.leader_follower:
-            form = self.sc["formation"]
+        if self.leader_follower and self.live:
+            form = self.formation_now["formation"]
             out["lphi_error_final"] = {
                 str(k): v for k, v in checks.lphi_errors(self.state, self.ids, form["followers"],
                                                          self.sc["gains"]["lphi_d_m"]).items()}

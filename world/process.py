@@ -128,10 +128,15 @@ class WorldShell:
     def mark_lost(self, rid: int, why: str) -> None:
         if rid in self.lost:
             return
-        self.core.live.discard(rid)
-        info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why}
+        caused = self.core.lose(rid)
+        info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why,
+                "detected_unix_s": time.time()}
         self.lost[rid] = info
-        self.event("robot-lost", [rid], f"robot {rid} lost: {why}")
+        self.event("robot-lost", [rid], f"robot {rid} lost: {why}; it brakes to rest and is an "
+                                        "obstacle now; the rest close the formation; it is not "
+                                        "re-admitted in this run (its commands are rejected)")
+        for ev in caused:
+            self.event(ev["kind"], ev["robots"], ev["text"])
 
     def event(self, kind: str, robots, text: str, obstacle=None, quiet=False) -> None:
         ev = {"kind": kind, "t_s": self.core.t_s, "tick": self.core.tick,
