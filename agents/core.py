@@ -28,6 +28,7 @@ class AgentCore:
         self.setup = Setup.from_scenario(sc, robot_id)
         self.law = resolve(sc["formation"]["law"])
         self.memory: dict = {}
+        self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
         self.sc = sc
         self.lost: set[int] = set()
         self.realtime = sc["clock"] == "realtime"
@@ -166,7 +167,9 @@ class AgentCore:
                      link_sent=tuple(s.sent for s in st), link_delivered=tuple(s.delivered for s in st),
                      link_dropped=tuple(s.dropped for s in st),
                      link_duplicated=tuple(s.duplicated for s in st),
-                     link_delay_ms_sum=tuple(s.delay_ms_sum for s in st))
+                     link_delay_ms_sum=tuple(s.delay_ms_sum for s in st),
+                     rejected_keys=tuple(sorted(self.rejected)[:32]),
+                     rejected_counts=tuple(self.rejected[k] for k in sorted(self.rejected)[:32]))
         return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
                        float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
                        bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps),

@@ -43,6 +43,7 @@ class AgentShell:
         self.stop = False
         self.rejected: dict[str, int] = {}
         self.last_tick = -1
+        self.pending_tick = -1
 
     # callbacks: decode, validate, store
     def on_state(self, sample) -> None:
@@ -82,12 +83,32 @@ class AgentShell:
         kind = item[0]
         if kind == "state":
             msg = item[1]
-            if msg.tick <= self.last_tick:
-                self.reject(self.keys.state(self.robot_id), f"stale tick {msg.tick}")
+            key = self.keys.state(self.robot_id)
+            floor = max(self.last_tick, self.pending_tick)
+            if msg.tick <= floor:
+                self.reject(key, f"stale tick {msg.tick}")
+                return None
+            if not self.core.realtime and msg.tick != self.last_tick + 1:
+                self.reject(key, f"tick {msg.tick} out of order (expected {self.last_tick + 1})")
+                return None
+            if self.core.realtime and msg.tick > floor + 1000:
+                self.reject(key, f"tick {msg.tick} from the far future")
                 return None
             return msg
         if kind == "pose":
-            self.core.receive(item[1], item[2])
+            msg, arrival_ns = item[1], item[2]
+            key = self.keys.pose(msg.robot_id)
+            now = max(self.last_tick, self.pending_tick) + 1
+            horizon = now + (1000 if self.core.realtime else 1)
+            held = self.core.known.get(msg.robot_id)
+            if held is None:
+                self.reject(key, f"robot {msg.robot_id} is not a neighbour")
+            elif not 0 <= msg.tick <= horizon:
+                self.reject(key, f"pose tick {msg.tick} outside [0, {horizon}]")
+            elif msg.tick <= held.tick or msg.tick in self.core.inbox.get(msg.robot_id, {}):
+                self.reject(key, f"stale or repeated pose tick {msg.tick}")
+            else:
+                self.core.receive(msg, arrival_ns)
         elif kind == "bad":
             self.reject(item[1], item[2])
         elif kind == "world":
@@ -105,6 +126,7 @@ class AgentShell:
         if key not in self.rejected:
             print(f"[robot {self.robot_id}] rejected {key}: {why}", flush=True)
         self.rejected[key] = self.rejected.get(key, 0) + 1
+        self.core.rejected[key] = self.rejected[key]
 
     def next_item(self, timeout_s: float):
         if self.stop or self.world_gone:
@@ -130,6 +152,7 @@ class AgentShell:
             if state is None:
                 continue
             pending = state
+            self.pending_tick = pending.tick
             self.core.note_state(pending)
             if self.core.realtime:
                 self.decide_now(session, pending, pub_pose, pub_cmd)
@@ -141,6 +164,7 @@ class AgentShell:
                     newer = self.handle(item)
                     if newer is not None:       # the world moved on (we were declared lost)
                         pending = newer
+                        self.pending_tick = pending.tick
                         self.core.note_state(pending)
                         pub_pose.put(encode(AgentCore.pose_of(pending)))
             cmd = self.core.decide(pending, self.live)

@@ -32,7 +32,9 @@ Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
     counters link_sent, link_delivered, link_dropped, link_duplicated list[int] and
     link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses);
     link_transit_ms list[float] [ms] (realtime: arrival time minus the publisher's stamp
-    of the newest pose received, the transport's own latency; 0 in lockstep).
+    of the newest pose received, the transport's own latency; 0 in lockstep);
+    rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
+    rejected so far, per key (at most 32 keys).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -49,7 +51,7 @@ from dataclasses import dataclass, field
 import msgpack
 
 VERSION = 1
-MAX_MESSAGE_BYTES = 4096
+MAX_MESSAGE_BYTES = 16384
 _UNPACK_LIMITS = dict(max_str_len=1024, max_bin_len=1024, max_array_len=256, max_map_len=64,
                       max_ext_len=0)
 
@@ -111,6 +113,8 @@ class Command:
     link_duplicated: tuple = field(default=())
     link_delay_ms_sum: tuple = field(default=())
     link_transit_ms: tuple = field(default=())
+    rejected_keys: tuple = field(default=())
+    rejected_counts: tuple = field(default=())
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,7 @@ class Status:
     result: str = ""
 
 
+_STR_TUPLES = ("rejected_keys",)
 _FLOAT_TUPLES = ("lost_xy_m", "link_age_ms", "link_delay_ms_sum", "link_transit_ms")
 MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
 _SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
@@ -204,6 +209,10 @@ def _check(cls, name, typ, value):
                 type(v) in (int, float) and math.isfinite(v) for v in value):
             raise ProtocolError(f"{cls.KIND}.{name}: expected a list of finite floats, got {value!r:.40}")
         return tuple(float(v) for v in value)
+    if name in _STR_TUPLES:
+        if not isinstance(value, (list, tuple)) or not all(type(v) is str and len(v) <= 200 for v in value):
+            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of short strings, got {value!r:.40}")
+        return tuple(value)
     if typ in ("tuple", tuple):
         if not isinstance(value, (list, tuple)) or not all(type(v) is int for v in value):
             raise ProtocolError(f"{cls.KIND}.{name}: expected a list of ints, got {value!r:.40}")

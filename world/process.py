@@ -50,6 +50,7 @@ class WorldShell:
         self.link_ages: dict[str, list] = {}
         self.link_counts: dict[str, tuple] = {}
         self.link_transit: dict[str, list] = {}
+        self.agent_rejected: dict[str, int] = {}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -281,8 +282,11 @@ class WorldShell:
         return cmds
 
     def note_links(self, cmds: dict) -> None:
-        """Per-link pose age and counters, as each robot reports them for its incoming links."""
+        """Per-link pose age and counters, as each robot reports them for its incoming links;
+        and what each robot has rejected."""
         for rid, c in cmds.items():
+            for key, n in zip(c.rejected_keys, c.rejected_counts):
+                self.agent_rejected[f"{key} (at robot {rid})"] = n
             for k, j in enumerate(c.link_from):
                 try:
                     key = f"{j}->{rid}"
@@ -341,7 +345,7 @@ class WorldShell:
         sent = sum(v["sent"] for v in summary["links"].values())
         summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
                                  if sent else 0.0)
-        summary["rejected_messages"] = dict(sorted(self.rejected.items()))
+        summary["rejected_messages"] = dict(sorted({**self.rejected, **self.agent_rejected}.items()))
         summary["recording_id"] = self.replay.recording_id if self.replay else None
         summary["versions"] = versions()
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
@@ -398,6 +402,7 @@ def main(argv=None) -> int:
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
                                                         history=True)]
         token = session.liveliness().declare_token(keys.alive_world)
+        print(f"[world] listening on {' '.join(args.listen)}, run {keys.run_id}", flush=True)
         status = shell.run(session)
         token.undeclare()
         for s in subs:

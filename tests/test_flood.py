@@ -1,0 +1,98 @@
+"""A rogue session floods every key of a running swarm with malformed messages (access
+control off, so the decoders face the flood): nothing is applied, everything is counted,
+and the run's result is the same bytes as without the flood."""
+import math
+import os
+import random
+import re
+import subprocess
+import sys
+import time
+
+import msgpack
+import zenoh
+
+from protocol.keys import Keys
+from protocol.messages import Command, Pose, RobotState, encode
+from protocol.session import client_config
+from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
+from tests.test_interrupt import wait_for_ticks
+
+ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet"]
+
+
+def junk(rng: random.Random, kind: str, rid: int):
+    """One malformed payload for a key of robot rid."""
+    valid = {"cmd": Command(rid, 3, 0.1, 0.1), "pose": Pose(rid, 3, 0.1, 1.0, 1.0, 0.0, 0.0, 0.0),
+             "state": RobotState(rid, 3, 0.1, 1.0, 1.0, 0.0, 0.0, 0.0)}[kind]
+    body = msgpack.unpackb(encode(valid))
+    choice = rng.randrange(9)
+    if choice == 0:
+        return rng.randbytes(rng.randrange(0, 600))
+    if choice == 1:
+        data = encode(valid)
+        return data[:rng.randrange(len(data))]
+    if choice == 2:
+        body[rng.choice([k for k in body if k not in ("v", "k")])] = rng.choice(["x", None, [1], {}, True])
+    elif choice == 3:
+        field = rng.choice(["t_s", "x_m", "alpha_mps2", "y_m", "beta_radps2"])
+        if field in body:
+            body[field] = rng.choice([math.nan, math.inf, -math.inf])
+        else:
+            body["tick"] = math.nan
+    elif choice == 4:
+        body["link_from"] = list(range(rng.choice([300, 5000])))
+    elif choice == 5:
+        body["v"] = rng.choice([0, 2, 99, -1])
+    elif choice == 6:
+        body["robot_id"] = rng.choice([0, 99, -5, rid + 1000])
+    elif choice == 7:
+        body["tick"] = rng.choice([0, 1, 2, 10**9, 2**40])      # long past / far future
+    else:
+        body["k"] = rng.choice(["state", "pose", "cmd", "event"])
+        body["tick"] = 10**7
+    return msgpack.packb(body)
+
+
+def test_flood_is_rejected_counted_and_changes_nothing(tmp_path):
+    clean = str(tmp_path / "clean")
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", clean, *ARGS)
+    assert proc.returncode == 0, proc.stderr
+
+    out = str(tmp_path / "flooded")
+    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+                            os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out, *ARGS],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_ticks(out, 100)
+    with open(os.path.join(out, "logs", "world.log")) as fh:
+        m = re.search(r"listening on (\S+), run (\S+)", fh.read())
+    endpoint, run_id = m.group(1), m.group(2)
+    keys = Keys(run_id)
+    rng = random.Random(1234)
+    sent = 0
+    with zenoh.open(client_config([endpoint])) as rogue:
+        pubs = {}
+        for rid in (1, 2, 3, 99):
+            for kind, key in (("cmd", keys.cmd(rid)), ("pose", keys.pose(rid)), ("state", keys.state(rid))):
+                pubs[(kind, rid)] = rogue.declare_publisher(key)
+        targets = list(pubs)
+        deadline = time.monotonic() + 60
+        while run.poll() is None and time.monotonic() < deadline:
+            for _ in range(100):
+                kind, rid = rng.choice(targets)
+                pubs[(kind, rid)].put(junk(rng, kind, rid))
+                sent += 1
+            time.sleep(0.01)
+    stdout, stderr = run.communicate(timeout=60)
+    assert run.returncode == 0, stderr
+    assert sent > 500
+    s = load_summary(out)
+    rejected = s["rejected_messages"]
+    assert sum(rejected.values()) > 0
+    assert any("/cmd/" in k for k in rejected) and any("(at robot" in k for k in rejected)
+    # not one of them applied: the trajectory is the clean run's, byte for byte
+    with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
+            open(os.path.join(out, "trajectory.csv"), "rb") as b:
+        assert a.read() == b.read()
+    assert all(p["exit_code"] == 0 for p in s["processes"].values())
+    print(f"flood: {sent} malformed messages thrown, {sum(rejected.values())} rejected and counted")
