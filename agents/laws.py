@@ -151,6 +151,35 @@ class LawError(ValueError):
     """A law name that resolves to nothing callable."""
 
 
+def _cwd_on_path() -> None:
+    """A user's law module is found from the directory the command was started in."""
+    import os
+    import sys
+    here = os.environ.get("ZSWARM_CWD") or os.getcwd()
+    if here not in sys.path:
+        sys.path.append(here)
+
+
+def check_name(name: str) -> None:
+    """Check a law name without running user code: ours by name, or a ``module:function``
+    whose module can be found. (The robots import it; the launcher never does.)"""
+    import importlib.util
+    import agents.lphi  # noqa: F401
+    if name in REGISTRY:
+        return
+    if ":" not in name:
+        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
+                       f"or give package.module:function)")
+    mod_name, _, fn_name = name.partition(":")
+    _cwd_on_path()
+    try:
+        found = importlib.util.find_spec(mod_name)
+    except (ImportError, ValueError) as exc:
+        raise LawError(f"formation.law: cannot find module {mod_name!r}: {exc}") from None
+    if found is None or not fn_name.isidentifier():
+        raise LawError(f"formation.law: cannot find module {mod_name!r} or bad function name {fn_name!r}")
+
+
 def resolve(name: str):
     """Our law by name, or a user's ``package.module:function``."""
     import agents.lphi  # noqa: F401  (registers the leader-follower laws)
@@ -160,6 +189,7 @@ def resolve(name: str):
         raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
                        f"or give package.module:function)")
     mod_name, _, fn_name = name.partition(":")
+    _cwd_on_path()
     try:
         module = importlib.import_module(mod_name)
     except Exception as exc:

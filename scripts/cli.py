@@ -90,11 +90,11 @@ def main(argv=None) -> int:
 
 
 def cmd_run(args, argv) -> int:
-    from agents.laws import LawError, resolve
+    from agents.laws import LawError, check_name
     from scripts import launcher, rundir
     sc = scn.load(args.scenario, args.overrides, args.seed)
     try:
-        resolve(sc["formation"]["law"])
+        check_name(sc["formation"]["law"])
     except LawError as exc:
         raise scn.ScenarioError(str(exc)) from None
     try:

@@ -49,7 +49,8 @@ class Launch:
     def spawn(self, name: str, args: list[str]) -> None:
         log_path = os.path.join(self.run_dir, "logs", f"{name}.log")
         self.logs[name] = log_path
-        env = dict(os.environ, PYTHONUNBUFFERED="1", ZSWARM_COMMAND=self.command)
+        env = dict(os.environ, PYTHONUNBUFFERED="1", ZSWARM_COMMAND=self.command,
+                   ZSWARM_CWD=os.environ.get("ZSWARM_CWD", os.getcwd()))
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         with open(log_path, "wb") as log:
