@@ -35,7 +35,12 @@ class AgentCore:
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
         self._rt_floor: dict[int, int] = {}
         self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
-        self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
+        # whose poses it subscribes to: its formation neighbours (all robots for the
+        # leader-follower laws, whose leader may change); others near it it senses
+        if sc["formation"]["law"] in ("lphi", "combined"):
+            self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
+        else:
+            self.watch = sorted(formation.neighbours(sc, robot_id))
         self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
         self.links = links_into(sc, robot_id, self.watch)
@@ -53,6 +58,9 @@ class AgentCore:
             live = set(scn.robot_ids(self.sc)) - lost
             self.setup = Setup.from_scenario(formation.reformed(self.sc, live), self.robot_id)
             self.memory.pop("heading", None)
+        near, nxy = state.near, state.near_xy_m
+        self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
+                           for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
         if lost:
             xy = state.lost_xy_m
             radius = self.sc["robot"]["radius_m"]

@@ -58,13 +58,38 @@ class Setup:
     robot_radius_m: float
     limits: dict
     params: dict = field(default_factory=dict)
+    slots: dict = field(default_factory=dict)    # {id: slot (x, y)} of the live formation
+    near: dict = field(default_factory=dict)     # {id: (x, y)} other robots the range sensor sees
+    n_robots: int = 0
 
     @classmethod
     def from_scenario(cls, sc: dict, robot_id: int) -> "Setup":
+        slots = formation.slots(sc)
         return cls(scenario=sc, robot_id=robot_id, desired=formation.neighbours(sc, robot_id),
                    gains=sc["gains"], target=tuple(sc["target"]["position_m"]),
                    obstacles=sc["obstacles"], robot_radius_m=sc["robot"]["radius_m"],
-                   limits=sc["robot"], params=sc.get("params", {}))
+                   limits=sc["robot"], params=sc.get("params", {}), slots=slots,
+                   n_robots=len(slots))
+
+
+def centroid_estimate(setup: Setup, own_xy, others: dict):
+    """The formation centroid as this robot estimates it from the poses it holds. Knowing
+    every robot: their centroid. Knowing a patch (a sparse graph): the patch is aligned to
+    its slots (best rotation, 2-D Kabsch) and the whole formation's slot centroid is
+    carried over, so that in formation every robot estimates the same point."""
+    pts = [np.asarray(own_xy, dtype=float)] + [np.asarray(p, dtype=float) for p in others.values()]
+    mean = np.mean(pts, axis=0)
+    ids = [setup.robot_id] + list(others)
+    if len(ids) >= setup.n_robots or not all(i in setup.slots for i in ids):
+        return mean
+    q = np.array([setup.slots[i] for i in ids], dtype=float)
+    qm = q.mean(axis=0)
+    pc, qc = np.asarray(pts) - mean, q - qm
+    angle = math.atan2(float(np.sum(qc[:, 0] * pc[:, 1] - qc[:, 1] * pc[:, 0])),
+                       float(np.sum(qc[:, 0] * pc[:, 0] + qc[:, 1] * pc[:, 1])))
+    c, s = math.cos(angle), math.sin(angle)
+    full = np.mean(list(setup.slots.values()), axis=0) - qm
+    return mean + np.array([c * full[0] - s * full[1], s * full[0] + c * full[1]])
 
 
 @dataclass(frozen=True)
@@ -97,7 +122,7 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
         for k in obs.neighbours.values():
             share += 0.5 * pot.safety_potential(own, k.xy, g["safety_k"], g["safety_distance_m"])
     if g["target_k"] > 0:
-        c = np.mean([own] + [k.xy for k in obs.neighbours.values()], axis=0)
+        c = centroid_estimate(setup, own, {j: k.xy for j, k in obs.neighbours.items()})
         share += pot.target_potential(c, setup.target, g["target_k"], g["target_soft_m"])
     for o in setup.obstacles:
         share += pot.obstacle_potential(own, o["center_m"], o["radius_m"], setup.robot_radius_m,
@@ -126,7 +151,8 @@ def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_
         return pot.total_force(own, others, setup.desired, target=setup.target,
                                obstacles=setup.obstacles, gains=setup.gains,
                                robot_radius_m=setup.robot_radius_m,
-                               formation=formation_on, use_target=target_on)
+                               formation=formation_on, use_target=target_on, near=setup.near,
+                               centroid_of=lambda o, oth: centroid_estimate(setup, o, oth))
     h = obs.dt_s / 10.0
     return at(0.0), (at(h) - at(-h)) / (2.0 * h)
 

@@ -99,11 +99,13 @@ def obstacle_gap(r, obstacles, robot_radius_m) -> float:
 
 
 def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
-                formation=True, use_target=True):
+                formation=True, use_target=True, near=None, centroid_of=None):
     """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
 
     others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
-    formation neighbours among them. The target pulls at the centroid of own + others.
+    formation neighbours among them; near: {id: (x, y)} of other robots its range sensor
+    sees (safety repulsion only). The target pulls at ``centroid_of(own, others)``, by
+    default the centroid of own + others.
     """
     own = np.asarray(own, dtype=float)
     force = np.zeros(2)
@@ -114,9 +116,15 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     if gains["safety_k"] > 0:
         for r_j in others.values():
             force += safety_force(own, r_j, gains["safety_k"], gains["safety_distance_m"])
+        for j, r_j in (near or {}).items():
+            if j not in others:
+                force += safety_force(own, r_j, gains["safety_k"], gains["safety_distance_m"])
     if use_target and gains["target_k"] > 0:
-        pts = [own] + [np.asarray(p, dtype=float) for p in others.values()]
-        centroid = np.mean(pts, axis=0)
+        if centroid_of is not None:
+            centroid = centroid_of(own, others)
+        else:
+            pts = [own] + [np.asarray(p, dtype=float) for p in others.values()]
+            centroid = np.mean(pts, axis=0)
         force += target_force(centroid, target, gains["target_k"], gains["target_soft_m"])
     for o in obstacles:
         force += obstacle_force(own, o["center_m"], o["radius_m"], robot_radius_m,

@@ -2,10 +2,32 @@
 
 Shared by the world (formation error) and the agents (pair forces), so it is part of
 the contract. Slots are in a formation frame; only their relative geometry matters.
+
+Shapes (``formation.shape``, spacing ``formation.side_m``): ``polygon`` (regular, side
+``side_m``), ``line``, ``wedge`` (a V opening backwards from the first robot), ``grid``
+(``formation.columns`` wide), ``offsets`` (``robots.N.offset_m``), ``lphi``.
+
+The desired-distance graph: every pair for up to ``COMPLETE_UP_TO`` robots (or when
+``formation.neighbours = 0`` is not set otherwise); for larger formations each robot is
+bound to its ``formation.neighbours`` nearest slots (default 6), and edges are added,
+shortest first, until the graph is rigid (rank of the rigidity matrix 2N - 3). The rank is
+taken at the slots slightly perturbed by a fixed pattern (generic rigidity): collinear
+shapes such as a line are never infinitesimally rigid at their exact positions, so there
+the 2-step edges (i, i+2) that the nearest-neighbour rule already adds do the work — the
+triangle equality |r_i - r_i+2| = |r_i - r_i+1| + |r_i+1 - r_i+2| forces each triple
+straight. Mirror images pass any distance test; every robot gets at least 3 neighbours
+(so no single robot can fold across the line through two others), and the world reports,
+beside the edge error, a whole-shape error (the largest slot error after the best
+rotation and translation, reflection excluded) that shows a flipped shape.
 """
 from __future__ import annotations
 
 import math
+from functools import lru_cache
+
+import numpy as np
+
+COMPLETE_UP_TO = 4
 
 
 def slots(sc: dict) -> dict[int, tuple[float, float]]:
@@ -16,15 +38,32 @@ def slots(sc: dict) -> dict[int, tuple[float, float]]:
         return {r["id"]: tuple(r["offset_m"]) for r in robots}
     if form["shape"] == "lphi" or form["law"] in ("lphi", "combined"):
         return lphi_slots(sc)
-    n = len(robots)
+    pts = shape_points(form["shape"], len(robots), form["side_m"], form.get("columns"))
+    return {r["id"]: pts[k] for k, r in enumerate(robots)}
+
+
+def shape_points(shape: str, n: int, spacing: float, columns: int | None = None) -> list:
+    """Slot coordinates of a named shape for n robots, spacing apart."""
+    s = spacing
     if n == 1:
-        return {robots[0]["id"]: (0.0, 0.0)}
+        return [(0.0, 0.0)]
+    if shape == "line":
+        return [(0.0, -k * s) for k in range(n)]          # abreast, perpendicular to +x
+    if shape == "wedge":
+        out = [(0.0, 0.0)]
+        for k in range(1, n):
+            j = (k + 1) // 2
+            side = 1 if k % 2 else -1
+            out.append((-j * s * math.cos(math.pi / 6), side * j * s * math.sin(math.pi / 6)))
+        return out
+    if shape == "grid":
+        cols = columns or int(math.ceil(math.sqrt(n)))
+        return [(-(k // cols) * s, -(k % cols) * s) for k in range(n)]
     if n == 2:
-        return {robots[0]["id"]: (0.0, 0.0), robots[1]["id"]: (form["side_m"], 0.0)}
-    radius = form["side_m"] / (2.0 * math.sin(math.pi / n))
-    return {r["id"]: (radius * math.cos(math.pi / 2 + 2 * math.pi * k / n),
-                      radius * math.sin(math.pi / 2 + 2 * math.pi * k / n))
-            for k, r in enumerate(robots)}
+        return [(0.0, 0.0), (s, 0.0)]
+    radius = s / (2.0 * math.sin(math.pi / n))
+    return [(radius * math.cos(math.pi / 2 + 2 * math.pi * k / n),
+             radius * math.sin(math.pi / 2 + 2 * math.pi * k / n)) for k in range(n)]
 
 
 def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
@@ -51,10 +90,82 @@ def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
 
 
 def edges(sc: dict) -> list[tuple[int, int, float]]:
-    """Desired-distance edges (i, j, d_ij) with i < j: every pair of robots."""
+    """Desired-distance edges (i, j, d_ij) with i < j (see the module text)."""
+    if "_edges" in sc["formation"]:            # a reformed formation keeps its graph
+        return list(sc["formation"]["_edges"])
     s = slots(sc)
-    ids = sorted(s)
-    return [(i, j, math.dist(s[i], s[j])) for a, i in enumerate(ids) for j in ids[a + 1:]]
+    ids = tuple(sorted(s))
+    k = sc["formation"].get("neighbours", 6)
+    return list(_edges(ids, tuple(s[i] for i in ids), k))
+
+
+@lru_cache(maxsize=64)
+def _edges(ids: tuple, pts: tuple, k: int) -> tuple:
+    n = len(ids)
+    if n <= COMPLETE_UP_TO or k == 0 or k >= n - 1:
+        pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    else:
+        pairs = rigid_pairs(np.array(pts, dtype=float), k)
+    return tuple((ids[a], ids[b], math.dist(pts[a], pts[b])) for a, b in sorted(pairs))
+
+
+def rigidity_rank(p: np.ndarray, pairs) -> int:
+    """Rank of the rigidity matrix of the framework (p, pairs)."""
+    n = len(p)
+    rows = np.zeros((len(pairs), 2 * n))
+    for r, (a, b) in enumerate(pairs):
+        d = p[a] - p[b]
+        rows[r, 2 * a:2 * a + 2] = d
+        rows[r, 2 * b:2 * b + 2] = -d
+    return int(np.linalg.matrix_rank(rows, tol=1e-9)) if len(pairs) else 0
+
+
+def generic(p: np.ndarray) -> np.ndarray:
+    """The slots moved by a fixed small pattern, for the generic rank test."""
+    scale = max(1e-9, float(np.ptp(p, axis=0).max()))
+    k = np.arange(len(p), dtype=float)
+    return p + 1e-3 * scale * np.stack([np.sin(1.7 * k + 0.3), np.cos(2.3 * k + 1.1)], axis=1)
+
+
+def rigid_pairs(p: np.ndarray, k: int) -> set:
+    n = len(p)
+    dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    pairs = set()
+    for a in range(n):
+        order = [b for b in np.lexsort((np.arange(n), dist[a])) if b != a]
+        for b in order[:max(3, k)]:
+            pairs.add((min(a, b), max(a, b)))
+    q = generic(p)
+    need = 2 * n - 3
+    rank = rigidity_rank(q, sorted(pairs))
+    if rank < need:
+        candidates = sorted(((dist[a, b], a, b) for a in range(n) for b in range(a + 1, n)
+                             if (a, b) not in pairs))
+        for _, a, b in candidates:
+            trial = sorted(pairs | {(a, b)})
+            r = rigidity_rank(q, trial)
+            if r > rank:
+                pairs.add((a, b))
+                rank = r
+                if rank >= need:
+                    break
+    return pairs
+
+
+def shape_error(positions: dict, target_slots: dict) -> float:
+    """Largest slot error (m) after the best rotation and translation of the slots onto the
+    positions (2-D Kabsch, reflection excluded): a flipped or distorted shape shows here."""
+    ids = [i for i in positions if i in target_slots]
+    if len(ids) < 2:
+        return 0.0
+    p = np.array([positions[i] for i in ids], dtype=float)
+    q = np.array([target_slots[i] for i in ids], dtype=float)
+    pc, qc = p - p.mean(axis=0), q - q.mean(axis=0)
+    angle = math.atan2(float(np.sum(qc[:, 0] * pc[:, 1] - qc[:, 1] * pc[:, 0])),
+                       float(np.sum(qc[:, 0] * pc[:, 0] + qc[:, 1] * pc[:, 1])))
+    c, s = math.cos(angle), math.sin(angle)
+    rot = qc @ np.array([[c, s], [-s, c]])
+    return float(np.max(np.linalg.norm(pc - rot, axis=1)))
 
 
 def neighbours(sc: dict, robot_id: int) -> dict[int, float]:
@@ -72,8 +183,9 @@ def reformed(sc: dict, live) -> dict:
     """The scenario as the robots still alive fly it, a rule every process computes the
     same way from the same live set:
 
-    - the lost robots leave ``robots``; a regular polygon closes up into a polygon of the
-      remaining robots with the same side; explicit offsets keep their slots;
+    - the lost robots leave ``robots`` and their edges are dropped; the others keep their
+      slots and the edges among themselves (for the paper's triangle: the two left keep
+      their side of 3 m); with at least 3 neighbours per robot the rest stays rigid;
     - leader-follower: if the formation leader is lost, the lowest live id leads; every
       follower whose chain to the leader passes through a lost robot (or whose leader
       changed) re-targets its slot to the new leader directly: its reference point's slot
@@ -87,6 +199,11 @@ def reformed(sc: dict, live) -> dict:
     out["robots"] = [r for r in sc["robots"] if r["id"] in live]
     form = sc["formation"]
     if not (form["shape"] == "lphi" or form["law"] in ("lphi", "combined")) or not out["robots"]:
+        # the rest keep their slots and their edges among themselves (the hole stays)
+        old = slots(sc)
+        kept = [e for e in edges(sc) if e[0] in live and e[1] in live]
+        out["robots"] = [dict(r, offset_m=list(old[r["id"]])) for r in out["robots"]]
+        out["formation"] = dict(form, shape="offsets", _edges=kept)
         return out
     d = sc["gains"]["lphi_d_m"]
     old = lphi_slots(sc)

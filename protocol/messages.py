@@ -13,7 +13,10 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],
     theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float [rad/s],
     lost list[int] the robots the world has declared lost (stopped: obstacles now) and
-    lost_xy_m list[float] their positions, x and y interleaved [m].
+    lost_xy_m list[float] their positions, x and y interleaved [m]; near list[int] and
+    near_xy_m list[float] the other robots within the robot's sensing radius and where
+    they are (its range sensor, simulated by the world: how a robot learns who is near
+    without subscribing to everyone).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
     same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
     epoch; 0 when not stamped).
@@ -73,6 +76,8 @@ class RobotState:
     omega_radps: float
     lost: tuple = field(default=())
     lost_xy_m: tuple = field(default=())
+    near: tuple = field(default=())
+    near_xy_m: tuple = field(default=())
 
 
 @dataclass(frozen=True)
@@ -139,7 +144,7 @@ class Status:
 
 
 _STR_TUPLES = ("rejected_keys",)
-_FLOAT_TUPLES = ("lost_xy_m", "link_age_ms", "link_delay_ms_sum", "link_transit_ms")
+_FLOAT_TUPLES = ("lost_xy_m", "near_xy_m", "link_age_ms", "link_delay_ms_sum", "link_transit_ms")
 MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
 _SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
                       and f.default_factory is dataclasses.MISSING)

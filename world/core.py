@@ -46,8 +46,21 @@ class WorldCore:
         lost = tuple(rid for rid in self.ids if rid not in self.live)
         lost_xy = tuple(float(v) for k, rid in enumerate(self.ids) if rid not in self.live
                         for v in self.state[k, :2])
-        return [RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]), lost, lost_xy)
-                for k, rid in enumerate(self.ids) if rid in self.live]
+        out = []
+        sense = self.sc["robot"]["sensing_radius_m"]
+        pos = self.state[:, :2]
+        for k, rid in enumerate(self.ids):
+            if rid not in self.live:
+                continue
+            near, near_xy = (), ()
+            if sense > 0 and len(self.ids) > 1:
+                d = np.hypot(pos[:, 0] - pos[k, 0], pos[:, 1] - pos[k, 1])
+                idx = [m for m in np.flatnonzero(d <= sense) if m != k][:100]
+                near = tuple(self.ids[m] for m in idx)
+                near_xy = tuple(float(v) for m in idx for v in pos[m])
+            out.append(RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]), lost,
+                                  lost_xy, near, near_xy))
+        return out
 
     def lose(self, rid: int) -> list[dict]:
         """A robot is lost: it brakes to rest from now on, leaves the formation (the rest
@@ -140,6 +153,9 @@ class WorldCore:
             "formation_error_final_m": m.last_formation_error_m,
             "formation_error_rms_m": m.formation_error_rms_m,
             "orientation_error_final_rad": m.last_orientation_error_rad,
+            "shape_error_final_m": formation.shape_error(
+                {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live},
+                formation.slots(self.formation_now)),
             "edge_lengths_final_m": {f"{i}-{j}": d + e for (i, j, d), e in
                                      zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
             "final_states": self.final_states(),
