@@ -45,6 +45,9 @@ def build_parser() -> Parser:
     sw.add_argument("sweep_file")
     sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
     sw.add_argument("--parallel", type=int, help="runs at once (default from the sweep file)")
+    bench = sub.add_parser("bench", help="measure what the framework costs (prints a table)")
+    bench.add_argument("--quick", action="store_true", help="a short run: fewer N, fewer ticks")
+    bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
@@ -74,6 +77,9 @@ def main(argv=None) -> int:
                 return sweep.main(args.sweep_file, args.out, args.parallel)
             except sweep.SweepError as exc:
                 raise UsageError(str(exc)) from None
+        if args.cmd == "bench":
+            from scripts import bench
+            return bench.main(args.quick, args.json_path)
         if args.cmd == "report":
             from scripts import report
             return report.main(args.run_dir)

@@ -199,6 +199,7 @@ class WorldShell:
             pub_status.put(encode(Status("waiting", 0, 0.0, self.core.distance_to_target_m())))
             self.wait_ready()
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
+            self.loop_started = time.monotonic()
             liveness_s = self.sc["runtime"]["liveness_timeout_s"]
             every = self.sc["runtime"]["status_every_ticks"]
             held: dict[int, Command] = {}
@@ -329,6 +330,10 @@ class WorldShell:
                    "law": self.sc["formation"]["law"]}
         summary.update(self.core.metrics())
         summary["wall_time_s"] = time.monotonic() - self.started_wall
+        started = getattr(self, "loop_started", None)
+        summary["loop_wall_s"] = None if started is None else time.monotonic() - started
+        summary["ticks_per_wall_s"] = (self.core.tick / summary["loop_wall_s"]
+                                       if summary["loop_wall_s"] else None)
         summary["events"] = self.events
         summary["lost_robots"] = list(self.lost.values())
         summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),

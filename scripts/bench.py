@@ -1,0 +1,252 @@
+"""`zswarm bench [--quick] [--json FILE]`: what the framework costs, each speed figure
+beside a baseline measured in the same run (these machines are shared and noisy).
+
+Figures: transport_rtt_us (Zenoh ping-pong between two processes, the world's and the
+robots' session settings), udp_rtt_us (raw UDP ping-pong on loopback), lockstep_ticks_per_s
+(paper scenario, full law, fault layer and recording on), lockstep_overhead_ratio
+(= 1e6 / (ticks/s x rtt)), centralized_ticks_per_s (same cores in one process) and its
+ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz
+(pose age, transport transit, late commands, CPU cores used, PSS per robot process),
+max_n_at_50hz and ready_s_n100.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCEN = os.path.join(HERE, "scenarios")
+CLK = os.sysconf("SC_CLK_TCK")
+
+
+def _spawn_peer(*args) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=HERE)
+    return subprocess.Popen([sys.executable, "-m", "scripts.bench_peer", *map(str, args)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def transport_rtt_us(count: int) -> float:
+    import zenoh
+    from protocol.session import free_tcp_endpoint, hub_config
+    ep = free_tcp_endpoint()
+    ping, pong = "zswarm/bench/ping", "zswarm/bench/pong"
+    warm = 200
+    with zenoh.open(hub_config([ep])) as session:
+        ready = threading.Event()
+        live = session.liveliness().declare_subscriber(pong + "/ready", lambda s: ready.set(), history=True)
+        sub = session.declare_subscriber(pong, zenoh.handlers.FifoChannel(1024))
+        pub = session.declare_publisher(ping, congestion_control=zenoh.CongestionControl.BLOCK)
+        peer = _spawn_peer("zenoh", ep, ping, pong, count + warm)
+        if not ready.wait(30):
+            peer.kill()
+            raise RuntimeError("the Zenoh ping-pong peer never came up")
+        rtts = []
+        payload = bytes(64)
+        for k in range(count + warm):
+            t0 = time.perf_counter_ns()
+            pub.put(payload)
+            sub.recv()
+            if k >= warm:
+                rtts.append((time.perf_counter_ns() - t0) / 1000.0)
+        peer.wait(10)
+        live.undeclare()
+        sub.undeclare()
+    return statistics.median(rtts)
+
+
+def udp_rtt_us(count: int) -> float:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    warm = 200
+    peer = _spawn_peer("udp", port, count + warm)
+    rtts = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(0.2)
+        payload = bytes(64)
+        k = 0
+        while k < count + warm:
+            t0 = time.perf_counter_ns()
+            sock.sendto(payload, ("127.0.0.1", port))
+            try:
+                sock.recvfrom(2048)
+            except socket.timeout:          # the peer was not bound yet
+                continue
+            if k >= warm:
+                rtts.append((time.perf_counter_ns() - t0) / 1000.0)
+            k += 1
+    peer.wait(10)
+    return statistics.median(rtts)
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def _sample(pid: int, pss: dict, cpu: dict, cmd: dict) -> None:
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            for line in fh:
+                if line.startswith("Pss:"):
+                    pss[pid] = max(pss.get(pid, 0.0), int(line.split()[1]) / 1024.0)
+        with open(f"/proc/{pid}/stat") as fh:
+            f = fh.read().rsplit(")", 1)[1].split()
+        cpu[pid] = (int(f[11]) + int(f[12])) / CLK
+        if pid not in cmd:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                cmd[pid] = fh.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        pass
+
+
+def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> dict:
+    """One `zswarm run`, sampling its processes' PSS and CPU time while it runs."""
+    out = tempfile.mkdtemp(prefix="zswarm-bench-")
+    cmd = [sys.executable, "-m", "scripts.cli", "run", scenario, "--out", out, "--overwrite",
+           "--no-figures", "--quiet"] + [a for o in overrides for a in ("--set", o)]
+    if not replay:
+        cmd.append("--no-replay")
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=HERE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ready_s = [None]
+
+    def read_err():
+        for line in proc.stderr:
+            if "processes ready" in line and ready_s[0] is None:
+                ready_s[0] = time.monotonic() - t0
+    reader = threading.Thread(target=read_err, daemon=True)
+    reader.start()
+    pss, cpu, cmds = {}, {}, {}
+    while proc.poll() is None:
+        if time.monotonic() - t0 > timeout_s:
+            proc.terminate()
+        for pid in _children(proc.pid):
+            _sample(pid, pss, cpu, cmds)
+        time.sleep(0.25)
+    reader.join(5)
+    with open(os.path.join(out, "summary.json"), encoding="utf-8") as fh:
+        summary = json.load(fh)
+    agents = [p for p, c in cmds.items() if "agents.process" in c]
+    summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
+                         "cpu_s": sum(cpu.values()),
+                         "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)
+                         if any(p in pss for p in agents) else None}
+    return summary
+
+
+def scenario_for(n: int) -> str:
+    return os.path.join(SCEN, "paper_potential.toml" if n == 3 else f"swarm_{n}.toml")
+
+
+def pooled(summary: dict, key: str, how) -> float | None:
+    vals = [l[key] for l in summary.get("links", {}).values() if l.get(key) is not None]
+    return how(vals) if vals else None
+
+
+def measure(quick: bool) -> dict:
+    from protocol import scenario as scn
+    from scripts import centralized
+    fig: dict = {}
+    fig["transport_rtt_us"] = transport_rtt_us(300 if quick else 3000)
+    fig["udp_rtt_us"] = udp_rtt_us(300 if quick else 3000)
+    paper = os.path.join(SCEN, "paper_potential.toml")
+    s = run(paper, [] if not quick else ["max_time_s=5"])
+    fig["lockstep_ticks_per_s"] = s["ticks_per_wall_s"]
+    fig["lockstep_overhead_ratio"] = 1e6 / (fig["lockstep_ticks_per_s"] * fig["transport_rtt_us"])
+    sc = scn.load(paper, [] if not quick else ["max_time_s=5"])
+    world, wall = centralized.run(sc)
+    fig["centralized_ticks_per_s"] = world.tick / wall
+    fig["centralized_over_lockstep"] = fig["centralized_ticks_per_s"] / fig["lockstep_ticks_per_s"]
+    ns = (3, 10) if quick else (3, 10, 30, 100)
+    ticks = {3: 200, 10: 200, 30: 100, 100: 60} if not quick else {3: 40, 10: 40}
+    by_n = {}
+    for n in ns:
+        s = run(scenario_for(n), [f"max_time_s={ticks[n] * 0.05}"], replay=True)
+        by_n[str(n)] = 1000.0 * s["loop_wall_s"] / s["ticks"]
+        if n == 100:
+            fig["ready_s_n100"] = s["_bench"]["ready_s"]
+    fig["lockstep_tick_ms_by_n"] = by_n
+    big = [n for n in ns if n >= 10]
+    if len(big) >= 2:
+        xs = [math.log(n) for n in big]
+        ys = [math.log(by_n[str(n)]) for n in big]
+        mx, my = statistics.mean(xs), statistics.mean(ys)
+        fig["lockstep_growth_exponent"] = (sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+                                           / sum((x - mx) ** 2 for x in xs))
+    else:
+        fig["lockstep_growth_exponent"] = None
+    rt = {}
+    for n in ((10,) if quick else (10, 30, 100)):
+        s = run(scenario_for(n), ['clock="realtime"', "dt_s=0.02", f"max_time_s={1.0 if quick else 4.0}"],
+                replay=True)
+        b = s["_bench"]
+        rt[str(n)] = {"pose_age_ms_p50": pooled(s, "age_ms_p50", statistics.median),
+                      "pose_age_ms_p99": pooled(s, "age_ms_p99", max),
+                      "transit_ms_p50": pooled(s, "transit_ms_p50", statistics.median),
+                      "transit_ms_p99": pooled(s, "transit_ms_p99", max),
+                      "late_command_share": s["realtime"]["late_command_share"],
+                      "tick_overruns": s["realtime"]["tick_overruns"],
+                      "cpu_cores": b["cpu_s"] / s["wall_time_s"],
+                      "pss_mb_per_robot": b["pss_mb_per_robot"]}
+        if n == 100 or "ready_s_n100" not in fig:
+            fig.setdefault("ready_s_n100", None)
+    fig["realtime_by_n"] = rt
+    holds = [int(n) for n, r in rt.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
+             and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
+    fig["max_n_at_50hz"] = max(holds) if holds else 0
+    fig["quick"] = quick
+    return fig
+
+
+TARGETS = {"lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
+           "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
+           "max_n_at_50hz": "100 (p99 <= 10 ms, < 0.1 % late)",
+           "ready_s_n100": "<= 5 s"}
+
+
+def print_table(fig: dict) -> None:
+    rows = [("transport_rtt_us", fig["transport_rtt_us"], "baseline: Zenoh ping-pong"),
+            ("udp_rtt_us", fig["udp_rtt_us"], "baseline: raw UDP ping-pong"),
+            ("lockstep_ticks_per_s", fig["lockstep_ticks_per_s"], "paper scenario, 3 robots"),
+            ("lockstep_overhead_ratio", fig["lockstep_overhead_ratio"], TARGETS["lockstep_overhead_ratio"]),
+            ("centralized_ticks_per_s", fig["centralized_ticks_per_s"], "same maths, one process"),
+            ("centralized_over_lockstep", fig["centralized_over_lockstep"], "prototype: ~45x")]
+    for n, v in fig["lockstep_tick_ms_by_n"].items():
+        rows.append((f"lockstep_tick_ms (N={n})", v, ""))
+    rows.append(("lockstep_growth_exponent", fig["lockstep_growth_exponent"], TARGETS["lockstep_growth_exponent"]))
+    for n, r in fig["realtime_by_n"].items():
+        for k, v in r.items():
+            rows.append((f"realtime N={n} {k}", v, ""))
+    rows.append(("max_n_at_50hz", fig["max_n_at_50hz"], TARGETS["max_n_at_50hz"]))
+    rows.append(("ready_s_n100", fig["ready_s_n100"], TARGETS["ready_s_n100"]))
+    print(f"{'figure':40s} {'value':>12s}  note")
+    for name, v, note in rows:
+        val = "-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
+        print(f"{name:40s} {val:>12s}  {note}")
+
+
+def main(quick: bool, json_path: str | None) -> int:
+    fig = measure(quick)
+    print_table(fig)
+    if json_path:
+        from world.record import write_json_atomic
+        write_json_atomic(json_path, fig)
+    return 0

@@ -1,0 +1,25 @@
+"""`zswarm bench --quick` produces every figure (the figures are reported, not asserted)."""
+import json
+
+from tests.conftest import zswarm
+
+FIGURES = ["transport_rtt_us", "udp_rtt_us", "lockstep_ticks_per_s", "lockstep_overhead_ratio",
+           "centralized_ticks_per_s", "centralized_over_lockstep", "lockstep_tick_ms_by_n",
+           "lockstep_growth_exponent", "realtime_by_n", "max_n_at_50hz", "ready_s_n100"]
+
+
+def test_quick_bench_produces_every_figure(tmp_path):
+    path = tmp_path / "bench.json"
+    proc = zswarm("bench", "--quick", "--json", str(path), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    fig = json.loads(path.read_text())
+    assert set(FIGURES) <= set(fig)
+    for key in ("transport_rtt_us", "udp_rtt_us", "lockstep_ticks_per_s", "lockstep_overhead_ratio",
+                "centralized_ticks_per_s"):
+        assert isinstance(fig[key], float) and fig[key] > 0, key
+    assert set(fig["lockstep_tick_ms_by_n"]) == {"3", "10"}
+    rt = fig["realtime_by_n"]["10"]
+    for key in ("pose_age_ms_p50", "pose_age_ms_p99", "late_command_share", "cpu_cores", "pss_mb_per_robot"):
+        assert rt[key] is not None and rt[key] >= 0, key
+    for name in FIGURES[:6]:
+        assert name in proc.stdout
