@@ -197,11 +197,15 @@ def main(argv=None) -> int:
     ap.add_argument("--robot", type=int, required=True)
     ap.add_argument("--connect", action="append", required=True)
     ap.add_argument("--run-id", required=True)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--zenoh-config")
     args = ap.parse_args(argv)
     try:
-        sc = scn.load(args.scenario)
+        sc = scn.load(args.scenario, args.overrides, args.seed)
         keys = Keys(args.run_id)
         shell = AgentShell(sc, args.robot, keys)
+        conf = client_config(args.connect, lease_ms=ROBOT_LEASE_MS, path=args.zenoh_config)
     except (scn.ScenarioError, LawError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2
@@ -211,7 +215,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     code = 0
-    with zenoh.open(client_config(args.connect, lease_ms=ROBOT_LEASE_MS)) as session:
+    with zenoh.open(conf) as session:
         subs = [session.declare_subscriber(keys.state(args.robot), shell.on_state)]
         subs += [session.declare_subscriber(keys.pose(j), shell.on_pose) for j in shell.core.watch]
         subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,

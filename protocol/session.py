@@ -24,6 +24,80 @@ import socket
 import zenoh
 
 
+class SessionConfigError(ValueError):
+    """A Zenoh configuration that cannot carry a swarm's traffic."""
+
+
+_DEFAULTS = zenoh.Config()
+
+
+def _unset(conf: zenoh.Config, key: str) -> bool:
+    """True where the user's file left the key at Zenoh's default."""
+    value = conf.get_json(key)
+    return value in ("null", "[]", "{}", '""') or value == _DEFAULTS.get_json(key)
+
+
+def _setdefault(conf: zenoh.Config, key: str, json5: str) -> None:
+    if _unset(conf, key):
+        conf.insert_json5(key, json5)
+
+
+def merged_config(path: str | None, role: str, endpoints: list[str], *,
+                  lease_ms: int | None = None) -> zenoh.Config:
+    """A user's standard Zenoh JSON5 file (``--zenoh-config``) with our settings applied
+    only where it sets nothing, then checked. role: "hub" (the world) or "client"."""
+    if path:
+        try:
+            conf = zenoh.Config.from_file(path)
+        except Exception as exc:
+            raise SessionConfigError(f"--zenoh-config {path}: {str(exc).splitlines()[0]}") from None
+    else:
+        conf = zenoh.Config()
+    _setdefault(conf, "scouting/multicast/enabled", "false")
+    _setdefault(conf, "scouting/gossip/enabled", "false")
+    if role == "hub":
+        _setdefault(conf, "mode", json.dumps("router"))
+        if endpoints:
+            _setdefault(conf, "listen/endpoints", json.dumps(list(endpoints)))
+    else:
+        _setdefault(conf, "mode", json.dumps("client"))
+        if endpoints:
+            _setdefault(conf, "connect/endpoints", json.dumps(list(endpoints)))
+        _setdefault(conf, "connect/timeout_ms", "-1")
+        _setdefault(conf, "connect/exit_on_failure", "false")
+        _setdefault(conf, "connect/retry", '{"period_init_ms": 20, "period_max_ms": 200}')
+        if lease_ms is not None:
+            _setdefault(conf, "transport/link/tx/lease", str(int(lease_ms)))
+    check_config(conf, role)
+    return conf
+
+
+def check_config(conf: zenoh.Config, role: str) -> None:
+    """Refuse, in one line, a configuration that cannot carry robot-to-robot traffic."""
+    mode = json.loads(conf.get_json("mode"))
+    gossip = json.loads(conf.get_json("scouting/gossip/enabled"))
+    multicast = json.loads(conf.get_json("scouting/multicast/enabled"))
+    listen = json.loads(conf.get_json("listen/endpoints"))
+    connect = json.loads(conf.get_json("connect/endpoints"))
+    if isinstance(listen, dict):
+        listen = [e for v in listen.values() for e in (v or [])]
+    if isinstance(connect, dict):
+        connect = [e for v in connect.values() for e in (v or [])]
+    if role == "hub":
+        if mode not in ("router", "peer"):
+            raise SessionConfigError(f"zenoh config: the world is the swarm's hub and must be a "
+                                     f"router (or a listening peer), not {mode!r}")
+        if not listen:
+            raise SessionConfigError("zenoh config: the world must listen on an endpoint (--listen)")
+        return
+    if mode == "peer" and gossip is False and multicast is False:
+        raise SessionConfigError("zenoh config: peers with gossip and multicast scouting off do not "
+                                 "forward for one another, so robot-to-robot poses would not flow; "
+                                 "use mode \"client\" of the world's router, or enable gossip")
+    if mode == "client" and not connect:
+        raise SessionConfigError("zenoh config: a client needs connect endpoints (--connect)")
+
+
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
     """A ``tcp/host:port`` endpoint on a port that was free a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
@@ -32,29 +106,12 @@ def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
     return f"tcp/{host}:{port}"
 
 
-def _base() -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("scouting/gossip/enabled", "false")
-    return conf
-
-
-def hub_config(listen: list[str]) -> zenoh.Config:
+def hub_config(listen: list[str], path: str | None = None) -> zenoh.Config:
     """The world's session: a router listening on explicit endpoints."""
-    conf = _base()
-    conf.insert_json5("mode", json.dumps("router"))
-    conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    return conf
+    return merged_config(path, "hub", listen)
 
 
-def client_config(connect: list[str], *, lease_ms: int | None = None) -> zenoh.Config:
+def client_config(connect: list[str], *, lease_ms: int | None = None,
+                  path: str | None = None) -> zenoh.Config:
     """A robot's or the launcher's session: a client of the hub, waiting for it if needed."""
-    conf = _base()
-    conf.insert_json5("mode", json.dumps("client"))
-    conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    conf.insert_json5("connect/timeout_ms", "-1")
-    conf.insert_json5("connect/exit_on_failure", "false")
-    conf.insert_json5("connect/retry", '{"period_init_ms": 20, "period_max_ms": 200}')
-    if lease_ms is not None:
-        conf.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
-    return conf
+    return merged_config(path, "client", connect, lease_ms=lease_ms)

@@ -37,6 +37,31 @@ def build_parser() -> Parser:
     run.add_argument("--no-replay", action="store_true", help="do not write replay.rrd")
     run.add_argument("--no-figures", action="store_true", help="do not write figures/")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument("--zenoh-config", metavar="FILE",
+                     help="a standard Zenoh JSON5 config for every process; ours fills what it leaves unset")
+    world = sub.add_parser("world", help="run the world of a swarm whose robots connect from elsewhere")
+    world.add_argument("scenario")
+    world.add_argument("--listen", action="append", required=True, metavar="ENDPOINT",
+                       help="e.g. tcp/0.0.0.0:7447 (repeatable)")
+    world.add_argument("--out", required=True)
+    world.add_argument("--overwrite", action="store_true")
+    for p in (world,):
+        p.add_argument("--no-replay", action="store_true")
+    agent = sub.add_parser("agent", help="run one robot process that connects to a world")
+    agent.add_argument("scenario")
+    agent.add_argument("--robot", type=int, required=True)
+    agents = sub.add_parser("agents", help="run several robot processes that connect to a world")
+    agents.add_argument("scenario")
+    agents.add_argument("--robots", required=True, help="comma-separated ids, e.g. 2,3")
+    for p in (agent, agents):
+        p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
+                       help="the world's endpoint, e.g. tcp/HOST:7447 (repeatable)")
+    for p in (world, agent, agents):
+        p.add_argument("--run-id", help="the run's id in every key (default: the scenario name)")
+        p.add_argument("--zenoh-config", metavar="FILE",
+                       help="a standard Zenoh JSON5 config; ours fills what it leaves unset")
+        p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+        p.add_argument("--seed", type=int)
     check = sub.add_parser("check", help="validate a scenario and print it resolved")
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
@@ -67,6 +92,19 @@ def main(argv=None) -> int:
     try:
         if args.cmd == "run":
             return cmd_run(args, argv)
+        if args.cmd == "world":
+            from scripts import hosts
+            return hosts.cmd_world(args, "zswarm " + " ".join(shlex.quote(a) for a in argv))
+        if args.cmd in ("agent", "agents"):
+            from scripts import hosts
+            if args.cmd == "agent":
+                robots = [args.robot]
+            else:
+                try:
+                    robots = [int(x) for x in args.robots.split(",") if x.strip()]
+                except ValueError:
+                    raise UsageError(f"--robots: expected ids like 2,3, got {args.robots!r}") from None
+            return hosts.cmd_agents(args, robots)
         if args.cmd == "check":
             sc = scn.load(args.scenario, args.overrides, args.seed)
             print(scn.dumps(sc), end="")

@@ -196,12 +196,7 @@ class Launch:
 
     def finish_summary(self, failure: str | None) -> dict:
         path = os.path.join(self.run_dir, "summary.json")
-        try:
-            with open(path, encoding="utf-8") as fh:
-                summary = json.load(fh)
-        except (OSError, ValueError):
-            summary = {"status": "failed", "reason": failure or "the world wrote no summary",
-                       "arrived": False, "collisions": [], "events": []}
+        summary = read_summary(self.run_dir, failure)
         if failure and summary.get("status") != "failed":
             summary["status"], summary["reason"] = "failed", failure
         if self.interrupted:
@@ -215,6 +210,16 @@ class Launch:
                           "log": os.path.relpath(self.logs[name], self.run_dir)})
         write_json_atomic(path, summary)
         return summary
+
+
+def read_summary(run_dir: str, failure: str | None = None) -> dict:
+    """The world's summary.json, or a failed one if the world wrote none."""
+    try:
+        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return {"status": "failed", "reason": failure or "the world wrote no summary",
+                "arrived": False, "collisions": [], "events": []}
 
 
 class Progress:

@@ -389,10 +389,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--run-id", required=True)
     ap.add_argument("--no-replay", action="store_true")
+    ap.add_argument("--zenoh-config")
     args = ap.parse_args(argv)
     try:
         sc = scn.load(args.scenario)
         keys = Keys(args.run_id)
+        conf = hub_config(args.listen, args.zenoh_config)
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
@@ -402,7 +404,7 @@ def main(argv=None) -> int:
         shell.stop_requested = True
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    with zenoh.open(hub_config(args.listen)) as session:
+    with zenoh.open(conf) as session:
         subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
                                                         history=True)]

@@ -1,0 +1,117 @@
+"""`zswarm world`, `zswarm agent`, `zswarm agents`: one swarm across several hosts.
+
+The world runs on one host and listens; robots anywhere connect to it. `zswarm run` is
+these same processes started on one host. Every host needs the same scenario file (and
+the same --set overrides); the run id, which every key carries, defaults to the
+scenario's name so that both sides agree without talking first.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+from protocol import scenario as scn
+from protocol.session import SessionConfigError, client_config, hub_config
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def default_run_id(sc: dict, given: str | None) -> str:
+    rid = given or "".join(c if c.isalnum() or c in "_-" else "-" for c in sc["name"])[:64]
+    return rid
+
+
+def cmd_world(args, command: str) -> int:
+    from scripts import launcher, rundir
+    from scripts.cli import UsageError, print_summary
+    sc = scn.load(args.scenario, args.overrides, args.seed)
+    try:
+        hub_config(args.listen, args.zenoh_config)          # refuse a bad config up front
+    except SessionConfigError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        run_dir = rundir.prepare(args.out, args.overwrite)
+    except rundir.RunDirError as exc:
+        raise UsageError(str(exc)) from None
+    from world.record import write_atomic
+    path = os.path.join(run_dir, "scenario.toml")
+    write_atomic(path, scn.dumps(sc))
+    run_id = default_run_id(sc, args.run_id)
+    print(f"world: run {run_id}, listening on {' '.join(args.listen)}; waiting for robots "
+          f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
+    cmd = [sys.executable, "-m", "world.process", "--scenario", path, "--run-id", run_id,
+           "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
+    if args.zenoh_config:
+        cmd += ["--zenoh-config", args.zenoh_config]
+    if args.no_replay:
+        cmd.append("--no-replay")
+    env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_COMMAND=command)
+    with open(os.path.join(run_dir, "logs", "world.log"), "wb") as log:
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+        code = _wait(proc)
+    summary = launcher.read_summary(run_dir)
+    summary.setdefault("processes", {}).setdefault("world", {})["exit_code"] = code
+    from world.record import write_json_atomic
+    write_json_atomic(os.path.join(run_dir, "summary.json"), summary)
+    print_summary(summary, run_dir)
+    return {0: 0, 130: 130}.get(code, 1)
+
+
+def _wait(proc: subprocess.Popen) -> int:
+    def forward(signum, frame):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return proc.wait()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def cmd_agents(args, robots: list[int]) -> int:
+    """Start robot processes on this host; wait for all of them; forward Ctrl-C."""
+    from scripts.cli import UsageError
+    sc = scn.load(args.scenario, args.overrides, args.seed)
+    ids = scn.robot_ids(sc)
+    for rid in robots:
+        if rid not in ids:
+            raise UsageError(f"--robot: no robot has id {rid} in {args.scenario} (ids: {ids})")
+    try:
+        client_config(args.connect, path=args.zenoh_config)
+    except SessionConfigError as exc:
+        raise UsageError(str(exc)) from None
+    run_id = default_run_id(sc, args.run_id)
+    env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
+    procs = []
+    for rid in robots:
+        cmd = [sys.executable, "-m", "agents.process", "--scenario", os.path.abspath(args.scenario),
+               "--robot", str(rid), "--run-id", run_id] + \
+              [a for ep in args.connect for a in ("--connect", ep)] + \
+              [a for o in args.overrides for a in ("--set", o)]
+        if args.seed is not None:
+            cmd += ["--seed", str(args.seed)]
+        if args.zenoh_config:
+            cmd += ["--zenoh-config", args.zenoh_config]
+        procs.append((rid, subprocess.Popen(cmd, env=env, start_new_session=True)))
+    print(f"agents: robots {robots} of run {run_id} connecting to {' '.join(args.connect)}",
+          file=sys.stderr, flush=True)
+
+    def forward(signum, frame):
+        for _, p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+    old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        codes = {rid: p.wait() for rid, p in procs}
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    bad = {rid: c for rid, c in codes.items() if c != 0}
+    if bad:
+        print(f"zswarm: error: robots exited with {bad}", file=sys.stderr)
+        return 1
+    return 0
