@@ -59,6 +59,7 @@ class Setup:
     limits: dict
     params: dict = field(default_factory=dict)
     slots: dict = field(default_factory=dict)    # {id: slot (x, y)} of the live formation
+    slot_centroid: tuple = (0.0, 0.0)
     near: dict = field(default_factory=dict)     # {id: (x, y)} other robots the range sensor sees
     n_robots: int = 0
 
@@ -69,6 +70,8 @@ class Setup:
                    gains=sc["gains"], target=tuple(sc["target"]["position_m"]),
                    obstacles=sc["obstacles"], robot_radius_m=sc["robot"]["radius_m"],
                    limits=sc["robot"], params=sc.get("params", {}), slots=slots,
+                   slot_centroid=(sum(p[0] for p in slots.values()) / max(1, len(slots)),
+                                  sum(p[1] for p in slots.values()) / max(1, len(slots))),
                    n_robots=len(slots))
 
 
@@ -77,19 +80,28 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
     every robot: their centroid. Knowing a patch (a sparse graph): the patch is aligned to
     its slots (best rotation, 2-D Kabsch) and the whole formation's slot centroid is
     carried over, so that in formation every robot estimates the same point."""
-    pts = [np.asarray(own_xy, dtype=float)] + [np.asarray(p, dtype=float) for p in others.values()]
-    mean = np.mean(pts, axis=0)
-    ids = [setup.robot_id] + list(others)
-    if len(ids) >= setup.n_robots or not all(i in setup.slots for i in ids):
-        return mean
-    q = np.array([setup.slots[i] for i in ids], dtype=float)
-    qm = q.mean(axis=0)
-    pc, qc = np.asarray(pts) - mean, q - qm
-    angle = math.atan2(float(np.sum(qc[:, 0] * pc[:, 1] - qc[:, 1] * pc[:, 0])),
-                       float(np.sum(qc[:, 0] * pc[:, 0] + qc[:, 1] * pc[:, 1])))
+    xs = [float(own_xy[0])] + [float(p[0]) for p in others.values()]
+    ys = [float(own_xy[1])] + [float(p[1]) for p in others.values()]
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    if n >= setup.n_robots:
+        return mx, my
+    slots = setup.slots
+    ids = [setup.robot_id, *others]
+    if not all(i in slots for i in ids):
+        return mx, my
+    qx = [slots[i][0] for i in ids]
+    qy = [slots[i][1] for i in ids]
+    qmx, qmy = sum(qx) / n, sum(qy) / n
+    cross = dot = 0.0
+    for px, py, sx, sy in zip(xs, ys, qx, qy):
+        px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
+        cross += sx * py - sy * px
+        dot += sx * px + sy * py
+    angle = math.atan2(cross, dot)
     c, s = math.cos(angle), math.sin(angle)
-    full = np.mean(list(setup.slots.values()), axis=0) - qm
-    return mean + np.array([c * full[0] - s * full[1], s * full[0] + c * full[1]])
+    fx, fy = setup.slot_centroid[0] - qmx, setup.slot_centroid[1] - qmy
+    return mx + c * fx - s * fy, my + s * fx + c * fy
 
 
 @dataclass(frozen=True)
@@ -146,8 +158,12 @@ def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_
     """(F, F') at this robot: F' is the directional derivative of F along the current
     velocities of this robot and its neighbours (central difference, h = dt / 10)."""
     def at(h):
-        own = np.add(obs.own.xy, np.multiply(obs.own.velocity, h))
-        others = {j: np.add(k.xy, np.multiply(k.velocity, h)) for j, k in obs.neighbours.items()}
+        vx, vy = obs.own.velocity
+        own = (obs.own.x_m + vx * h, obs.own.y_m + vy * h)
+        others = {}
+        for j, k in obs.neighbours.items():
+            kx, ky = k.velocity
+            others[j] = (k.x_m + kx * h, k.y_m + ky * h)
         return pot.total_force(own, others, setup.desired, target=setup.target,
                                obstacles=setup.obstacles, gains=setup.gains,
                                robot_radius_m=setup.robot_radius_m,

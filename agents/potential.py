@@ -105,31 +105,61 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
     formation neighbours among them; near: {id: (x, y)} of other robots its range sensor
     sees (safety repulsion only). The target pulls at ``centroid_of(own, others)``, by
-    default the centroid of own + others.
+    default the centroid of own + others. Plain floats: this runs several times per tick
+    per robot, where numpy's per-call cost on 2-vectors dominates.
     """
-    own = np.asarray(own, dtype=float)
-    force = np.zeros(2)
+    ox, oy = float(own[0]), float(own[1])
+    fx = fy = 0.0
     if formation:
+        k = gains["pair_k"]
         for j, d in desired.items():
-            if j in others:
-                force += pair_force(own, others[j], d, gains["pair_k"])
-    if gains["safety_k"] > 0:
-        for r_j in others.values():
-            force += safety_force(own, r_j, gains["safety_k"], gains["safety_distance_m"])
-        for j, r_j in (near or {}).items():
-            if j not in others:
-                force += safety_force(own, r_j, gains["safety_k"], gains["safety_distance_m"])
+            r = others.get(j)
+            if r is None:
+                continue
+            dx, dy = r[0] - ox, r[1] - oy
+            dist = math.hypot(dx, dy)
+            if dist > 1e-9:
+                m = k * math.asinh(dist - d) / dist
+                fx += m * dx
+                fy += m * dy
+    ks = gains["safety_k"]
+    if ks > 0:
+        reach = gains["safety_distance_m"]
+        pts = list(others.values())
+        if near:
+            pts += [r for j, r in near.items() if j not in others]
+        for r in pts:
+            dx, dy = ox - r[0], oy - r[1]
+            dist = math.hypot(dx, dy)
+            if 1e-9 < dist < reach:
+                u = (reach - dist) / reach
+                m = ks * u * u / dist
+                fx += m * dx
+                fy += m * dy
     if use_target and gains["target_k"] > 0:
         if centroid_of is not None:
-            centroid = centroid_of(own, others)
+            cx, cy = centroid_of(own, others)
         else:
-            pts = [own] + [np.asarray(p, dtype=float) for p in others.values()]
-            centroid = np.mean(pts, axis=0)
-        force += target_force(centroid, target, gains["target_k"], gains["target_soft_m"])
+            n = 1 + len(others)
+            cx = (ox + sum(r[0] for r in others.values())) / n
+            cy = (oy + sum(r[1] for r in others.values())) / n
+        dx, dy = cx - target[0], cy - target[1]
+        soft = gains["target_soft_m"]
+        m = -gains["target_k"] / math.sqrt(dx * dx + dy * dy + soft * soft)
+        fx += m * dx
+        fy += m * dy
+    ko, reach = gains["obstacle_k"], gains["obstacle_influence_m"]
     for o in obstacles:
-        force += obstacle_force(own, o["center_m"], o["radius_m"], robot_radius_m,
-                                gains["obstacle_k"], gains["obstacle_influence_m"])
-    return force
+        c = o["center_m"]
+        dx, dy = ox - c[0], oy - c[1]
+        dist = math.hypot(dx, dy)
+        gap = dist - o["radius_m"] - robot_radius_m
+        if gap < reach and dist > 1e-9:
+            u = (reach - gap) / reach
+            m = ko * u * u / dist
+            fx += m * dx
+            fy += m * dy
+    return np.array([fx, fy])
 
 
 def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius_m) -> float:

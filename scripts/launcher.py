@@ -246,9 +246,9 @@ class Progress:
             self.last_print = time.monotonic()
 
     def note(self, text: str) -> None:
-        if not self.quiet:
-            self.clear()
-            print(text, file=sys.stderr, flush=True)
+        """A line worth keeping (readiness): printed even when the progress line is off."""
+        self.clear()
+        print(text, file=sys.stderr, flush=True)
 
     def clear(self) -> None:
         if self.dirty:

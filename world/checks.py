@@ -34,22 +34,25 @@ class Monitor:
     def observe(self, tick: int, t_s: float, state: np.ndarray, live=None) -> list[dict]:
         """Update metrics with the state of one tick; return the collisions that began."""
         pos = state[:, :2]
-        index = {rid: k for k, rid in enumerate(self.ids)}
-        now = set()
         n = len(self.ids)
-        for a in range(n):
-            for b in range(a + 1, n):
-                dist = float(np.hypot(*(pos[a] - pos[b])))
-                self.min_pair_m = min(self.min_pair_m, dist)
-                if dist < 2 * self.robot_radius_m:
-                    now.add(("robot-robot", self.ids[a], self.ids[b], None))
-        for a in range(n):
-            rid = self.ids[a]
-            for o_idx, o in enumerate(self.obstacles):
-                gap = float(np.hypot(*(pos[a] - o["center_m"]))) - o["radius_m"] - self.robot_radius_m
-                self.min_clearance_m = min(self.min_clearance_m, gap)
-                self.min_clearance_by_robot[rid] = min(self.min_clearance_by_robot.get(rid, math.inf), gap)
-                if gap < 0:
+        now = set()
+        if n > 1:
+            diff = pos[:, None, :] - pos[None, :, :]
+            dist = np.hypot(diff[..., 0], diff[..., 1])
+            iu = np.triu_indices(n, 1)
+            pair = dist[iu]
+            self.min_pair_m = min(self.min_pair_m, float(pair.min()))
+            for k in np.flatnonzero(pair < 2 * self.robot_radius_m):
+                now.add(("robot-robot", self.ids[iu[0][k]], self.ids[iu[1][k]], None))
+        for o_idx, o in enumerate(self.obstacles):
+            gaps = np.hypot(pos[:, 0] - o["center_m"][0], pos[:, 1] - o["center_m"][1]) \
+                - o["radius_m"] - self.robot_radius_m
+            self.min_clearance_m = min(self.min_clearance_m, float(gaps.min()))
+            for a, rid in enumerate(self.ids):
+                g = float(gaps[a])
+                if g < self.min_clearance_by_robot.get(rid, math.inf):
+                    self.min_clearance_by_robot[rid] = g
+                if g < 0:
                     now.add(("robot-obstacle", rid, None, o_idx))
         began = []
         for contact in sorted(now - self.contacts, key=str):
@@ -58,7 +61,8 @@ class Monitor:
                           "robots": [i] if j is None else [i, j], "obstacle": o_idx})
         self.collisions.extend(began)
         self.contacts = now
-        errs = [abs(float(np.hypot(*(pos[index[i]] - pos[index[j]]))) - d)
+        index = {rid: k for k, rid in enumerate(self.ids)}
+        errs = [abs(math.hypot(pos[index[i], 0] - pos[index[j], 0], pos[index[i], 1] - pos[index[j], 1]) - d)
                 for i, j, d in self.edges if i in index and j in index
                 and (live is None or (i in live and j in live))]
         if errs:

@@ -157,7 +157,7 @@ class WorldShell:
 
     def pump(self, cmds: dict | None, timeout_s: float) -> None:
         try:
-            item = self.inbox.get(timeout=timeout_s)
+            item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
         except queue.Empty:
             return
         self.handle(item, cmds)
@@ -272,9 +272,9 @@ class WorldShell:
         while True:
             self.check_stop()
             left = deadline - time.monotonic()
+            self.pump(cmds, min(max(left, 0.0), 0.05))     # drain at least once per tick
             if left <= 0:
                 break
-            self.pump(cmds, min(left, 0.05))
         if time.monotonic() - deadline > self.core.dt_s:
             self.overruns += 1
         for rid in self.core.live:
