@@ -52,21 +52,22 @@ def run_split(hosts, out, *extra, port=17447):
     a, b, _, _ = hosts
     cli = [sys.executable, "-m", "scripts.cli"]
     world = subprocess.Popen(["ip", "netns", "exec", a, *cli, "world", PAPER, "--listen",
-                              f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split", *extra],
+                              f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
+                              "--no-replay", *extra],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     robots = subprocess.run(["ip", "netns", "exec", b, *cli, "agents", PAPER, "--robots", "1,2,3",
                              "--connect", f"tcp/{ADDR_A}:{port}", "--run-id", "split", *extra],
                             cwd=ROOT, capture_output=True, text=True, timeout=600)
     w_out, w_err = world.communicate(timeout=600)
-    assert world.returncode == 0, w_err[-2000:]
     assert robots.returncode == 0, robots.stderr[-2000:]
+    assert world.returncode == 0, w_err[-2000:]
     return load_summary(out)
 
 
 def test_split_across_namespaces_equals_loopback(hosts, paper_potential_run, tmp_path):
     _, loop = paper_potential_run
     out = str(tmp_path / "split")
-    s = run_split(hosts, out, "--no-replay")
+    s = run_split(hosts, out)
     ref = load_summary(loop)
     for key in ("status", "ticks", "arrival_time_s", "collisions", "formation_error_final_m",
                 "min_obstacle_clearance_m", "final_states", "edge_lengths_final_m"):
@@ -78,7 +79,7 @@ def test_split_across_namespaces_equals_loopback(hosts, paper_potential_run, tmp
 
 def test_rate_limited_link_still_completes_and_shows_in_pose_age(hosts, tmp_path):
     a, b, va, vb = hosts
-    rt = ["--set", 'clock="realtime"', "--set", "max_time_s=4", "--no-replay"]
+    rt = ["--set", 'clock="realtime"', "--set", "max_time_s=4"]
     free = run_split(hosts, str(tmp_path / "free"), *rt, port=17448)
     for ns, dev in ((a, va), (b, vb)):
         r = sh("ip", "netns", "exec", ns, "tc", "qdisc", "add", "dev", dev, "root", "tbf",
