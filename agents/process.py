@@ -200,12 +200,17 @@ def main(argv=None) -> int:
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     ap.add_argument("--seed", type=int)
     ap.add_argument("--zenoh-config")
+    ap.add_argument("--credentials", help="credentials bundle of a closed run")
     args = ap.parse_args(argv)
     try:
         sc = scn.load(args.scenario, args.overrides, args.seed)
         keys = Keys(args.run_id)
         shell = AgentShell(sc, args.robot, keys)
         conf = client_config(args.connect, lease_ms=ROBOT_LEASE_MS, path=args.zenoh_config)
+        if args.credentials:
+            from protocol import security
+            security.secure_client(conf, security.read_bundle(args.credentials),
+                                   security.robot_user(args.robot))
     except (scn.ScenarioError, LawError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2

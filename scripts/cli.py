@@ -37,6 +37,8 @@ def build_parser() -> Parser:
     run.add_argument("--no-replay", action="store_true", help="do not write replay.rrd")
     run.add_argument("--no-figures", action="store_true", help="do not write figures/")
     run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.add_argument("--open", action="store_true",
+                     help="no per-run credentials and access policy (anyone on the router may publish)")
     run.add_argument("--zenoh-config", metavar="FILE",
                      help="a standard Zenoh JSON5 config for every process; ours fills what it leaves unset")
     world = sub.add_parser("world", help="run the world of a swarm whose robots connect from elsewhere")
@@ -45,8 +47,9 @@ def build_parser() -> Parser:
                        help="e.g. tcp/0.0.0.0:7447 (repeatable)")
     world.add_argument("--out", required=True)
     world.add_argument("--overwrite", action="store_true")
-    for p in (world,):
-        p.add_argument("--no-replay", action="store_true")
+    world.add_argument("--no-replay", action="store_true")
+    world.add_argument("--open", action="store_true",
+                       help="no credentials and access policy (anyone on the router may publish)")
     agent = sub.add_parser("agent", help="run one robot process that connects to a world")
     agent.add_argument("scenario")
     agent.add_argument("--robot", type=int, required=True)
@@ -62,6 +65,9 @@ def build_parser() -> Parser:
                        help="a standard Zenoh JSON5 config; ours fills what it leaves unset")
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
         p.add_argument("--seed", type=int)
+    for p in (agent, agents):
+        p.add_argument("--credentials", metavar="FILE",
+                       help="the credentials bundle `zswarm world` wrote (closed runs)")
     check = sub.add_parser("check", help="validate a scenario and print it resolved")
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
@@ -146,8 +152,16 @@ def cmd_run(args, argv) -> int:
     except rundir.RunDirError as exc:
         raise UsageError(str(exc)) from None
     command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
+    if args.zenoh_config:
+        from protocol.session import SessionConfigError, client_config, hub_config
+        try:
+            hub_config(["tcp/127.0.0.1:0"], args.zenoh_config)
+            client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
+        except SessionConfigError as exc:
+            raise UsageError(str(exc)) from None
     code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
-                                 command=command)
+                                 command=command, closed=not args.open,
+                                 zenoh_config=args.zenoh_config)
     if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
         from scripts import report
         try:

@@ -43,6 +43,13 @@ def cmd_world(args, command: str) -> int:
           f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
     cmd = [sys.executable, "-m", "world.process", "--scenario", path, "--run-id", run_id,
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
+    if not args.open:
+        from protocol import security
+        bundle_path = os.path.join(run_dir, "credentials.json")
+        security.write_bundle(bundle_path, security.make_bundle(run_id, scn.robot_ids(sc)))
+        cmd += ["--credentials", bundle_path]
+        print(f"world: closed run; robots need --credentials {bundle_path} (copy it to their "
+              f"hosts; readable by you only)", file=sys.stderr, flush=True)
     if args.zenoh_config:
         cmd += ["--zenoh-config", args.zenoh_config]
     if args.no_replay:
@@ -96,6 +103,8 @@ def cmd_agents(args, robots: list[int]) -> int:
             cmd += ["--seed", str(args.seed)]
         if args.zenoh_config:
             cmd += ["--zenoh-config", args.zenoh_config]
+        if args.credentials:
+            cmd += ["--credentials", os.path.abspath(args.credentials)]
         procs.append((rid, subprocess.Popen(cmd, env=env, start_new_session=True)))
     print(f"agents: robots {robots} of run {run_id} connecting to {' '.join(args.connect)}",
           file=sys.stderr, flush=True)

@@ -32,7 +32,7 @@ EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 class Launch:
     def __init__(self, sc: dict, run_dir: str, *, replay: bool = True, quiet: bool = False,
-                 command: str = "") -> None:
+                 command: str = "", closed: bool = True, zenoh_config: str | None = None) -> None:
         self.sc, self.run_dir, self.replay, self.quiet = sc, run_dir, replay, quiet
         self.run_id = f"{sc['name'][:40]}-{uuid.uuid4().hex[:8]}".replace(".", "-")
         self.keys = Keys("".join(c if c.isalnum() or c in "_-" else "-" for c in self.run_id))
@@ -44,6 +44,14 @@ class Launch:
         self.interrupted = False
         self.command = command
         self.last_status: Status | None = None
+        self.zenoh_config = zenoh_config
+        self.bundle = None
+        self.bundle_path = None
+        if closed:
+            from protocol import security
+            self.bundle = security.make_bundle(self.keys.run_id, scn.robot_ids(sc))
+            self.bundle_path = os.path.join(run_dir, "credentials.json")
+            security.write_bundle(self.bundle_path, self.bundle)
 
     # --- processes ---------------------------------------------------------------------
     def spawn(self, name: str, args: list[str]) -> None:
@@ -99,6 +107,10 @@ class Launch:
     def start(self) -> None:
         scenario_path = os.path.join(self.run_dir, "scenario.toml")
         common = ["--scenario", scenario_path, "--run-id", self.keys.run_id]
+        if self.bundle_path:
+            common += ["--credentials", self.bundle_path]
+        if self.zenoh_config:
+            common += ["--zenoh-config", self.zenoh_config]
         world_args = ["world.process", *common, "--listen", self.endpoint, "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
@@ -110,8 +122,11 @@ class Launch:
     def open_session(self, timeout_s: float):
         """Connect to the world's hub, giving up if the world dies or takes too long."""
         box: list = []
-        th = threading.Thread(target=lambda: box.append(zenoh.open(client_config([self.endpoint]))),
-                              daemon=True)
+        conf = client_config([self.endpoint], path=self.zenoh_config)
+        if self.bundle:
+            from protocol import security
+            security.secure_client(conf, self.bundle, "launcher")
+        th = threading.Thread(target=lambda: box.append(zenoh.open(conf)), daemon=True)
         th.start()
         deadline = time.monotonic() + timeout_s
         while th.is_alive():
@@ -202,6 +217,7 @@ class Launch:
         if self.interrupted:
             summary["status"] = "interrupted"
             summary["reason"] = summary.get("reason") or "interrupted by the user"
+        summary["closed"] = self.bundle is not None
         host = socket.gethostname()
         procs = summary.setdefault("processes", {})
         for name, p in self.procs.items():
@@ -257,10 +273,12 @@ class Progress:
             self.dirty = False
 
 
-def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="") -> tuple[int, dict]:
+def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=True,
+        zenoh_config=None) -> tuple[int, dict]:
     """Run a scenario; returns (exit status, summary)."""
     write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
-    launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command)
+    launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command, closed=closed,
+                    zenoh_config=zenoh_config)
 
     def on_signal(signum, frame):
         launch.interrupted = True

@@ -18,7 +18,7 @@ from protocol.session import client_config
 from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
 from tests.test_interrupt import wait_for_ticks
 
-ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet"]
+ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
 
 def junk(rng: random.Random, kind: str, rid: int):

@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 import uuid
 
 import pytest
@@ -55,8 +56,13 @@ def run_split(hosts, out, *extra, port=17447):
                               f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
                               "--no-replay", *extra],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    creds = os.path.join(out, "credentials.json")        # a closed run: the world writes it
+    deadline = time.monotonic() + 60
+    while not os.path.exists(creds) and time.monotonic() < deadline and world.poll() is None:
+        time.sleep(0.02)
     robots = subprocess.run(["ip", "netns", "exec", b, *cli, "agents", PAPER, "--robots", "1,2,3",
-                             "--connect", f"tcp/{ADDR_A}:{port}", "--run-id", "split", *extra],
+                             "--connect", f"tcp/{ADDR_A}:{port}", "--run-id", "split",
+                             "--credentials", creds, *extra],
                             cwd=ROOT, capture_output=True, text=True, timeout=600)
     w_out, w_err = world.communicate(timeout=600)
     assert robots.returncode == 0, robots.stderr[-2000:]

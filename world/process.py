@@ -390,11 +390,17 @@ def main(argv=None) -> int:
     ap.add_argument("--run-id", required=True)
     ap.add_argument("--no-replay", action="store_true")
     ap.add_argument("--zenoh-config")
+    ap.add_argument("--credentials", help="credentials bundle: a closed run")
     args = ap.parse_args(argv)
+    dictionary = None
     try:
         sc = scn.load(args.scenario)
         keys = Keys(args.run_id)
         conf = hub_config(args.listen, args.zenoh_config)
+        if args.credentials:
+            from protocol import security
+            bundle = security.read_bundle(args.credentials)
+            dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc))
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
@@ -414,6 +420,8 @@ def main(argv=None) -> int:
         token.undeclare()
         for s in subs:
             s.undeclare()
+    if dictionary:
+        os.unlink(dictionary)
     return EXIT[status]
 
 

@@ -1,0 +1,102 @@
+"""Closed runs: per-run credentials (Zenoh user/password authentication) and an access
+policy on the world's router, so that robot i may publish only its own pose and command
+keys and subscribe only to what it needs, and nothing else may publish commands at all.
+
+A credentials bundle is a JSON file ``{"run_id": ..., "users": {"robot2": "<password>",
+"launcher": "<password>"}}`` written readable by its owner only. ``zswarm world`` writes
+one into its run directory; robots elsewhere read it with ``--credentials``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import tempfile
+
+from protocol.keys import Keys
+
+ACL_MESSAGES_OUT = ["put", "delete", "liveliness_token", "declare_subscriber",
+                    "declare_liveliness_subscriber"]
+
+
+def robot_user(robot_id: int) -> str:
+    return f"robot{int(robot_id)}"
+
+
+def make_bundle(run_id: str, robot_ids) -> dict:
+    users = {robot_user(r): secrets.token_urlsafe(18) for r in robot_ids}
+    users["launcher"] = secrets.token_urlsafe(18)
+    return {"run_id": run_id, "users": users}
+
+
+def write_bundle(path: str, bundle: dict) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        json.dump(bundle, fh, indent=2)
+
+
+class CredentialsError(ValueError):
+    pass
+
+
+def read_bundle(path: str) -> dict:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            bundle = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise CredentialsError(f"--credentials {path}: cannot read it ({exc})") from None
+    if not (isinstance(bundle, dict) and isinstance(bundle.get("users"), dict)
+            and isinstance(bundle.get("run_id"), str)):
+        raise CredentialsError(f"--credentials {path}: not a zswarm credentials bundle")
+    return bundle
+
+
+def _rule(rid, msgs, keys, flow):
+    return {"id": rid, "permission": "allow", "flows": [flow], "messages": msgs, "key_exprs": keys}
+
+
+def access_policy(keys: Keys, robot_ids) -> dict:
+    """The router's access_control section: default deny, then what each may do."""
+    rules, subjects, policies = [], [], []
+    everything = [f"{keys.base}/**"]
+    rules.append(_rule("out", ACL_MESSAGES_OUT, everything, "egress"))
+    for r in robot_ids:
+        u = robot_user(r)
+        rules += [
+            _rule(f"{u}-put", ["put"], [keys.pose(r), keys.cmd(r)], "ingress"),
+            _rule(f"{u}-sub", ["declare_subscriber"], [keys.state(r), keys.pose_all], "ingress"),
+            _rule(f"{u}-live", ["declare_liveliness_subscriber", "liveliness_query"], [keys.alive_all],
+                  "ingress"),
+            _rule(f"{u}-token", ["liveliness_token"], [keys.alive_robot(r)], "ingress"),
+        ]
+        subjects.append({"id": u, "usernames": [u]})
+        policies.append({"rules": ["out", f"{u}-put", f"{u}-sub", f"{u}-live", f"{u}-token"],
+                         "subjects": [u]})
+    rules += [_rule("launcher-sub", ["declare_subscriber"], [keys.status, keys.events], "ingress"),
+              _rule("launcher-live", ["declare_liveliness_subscriber", "liveliness_query"],
+                    [keys.alive_all], "ingress"),
+              _rule("launcher-token", ["liveliness_token"], [keys.alive_launcher], "ingress")]
+    subjects.append({"id": "launcher", "usernames": ["launcher"]})
+    policies.append({"rules": ["out", "launcher-sub", "launcher-live", "launcher-token"],
+                     "subjects": ["launcher"]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def secure_hub(conf, bundle: dict, robot_ids) -> str:
+    """Add authentication and the access policy to the world's config. Returns the path of
+    the password dictionary it wrote (a private temporary file; the caller removes it)."""
+    fd, path = tempfile.mkstemp(prefix="zswarm-users-", suffix=".txt")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        for user, pw in bundle["users"].items():
+            fh.write(f"{user}:{pw}\n")
+    conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(path))
+    conf.insert_json5("access_control", json.dumps(access_policy(Keys(bundle["run_id"]), robot_ids)))
+    return path
+
+
+def secure_client(conf, bundle: dict, user: str) -> None:
+    if user not in bundle["users"]:
+        raise CredentialsError(f"--credentials: the bundle has no user {user!r}")
+    conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+    conf.insert_json5("transport/auth/usrpwd/password", json.dumps(bundle["users"][user]))

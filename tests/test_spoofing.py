@@ -1,0 +1,66 @@
+"""Closed runs: a rogue session cannot command robot 2, without credentials or with
+robot 1's."""
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+import pytest
+import zenoh
+
+from protocol.keys import Keys
+from protocol.messages import Command, encode
+from protocol.session import client_config
+from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
+from tests.test_interrupt import wait_for_ticks
+
+ARGS = ["--set", "max_time_s=80", "--no-figures", "--quiet"]
+
+
+def rogue_config(endpoint, user=None, password=None):
+    conf = client_config([endpoint])
+    conf.insert_json5("connect/timeout_ms", "1500")
+    conf.insert_json5("connect/exit_on_failure", "true")
+    if user:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    return conf
+
+
+def test_rogue_cannot_command_robot_2(tmp_path):
+    clean = str(tmp_path / "clean")
+    assert zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", clean,
+                  *ARGS).returncode == 0
+    out = str(tmp_path / "closed")
+    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+                            os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out, *ARGS],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_ticks(out, 100)
+    with open(os.path.join(out, "logs", "world.log")) as fh:
+        endpoint, run_id = re.search(r"listening on (\S+), run (\S+)", fh.read()).groups()
+    keys = Keys(run_id)
+    # without credentials: the router refuses the session
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(rogue_config(endpoint))
+    # with robot 1's valid credentials: connected, but its puts on robot 2's key are dropped
+    with open(os.path.join(out, "credentials.json")) as fh:
+        bundle = json.load(fh)
+    sent = 0
+    with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"])) as rogue:
+        pub = rogue.declare_publisher(keys.cmd(2))
+        deadline = time.monotonic() + 60
+        while run.poll() is None and time.monotonic() < deadline:
+            for tick in range(0, 1600, 2):    # ticks the run can be at: one would match
+                pub.put(encode(Command(2, tick, 2.0, 6.0)))
+                sent += 1
+            time.sleep(0.005)
+    run.communicate(timeout=60)
+    assert run.returncode == 0 and sent > 1000
+    s = load_summary(out)
+    assert s["closed"] is True
+    assert not any("/cmd/2" in k for k in s["rejected_messages"])   # never reached the world
+    with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
+            open(os.path.join(out, "trajectory.csv"), "rb") as b:
+        assert a.read() == b.read()                                 # never applied
