@@ -79,6 +79,7 @@ def build_parser() -> Parser:
     bench = sub.add_parser("bench", help="measure what the framework costs (prints a table)")
     bench.add_argument("--quick", action="store_true", help="a short run: fewer N, fewer ticks")
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
+    sub.add_parser("detect", help="measure fault detection times (robot killed, hung; world killed)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
@@ -124,6 +125,9 @@ def main(argv=None) -> int:
         if args.cmd == "bench":
             from scripts import bench
             return bench.main(args.quick, args.json_path)
+        if args.cmd == "detect":
+            from scripts import detect
+            return detect.main()
         if args.cmd == "report":
             from scripts import report
             return report.main(args.run_dir)

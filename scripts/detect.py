@@ -1,0 +1,117 @@
+"""`zswarm detect`: measure how fast faults are noticed, for real: a robot killed
+(SIGKILL), a robot hung (SIGSTOP), the world killed. Prints the detection times.
+
+Goals: kill <= 0.1 s, hang <= 1.5 s (the robots' 1 s Zenoh lease), world loss: every
+robot process gone within 2 s.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from scripts.bench import HERE, SCEN, _children
+
+LONG = ["--set", "target.position_m=[400,300]", "--set", "max_time_s=600", "--no-figures",
+        "--no-replay", "--quiet"]
+
+
+def _start(out: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+                             os.path.join(SCEN, "paper_potential.toml"), "--out", out, *LONG],
+                            cwd=HERE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _wait_running(out: str, timeout_s: float = 60.0) -> None:
+    path = os.path.join(out, "trajectory.csv")
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if os.path.exists(path) and os.path.getsize(path) > 40_000:
+            return
+        time.sleep(0.02)
+    raise RuntimeError("the run did not start")
+
+
+def _pid(launcher: int, needle: str) -> int:
+    for pid in _children(launcher):
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            if needle in fh.read().replace(b"\0", b" ").decode() + " ":
+                return pid
+    raise RuntimeError(f"no process matching {needle!r}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _lost_after(out: str, launcher: subprocess.Popen, t0: float, robot: int, timeout_s: float,
+                before_stop=None) -> float:
+    """Seconds from t0 until the world logged robot `robot` lost (from its summary)."""
+    deadline = time.monotonic() + timeout_s
+    log = os.path.join(out, "logs", "world.log")
+    while time.monotonic() < deadline:
+        with open(log) as fh:
+            if f"robot {robot} lost" in fh.read():
+                break
+        time.sleep(0.01)
+    if before_stop:
+        before_stop()
+    launcher.send_signal(signal.SIGINT)
+    launcher.wait(60)
+    with open(os.path.join(out, "summary.json")) as fh:
+        lost = [l for l in json.load(fh)["lost_robots"] if l["robot"] == robot]
+    if not lost:
+        raise RuntimeError(f"robot {robot} was never declared lost")
+    return lost[0]["detected_unix_s"] - t0
+
+
+def measure() -> dict:
+    base = tempfile.mkdtemp(prefix="zswarm-detect-")
+    out = {}
+    run = os.path.join(base, "kill")
+    p = _start(run)
+    _wait_running(run)
+    victim = _pid(p.pid, "--robot 2 ")
+    t0 = time.time()
+    os.kill(victim, signal.SIGKILL)
+    out["kill_detect_s"] = _lost_after(run, p, t0, 2, 30)
+
+    run = os.path.join(base, "hang")
+    p = _start(run)
+    _wait_running(run)
+    victim = _pid(p.pid, "--robot 3 ")
+    t0 = time.time()
+    os.kill(victim, signal.SIGSTOP)
+    out["hang_detect_s"] = _lost_after(run, p, t0, 3, 30,
+                                       before_stop=lambda: os.kill(victim, signal.SIGCONT))
+
+    run = os.path.join(base, "world")
+    p = _start(run)
+    _wait_running(run)
+    world = _pid(p.pid, "world.process")
+    robots = [pid for pid in _children(p.pid) if pid != world]
+    t0 = time.monotonic()
+    os.kill(world, signal.SIGKILL)
+    while any(_alive(r) for r in robots) and time.monotonic() - t0 < 30:
+        time.sleep(0.002)
+    out["world_loss_robots_gone_s"] = time.monotonic() - t0
+    p.wait(60)
+    out["world_loss_launcher_exit_code"] = p.returncode
+    return out
+
+
+def main() -> int:
+    fig = measure()
+    goals = {"kill_detect_s": 0.1, "hang_detect_s": 1.5, "world_loss_robots_gone_s": 2.0}
+    for k, v in fig.items():
+        goal = f"  (goal <= {goals[k]} s)" if k in goals else ""
+        print(f"{k:32s} {v:10.3f}{goal}" if isinstance(v, float) else f"{k:32s} {v:>10}")
+    return 0
