@@ -25,9 +25,6 @@ from protocol.keys import Keys, KeyError_
 from protocol.messages import Pose, ProtocolError, RobotState, decode, encode
 from protocol.session import client_config
 
-ROBOT_LEASE_MS = 1000
-
-
 class Shutdown(Exception):
     pass
 
@@ -206,7 +203,8 @@ def main(argv=None) -> int:
         sc = scn.load(args.scenario, args.overrides, args.seed)
         keys = Keys(args.run_id)
         shell = AgentShell(sc, args.robot, keys)
-        conf = client_config(args.connect, lease_ms=ROBOT_LEASE_MS, path=args.zenoh_config)
+        conf = client_config(args.connect, lease_ms=sc["runtime"]["robot_lease_ms"],
+                             path=args.zenoh_config)
         if args.credentials:
             from protocol import security
             security.secure_client(conf, security.read_bundle(args.credentials),
@@ -231,7 +229,8 @@ def main(argv=None) -> int:
         try:
             shell.run(session)
         except Shutdown:
-            pass
+            if shell.world_gone:
+                print(f"[robot {args.robot}] the world is gone: exiting", flush=True)
         except RuntimeError as exc:
             print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
             code = 1

@@ -151,6 +151,7 @@ SCHEMA = {
     "params": F("any", {}),
     "runtime": F("table", {}, sub={
         "liveness_timeout_s": F("float", 10.0, positive),
+        "robot_lease_ms": F("int", 1000, positive),
         "ready_timeout_s": F("float", 60.0, positive),
         "status_every_ticks": F("int", 20, positive),
         "flush_every_ticks": F("int", 100, positive),

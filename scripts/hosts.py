@@ -92,7 +92,10 @@ def cmd_agents(args, robots: list[int]) -> int:
     except SessionConfigError as exc:
         raise UsageError(str(exc)) from None
     run_id = default_run_id(sc, args.run_id)
+    from scripts.launcher import ONE_THREAD_VARS
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
+    for var in ONE_THREAD_VARS:
+        env.setdefault(var, "1")
     procs = []
     for rid in robots:
         cmd = [sys.executable, "-m", "agents.process", "--scenario", os.path.abspath(args.scenario),

@@ -28,6 +28,8 @@ from protocol.session import client_config, free_tcp_endpoint
 from world.record import write_atomic, write_json_atomic
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+# numpy's BLAS starts a thread per core at import, which doubles a process's start-up CPU
+ONE_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class Launch:
@@ -44,6 +46,7 @@ class Launch:
         self.interrupted = False
         self.command = command
         self.last_status: Status | None = None
+        self.t_start = time.monotonic()
         self.zenoh_config = zenoh_config
         self.bundle = None
         self.bundle_path = None
@@ -59,6 +62,8 @@ class Launch:
         self.logs[name] = log_path
         env = dict(os.environ, PYTHONUNBUFFERED="1", ZSWARM_COMMAND=self.command,
                    ZSWARM_CWD=os.environ.get("ZSWARM_CWD", os.getcwd()))
+        for var in ONE_THREAD_VARS:          # a robot's maths is tiny: no BLAS thread pool
+            env.setdefault(var, "1")
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         with open(log_path, "wb") as log:
@@ -104,19 +109,27 @@ class Launch:
             pass
 
     # --- the run -----------------------------------------------------------------------
-    def start(self) -> None:
-        scenario_path = os.path.join(self.run_dir, "scenario.toml")
-        common = ["--scenario", scenario_path, "--run-id", self.keys.run_id]
+    def common_args(self) -> list[str]:
+        common = ["--scenario", os.path.join(self.run_dir, "scenario.toml"), "--run-id", self.keys.run_id]
         if self.bundle_path:
             common += ["--credentials", self.bundle_path]
         if self.zenoh_config:
             common += ["--zenoh-config", self.zenoh_config]
-        world_args = ["world.process", *common, "--listen", self.endpoint, "--out", self.run_dir]
+        return common
+
+    def start_world(self) -> None:
+        world_args = ["world.process", *self.common_args(), "--listen", self.endpoint,
+                      "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
         self.spawn("world", world_args)
+
+    def start_robots(self) -> None:
+        """After the world's hub is up (so that a hundred robots importing at once do not
+        starve the world's own start). subprocess only: fork + exec, never a fork that
+        goes on running Python after a Zenoh session is open."""
         for rid in scn.robot_ids(self.sc):
-            self.spawn(f"robot-{rid}", ["agents.process", *common, "--robot", str(rid),
+            self.spawn(f"robot-{rid}", ["agents.process", *self.common_args(), "--robot", str(rid),
                                         "--connect", self.endpoint])
 
     def open_session(self, timeout_s: float):
@@ -144,7 +157,7 @@ class Launch:
     def wait(self, session) -> int:
         want = {"world"} | {f"robot-{r}" for r in scn.robot_ids(self.sc)}
         ready_timeout = self.sc["runtime"]["ready_timeout_s"]
-        t0 = time.monotonic()
+        t0 = self.t_start
         ready = False
         progress = Progress(self.sc, quiet=self.quiet)
         while True:
@@ -287,11 +300,12 @@ def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=
     world_code = None
     session = None
     try:
-        launch.start()
+        launch.start_world()
         session = launch.open_session(sc["runtime"]["ready_timeout_s"])
         subs = [session.liveliness().declare_subscriber(launch.keys.alive_all, launch.on_alive,
                                                         history=True),
                 session.declare_subscriber(launch.keys.status, launch.on_status)]
+        launch.start_robots()
         world_code = launch.wait(session)
         for s in subs:
             s.undeclare()

@@ -42,6 +42,7 @@ class WorldShell:
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
+        self.started = False
         self.realtime = sc["clock"] == "realtime"
         self.late: dict[int, int] = {}       # realtime: {ticks late: commands}
         self.on_time = 0
@@ -95,7 +96,7 @@ class WorldShell:
                     self.ever_alive.add(rid)
             elif rid in self.alive:
                 self.alive.discard(rid)
-                if self.core.tick > 0 or rid in self.core.live:
+                if self.started:              # before the start a robot may still come back
                     self.mark_lost(rid, "liveliness token gone")
         elif kind == "cmd":
             msg: Command = item[1]
@@ -199,6 +200,7 @@ class WorldShell:
             pub_status.put(encode(Status("waiting", 0, 0.0, self.core.distance_to_target_m())))
             self.wait_ready()
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
+            self.started = True
             self.loop_started = time.monotonic()
             liveness_s = self.sc["runtime"]["liveness_timeout_s"]
             every = self.sc["runtime"]["status_every_ticks"]
