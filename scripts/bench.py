@@ -101,6 +101,15 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        kids = _children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
 def _sample(pid: int, pss: dict, cpu: dict, cmd: dict) -> None:
     try:
         with open(f"/proc/{pid}/smaps_rollup") as fh:
@@ -135,16 +144,19 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> d
     reader = threading.Thread(target=read_err, daemon=True)
     reader.start()
     pss, cpu, cmds = {}, {}, {}
+    direct: set[int] = set()
     while proc.poll() is None:
+        direct.update(_children(proc.pid))
         if time.monotonic() - t0 > timeout_s:
             proc.terminate()
-        for pid in _children(proc.pid):
+        for pid in _descendants(proc.pid):
             _sample(pid, pss, cpu, cmds)
         time.sleep(0.25)
     reader.join(5)
     with open(os.path.join(out, "summary.json"), encoding="utf-8") as fh:
         summary = json.load(fh)
-    agents = [p for p, c in cmds.items() if "agents.process" in c]
+    # robots are the fork server's children (their command line is the server's)
+    agents = [p for p, c in cmds.items() if p not in direct and "scripts.forkserver" in c]
     summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
                          "cpu_s": sum(cpu.values()),
                          "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)

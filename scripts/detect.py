@@ -44,6 +44,12 @@ def _pid(launcher: int, needle: str) -> int:
     raise RuntimeError(f"no process matching {needle!r}")
 
 
+def _robot_pid(out: str, rid: int) -> int:
+    import re
+    with open(os.path.join(out, "logs", f"robot-{rid}.log")) as fh:
+        return int(re.search(r"pid (\d+) ready", fh.read()).group(1))
+
+
 def _alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as fh:
@@ -79,7 +85,7 @@ def measure() -> dict:
     run = os.path.join(base, "kill")
     p = _start(run)
     _wait_running(run)
-    victim = _pid(p.pid, "--robot 2 ")
+    victim = _robot_pid(run, 2)
     t0 = time.time()
     os.kill(victim, signal.SIGKILL)
     out["kill_detect_s"] = _lost_after(run, p, t0, 2, 30)
@@ -87,7 +93,7 @@ def measure() -> dict:
     run = os.path.join(base, "hang")
     p = _start(run)
     _wait_running(run)
-    victim = _pid(p.pid, "--robot 3 ")
+    victim = _robot_pid(run, 3)
     t0 = time.time()
     os.kill(victim, signal.SIGSTOP)
     out["hang_detect_s"] = _lost_after(run, p, t0, 3, 30,
@@ -97,7 +103,7 @@ def measure() -> dict:
     p = _start(run)
     _wait_running(run)
     world = _pid(p.pid, "world.process")
-    robots = [pid for pid in _children(p.pid) if pid != world]
+    robots = [_robot_pid(run, r) for r in (1, 2, 3)]
     t0 = time.monotonic()
     os.kill(world, signal.SIGKILL)
     while any(_alive(r) for r in robots) and time.monotonic() - t0 < 30:

@@ -46,6 +46,7 @@ class Launch:
         self.interrupted = False
         self.command = command
         self.last_status: Status | None = None
+        self.server: ForkServer | None = None
         self.t_start = time.monotonic()
         self.zenoh_config = zenoh_config
         self.bundle = None
@@ -57,19 +58,22 @@ class Launch:
             security.write_bundle(self.bundle_path, self.bundle)
 
     # --- processes ---------------------------------------------------------------------
-    def spawn(self, name: str, args: list[str]) -> None:
-        log_path = os.path.join(self.run_dir, "logs", f"{name}.log")
-        self.logs[name] = log_path
+    def child_env(self) -> dict:
         env = dict(os.environ, PYTHONUNBUFFERED="1", ZSWARM_COMMAND=self.command,
                    ZSWARM_CWD=os.environ.get("ZSWARM_CWD", os.getcwd()))
         for var in ONE_THREAD_VARS:          # a robot's maths is tiny: no BLAS thread pool
             env.setdefault(var, "1")
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        return env
+
+    def spawn(self, name: str, args: list[str]) -> None:
+        log_path = os.path.join(self.run_dir, "logs", f"{name}.log")
+        self.logs[name] = log_path
         with open(log_path, "wb") as log:
             self.procs[name] = subprocess.Popen([sys.executable, "-m", *args], stdout=log,
                                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                                start_new_session=True, env=env)
+                                                start_new_session=True, env=self.child_env())
 
     def describe_exit(self, name: str, code: int) -> str:
         when = f" at t = {self.last_status.t_s:.2f} s" if self.last_status else ""
@@ -123,14 +127,17 @@ class Launch:
         if not self.replay:
             world_args.append("--no-replay")
         self.spawn("world", world_args)
+        self.server = ForkServer(self.child_env())   # imports while the world starts
 
     def start_robots(self) -> None:
-        """After the world's hub is up (so that a hundred robots importing at once do not
-        starve the world's own start). subprocess only: fork + exec, never a fork that
-        goes on running Python after a Zenoh session is open."""
+        """After the world's hub is up (so that a hundred robots starting at once do not
+        starve the world's own start), from a fork server that imported the robot's code
+        once and never opens a Zenoh session (scripts.forkserver)."""
         for rid in scn.robot_ids(self.sc):
-            self.spawn(f"robot-{rid}", ["agents.process", *self.common_args(), "--robot", str(rid),
-                                        "--connect", self.endpoint])
+            name = f"robot-{rid}"
+            self.logs[name] = os.path.join(self.run_dir, "logs", f"{name}.log")
+            self.procs[name] = self.server.start(name, [*self.common_args(), "--robot", str(rid),
+                                                        "--connect", self.endpoint], self.logs[name])
 
     def open_session(self, timeout_s: float):
         """Connect to the world's hub, giving up if the world dies or takes too long."""
@@ -221,6 +228,8 @@ class Launch:
                     p.wait(timeout=3)
                 except subprocess.TimeoutExpired:
                     pass
+        if self.server is not None:
+            self.server.close()
 
     def finish_summary(self, failure: str | None) -> dict:
         path = os.path.join(self.run_dir, "summary.json")
@@ -239,6 +248,77 @@ class Launch:
                           "log": os.path.relpath(self.logs[name], self.run_dir)})
         write_json_atomic(path, summary)
         return summary
+
+
+class Forked:
+    """A robot process forked by the fork server, with the part of Popen's interface the
+    launcher uses."""
+
+    def __init__(self, server: "ForkServer", pid: int) -> None:
+        self.server, self.pid = server, pid
+
+    def poll(self):
+        return self.server.codes.get(self.pid)
+
+    def wait(self, timeout: float | None = None):
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired("robot", timeout)
+            time.sleep(0.01)
+        return self.poll()
+
+    def send_signal(self, sig) -> None:
+        try:
+            os.kill(self.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+class ForkServer:
+    def __init__(self, env: dict) -> None:
+        self.proc = subprocess.Popen([sys.executable, "-m", "scripts.forkserver"], env=env,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.DEVNULL, start_new_session=True)
+        self.codes: dict[int, int] = {}
+        self.started: queue.SimpleQueue = queue.SimpleQueue()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            try:
+                msg = json.loads(line)
+            except ValueError:
+                continue
+            if "started" in msg:
+                self.started.put(msg)
+            elif "exited" in msg:
+                self.codes[msg["exited"]] = msg["code"]
+        self.started.put(None)
+
+    def start(self, name: str, argv: list[str], log: str) -> Forked:
+        self.proc.stdin.write((json.dumps({"name": name, "argv": argv, "log": log}) + "\n").encode())
+        self.proc.stdin.flush()
+        msg = self.started.get(timeout=60)
+        if msg is None:
+            raise RuntimeError("the robots' fork server died")
+        return Forked(self, msg["pid"])
+
+    def close(self) -> None:
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.reader.join(5)
 
 
 def read_summary(run_dir: str, failure: str | None = None) -> dict:

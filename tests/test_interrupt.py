@@ -27,6 +27,31 @@ def children_of(pid):
     return kids
 
 
+def descendants(pid):
+    """Every process under pid (robots are forked by the launcher's fork server)."""
+    out, todo = [], [pid]
+    while todo:
+        kids = children_of(todo.pop())
+        out += kids
+        todo += [k for k, _ in kids]
+    return out
+
+
+def robot_pid(out, rid, timeout_s=30):
+    """A robot's pid, from the line its process logs when it is ready."""
+    import re
+    path = os.path.join(out, "logs", f"robot-{rid}.log")
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if os.path.exists(path):
+            with open(path) as fh:
+                m = re.search(r"pid (\d+) ready", fh.read())
+            if m:
+                return int(m.group(1))
+        time.sleep(0.02)
+    raise AssertionError(f"robot {rid} never logged its pid")
+
+
 def alive(pid):
     try:
         with open(f"/proc/{pid}/stat") as fh:
@@ -60,8 +85,9 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     out = str(tmp_path / "interrupted")
     proc = start_long_run(out)
     wait_for_ticks(out, 150)
-    kids = children_of(proc.pid)
-    assert len(kids) == 4, kids
+    kids = descendants(proc.pid)
+    assert len([k for k, c in kids if "world.process" in c]) == 1
+    assert {robot_pid(out, r) for r in (1, 2, 3)} <= {k for k, _ in kids}
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
@@ -83,8 +109,8 @@ def test_world_killed_robots_exit_and_run_is_reported_failed(tmp_path):
     wait_for_ticks(out, 150)
     kids = children_of(proc.pid)
     world = [pid for pid, cmd in kids if "world.process" in cmd]
-    robots = [pid for pid, cmd in kids if "agents.process" in cmd]
-    assert len(world) == 1 and len(robots) == 3
+    robots = [robot_pid(out, r) for r in (1, 2, 3)]
+    assert len(world) == 1
     os.kill(world[0], signal.SIGKILL)
     t_kill = time.monotonic()
     while any(alive(p) for p in robots) and time.monotonic() - t_kill < 10:

@@ -6,7 +6,7 @@ import time
 import pytest
 
 from tests.conftest import load_summary, SCENARIOS
-from tests.test_interrupt import alive, children_of, wait_for_ticks
+from tests.test_interrupt import robot_pid, wait_for_ticks
 import subprocess
 import sys
 from tests.conftest import ROOT
@@ -19,18 +19,11 @@ def start(out, scenario, *extra):
                             stderr=subprocess.PIPE, text=True)
 
 
-def robot_pid(launcher_pid, rid):
-    for pid, cmd in children_of(launcher_pid):
-        if "agents.process" in cmd and f"--robot {rid} " in cmd + " ":
-            return pid
-    raise AssertionError(f"no process for robot {rid}")
-
-
 def test_killed_robot_is_lost_and_the_rest_complete(tmp_path):
     out = str(tmp_path / "kill")
     proc = start(out, "paper_potential.toml")
     wait_for_ticks(out, 120)
-    pid = robot_pid(proc.pid, 2)
+    pid = robot_pid(out, 2)
     os.kill(pid, signal.SIGKILL)
     t_kill = time.time()
     stdout, stderr = proc.communicate(timeout=120)
@@ -53,7 +46,7 @@ def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
     out = str(tmp_path / "hang")
     proc = start(out, "paper_potential.toml")
     wait_for_ticks(out, 120)
-    pid = robot_pid(proc.pid, 3)
+    pid = robot_pid(out, 3)
     os.kill(pid, signal.SIGSTOP)
     t_stop = time.time()
     try:
@@ -88,7 +81,7 @@ def test_lost_leader_is_replaced_and_the_formation_still_arrives(tmp_path):
     out = str(tmp_path / "leader")
     proc = start(out, "paper_leader_follower.toml")
     wait_for_ticks(out, 400)          # past the obstacle, formation formed
-    os.kill(robot_pid(proc.pid, 1), signal.SIGKILL)
+    os.kill(robot_pid(out, 1), signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     s = load_summary(out)
