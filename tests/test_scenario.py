@@ -26,6 +26,9 @@ def test_paper_scenario_loads_with_defaults():
     ("clock=\"warp\"", "clock: expected one of"),
     ("robots.1.id=1", "robots.1.id: robot id 1 appears twice"),
     ("robots.0.start_m=[7.0,9.5]", "robots.0.start_m: robot 1 starts inside obstacles.0"),
+    ("robots.2.start_m=[0.1,3.0]", "robots.2.start_m: robot 3 starts overlapping robot 2"),
+    ("network.loss=2", "network.loss: expected a value in [0, 1]"),
+    ("formation.shape=\"star\"", "formation.shape: expected one of"),
     ("robots.5.id=2", "index 5 out of range"),
 ])
 def test_bad_scenarios_give_one_line_errors(override, message):
