@@ -173,17 +173,23 @@ def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_
     return at(0.0), (at(h) - at(-h)) / (2.0 * h)
 
 
-def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
-    """Potential-function formation control with law (11)."""
-    force, force_dot = force_and_rate(obs, setup)
+def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_dot, mode: str,
+                   weight: float = 1.0, *, with_lyapunov: bool = False) -> Decision:
+    """Law (11) on a force F (and its rate F'), as a Decision with its diagnostics."""
     heading = memory.setdefault("heading", HeadingMemory())
     out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
                 force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
                 memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
+    w = lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps) if with_lyapunov else 0.0
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
-                    "potential", 1.0,
-                    lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps))
+                    mode, weight, w)
+
+
+def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+    """Potential-function formation control with law (11)."""
+    force, force_dot = force_and_rate(obs, setup)
+    return law11_decision(obs, setup, memory, force, force_dot, "potential", with_lyapunov=True)
 
 
 REGISTRY = {"potential": potential_law}
@@ -202,18 +208,27 @@ def _cwd_on_path() -> None:
         sys.path.append(here)
 
 
+def _user_law(name: str) -> tuple[str, str] | None:
+    """None for one of ours; (module, function) for a user's law; LawError otherwise."""
+    import agents.lphi  # noqa: F401  (registers the leader-follower laws)
+    if name in REGISTRY:
+        return None
+    if ":" not in name:
+        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
+                       f"or give package.module:function)")
+    _cwd_on_path()
+    mod_name, _, fn_name = name.partition(":")
+    return mod_name, fn_name
+
+
 def check_name(name: str) -> None:
     """Check a law name without running user code: ours by name, or a ``module:function``
     whose module can be found. (The robots import it; the launcher never does.)"""
     import importlib.util
-    import agents.lphi  # noqa: F401
-    if name in REGISTRY:
+    user = _user_law(name)
+    if user is None:
         return
-    if ":" not in name:
-        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
-                       f"or give package.module:function)")
-    mod_name, _, fn_name = name.partition(":")
-    _cwd_on_path()
+    mod_name, fn_name = user
     try:
         found = importlib.util.find_spec(mod_name)
     except (ImportError, ValueError) as exc:
@@ -224,14 +239,10 @@ def check_name(name: str) -> None:
 
 def resolve(name: str):
     """Our law by name, or a user's ``package.module:function``."""
-    import agents.lphi  # noqa: F401  (registers the leader-follower laws)
-    if name in REGISTRY:
+    user = _user_law(name)
+    if user is None:
         return REGISTRY[name]
-    if ":" not in name:
-        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
-                       f"or give package.module:function)")
-    mod_name, _, fn_name = name.partition(":")
-    _cwd_on_path()
+    mod_name, fn_name = user
     try:
         module = importlib.import_module(mod_name)
     except Exception as exc:

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents import potential as pot
-from agents.control import HeadingMemory, law11, smoothstep, wrap
-from agents.laws import REGISTRY, Decision, Kin, Observation, Setup
+from agents.control import smoothstep, wrap
+from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, law11_decision
 
 L_MIN_M = 1e-9
 
@@ -90,16 +90,6 @@ def slot_of(setup: Setup) -> Slot | None:
     return None
 
 
-def _law11(obs, setup, memory, force, force_dot, mode, weight=1.0) -> Decision:
-    heading = memory.setdefault("heading", HeadingMemory())
-    out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
-                force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
-                memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
-    return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
-                    out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
-                    mode, weight)
-
-
 def _rate(field, obs: Observation, h_s: float):
     """(F, F') of a force field of the robots' states, F' along their current motion."""
     def at(h):
@@ -115,7 +105,7 @@ def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
         return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
                                gains=dict(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m)
     force, force_dot = _rate(field, obs, obs.dt_s / 10.0)
-    return _law11(obs, setup, memory, force, force_dot, "leader")
+    return law11_decision(obs, setup, memory, force, force_dot, "leader")
 
 
 def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, float, dict]:
@@ -187,7 +177,7 @@ def combined_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     a_l, b_l, _ = follower_lphi(obs, setup, slot)
     w = blend_weight(obs, setup)
     force, force_dot = _rate(follower_potential_field(setup, slot), obs, obs.dt_s / 10.0)
-    p = _law11(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
+    p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
     if w <= 0.0:
         return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)
     return Decision((1 - w) * a_l + w * p.alpha_mps2, (1 - w) * b_l + w * p.beta_radps2, p.force,

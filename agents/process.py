@@ -56,11 +56,8 @@ class AgentShell:
     def on_pose(self, sample) -> None:
         key = str(sample.key_expr)
         try:
-            rid = self.keys.robot_id_of(key)
-            msg = decode(sample.payload.to_bytes(), Pose)
-            if msg.robot_id != rid:
-                raise ProtocolError(f"pose of robot {msg.robot_id} on the key of robot {rid}")
-        except (ProtocolError, KeyError_) as exc:
+            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Pose)
+        except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
             return
         self.inbox.put(("pose", msg, time.time_ns()))

@@ -83,6 +83,19 @@ class Keys:
         return f"{self.base}/alive/**"
 
     # parsing
+    def decode_robot_message(self, key: str, payload: bytes, cls):
+        """Decode a per-robot message and check that it names the robot of its key.
+        Raises protocol.messages.ProtocolError for anything else."""
+        from protocol.messages import ProtocolError, decode
+        try:
+            rid = self.robot_id_of(key)
+        except KeyError_ as exc:
+            raise ProtocolError(str(exc)) from None
+        msg = decode(payload, cls)
+        if msg.robot_id != rid:
+            raise ProtocolError(f"{cls.KIND}: robot_id {msg.robot_id} on the key of robot {rid}")
+        return msg
+
     def robot_id_of(self, key: str) -> int:
         """The robot id in the last chunk of a per-robot key (state/pose/cmd/alive/robot)."""
         head, _, last = str(key).rpartition("/")

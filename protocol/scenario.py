@@ -296,17 +296,22 @@ def _check_semantics(sc: dict) -> None:
                     raise ScenarioError(f"formation.followers: robot {fid} is in a leader cycle")
 
 
-def load(path: str, overrides: list[str] = (), seed: int | None = None) -> dict:
-    """Read, override and validate a scenario file."""
+def read_toml(path: str, what: str = "scenario") -> dict:
+    """A TOML file as a table, or ScenarioError in one line."""
     try:
         with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
-        raise ScenarioError(f"scenario file not found: {path}") from None
+        raise ScenarioError(f"{what} file not found: {path}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     except OSError as exc:
-        raise ScenarioError(f"cannot read scenario {path}: {exc.strerror}") from None
+        raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
+
+
+def load(path: str, overrides: list[str] = (), seed: int | None = None) -> dict:
+    """Read, override and validate a scenario file."""
+    raw = read_toml(path)
     for item in overrides:
         apply_override(raw, item)
     if seed is not None:

@@ -25,7 +25,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tomllib
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
 from protocol import scenario as scn
@@ -43,12 +42,9 @@ class SweepError(ValueError):
 
 def load_sweep(path: str) -> dict:
     try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise SweepError(f"sweep file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+        raw = scn.read_toml(path, "sweep")
+    except scn.ScenarioError as exc:
+        raise SweepError(str(exc)) from None
     for key in raw:
         if key not in SWEEP_KEYS:
             raise SweepError(f"unknown key '{key}' in sweep file (known: {', '.join(sorted(SWEEP_KEYS))})")

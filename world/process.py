@@ -21,7 +21,7 @@ import zenoh
 
 from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
-from protocol.messages import Command, Event, ProtocolError, Status, decode, encode
+from protocol.messages import Command, Event, ProtocolError, Status, encode
 from protocol.session import hub_config
 from world import record
 from world.core import WorldCore
@@ -62,11 +62,8 @@ class WorldShell:
     def on_cmd(self, sample) -> None:
         key = str(sample.key_expr)
         try:
-            rid = self.keys.robot_id_of(key)
-            msg = decode(sample.payload.to_bytes(), Command)
-            if msg.robot_id != rid:
-                raise ProtocolError(f"cmd: robot_id {msg.robot_id} on the key of robot {rid}")
-        except (ProtocolError, KeyError_) as exc:
+            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Command)
+        except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
             return
         self.inbox.put(("cmd", msg))

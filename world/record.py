@@ -35,11 +35,18 @@ def write_json_atomic(path: str, data: dict) -> None:
 class TrajectoryWriter:
     """One row per tick per robot; flushed every ``flush_every`` ticks."""
 
+    COLUMNS = TRAJECTORY_COLUMNS
+
     def __init__(self, path: str, flush_every: int) -> None:
         self.fh = open(path, "w", encoding="utf-8", newline="")
-        self.fh.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+        self.fh.write(",".join(self.COLUMNS) + "\n")
         self.flush_every = flush_every
         self.rows = 0
+
+    def _tick_done(self) -> None:
+        self.rows += 1
+        if self.rows % self.flush_every == 0:
+            self.fh.flush()
 
     def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
         lines = []
@@ -48,9 +55,7 @@ class TrajectoryWriter:
             lines.append(f"{tick},{t_s!r},{rid},{float(x)!r},{float(y)!r},{float(th)!r},"
                          f"{float(v)!r},{float(w)!r},{float(alpha[k])!r},{float(beta[k])!r}\n")
         self.fh.write("".join(lines))
-        self.rows += 1
-        if self.rows % self.flush_every == 0:
-            self.fh.flush()
+        self._tick_done()
 
     def close(self) -> None:
         if not self.fh.closed:
@@ -66,11 +71,7 @@ DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi
 class DiagnosticsWriter(TrajectoryWriter):
     """What each robot's law reported with its command, one row per tick per robot."""
 
-    def __init__(self, path: str, flush_every: int) -> None:
-        self.fh = open(path, "w", encoding="utf-8", newline="")
-        self.fh.write(",".join(DIAGNOSTICS_COLUMNS) + "\n")
-        self.flush_every = flush_every
-        self.rows = 0
+    COLUMNS = DIAGNOSTICS_COLUMNS
 
     def write_cmds(self, tick: int, ids, cmds: dict) -> None:
         lines = []
@@ -80,9 +81,7 @@ class DiagnosticsWriter(TrajectoryWriter):
                 lines.append(f"{tick},{rid},{c.force_x!r},{c.force_y!r},{c.phi_rad!r},"
                              f"{c.phi_dot_radps!r},{c.e_rad!r},{int(c.active)},{c.mode},{c.weight!r}\n")
         self.fh.write("".join(lines))
-        self.rows += 1
-        if self.rows % self.flush_every == 0:
-            self.fh.flush()
+        self._tick_done()
 
 
 def read_trajectory(path: str) -> list[dict]:
