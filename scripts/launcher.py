@@ -25,6 +25,7 @@ from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
 from protocol.messages import ProtocolError, Status, decode
 from protocol.session import client_config, free_tcp_endpoint
+from scripts.forkserver import ForkServer
 from world.record import write_atomic, write_json_atomic
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -248,77 +249,6 @@ class Launch:
                           "log": os.path.relpath(self.logs[name], self.run_dir)})
         write_json_atomic(path, summary)
         return summary
-
-
-class Forked:
-    """A robot process forked by the fork server, with the part of Popen's interface the
-    launcher uses."""
-
-    def __init__(self, server: "ForkServer", pid: int) -> None:
-        self.server, self.pid = server, pid
-
-    def poll(self):
-        return self.server.codes.get(self.pid)
-
-    def wait(self, timeout: float | None = None):
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while self.poll() is None:
-            if deadline is not None and time.monotonic() > deadline:
-                raise subprocess.TimeoutExpired("robot", timeout)
-            time.sleep(0.01)
-        return self.poll()
-
-    def send_signal(self, sig) -> None:
-        try:
-            os.kill(self.pid, sig)
-        except ProcessLookupError:
-            pass
-
-    def kill(self) -> None:
-        self.send_signal(signal.SIGKILL)
-
-
-class ForkServer:
-    def __init__(self, env: dict) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "scripts.forkserver"], env=env,
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.DEVNULL, start_new_session=True)
-        self.codes: dict[int, int] = {}
-        self.started: queue.SimpleQueue = queue.SimpleQueue()
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            try:
-                msg = json.loads(line)
-            except ValueError:
-                continue
-            if "started" in msg:
-                self.started.put(msg)
-            elif "exited" in msg:
-                self.codes[msg["exited"]] = msg["code"]
-        self.started.put(None)
-
-    def start(self, name: str, argv: list[str], log: str) -> Forked:
-        self.proc.stdin.write((json.dumps({"name": name, "argv": argv, "log": log}) + "\n").encode())
-        self.proc.stdin.flush()
-        msg = self.started.get(timeout=60)
-        if msg is None:
-            raise RuntimeError("the robots' fork server died")
-        return Forked(self, msg["pid"])
-
-    def close(self) -> None:
-        try:
-            self.proc.stdin.close()
-        except OSError:
-            pass
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.reader.join(5)
 
 
 def read_summary(run_dir: str, failure: str | None = None) -> dict:

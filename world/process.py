@@ -351,31 +351,8 @@ class WorldShell:
                                  if sent else 0.0)
         summary["rejected_messages"] = dict(sorted({**self.rejected, **self.agent_rejected}.items()))
         summary["recording_id"] = self.replay.recording_id if self.replay else None
-        summary["versions"] = versions()
+        summary["versions"] = record.versions()
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
-
-
-def versions() -> dict:
-    from importlib import metadata
-    import platform
-    import subprocess
-
-    def ver(name):
-        try:
-            return metadata.version(name)
-        except metadata.PackageNotFoundError:
-            return None
-    commit = None
-    try:
-        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        commit = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True,
-                                text=True, timeout=5).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return {"zswarm": ver("zswarm"), "zenoh": ver("eclipse-zenoh"), "rerun": ver("rerun-sdk"),
-            "python": platform.python_version(), "command": os.environ.get("ZSWARM_COMMAND",
-                                                                           " ".join(sys.argv)),
-            "git_commit": commit}
 
 
 EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}

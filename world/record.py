@@ -90,3 +90,28 @@ def read_trajectory(path: str) -> list[dict]:
     with open(path, encoding="utf-8") as fh:
         return [{k: (int(v) if k in ("tick", "robot_id", "active") else v if k == "mode"
                      else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def versions() -> dict:
+    """zswarm, zenoh, rerun and Python versions, the command line and the git commit."""
+    from importlib import metadata
+    import platform
+    import subprocess
+    import sys
+
+    def ver(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+    commit = None
+    try:
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        commit = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=5).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"zswarm": ver("zswarm"), "zenoh": ver("eclipse-zenoh"), "rerun": ver("rerun-sdk"),
+            "python": platform.python_version(), "command": os.environ.get("ZSWARM_COMMAND",
+                                                                           " ".join(sys.argv)),
+            "git_commit": commit}
