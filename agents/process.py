@@ -155,16 +155,10 @@ class AgentShell:
             while self.core.missing(pending.tick, self.live):
                 item = self.next_item(0.05)
                 if item is not None:
-                    newer = self.handle(item)
-                    if newer is not None:       # the world moved on (we were declared lost)
-                        pending = newer
-                        self.pending_tick = pending.tick
-                        self.core.note_state(pending)
-                        pub_pose.put(encode(AgentCore.pose_of(pending)))
+                    self.handle(item)   # a second state while one is pending is rejected
             cmd = self.core.decide(pending, self.live)
             pub_cmd.put(encode(cmd))
             self.last_tick = pending.tick
-
 
     def decide_now(self, session, state: RobotState, pub_pose, pub_cmd) -> None:
         """Realtime: take in what has arrived (the newest state wins), stamp and broadcast

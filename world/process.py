@@ -107,8 +107,9 @@ class WorldShell:
                 held = cmds.get(rid)
                 if held is None or msg.tick > held.tick:
                     cmds[rid] = msg
-                    if msg.tick < self.core.tick:
-                        self.late[self.core.tick - msg.tick] = self.late.get(self.core.tick - msg.tick, 0) + 1
+                    late_by = self.core.tick - msg.tick
+                    if late_by:
+                        self.late[late_by] = self.late.get(late_by, 0) + 1
                     else:
                         self.on_time += 1
             elif cmds is None or msg.tick != self.core.tick:
