@@ -46,6 +46,7 @@ class WorldShell:
         self.realtime = sc["clock"] == "realtime"
         self.late: dict[int, int] = {}       # realtime: {ticks late: commands}
         self.on_time = 0
+        self.late_events = 0
         self.missed = 0                      # realtime: ticks a robot had no new command for
         self.overruns = 0
         self.link_ages: dict[str, list] = {}
@@ -110,6 +111,7 @@ class WorldShell:
                     late_by = self.core.tick - msg.tick
                     if late_by:
                         self.late[late_by] = self.late.get(late_by, 0) + 1
+                        self.note_late(rid, msg.tick, late_by)
                     else:
                         self.on_time += 1
             elif cmds is None or msg.tick != self.core.tick:
@@ -119,7 +121,15 @@ class WorldShell:
             else:
                 cmds[rid] = msg
 
-    def reject(self, key: str, why: str) -> None:
+    LATE_EVENTS_MAX = 200
+
+    def note_late(self, rid: int, tick: int, late_by: int) -> None:
+        """A late command (realtime): an event for the first ones, counts for all."""
+        self.late_events += 1
+        if self.late_events <= self.LATE_EVENTS_MAX:
+            more = " (later ones only counted)" if self.late_events == self.LATE_EVENTS_MAX else ""
+            self.event("late-command", [rid], f"command of robot {rid} for tick {tick} came "
+                                              f"{late_by} tick(s) late{more}", quiet=True)
         first = key not in self.rejected
         self.rejected[key] = self.rejected.get(key, 0) + 1
         if first:

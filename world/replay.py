@@ -137,7 +137,8 @@ class Replay:
     def log_event(self, ev: dict) -> None:
         self.rec.set_time("tick", sequence=ev["tick"])
         self.rec.set_time("sim_time", duration=ev["t_s"])
-        level = {"collision": "ERROR", "robot-lost": "WARN", "rejected": "WARN"}.get(ev["kind"], "INFO")
+        level = {"collision": "ERROR", "robot-lost": "WARN", "rejected": "WARN",
+                 "late-command": "WARN"}.get(ev["kind"], "INFO")
         self.rec.log("/events", rr.TextLog(f"{ev['kind']}: {ev['text']}", level=level))
 
     def _cols(self, entity: str, key: str, make) -> None:
