@@ -130,6 +130,8 @@ class WorldShell:
             more = " (later ones only counted)" if self.late_events == self.LATE_EVENTS_MAX else ""
             self.event("late-command", [rid], f"command of robot {rid} for tick {tick} came "
                                               f"{late_by} tick(s) late{more}", quiet=True)
+
+    def reject(self, key: str, why: str) -> None:
         first = key not in self.rejected
         self.rejected[key] = self.rejected.get(key, 0) + 1
         if first:
@@ -246,6 +248,9 @@ class WorldShell:
             status = "failed"
             self.reason = str(exc)
             print(f"[world] run failed: {exc}", flush=True)
+        except Exception as exc:          # a bug: the files are still written, then it shows
+            self.reason = f"internal error: {type(exc).__name__}: {exc}"
+            raise
         finally:
             traj.close()
             diag.close()
