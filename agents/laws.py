@@ -10,7 +10,6 @@ import importlib
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from agents import potential as pot
 from agents.control import HeadingMemory, law11

@@ -36,6 +36,13 @@ def _wait_running(out: str, timeout_s: float = 60.0) -> None:
     raise RuntimeError("the run did not start")
 
 
+def _started(base: str, name: str):
+    run = os.path.join(base, name)
+    p = _start(run)
+    _wait_running(run)
+    return run, p
+
+
 def _pid(launcher: int, needle: str) -> int:
     for pid in _children(launcher):
         with open(f"/proc/{pid}/cmdline", "rb") as fh:
@@ -82,26 +89,20 @@ def _lost_after(out: str, launcher: subprocess.Popen, t0: float, robot: int, tim
 def measure() -> dict:
     base = tempfile.mkdtemp(prefix="zswarm-detect-")
     out = {}
-    run = os.path.join(base, "kill")
-    p = _start(run)
-    _wait_running(run)
+    run, p = _started(base, "kill")
     victim = _robot_pid(run, 2)
     t0 = time.time()
     os.kill(victim, signal.SIGKILL)
     out["kill_detect_s"] = _lost_after(run, p, t0, 2, 30)
 
-    run = os.path.join(base, "hang")
-    p = _start(run)
-    _wait_running(run)
+    run, p = _started(base, "hang")
     victim = _robot_pid(run, 3)
     t0 = time.time()
     os.kill(victim, signal.SIGSTOP)
     out["hang_detect_s"] = _lost_after(run, p, t0, 3, 30,
                                        before_stop=lambda: os.kill(victim, signal.SIGCONT))
 
-    run = os.path.join(base, "world")
-    p = _start(run)
-    _wait_running(run)
+    run, p = _started(base, "world")
     world = _pid(p.pid, "world.process")
     robots = [_robot_pid(run, r) for r in (1, 2, 3)]
     t0 = time.monotonic()

@@ -40,3 +40,17 @@ def paper_lphi_only_run(tmp_path_factory):
 @pytest.fixture(scope="session")
 def paper_leader_follower_run(tmp_path_factory):
     return _shared_run(tmp_path_factory, "paper_leader_follower")
+
+
+def running_swarm(out, *args, scenario="paper_potential.toml", ticks=100):
+    """Start `zswarm run` in the background, wait until it is past `ticks`, and return
+    (process, world endpoint, run id) read from the world's log."""
+    import re
+    from tests.test_interrupt import wait_for_ticks
+    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+                            os.path.join(SCENARIOS, scenario), "--out", out, *args],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_ticks(out, ticks)
+    with open(os.path.join(out, "logs", "world.log")) as fh:
+        endpoint, run_id = re.search(r"listening on (\S+), run (\S+)", fh.read()).groups()
+    return run, endpoint, run_id

@@ -59,5 +59,5 @@ def test_dead_band_holds_heading_without_a_jump():
 def test_phi_ddot_is_filtered_and_bounded():
     mem = HeadingMemory()
     call(0.0, force_dot=(0.0, 0.0), mem=mem)
-    out = call(0.0, force_dot=(0.0, 100.0), mem=mem)    # phi' jumps: raw phi'' would be huge
+    call(0.0, force_dot=(0.0, 100.0), mem=mem)    # phi' jumps: raw phi'' would be huge
     assert abs(mem.phi_ddot) <= G["phi_ddot_max_radps2"] + 1e-12

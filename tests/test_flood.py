@@ -4,9 +4,6 @@ and the run's result is the same bytes as without the flood."""
 import math
 import os
 import random
-import re
-import subprocess
-import sys
 import time
 
 import msgpack
@@ -15,8 +12,7 @@ import zenoh
 from protocol.keys import Keys
 from protocol.messages import Command, Pose, RobotState, encode
 from protocol.session import client_config
-from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
-from tests.test_interrupt import wait_for_ticks
+from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
@@ -60,13 +56,7 @@ def test_flood_is_rejected_counted_and_changes_nothing(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
     out = str(tmp_path / "flooded")
-    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
-                            os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out, *ARGS],
-                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for_ticks(out, 100)
-    with open(os.path.join(out, "logs", "world.log")) as fh:
-        m = re.search(r"listening on (\S+), run (\S+)", fh.read())
-    endpoint, run_id = m.group(1), m.group(2)
+    run, endpoint, run_id = running_swarm(out, *ARGS)
     keys = Keys(run_id)
     rng = random.Random(1234)
     sent = 0

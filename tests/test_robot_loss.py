@@ -3,7 +3,6 @@ import os
 import signal
 import time
 
-import pytest
 
 from tests.conftest import load_summary, SCENARIOS
 from tests.test_interrupt import robot_pid, wait_for_ticks

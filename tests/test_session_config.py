@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from protocol.session import SessionConfigError, client_config, hub_config, merged_config
+from protocol.session import SessionConfigError, client_config, merged_config
 
 
 def write(tmp_path, text):

@@ -2,9 +2,6 @@
 robot 1's."""
 import json
 import os
-import re
-import subprocess
-import sys
 import time
 
 import pytest
@@ -13,8 +10,7 @@ import zenoh
 from protocol.keys import Keys
 from protocol.messages import Command, encode
 from protocol.session import client_config
-from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
-from tests.test_interrupt import wait_for_ticks
+from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 ARGS = ["--set", "max_time_s=80", "--no-figures", "--quiet"]
 
@@ -34,12 +30,7 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     assert zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", clean,
                   *ARGS).returncode == 0
     out = str(tmp_path / "closed")
-    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
-                            os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out, *ARGS],
-                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for_ticks(out, 100)
-    with open(os.path.join(out, "logs", "world.log")) as fh:
-        endpoint, run_id = re.search(r"listening on (\S+), run (\S+)", fh.read()).groups()
+    run, endpoint, run_id = running_swarm(out, *ARGS)
     keys = Keys(run_id)
     # without credentials: the router refuses the session
     with pytest.raises(zenoh.ZError):

@@ -2,7 +2,6 @@
 import math
 import os
 
-import pytest
 
 from protocol import scenario as scn
 from scripts import centralized
