@@ -142,15 +142,18 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
     return share + 0.5 * g["k2"] * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
 
 
+def advance(k: Kin, h_s: float) -> Kin:
+    """A robot moved h_s seconds along its current arc (negative h goes back)."""
+    th = k.theta_rad + k.omega_radps * h_s
+    mid = k.theta_rad + 0.5 * k.omega_radps * h_s
+    return Kin(k.x_m + k.v_mps * h_s * math.cos(mid), k.y_m + k.v_mps * h_s * math.sin(mid),
+               th, k.v_mps, k.omega_radps, k.tick)
+
+
 def dead_reckon(k: Kin, age_s: float) -> Kin:
     """A neighbour's pose carried forward by age_s along its heading at its speed (the
     best guess of where it is now from a pose that is age_s old)."""
-    if age_s <= 0:
-        return k
-    th = k.theta_rad + k.omega_radps * age_s
-    mid = k.theta_rad + 0.5 * k.omega_radps * age_s
-    return Kin(k.x_m + k.v_mps * age_s * math.cos(mid), k.y_m + k.v_mps * age_s * math.sin(mid),
-               th, k.v_mps, k.omega_radps, k.tick)
+    return k if age_s <= 0 else advance(k, age_s)
 
 
 def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_on=True):

@@ -24,17 +24,9 @@ import numpy as np
 
 from agents import potential as pot
 from agents.control import smoothstep, wrap
-from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, law11_decision
+from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 
 L_MIN_M = 1e-9
-
-
-def advance(k: Kin, h_s: float) -> Kin:
-    """A robot moved h_s seconds along its current arc (negative h goes back)."""
-    th = k.theta_rad + k.omega_radps * h_s
-    mid = k.theta_rad + 0.5 * k.omega_radps * h_s
-    return Kin(k.x_m + k.v_mps * h_s * math.cos(mid), k.y_m + k.v_mps * h_s * math.sin(mid),
-               th, k.v_mps, k.omega_radps, k.tick)
 
 
 def reference_point(k: Kin, d_m: float) -> tuple[float, float]:
@@ -108,17 +100,16 @@ def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     return law11_decision(obs, setup, memory, force, force_dot, "leader")
 
 
-def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, float, dict]:
-    """(alpha, beta, info) of pure l-phi control toward the slot behind ``slot.leader``."""
+def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, float]:
+    """(alpha, beta) of pure l-phi control toward the slot behind ``slot.leader``."""
     g = setup.gains
     lead = obs.neighbours.get(slot.leader)
     if lead is None:                       # leader unknown (lost): brake
-        return -g["lphi_inner_k_v"] * obs.own.v_mps, -g["lphi_inner_k_omega"] * obs.own.omega_radps, {}
+        return -g["lphi_inner_k_v"] * obs.own.v_mps, -g["lphi_inner_k_omega"] * obs.own.omega_radps
     l, phi, gamma = lphi_of(lead, obs.own, g["lphi_d_m"])
     v2, w2 = lphi_control(l, phi, gamma, lead.v_mps, lead.omega_radps, slot.l_m, slot.phi_rad,
                           g["lphi_a1"], g["lphi_a2"], g["lphi_d_m"])
-    a, b = inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
-    return a, b, {"l": l, "phi": phi}
+    return inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
 
 
 def follower_potential_field(setup: Setup, slot: Slot):
@@ -164,7 +155,7 @@ def lphi_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     slot = slot_of(setup)
     if slot is None:
         return leader_law(obs, setup, memory)
-    a, b, info = follower_lphi(obs, setup, slot)
+    a, b = follower_lphi(obs, setup, slot)
     return Decision(a, b, mode="lphi", weight=0.0)
 
 
@@ -174,7 +165,7 @@ def combined_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     slot = slot_of(setup)
     if slot is None:
         return leader_law(obs, setup, memory)
-    a_l, b_l, _ = follower_lphi(obs, setup, slot)
+    a_l, b_l = follower_lphi(obs, setup, slot)
     w = blend_weight(obs, setup)
     force, force_dot = _rate(follower_potential_field(setup, slot), obs, obs.dt_s / 10.0)
     p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
