@@ -26,7 +26,7 @@ from protocol.keys import Keys, KeyError_
 from protocol.messages import ProtocolError, Status, decode
 from protocol.session import client_config, free_tcp_endpoint
 from scripts.forkserver import ForkServer
-from world.record import write_atomic, write_json_atomic
+from world.record import trim_partial_row, write_atomic, write_json_atomic
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 # numpy's BLAS starts a thread per core at import, which doubles a process's start-up CPU
@@ -235,6 +235,13 @@ class Launch:
     def finish_summary(self, failure: str | None) -> dict:
         path = os.path.join(self.run_dir, "summary.json")
         summary = read_summary(self.run_dir, failure)
+        repaired = {}
+        for name in ("trajectory.csv", "diagnostics.csv"):
+            cut = trim_partial_row(os.path.join(self.run_dir, name))
+            if cut:
+                repaired[name] = f"cut back to its last whole row ({cut} bytes of a row removed)"
+        if repaired:
+            summary["repaired_files"] = repaired
         if failure and summary.get("status") != "failed":
             summary["status"], summary["reason"] = "failed", failure
         if self.interrupted:

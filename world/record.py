@@ -33,35 +33,76 @@ def write_json_atomic(path: str, data: dict) -> None:
 
 
 class TrajectoryWriter:
-    """One row per tick per robot; flushed every ``flush_every`` ticks."""
+    """One row per tick per robot; written to disk every ``flush_every`` ticks.
+
+    Rows are kept in our own buffer and reach the file only as whole lines, in one
+    ``os.write`` per flush: a world killed at any moment leaves a file that ends at a row
+    boundary (Python's own file buffer would cut a row in half when it fills up).
+    ``trim_partial_row`` mends a file cut inside a write all the same.
+    """
 
     COLUMNS = TRAJECTORY_COLUMNS
 
     def __init__(self, path: str, flush_every: int) -> None:
-        self.fh = open(path, "w", encoding="utf-8", newline="")
-        self.fh.write(",".join(self.COLUMNS) + "\n")
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.pending: list[str] = [",".join(self.COLUMNS) + "\n"]
         self.flush_every = flush_every
         self.rows = 0
+        self.flush()
+
+    def flush(self) -> None:
+        if self.pending and self.fd is not None:
+            data = "".join(self.pending).encode("utf-8")
+            self.pending.clear()
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self.fd, view):]
 
     def _tick_done(self) -> None:
         self.rows += 1
         if self.rows % self.flush_every == 0:
-            self.fh.flush()
+            self.flush()
 
     def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
-        lines = []
+        lines = self.pending
         for k, rid in enumerate(ids):
             x, y, th, v, w = state[k]
             lines.append(f"{tick},{t_s!r},{rid},{float(x)!r},{float(y)!r},{float(th)!r},"
                          f"{float(v)!r},{float(w)!r},{float(alpha[k])!r},{float(beta[k])!r}\n")
-        self.fh.write("".join(lines))
         self._tick_done()
 
     def close(self) -> None:
-        if not self.fh.closed:
-            self.fh.flush()
-            os.fsync(self.fh.fileno())
-            self.fh.close()
+        if self.fd is not None:
+            self.flush()
+            os.fsync(self.fd)
+            os.close(self.fd)
+            self.fd = None
+
+
+def trim_partial_row(path: str) -> int:
+    """Cut a CSV file back to its last whole line; returns the bytes removed (0 if whole)."""
+    try:
+        with open(path, "r+b") as fh:
+            size = fh.seek(0, os.SEEK_END)
+            if size == 0:
+                return 0
+            pos = size
+            while pos > 0:
+                step = min(4096, pos)
+                fh.seek(pos - step)
+                chunk = fh.read(step)
+                nl = chunk.rfind(b"\n")
+                if nl >= 0:
+                    keep = pos - step + nl + 1
+                    break
+                pos -= step
+            else:
+                keep = 0
+            if keep < size:
+                fh.truncate(keep)
+            return size - keep
+    except FileNotFoundError:
+        return 0
 
 
 DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi_dot_radps",
@@ -80,7 +121,7 @@ class DiagnosticsWriter(TrajectoryWriter):
             if c is not None:
                 lines.append(f"{tick},{rid},{c.force_x!r},{c.force_y!r},{c.phi_rad!r},"
                              f"{c.phi_dot_radps!r},{c.e_rad!r},{int(c.active)},{c.mode},{c.weight!r}\n")
-        self.fh.write("".join(lines))
+        self.pending.extend(lines)
         self._tick_done()
 
 

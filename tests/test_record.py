@@ -1,0 +1,59 @@
+"""The run files: rows reach the disk whole, and a file cut inside a row is mended."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from world.record import TrajectoryWriter, read_trajectory, trim_partial_row
+
+
+def test_rows_reach_disk_only_whole_and_at_flush_points(tmp_path):
+    path = str(tmp_path / "t.csv")
+    w = TrajectoryWriter(path, flush_every=2)
+    state = np.arange(10.0).reshape(2, 5)
+    w.write_tick(0, 0.0, [1, 2], state, [0.1, 0.2], [0.3, 0.4])
+    assert open(path).read().count("\n") == 1          # header only: not flushed yet
+    w.write_tick(1, 0.05, [1, 2], state, [0.1, 0.2], [0.3, 0.4])
+    assert open(path).read().count("\n") == 5          # header + 2 ticks x 2 robots
+    w.write_tick(2, 0.1, [1, 2], state, [0.1, 0.2], [0.3, 0.4])
+    w.close()
+    rows = read_trajectory(path)
+    assert [r["tick"] for r in rows] == [0, 0, 1, 1, 2, 2]
+    assert rows[-1]["x_m"] == 5.0 and rows[-1]["beta"] == 0.4
+
+
+def test_writer_killed_mid_run_leaves_whole_rows(tmp_path):
+    """A process writing rows as fast as it can, SIGKILLed: the file ends at a row."""
+    path = str(tmp_path / "t.csv")
+    code = textwrap.dedent(f"""
+        import numpy as np, sys
+        from world.record import TrajectoryWriter
+        w = TrajectoryWriter({path!r}, flush_every=1)
+        st = np.random.default_rng(1).normal(size=(30, 5))
+        k = 0
+        while True:
+            w.write_tick(k, k * 0.05, list(range(30)), st, [0.5] * 30, [0.25] * 30)
+            k += 1
+            if k == 300:
+                print("go", flush=True)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "go"
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    data = open(path, "rb").read()
+    assert data.endswith(b"\n") and len(read_trajectory(path)) >= 300 * 30
+
+
+def test_trim_partial_row_cuts_back_to_the_last_newline(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"a,b\n1,2\n3,")
+    assert trim_partial_row(str(path)) == 2
+    assert path.read_bytes() == b"a,b\n1,2\n"
+    assert trim_partial_row(str(path)) == 0             # a whole file is left alone
+    path.write_bytes(b"x" * 10000)                       # no newline at all: nothing whole
+    assert trim_partial_row(str(path)) == 10000 and path.read_bytes() == b""
+    assert trim_partial_row(str(tmp_path / "missing.csv")) == 0
