@@ -146,19 +146,100 @@ class Status:
 _STR_TUPLES = ("rejected_keys",)
 _FLOAT_TUPLES = ("lost_xy_m", "near_xy_m", "link_age_ms", "link_delay_ms_sum", "link_transit_ms")
 MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
-_SPECS = {cls: tuple((f.name, f.type, f.default is dataclasses.MISSING
+
+
+# --- field checkers: one per field type, chosen once per field (the hot path of every
+# message: a run decodes a few hundred thousand of them) ----------------------------------
+def _bad(cls, name, what, value):
+    return ProtocolError(f"{cls.KIND}.{name}: expected {what}, got {value!r:.40}")
+
+
+def _float(cls, name, value):
+    if type(value) is int:
+        value = float(value)
+    if type(value) is not float or value - value != 0.0:       # x - x is 0 only if finite
+        raise _bad(cls, name, "a finite float", value)
+    return value
+
+
+def _int(cls, name, value):
+    if type(value) is not int or not -(2**62) < value < 2**62:
+        raise _bad(cls, name, "an int", value)
+    return value
+
+
+def _bool(cls, name, value):
+    if type(value) is not bool:
+        raise _bad(cls, name, "a bool", value)
+    return value
+
+
+def _str(cls, name, value):
+    if type(value) is not str:
+        raise _bad(cls, name, "a str", value)
+    return value
+
+
+_NUMBER_TYPES = {int, float}
+_INT_TYPE = {int}
+
+
+def _floats(cls, name, value):
+    if isinstance(value, (list, tuple)):
+        kinds = set(map(type, value))
+        if kinds <= _NUMBER_TYPES:
+            total = sum(value)              # finite only if every element is (or overflow)
+            if (total - total == 0.0) or all(math.isfinite(v) for v in value):
+                return tuple(value) if int not in kinds else tuple(map(float, value))
+    raise _bad(cls, name, "a list of finite floats", value)
+
+
+def _strs(cls, name, value):
+    if not isinstance(value, (list, tuple)) or not all(type(v) is str and len(v) <= 200 for v in value):
+        raise _bad(cls, name, "a list of short strings", value)
+    return tuple(value)
+
+
+def _ints(cls, name, value):
+    if not isinstance(value, (list, tuple)) or not set(map(type, value)) <= _INT_TYPE:
+        raise _bad(cls, name, "a list of ints", value)
+    return tuple(value)
+
+
+def _checker(name, typ):
+    if typ in ("float", float):
+        return _float
+    if typ in ("int", int):
+        return _int
+    if typ in ("bool", bool):
+        return _bool
+    if typ in ("str", str):
+        return _str
+    if name in _FLOAT_TUPLES:
+        return _floats
+    if name in _STR_TUPLES:
+        return _strs
+    if typ in ("tuple", tuple):
+        return _ints
+    raise TypeError(f"unsupported field type {typ!r} of {name!r}")
+
+
+_SPECS = {cls: tuple((f.name, _checker(f.name, f.type), f.default is dataclasses.MISSING
                       and f.default_factory is dataclasses.MISSING)
                      for f in dataclasses.fields(cls)) for cls in MESSAGE_TYPES}
+_MISSING = object()
 
 
 def encode(msg) -> bytes:
     """Pack a message record; fields are checked on the way out as on the way in."""
     cls = type(msg)
-    if cls not in _SPECS:
+    spec = _SPECS.get(cls)
+    if spec is None:
         raise ProtocolError(f"not a message record: {cls.__name__}")
     body = {"v": VERSION, "k": cls.KIND}
-    for name, typ, _ in _SPECS[cls]:
-        body[name] = _check(cls, name, typ, getattr(msg, name))
+    fields = msg.__dict__
+    for name, check, _ in spec:
+        body[name] = check(cls, name, fields[name])
     return msgpack.packb(body, use_bin_type=True)
 
 
@@ -169,7 +250,7 @@ def decode(data: bytes, cls):
     if len(data) > MAX_MESSAGE_BYTES:
         raise ProtocolError(f"{cls.KIND}: message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
     try:
-        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, use_list=True,
+        body = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=True,
                                **_UNPACK_LIMITS)
     except Exception as exc:  # msgpack raises ValueError subclasses, but be total
         raise ProtocolError(f"{cls.KIND}: undecodable msgpack ({type(exc).__name__})") from None
@@ -181,45 +262,11 @@ def decode(data: bytes, cls):
     if body.get("k") != cls.KIND:
         raise ProtocolError(f"{cls.KIND}: wrong message kind {body.get('k')!r}")
     values = {}
-    for name, typ, required in _SPECS[cls]:
-        if name not in body:
+    for name, check, required in _SPECS[cls]:
+        value = body.get(name, _MISSING)
+        if value is _MISSING:
             if required:
                 raise ProtocolError(f"{cls.KIND}: missing field {name!r}")
             continue
-        values[name] = _check(cls, name, typ, body[name])
+        values[name] = check(cls, name, value)
     return cls(**values)
-
-
-def _check(cls, name, typ, value):
-    if typ in ("float", float):
-        if type(value) is int:
-            value = float(value)
-        if type(value) is not float or not math.isfinite(value):
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a finite float, got {value!r:.40}")
-        return value
-    if typ in ("int", int):
-        if type(value) is not int or not -(2**62) < value < 2**62:
-            raise ProtocolError(f"{cls.KIND}.{name}: expected an int, got {value!r:.40}")
-        return value
-    if typ in ("bool", bool):
-        if type(value) is not bool:
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a bool, got {value!r:.40}")
-        return value
-    if typ in ("str", str):
-        if type(value) is not str:
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a str, got {value!r:.40}")
-        return value
-    if name in _FLOAT_TUPLES:
-        if not isinstance(value, (list, tuple)) or not all(
-                type(v) in (int, float) and math.isfinite(v) for v in value):
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of finite floats, got {value!r:.40}")
-        return tuple(float(v) for v in value)
-    if name in _STR_TUPLES:
-        if not isinstance(value, (list, tuple)) or not all(type(v) is str and len(v) <= 200 for v in value):
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of short strings, got {value!r:.40}")
-        return tuple(value)
-    if typ in ("tuple", tuple):
-        if not isinstance(value, (list, tuple)) or not all(type(v) is int for v in value):
-            raise ProtocolError(f"{cls.KIND}.{name}: expected a list of ints, got {value!r:.40}")
-        return tuple(value)
-    raise ProtocolError(f"{cls.KIND}.{name}: unsupported field type {typ!r}")

@@ -31,29 +31,47 @@ class Monitor:
     last_formation_error_m: float = 0.0
     last_orientation_error_rad: float | None = None
 
+    def _geometry(self):
+        """Index arrays, cached: pairs of the upper triangle, obstacle centres and radii,
+        edge endpoints (rebuilt when ``edges`` is replaced, e.g. after a robot loss)."""
+        if getattr(self, "_geo_edges", None) is not self.edges:
+            n = len(self.ids)
+            index = {rid: k for k, rid in enumerate(self.ids)}
+            self._iu = np.triu_indices(n, 1)
+            self._oc = np.array([o["center_m"] for o in self.obstacles], dtype=float).reshape(-1, 2)
+            self._orad = np.array([o["radius_m"] for o in self.obstacles], dtype=float)
+            known = [(i, j, d) for i, j, d in self.edges if i in index and j in index]
+            self._e_ids = known
+            self._ei = np.array([index[i] for i, _, _ in known], dtype=np.int64)
+            self._ej = np.array([index[j] for _, j, _ in known], dtype=np.int64)
+            self._ed = np.array([d for _, _, d in known], dtype=float)
+            self._geo_edges = self.edges
+        return self._iu
+
     def observe(self, tick: int, t_s: float, state: np.ndarray, live=None) -> list[dict]:
         """Update metrics with the state of one tick; return the collisions that began."""
+        iu = self._geometry()
         pos = state[:, :2]
         n = len(self.ids)
         now = set()
         if n > 1:
-            diff = pos[:, None, :] - pos[None, :, :]
-            dist = np.hypot(diff[..., 0], diff[..., 1])
-            iu = np.triu_indices(n, 1)
-            pair = dist[iu]
+            dx = pos[iu[0], 0] - pos[iu[1], 0]
+            dy = pos[iu[0], 1] - pos[iu[1], 1]
+            pair = np.hypot(dx, dy)
             self.min_pair_m = min(self.min_pair_m, float(pair.min()))
             for k in np.flatnonzero(pair < 2 * self.robot_radius_m):
                 now.add(("robot-robot", self.ids[iu[0][k]], self.ids[iu[1][k]], None))
-        for o_idx, o in enumerate(self.obstacles):
-            gaps = np.hypot(pos[:, 0] - o["center_m"][0], pos[:, 1] - o["center_m"][1]) \
-                - o["radius_m"] - self.robot_radius_m
+        if len(self._orad):
+            gaps = (np.hypot(pos[:, None, 0] - self._oc[None, :, 0], pos[:, None, 1] - self._oc[None, :, 1])
+                    - self._orad[None, :] - self.robot_radius_m)          # robots x obstacles
             self.min_clearance_m = min(self.min_clearance_m, float(gaps.min()))
+            closest = gaps.min(axis=1)
             for a, rid in enumerate(self.ids):
-                g = float(gaps[a])
+                g = float(closest[a])
                 if g < self.min_clearance_by_robot.get(rid, math.inf):
                     self.min_clearance_by_robot[rid] = g
-                if g < 0:
-                    now.add(("robot-obstacle", rid, None, o_idx))
+            for a, o_idx in zip(*np.nonzero(gaps < 0)):
+                now.add(("robot-obstacle", self.ids[a], None, int(o_idx)))
         began = []
         for contact in sorted(now - self.contacts, key=str):
             kind, i, j, o_idx = contact
@@ -61,14 +79,16 @@ class Monitor:
                           "robots": [i] if j is None else [i, j], "obstacle": o_idx})
         self.collisions.extend(began)
         self.contacts = now
-        index = {rid: k for k, rid in enumerate(self.ids)}
-        errs = [abs(math.hypot(pos[index[i], 0] - pos[index[j], 0], pos[index[i], 1] - pos[index[j], 1]) - d)
-                for i, j, d in self.edges if i in index and j in index
-                and (live is None or (i in live and j in live))]
-        if errs:
-            self.last_formation_error_m = max(errs)
-            self.sq_err_sum += sum(e * e for e in errs)
-            self.sq_err_count += len(errs)
+        if len(self._ed):
+            errs = np.abs(np.hypot(pos[self._ei, 0] - pos[self._ej, 0],
+                                   pos[self._ei, 1] - pos[self._ej, 1]) - self._ed)
+            if live is not None and len(live) < n:
+                keep = [k for k, (i, j, _) in enumerate(self._e_ids) if i in live and j in live]
+                errs = errs[keep]
+            if len(errs):
+                self.last_formation_error_m = float(errs.max())
+                self.sq_err_sum += float(np.dot(errs, errs))
+                self.sq_err_count += len(errs)
         return began
 
     def observe_orientation(self, errors_rad: list) -> None:

@@ -49,17 +49,23 @@ class WorldCore:
         out = []
         sense = self.sc["robot"]["sensing_radius_m"]
         pos = self.state[:, :2]
+        sensed = None
+        if sense > 0 and len(self.ids) > 1:        # every robot's range sensor at once
+            within = np.hypot(pos[:, None, 0] - pos[None, :, 0],
+                              pos[:, None, 1] - pos[None, :, 1]) <= sense
+            np.fill_diagonal(within, False)
+            sensed = within
+        rows = self.state.tolist()
+        t_s = self.t_s
         for k, rid in enumerate(self.ids):
             if rid not in self.live:
                 continue
             near, near_xy = (), ()
-            if sense > 0 and len(self.ids) > 1:
-                d = np.hypot(pos[:, 0] - pos[k, 0], pos[:, 1] - pos[k, 1])
-                idx = [m for m in np.flatnonzero(d <= sense) if m != k][:100]
+            if sensed is not None:
+                idx = np.flatnonzero(sensed[k])[:100].tolist()
                 near = tuple(self.ids[m] for m in idx)
-                near_xy = tuple(float(v) for m in idx for v in pos[m])
-            out.append(RobotState(rid, self.tick, self.t_s, *map(float, self.state[k]), lost,
-                                  lost_xy, near, near_xy))
+                near_xy = tuple(v for m in idx for v in rows[m][:2])
+            out.append(RobotState(rid, self.tick, t_s, *rows[k], lost, lost_xy, near, near_xy))
         return out
 
     def lose(self, rid: int) -> list[dict]:

@@ -17,33 +17,47 @@ import numpy as np
 X, Y, TH, V, W = range(5)
 
 
+def _clip(x, lo, hi):
+    return np.minimum(np.maximum(x, lo), hi)     # np.clip is several times slower on small arrays
+
+
 def limit_inputs(state, alpha, beta, dt_s, limits):
     """Accelerations after the actuator limits, for arrays of robots."""
-    a = np.clip(alpha, -limits["max_accel_mps2"], limits["max_accel_mps2"])
-    b = np.clip(beta, -limits["max_angular_accel_radps2"], limits["max_angular_accel_radps2"])
+    amax, bmax = limits["max_accel_mps2"], limits["max_angular_accel_radps2"]
+    a = _clip(alpha, -amax, amax)
+    b = _clip(beta, -bmax, bmax)
     vmax, wmax = limits["max_speed_mps"], limits["max_omega_radps"]
-    v_next = np.clip(state[:, V] + a * dt_s, -vmax, vmax)
-    w_next = np.clip(state[:, W] + b * dt_s, -wmax, wmax)
+    v_next = _clip(state[:, V] + a * dt_s, -vmax, vmax)
+    w_next = _clip(state[:, W] + b * dt_s, -wmax, wmax)
     return (v_next - state[:, V]) / dt_s, (w_next - state[:, W]) / dt_s
-
-
-def _deriv(s, a, b):
-    return np.stack([s[:, V] * np.cos(s[:, TH]), s[:, V] * np.sin(s[:, TH]), s[:, W], a, b],
-                    axis=1)
 
 
 def step(state, alpha, beta, dt_s, limits):
     """(new_state, applied_alpha, applied_beta) one step of dt_s later."""
     state = np.asarray(state, dtype=float)
     a, b = limit_inputs(state, np.asarray(alpha, float), np.asarray(beta, float), dt_s, limits)
-    k1 = _deriv(state, a, b)
-    k2 = _deriv(state + 0.5 * dt_s * k1, a, b)
-    k3 = _deriv(state + 0.5 * dt_s * k2, a, b)
-    k4 = _deriv(state + dt_s * k3, a, b)
-    new = state + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    new[:, V] = state[:, V] + a * dt_s       # exact (and exactly at the bound)
-    new[:, W] = state[:, W] + b * dt_s
-    new[:, TH] = np.vectorize(_wrap, otypes=[float])(new[:, TH]) if len(new) else new[:, TH]
+    x, y, th, v, w = state.T
+    # v and omega are linear in time over the step: at its middle and end they are known
+    # exactly, so the stages of RK4 need only the heading
+    v_mid, v_end = v + 0.5 * dt_s * a, v + dt_s * a
+    w_mid, w_end = w + 0.5 * dt_s * b, w + dt_s * b
+    c1, s1 = np.cos(th), np.sin(th)
+    th2 = th + 0.5 * dt_s * w
+    c2, s2 = np.cos(th2), np.sin(th2)
+    th3 = th + 0.5 * dt_s * w_mid
+    c3, s3 = np.cos(th3), np.sin(th3)
+    th4 = th + dt_s * w_mid
+    c4, s4 = np.cos(th4), np.sin(th4)
+    k = dt_s / 6.0
+    new = np.empty_like(state)
+    new[:, X] = x + k * (v * c1 + 2 * (v_mid * c2) + 2 * (v_mid * c3) + v_end * c4)
+    new[:, Y] = y + k * (v * s1 + 2 * (v_mid * s2) + 2 * (v_mid * s3) + v_end * s4)
+    new[:, TH] = th + k * (w + 2 * w_mid + 2 * w_mid + w_end)
+    new[:, V] = v_end                        # exact (and exactly at the bound)
+    new[:, W] = w_end
+    out = np.abs(new[:, TH]) >= math.pi      # wrap to (-pi, pi]; inside it is unchanged
+    if out.any():
+        new[out, TH] = [_wrap(t) for t in new[out, TH]]
     return new, a, b
 
 

@@ -216,12 +216,13 @@ class WorldShell:
             every = self.sc["runtime"]["status_every_ticks"]
             held: dict[int, Command] = {}
             self.t0 = time.monotonic()
+            published = -1
             while not self.core.finished:
                 self.check_stop()
                 if not self.core.live:
                     raise RuntimeError("every robot was lost")
-                for st in self.core.states():
-                    pubs[st.robot_id].put(encode(st))
+                if published != self.core.tick:
+                    self.publish_states(pubs)
                 if self.realtime:
                     cmds = self.realtime_tick(held)
                     held = cmds
@@ -230,6 +231,12 @@ class WorldShell:
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
                 a, b, events = self.core.step(cmds)
+                # lockstep: the next tick's states go out before this tick is recorded, so
+                # that the recording overlaps the robots' work instead of delaying it
+                # (realtime publishes on its wall clock instead)
+                if not self.realtime and not self.core.finished and self.core.live:
+                    self.publish_states(pubs)
+                    published = self.core.tick
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
                 diag.write_cmds(tick, self.core.ids, cmds)
                 self.note_links(cmds)
@@ -260,6 +267,10 @@ class WorldShell:
             pub_status.put(encode(Status("done", self.core.tick, self.core.t_s,
                                          self.core.distance_to_target_m(), status)))
         return status
+
+    def publish_states(self, pubs: dict) -> None:
+        for st in self.core.states():
+            pubs[st.robot_id].put(encode(st))
 
     def lockstep_tick(self, liveness_s: float) -> dict:
         """Every live robot's command for this tick: no wall-clock deadline replaces one; a

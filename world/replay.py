@@ -67,7 +67,15 @@ class Replay:
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         from protocol import formation
         self.edges = formation.edges(sc)
-        self.buf: dict[str, list] = {}
+        index = {rid: k for k, rid in enumerate(self.ids)}
+        self._edge_i = np.array([index[i] for i, _, _ in self.edges], dtype=np.int64)
+        self._edge_j = np.array([index[j] for _, j, _ in self.edges], dtype=np.int64)
+        self._edge_d = np.array([d for _, _, d in self.edges], dtype=float)
+        self.ticks: list[int] = []
+        self.times: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.diags: list[np.ndarray] = []
+        self.links: dict[str, list] = {}
         self.trail: dict[int, list] = {rid: [] for rid in self.ids}
         self._static()
 
@@ -88,49 +96,33 @@ class Replay:
                          rr.SeriesPoints(colors=[robot_color(k)], names=[f"robot {rid}"],
                                          marker_sizes=[1.5]), static=True)
 
-    def _push(self, key: str, tick: int, t_s: float, value) -> None:
-        self.buf.setdefault(key, []).append((tick, t_s, value))
-
     def log_tick(self, tick: int, t_s: float, core, state: np.ndarray, cmds: dict) -> None:
-        """Buffer one tick: ``state`` is the state at ``tick``; ``cmds`` its commands."""
-        index = {rid: k for k, rid in enumerate(self.ids)}
-        w_total = 0.0
+        """Buffer one tick: ``state`` is the state at ``tick`` (not modified later); ``cmds``
+        its commands. Only arrays are kept here; the columns are built at the flush."""
+        diag = np.full((len(self.ids), 6), np.nan)
         for k, rid in enumerate(self.ids):
-            x, y, th, v, _ = map(float, state[k])
-            self._push(f"pos/{rid}", tick, t_s, (x, y))
-            self._push(f"head/{rid}", tick, t_s, (x, y, 0.6 * math.cos(th), 0.6 * math.sin(th)))
-            self._push(f"speed/{rid}", tick, t_s, v)
             cmd = cmds.get(rid)
             if cmd is not None:
-                self._push(f"force/{rid}", tick, t_s, (x, y, cmd.force_x, cmd.force_y))
-                self._push(f"phi/{rid}", tick, t_s, (x, y, math.cos(cmd.phi_rad), math.sin(cmd.phi_rad)))
-                if cmd.active:
-                    self._push(f"e/{rid}", tick, t_s, cmd.e_rad)
-                w_total += cmd.lyapunov_share
+                diag[k] = (cmd.force_x, cmd.force_y, cmd.phi_rad,
+                           cmd.e_rad if cmd.active else np.nan, cmd.lyapunov_share, 1.0)
                 for n, j in enumerate(cmd.link_from[:len(cmd.link_age_ms)]):
-                    self._push(f"link/{j}->{rid}/age_ms", tick, t_s, cmd.link_age_ms[n])
-                    if n < len(cmd.link_dropped):
-                        self._push(f"link/{j}->{rid}/dropped", tick, t_s, float(cmd.link_dropped[n]))
-            if tick % TRAIL_EVERY == 0:
-                self.trail[rid].append((x, y))
-        if cmds:
-            self._push("lyapunov", tick, t_s, w_total)
-        strips, colors = [], []
-        for i, j, d in self.edges:
-            a, b = state[index[i], :2], state[index[j], :2]
-            err = float(np.hypot(*(a - b))) - d
-            self._push(f"edge/{i}-{j}", tick, t_s, err)
-            u = min(1.0, abs(err) / 0.5)
-            strips.append([a.tolist(), b.tolist()])
-            colors.append((int(255 * u), int(200 * (1 - u)), 40))
-        self._push("edges", tick, t_s, (strips, colors))
+                    dropped = float(cmd.link_dropped[n]) if n < len(cmd.link_dropped) else None
+                    self.links.setdefault(f"{j}->{rid}", []).append(
+                        (tick, t_s, cmd.link_age_ms[n], dropped))
+        self.ticks.append(tick)
+        self.times.append(t_s)
+        self.states.append(state)
+        self.diags.append(diag)
         if tick % TRAIL_EVERY == 0:
+            for k, rid in enumerate(self.ids):
+                self.trail[rid].append((float(state[k, 0]), float(state[k, 1])))
             self.rec.set_time("tick", sequence=tick)
             self.rec.set_time("sim_time", duration=t_s)
             for k, rid in enumerate(self.ids):
                 if len(self.trail[rid]) >= 2:
                     self.rec.log(f"/map/robots/{rid}/trail",
-                                 rr.LineStrips2D([self.trail[rid]], colors=[robot_color(k)], radii=[0.03]))
+                                 rr.LineStrips2D(np.array(self.trail[rid]), colors=[robot_color(k)],
+                                                 radii=[0.03]))
         if (tick + 1) % self.flush_every == 0:
             self.flush()
 
@@ -141,41 +133,71 @@ class Replay:
                  "late-command": "WARN"}.get(ev["kind"], "INFO")
         self.rec.log("/events", rr.TextLog(f"{ev['kind']}: {ev['text']}", level=level))
 
-    def _cols(self, entity: str, key: str, make) -> None:
-        rows = self.buf.pop(key, None)
-        if not rows:
+    def _send(self, entity: str, rows, columns) -> None:
+        """One ``send_columns`` for the buffered ticks selected by the boolean ``rows``."""
+        if not rows.any():
             return
-        ticks = np.array([r[0] for r in rows], dtype=np.int64)
-        times = np.array([r[1] for r in rows], dtype=np.float64)
-        self.rec.send_columns(entity, indexes=[rr.TimeColumn("tick", sequence=ticks),
-                                               rr.TimeColumn("sim_time", duration=times)],
-                              columns=make([r[2] for r in rows]))
+        self.rec.send_columns(entity, indexes=[
+            rr.TimeColumn("tick", sequence=self._ticks[rows]),
+            rr.TimeColumn("sim_time", duration=self._times[rows])], columns=columns)
 
     def flush(self) -> None:
-        for k, rid in enumerate(self.ids):
-            col = robot_color(k)
-            n = lambda vals: len(vals)
-            self._cols(f"/map/robots/{rid}", f"pos/{rid}", lambda vals, col=col, rid=rid: rr.Points2D.columns(
-                positions=np.array(vals), radii=np.full(n(vals), self.radius, dtype=np.float32),
-                colors=np.tile(col, (n(vals), 1)), labels=[f"robot {rid}"] * n(vals)))
-            for name, key, colr in (("heading", "head", col), ("force", "force", (230, 60, 60)),
-                                    ("phi", "phi", (60, 60, 230))):
-                self._cols(f"/map/robots/{rid}/{name}", f"{key}/{rid}", lambda vals, c=colr: rr.Arrows2D.columns(
-                    origins=np.array(vals)[:, :2], vectors=np.array(vals)[:, 2:],
-                    colors=np.tile(c, (len(vals), 1))))
-            self._cols(f"/series/speed/{rid}", f"speed/{rid}",
-                       lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
-            self._cols(f"/series/orientation_error/{rid}", f"e/{rid}",
-                       lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
-        for i, j, _ in self.edges:
-            self._cols(f"/series/edge_error/{i}-{j}", f"edge/{i}-{j}",
-                       lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
-        for key in [k for k in self.buf if k.startswith("link/")]:
-            self._cols(f"/series/{key}", key, lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
-        self._cols("/series/lyapunov", "lyapunov", lambda vals: rr.Scalars.columns(scalars=np.array(vals)))
-        self._cols("/map/edges", "edges", lambda vals: rr.LineStrips2D.columns(
-            strips=[s for strips, _ in vals for s in strips],
-            colors=[c for _, cols in vals for c in cols]).partition([len(s) for s, _ in vals]))
+        if self.ticks:
+            self._ticks = np.array(self.ticks, dtype=np.int64)
+            self._times = np.array(self.times, dtype=np.float64)
+            st = np.stack(self.states)            # ticks x robots x 5
+            dg = np.stack(self.diags)             # ticks x robots x 6
+            every = np.ones(len(self.ticks), dtype=bool)
+            n = len(self.ticks)
+            for k, rid in enumerate(self.ids):
+                col = robot_color(k)
+                xy, th = st[:, k, :2], st[:, k, 2]
+                has = dg[:, k, 5] == 1.0
+                self._send(f"/map/robots/{rid}", every, rr.Points2D.columns(
+                    positions=xy, radii=np.full(n, self.radius, dtype=np.float32),
+                    colors=np.tile(col, (n, 1)), labels=[f"robot {rid}"] * n))
+                self._send(f"/map/robots/{rid}/heading", every, rr.Arrows2D.columns(
+                    origins=xy, vectors=0.6 * np.column_stack([np.cos(th), np.sin(th)]),
+                    colors=np.tile(col, (n, 1))))
+                self._send(f"/map/robots/{rid}/force", has, rr.Arrows2D.columns(
+                    origins=xy[has], vectors=dg[has, k, :2], colors=np.tile((230, 60, 60), (int(has.sum()), 1))))
+                phi = dg[has, k, 2]
+                self._send(f"/map/robots/{rid}/phi", has, rr.Arrows2D.columns(
+                    origins=xy[has], vectors=np.column_stack([np.cos(phi), np.sin(phi)]),
+                    colors=np.tile((60, 60, 230), (int(has.sum()), 1))))
+                self._send(f"/series/speed/{rid}", every, rr.Scalars.columns(scalars=st[:, k, 3]))
+                active = has & ~np.isnan(dg[:, k, 3])
+                self._send(f"/series/orientation_error/{rid}", active,
+                           rr.Scalars.columns(scalars=dg[active, k, 3]))
+            if self.edges:
+                a = st[:, self._edge_i, :2]           # ticks x edges x 2
+                b = st[:, self._edge_j, :2]
+                err = np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]) - self._edge_d
+                for e, (i, j, _) in enumerate(self.edges):
+                    self._send(f"/series/edge_error/{i}-{j}", every, rr.Scalars.columns(scalars=err[:, e]))
+                u = np.minimum(1.0, np.abs(err) / 0.5).reshape(-1)
+                colors = np.column_stack([(255 * u).astype(np.int64), (200 * (1 - u)).astype(np.int64),
+                                          np.full(u.shape, 40)]).astype(np.uint8)
+                strips = np.stack([a, b], axis=2).reshape(-1, 2, 2)
+                self._send("/map/edges", every, rr.LineStrips2D.columns(
+                    strips=strips, colors=colors).partition([len(self.edges)] * n))
+            some = dg[:, :, 5].max(axis=1) == 1.0
+            lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
+            self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
+            self.ticks, self.times, self.states, self.diags = [], [], [], []
+        for key, rows in self.links.items():
+            ticks = np.array([r[0] for r in rows], dtype=np.int64)
+            times = np.array([r[1] for r in rows], dtype=np.float64)
+            idx = [rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)]
+            self.rec.send_columns(f"/series/link/{key}/age_ms", indexes=idx,
+                                  columns=rr.Scalars.columns(scalars=np.array([r[2] for r in rows])))
+            drops = [k for k, r in enumerate(rows) if r[3] is not None]
+            if drops:
+                self.rec.send_columns(f"/series/link/{key}/dropped", indexes=[
+                    rr.TimeColumn("tick", sequence=ticks[drops]),
+                    rr.TimeColumn("sim_time", duration=times[drops])],
+                    columns=rr.Scalars.columns(scalars=np.array([rows[k][3] for k in drops])))
+        self.links = {}
         self.rec.flush(timeout_sec=10.0)
 
     def close(self, core) -> None:
