@@ -18,11 +18,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from protocol import geometry
 
-def wrap(angle_rad: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    w = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if w == -math.pi else w
+wrap = geometry.wrap_rad     # angle wrapped to (-pi, pi]
 
 
 def smoothstep(x: float) -> float:

@@ -24,6 +24,7 @@ import numpy as np
 
 from agents import potential as pot
 from agents.control import smoothstep, wrap
+from protocol import geometry
 from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 
 L_MIN_M = 1e-9
@@ -35,10 +36,10 @@ def reference_point(k: Kin, d_m: float) -> tuple[float, float]:
 
 def lphi_of(leader: Kin, follower: Kin, d_m: float) -> tuple[float, float, float]:
     """(l, phi, gamma) of a follower with respect to its leader."""
-    px, py = reference_point(follower, d_m)
-    dx, dy = px - leader.x_m, py - leader.y_m
-    l = math.hypot(dx, dy)
-    phi = wrap(math.atan2(dy, dx) - leader.theta_rad) if l > L_MIN_M else 0.0
+    l, phi = geometry.l_phi(leader.x_m, leader.y_m, leader.theta_rad, follower.x_m,
+                            follower.y_m, follower.theta_rad, d_m)
+    if l <= L_MIN_M:
+        phi = 0.0
     gamma = leader.theta_rad + phi - follower.theta_rad
     return l, phi, gamma
 

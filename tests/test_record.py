@@ -1,5 +1,4 @@
 """The run files: rows reach the disk whole, and a file cut inside a row is mended."""
-import os
 import signal
 import subprocess
 import sys

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from protocol import geometry
+
 
 @dataclass
 class Monitor:
@@ -128,12 +130,9 @@ def lphi_errors(state, ids, followers, d_m) -> dict:
     for f in followers:
         lead = state[index[f["leader"]]]
         fol = state[index[f["id"]]]
-        px = fol[0] + d_m * math.cos(fol[2]) - lead[0]
-        py = fol[1] + d_m * math.sin(fol[2]) - lead[1]
-        l = math.hypot(px, py)
-        phi = math.remainder(math.atan2(py, px) - lead[2], 2 * math.pi)
+        l, phi = geometry.l_phi(lead[0], lead[1], lead[2], fol[0], fol[1], fol[2], d_m)
         out[f["id"]] = {"l_m": l, "phi_rad": phi, "l_error_m": abs(l - f["l_m"]),
-                        "phi_error_rad": abs(math.remainder(phi - f["phi_rad"], 2 * math.pi))}
+                        "phi_error_rad": abs(geometry.wrap_rad(phi - f["phi_rad"]))}
     return out
 
 

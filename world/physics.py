@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from protocol.geometry import wrap_rad
+
 X, Y, TH, V, W = range(5)
 
 
@@ -57,10 +59,5 @@ def step(state, alpha, beta, dt_s, limits):
     new[:, W] = w_end
     out = np.abs(new[:, TH]) >= math.pi      # wrap to (-pi, pi]; inside it is unchanged
     if out.any():
-        new[out, TH] = [_wrap(t) for t in new[out, TH]]
+        new[out, TH] = [wrap_rad(t) for t in new[out, TH]]
     return new, a, b
-
-
-def _wrap(angle):
-    w = math.remainder(angle, 2.0 * math.pi)
-    return math.pi if w == -math.pi else w

@@ -19,7 +19,6 @@ crash everything up to the last flush is readable.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import rerun as rr
