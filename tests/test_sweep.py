@@ -46,3 +46,24 @@ def test_sweep_with_a_bad_cell_is_refused_before_running(tmp_path):
     assert proc.returncode == 2
     assert "network.loss: expected a value in [0, 1]" in proc.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_run_that_fails_inside_a_sweep_is_recorded_and_the_rest_go_on(tmp_path):
+    """A real failure (the user law raises in every robot: every robot is lost) in one cell."""
+    path = tmp_path / "explodes.toml"
+    base = os.path.join(SCENARIOS, "paper_potential.toml")
+    path.write_text(f'base = "{base}"\nseeds = [1]\nparallel = 2\n'
+                    'set = ["max_time_s=1", \'formation.law="tests.laws.explodes:law"\']\n'
+                    '[grid]\n"params.explode" = [false, true]\n')
+    out = str(tmp_path / "sweep")
+    proc = zswarm("sweep", str(path), "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "failed: every robot was lost" in proc.stderr
+    with open(os.path.join(out, "results.csv")) as fh:
+        rows = {r["params.explode"]: r for r in csv.DictReader(fh)}
+    assert rows["True"]["status"] == "failed" and rows["True"]["reason"] == "every robot was lost"
+    assert rows["False"]["status"] == "timeout" and rows["False"]["reason"] == ""
+    with open(os.path.join(out, "aggregate.csv")) as fh:
+        agg = {a["params.explode"]: a for a in csv.DictReader(fh)}
+    assert agg["True"]["runs"] == "1" and agg["True"]["failed"] == "1"
+    assert agg["False"]["failed"] == "0"
