@@ -27,6 +27,7 @@ class AgentCore:
         self.dt_s = sc["dt_s"]
         self.setup = Setup.from_scenario(sc, robot_id)
         self.law = resolve(sc["formation"]["law"])
+        self.fingerprint = scn.fingerprint(sc)
         self.memory: dict = {}
         self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
         self.sc = sc
@@ -181,4 +182,4 @@ class AgentCore:
         return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
                        float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
                        bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps),
-                       float(d.lyapunov_share), **links)
+                       float(d.lyapunov_share), **links, scenario_fp=self.fingerprint)

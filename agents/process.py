@@ -22,11 +22,15 @@ from agents.core import AgentCore
 from agents.laws import LawError
 from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
-from protocol.messages import Pose, ProtocolError, RobotState, decode, encode
+from protocol.messages import Command, Pose, ProtocolError, RobotState, decode, encode
 from protocol.session import client_config
 
 class Shutdown(Exception):
     pass
+
+
+class ScenarioMismatch(Exception):
+    """The world runs another scenario than this robot."""
 
 
 class AgentShell:
@@ -145,6 +149,7 @@ class AgentShell:
             state = self.handle(item)
             if state is None:
                 continue
+            self.check_scenario(state, pub_cmd)
             pending = state
             self.pending_tick = pending.tick
             self.core.note_state(pending)
@@ -159,6 +164,17 @@ class AgentShell:
             cmd = self.core.decide(pending, self.live)
             pub_cmd.put(encode(cmd))
             self.last_tick = pending.tick
+
+    def check_scenario(self, state: RobotState, pub_cmd) -> None:
+        """A world running another scenario (another file, --set or --seed): answer once
+        with this robot's fingerprint, so that the world can name the mismatch, and stop."""
+        mine = self.core.fingerprint
+        if state.scenario_fp and state.scenario_fp != mine:
+            pub_cmd.put(encode(Command(self.robot_id, state.tick, 0.0, 0.0, scenario_fp=mine)))
+            raise ScenarioMismatch(
+                f"this robot's scenario (fingerprint {mine}) differs from the world's "
+                f"({state.scenario_fp}): start every process with the same scenario file, "
+                "--set and --seed")
 
     def decide_now(self, session, state: RobotState, pub_pose, pub_cmd) -> None:
         """Realtime: take in what has arrived (the newest state wins), stamp and broadcast
@@ -225,6 +241,9 @@ def main(argv=None) -> int:
         except RuntimeError as exc:
             print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
             code = 1
+        except ScenarioMismatch as exc:
+            print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
+            code = 2
         token.undeclare()
         for s in subs:
             s.undeclare()

@@ -37,7 +37,8 @@ Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
     link_transit_ms list[float] [ms] (realtime: arrival time minus the publisher's stamp
     of the newest pose received, the transport's own latency; 0 in lockstep);
     rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
-    rejected so far, per key (at most 32 keys).
+    rejected so far, per key (at most 32 keys); scenario_fp str the robot's scenario
+    fingerprint ("" = not checked): a world refuses a run whose robots disagree with it.
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -78,6 +79,7 @@ class RobotState:
     lost_xy_m: tuple = field(default=())
     near: tuple = field(default=())
     near_xy_m: tuple = field(default=())
+    scenario_fp: str = ""
 
 
 @dataclass(frozen=True)
@@ -120,6 +122,7 @@ class Command:
     link_transit_ms: tuple = field(default=())
     rejected_keys: tuple = field(default=())
     rejected_counts: tuple = field(default=())
+    scenario_fp: str = ""
 
 
 @dataclass(frozen=True)

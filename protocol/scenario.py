@@ -344,6 +344,13 @@ def dumps(sc: dict) -> str:
     return tomli_w.dumps(_drop_none(sc))
 
 
+def fingerprint(sc: dict) -> str:
+    """16 hex digits of the SHA-256 of the resolved scenario's TOML: equal on every host
+    exactly when the world and the robots run the same scenario (file, --set and --seed)."""
+    import hashlib
+    return hashlib.sha256(dumps(sc).encode("utf-8")).hexdigest()[:16]
+
+
 def _drop_none(value):
     if isinstance(value, dict):
         return {k: _drop_none(v) for k, v in value.items() if v is not None}

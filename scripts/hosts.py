@@ -64,7 +64,10 @@ def cmd_world(args, command: str) -> int:
     from world.record import write_json_atomic
     write_json_atomic(os.path.join(run_dir, "summary.json"), summary)
     print_summary(summary, run_dir)
-    return {0: 0, 130: 130}.get(code, 1)
+    code = {0: 0, 130: 130}.get(code, 1)
+    if code == 1:
+        print(f"zswarm: error: run failed: {summary.get('reason') or 'see the logs'}", file=sys.stderr)
+    return code
 
 
 def _wait(proc: subprocess.Popen) -> int:

@@ -33,6 +33,7 @@ class WorldCore:
         self.monitor = checks.Monitor(self.ids, sc["obstacles"], self.edges,
                                       sc["robot"]["radius_m"], self.target)
         self.leader_follower = sc["formation"]["law"] in LEADER_FOLLOWER_LAWS
+        self.fingerprint = scn.fingerprint(sc)
         self.arrived = False
         self.arrival_tick: int | None = None
         self.monitor.observe(0, 0.0, self.state)
@@ -65,7 +66,8 @@ class WorldCore:
                 idx = np.flatnonzero(sensed[k])[:100].tolist()
                 near = tuple(self.ids[m] for m in idx)
                 near_xy = tuple(v for m in idx for v in rows[m][:2])
-            out.append(RobotState(rid, self.tick, t_s, *rows[k], lost, lost_xy, near, near_xy))
+            out.append(RobotState(rid, self.tick, t_s, *rows[k], lost, lost_xy, near, near_xy,
+                                  self.fingerprint))
         return out
 
     def lose(self, rid: int) -> list[dict]:

@@ -25,6 +25,7 @@ from protocol.messages import Command, Event, ProtocolError, Status, encode
 from protocol.session import hub_config
 from world import record
 from world.core import WorldCore
+from world.links import LinkBook
 
 
 class Stop(Exception):
@@ -32,8 +33,11 @@ class Stop(Exception):
 
 
 class WorldShell:
-    def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True) -> None:
+    def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
+                 closed: bool = False) -> None:
         self.sc, self.keys, self.out = sc, keys, out_dir
+        self.closed = closed                 # commands authenticated (per-robot credentials)
+        self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.core = WorldCore(sc)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
@@ -49,10 +53,7 @@ class WorldShell:
         self.late_events = 0
         self.missed = 0                      # realtime: ticks a robot had no new command for
         self.overruns = 0
-        self.link_ages: dict[str, list] = {}
-        self.link_counts: dict[str, tuple] = {}
-        self.link_transit: dict[str, list] = {}
-        self.agent_rejected: dict[str, int] = {}
+        self.links = LinkBook(self.realtime)
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -100,7 +101,17 @@ class WorldShell:
             msg: Command = item[1]
             rid = msg.robot_id
             key = self.keys.cmd(rid)
-            if rid not in self.core.ids:
+            if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
+                why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
+                       f"world's is {self.core.fingerprint}): start every process with the same "
+                       "scenario file, --set and --seed")
+                if self.closed and rid not in self.lost:   # authenticated: that robot, for sure
+                    raise RuntimeError(why)
+                fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
+                if rid in self.lost and "fingerprint" not in self.lost[rid]["reason"]:
+                    self.lost[rid]["reason"] += f" (it sent another scenario's fingerprint, {fp})"
+                self.reject(key, why)
+            elif rid not in self.core.ids:
                 self.reject(key, f"no robot {rid} in this run")
             elif rid in self.lost:
                 self.reject(key, f"command from lost robot {rid}")
@@ -140,6 +151,8 @@ class WorldShell:
     def mark_lost(self, rid: int, why: str) -> None:
         if rid in self.lost:
             return
+        if rid in self.other_scenario:
+            why += f" (it sent another scenario's fingerprint, {self.other_scenario[rid]})"
         caused = self.core.lose(rid)
         info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why,
                 "detected_unix_s": time.time()}
@@ -220,7 +233,13 @@ class WorldShell:
             while not self.core.finished:
                 self.check_stop()
                 if not self.core.live:
-                    raise RuntimeError("every robot was lost")
+                    end = time.monotonic() + 0.2     # what they sent before they went
+                    while time.monotonic() < end:
+                        self.pump(None, 0.02)
+                    raise RuntimeError("every robot was lost" + (
+                        f" (robots {sorted(self.other_scenario)} sent another scenario's "
+                        f"fingerprint, the world's is {self.core.fingerprint})"
+                        if self.other_scenario else ""))
                 if published != self.core.tick:
                     self.publish_states(pubs)
                 if self.realtime:
@@ -239,7 +258,7 @@ class WorldShell:
                     published = self.core.tick
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
                 diag.write_cmds(tick, self.core.ids, cmds)
-                self.note_links(cmds)
+                self.links.note(cmds)
                 if self.replay:
                     self.replay.log_tick(tick, t_s, self.core, state_before, cmds)
                 for ev in events:
@@ -308,39 +327,6 @@ class WorldShell:
                 self.missed += 1
         return cmds
 
-    def note_links(self, cmds: dict) -> None:
-        """Per-link pose age and counters, as each robot reports them for its incoming links;
-        and what each robot has rejected."""
-        for rid, c in cmds.items():
-            for key, n in zip(c.rejected_keys, c.rejected_counts):
-                self.agent_rejected[f"{key} (at robot {rid})"] = n
-            for k, j in enumerate(c.link_from):
-                try:
-                    key = f"{j}->{rid}"
-                    self.link_ages.setdefault(key, []).append(c.link_age_ms[k])
-                    if self.realtime and k < len(c.link_transit_ms):
-                        self.link_transit.setdefault(key, []).append(c.link_transit_ms[k])
-                    self.link_counts[key] = (c.link_sent[k], c.link_delivered[k], c.link_dropped[k],
-                                             c.link_duplicated[k], c.link_delay_ms_sum[k])
-                except IndexError:      # ragged diagnostics: keep what is consistent
-                    break
-
-    def links_summary(self) -> dict:
-        from protocol.faults import percentile
-        out = {}
-        for key in sorted(self.link_counts, key=lambda k: tuple(map(int, k.split("->")))):
-            sent, delivered, dropped, dup, delay_sum = self.link_counts[key]
-            ages = self.link_ages.get(key, [])
-            out[key] = {"sent": sent, "delivered": delivered, "dropped": dropped, "duplicated": dup,
-                        "drop_ratio": dropped / sent if sent else 0.0,
-                        "delay_ms_mean": delay_sum / delivered if delivered else 0.0,
-                        "age_ms_p50": percentile(ages, 50), "age_ms_p99": percentile(ages, 99)}
-            if self.realtime:
-                transit = self.link_transit.get(key, [])
-                out[key]["transit_ms_p50"] = percentile(transit, 50)
-                out[key]["transit_ms_p99"] = percentile(transit, 99)
-        return out
-
     def record_core_event(self, ev: dict) -> None:
         if ev["kind"] == "collision":
             kind = ev["collision"]
@@ -372,11 +358,11 @@ class WorldShell:
                 "ticks_without_new_command": self.missed,
                 "late_command_share": (sum(self.late.values()) + self.missed) / n if n else 0.0,
                 "tick_overruns": self.overruns}
-        summary["links"] = self.links_summary()
+        summary["links"] = self.links.summary()
         sent = sum(v["sent"] for v in summary["links"].values())
         summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
                                  if sent else 0.0)
-        summary["rejected_messages"] = dict(sorted({**self.rejected, **self.agent_rejected}.items()))
+        summary["rejected_messages"] = dict(sorted({**self.rejected, **self.links.rejected_at_robots}.items()))
         summary["recording_id"] = self.replay.recording_id if self.replay else None
         summary["versions"] = record.versions()
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
@@ -407,7 +393,8 @@ def main(argv=None) -> int:
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
-    shell = WorldShell(sc, keys, args.out, replay=not args.no_replay)
+    shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
+                       closed=bool(args.credentials))
 
     def on_signal(signum, frame):
         shell.stop_requested = True

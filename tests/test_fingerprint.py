@@ -1,0 +1,66 @@
+"""World and robots must run the same scenario: a robot host with another file or --set is
+refused in one line on both sides, not run quietly with different maths."""
+import os
+import subprocess
+import sys
+import time
+
+from protocol import scenario as scn
+from protocol.session import free_tcp_endpoint
+from tests.conftest import ROOT, SCENARIOS, load_summary
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+
+
+def test_fingerprint_follows_the_resolved_scenario(tmp_path):
+    a = scn.load(PAPER)
+    copy = tmp_path / "copy.toml"
+    copy.write_text(scn.dumps(a))
+    assert scn.fingerprint(scn.load(str(copy))) == scn.fingerprint(a)   # the run dir's copy
+    assert scn.fingerprint(scn.load(PAPER, ["gains.k1=2"])) != scn.fingerprint(a)
+    assert scn.fingerprint(scn.load(PAPER, [], 7)) != scn.fingerprint(a)
+
+
+def mismatched_run(tmp_path, closed: bool):
+    endpoint = free_tcp_endpoint()
+    out = str(tmp_path / "mismatch")
+    cli = [sys.executable, "-m", "scripts.cli"]
+    world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
+                              "--run-id", "fp", "--no-replay"] + ([] if closed else ["--open"]),
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    creds = []
+    if closed:
+        path = os.path.join(out, "credentials.json")
+        deadline = time.monotonic() + 60
+        while not os.path.exists(path) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        creds = ["--credentials", path]
+    robots = subprocess.run([*cli, "agents", PAPER, "--robots", "1,2,3", "--connect", endpoint,
+                             "--run-id", "fp", "--set", "gains.k1=2", *creds], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    _, w_err = world.communicate(timeout=120)
+    assert robots.returncode != 0
+    assert "differs from the world's" in robots.stderr, robots.stderr[-2000:]
+    assert world.returncode == 1, w_err[-2000:]
+    errors = [ln for ln in w_err.splitlines() if ln.startswith("zswarm: error:")]
+    assert len(errors) == 1, w_err[-2000:]
+    return errors[0], load_summary(out)
+
+
+def test_robots_with_another_scenario_fail_a_closed_run_on_both_sides(tmp_path):
+    error, s = mismatched_run(tmp_path, closed=True)
+    assert "robot 1 runs another scenario" in error or "runs another scenario" in error
+    assert s["status"] == "failed" and "runs another scenario" in s["reason"]
+    assert s["ticks"] == 0                        # nothing was stepped with mixed maths
+
+
+def test_in_an_open_run_they_are_rejected_and_lost_with_the_reason(tmp_path):
+    """Open run: a command is not authenticated, so a stranger's must not end the run; the
+    mismatched robots stop by themselves and are lost, and the reasons say why."""
+    error, s = mismatched_run(tmp_path, closed=False)
+    assert "every robot was lost" in error and "another scenario's fingerprint" in error
+    assert s["ticks"] <= 1
+    assert all("another scenario's fingerprint" in lost["reason"] for lost in s["lost_robots"])
+    assert any("runs another scenario" in k or "runs another scenario" in str(v)
+               for k, v in s["rejected_messages"].items()) or any(
+        "runs another scenario" in e["text"] for e in s["events"])
