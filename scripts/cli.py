@@ -140,6 +140,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("zswarm: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:              # `zswarm replay RUN --check | head`: the reader left
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return EXIT_INVALID
 
 

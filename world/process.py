@@ -57,8 +57,8 @@ class WorldShell:
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
-            from world.replay import Replay
-            self.replay = Replay(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
+            from world.recorder import Recorder
+            self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
 
     # --- callbacks: decode, check, store; nothing else -------------------------------
     def on_cmd(self, sample) -> None:

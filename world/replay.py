@@ -1,4 +1,5 @@
-"""The run's rerun recording (``replay.rrd``), written by the world, the only writer.
+"""The run's rerun recording (``replay.rrd``), written only by the world's recorder process
+(world.recorder), from the ticks and events the world sends it.
 
 Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 
@@ -13,9 +14,9 @@ Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
   the robots' shares of W, eq. 12), ``/series/link/<j>-><i>/age_ms`` and ``.../dropped``
   (the age of the pose robot i used from robot j, and the cumulative drops on that link)
 
-Per-tick data is buffered and sent in columns every ``flush_every_ticks`` ticks, then the
-file is flushed: never on a wall-clock timer, so equal runs give equal files, and after a
-crash everything up to the last flush is readable.
+Per-tick data is buffered by the world and sent in columns every ``flush_every_ticks``
+ticks, then the file is flushed: never on a wall-clock timer, so equal runs give equal
+files, and after a crash everything up to the last flush is readable.
 """
 from __future__ import annotations
 
@@ -63,18 +64,12 @@ class Replay:
         self.rec.save(path, default_blueprint=blueprint())
         self.ids = [r["id"] for r in sc["robots"]]
         self.radius = sc["robot"]["radius_m"]
-        self.flush_every = sc["runtime"]["flush_every_ticks"]
         from protocol import formation
         self.edges = formation.edges(sc)
         index = {rid: k for k, rid in enumerate(self.ids)}
         self._edge_i = np.array([index[i] for i, _, _ in self.edges], dtype=np.int64)
         self._edge_j = np.array([index[j] for _, j, _ in self.edges], dtype=np.int64)
         self._edge_d = np.array([d for _, _, d in self.edges], dtype=float)
-        self.ticks: list[int] = []
-        self.times: list[float] = []
-        self.states: list[np.ndarray] = []
-        self.diags: list[np.ndarray] = []
-        self.links: dict[str, list] = {}
         self.trail: dict[int, list] = {rid: [] for rid in self.ids}
         self._static()
 
@@ -95,36 +90,6 @@ class Replay:
                          rr.SeriesPoints(colors=[robot_color(k)], names=[f"robot {rid}"],
                                          marker_sizes=[1.5]), static=True)
 
-    def log_tick(self, tick: int, t_s: float, core, state: np.ndarray, cmds: dict) -> None:
-        """Buffer one tick: ``state`` is the state at ``tick`` (not modified later); ``cmds``
-        its commands. Only arrays are kept here; the columns are built at the flush."""
-        diag = np.full((len(self.ids), 6), np.nan)
-        for k, rid in enumerate(self.ids):
-            cmd = cmds.get(rid)
-            if cmd is not None:
-                diag[k] = (cmd.force_x, cmd.force_y, cmd.phi_rad,
-                           cmd.e_rad if cmd.active else np.nan, cmd.lyapunov_share, 1.0)
-                for n, j in enumerate(cmd.link_from[:len(cmd.link_age_ms)]):
-                    dropped = float(cmd.link_dropped[n]) if n < len(cmd.link_dropped) else None
-                    self.links.setdefault(f"{j}->{rid}", []).append(
-                        (tick, t_s, cmd.link_age_ms[n], dropped))
-        self.ticks.append(tick)
-        self.times.append(t_s)
-        self.states.append(state)
-        self.diags.append(diag)
-        if tick % TRAIL_EVERY == 0:
-            for k, rid in enumerate(self.ids):
-                self.trail[rid].append((float(state[k, 0]), float(state[k, 1])))
-            self.rec.set_time("tick", sequence=tick)
-            self.rec.set_time("sim_time", duration=t_s)
-            for k, rid in enumerate(self.ids):
-                if len(self.trail[rid]) >= 2:
-                    self.rec.log(f"/map/robots/{rid}/trail",
-                                 rr.LineStrips2D(np.array(self.trail[rid]), colors=[robot_color(k)],
-                                                 radii=[0.03]))
-        if (tick + 1) % self.flush_every == 0:
-            self.flush()
-
     def log_event(self, ev: dict) -> None:
         self.rec.set_time("tick", sequence=ev["tick"])
         self.rec.set_time("sim_time", duration=ev["t_s"])
@@ -140,14 +105,16 @@ class Replay:
             rr.TimeColumn("tick", sequence=self._ticks[rows]),
             rr.TimeColumn("sim_time", duration=self._times[rows])], columns=columns)
 
-    def flush(self) -> None:
-        if self.ticks:
-            self._ticks = np.array(self.ticks, dtype=np.int64)
-            self._times = np.array(self.times, dtype=np.float64)
-            st = np.stack(self.states)            # ticks x robots x 5
-            dg = np.stack(self.diags)             # ticks x robots x 6
-            every = np.ones(len(self.ticks), dtype=bool)
-            n = len(self.ticks)
+    def write(self, batch: tuple) -> None:
+        """One batch of ticks (``world.recorder.TickBuffer.take``) into the file, then flush it."""
+        ticks, times, states, diags, links = batch
+        if ticks:
+            self._ticks = np.array(ticks, dtype=np.int64)
+            self._times = np.array(times, dtype=np.float64)
+            st = np.stack(states)                 # ticks x robots x 5
+            dg = np.stack(diags)                  # ticks x robots x 6
+            every = np.ones(len(ticks), dtype=bool)
+            n = len(ticks)
             for k, rid in enumerate(self.ids):
                 col = robot_color(k)
                 xy, th = st[:, k, :2], st[:, k, 2]
@@ -183,8 +150,8 @@ class Replay:
             some = dg[:, :, 5].max(axis=1) == 1.0
             lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
             self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
-            self.ticks, self.times, self.states, self.diags = [], [], [], []
-        for key, rows in self.links.items():
+            self._trails(ticks, times, st)
+        for key, rows in links.items():
             ticks = np.array([r[0] for r in rows], dtype=np.int64)
             times = np.array([r[1] for r in rows], dtype=np.float64)
             idx = [rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)]
@@ -196,9 +163,21 @@ class Replay:
                     rr.TimeColumn("tick", sequence=ticks[drops]),
                     rr.TimeColumn("sim_time", duration=times[drops])],
                     columns=rr.Scalars.columns(scalars=np.array([rows[k][3] for k in drops])))
-        self.links = {}
         self.rec.flush(timeout_sec=10.0)
 
-    def close(self, core) -> None:
-        self.flush()
+    def _trails(self, ticks, times, st) -> None:
+        """Each robot's path so far, every TRAIL_EVERY ticks."""
+        for m, tick in enumerate(ticks):
+            if tick % TRAIL_EVERY:
+                continue
+            self.rec.set_time("tick", sequence=tick)
+            self.rec.set_time("sim_time", duration=times[m])
+            for k, rid in enumerate(self.ids):
+                self.trail[rid].append((float(st[m, k, 0]), float(st[m, k, 1])))
+                if len(self.trail[rid]) >= 2:
+                    self.rec.log(f"/map/robots/{rid}/trail",
+                                 rr.LineStrips2D(np.array(self.trail[rid]), colors=[robot_color(k)],
+                                                 radii=[0.03]))
+
+    def close(self) -> None:
         self.rec.disconnect()
