@@ -109,12 +109,15 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
-def _sample(pid: int, pss: dict, cpu: dict, cmd: dict) -> None:
+def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) -> None:
+    """CPU time (cheap) and, when asked, PSS: smaps_rollup walks the page tables, a cost
+    the benchmark must not put on the run it measures too often."""
     try:
-        with open(f"/proc/{pid}/smaps_rollup") as fh:
-            for line in fh:
-                if line.startswith("Pss:"):
-                    pss[pid] = max(pss.get(pid, 0.0), int(line.split()[1]) / 1024.0)
+        if with_pss:
+            with open(f"/proc/{pid}/smaps_rollup") as fh:
+                for line in fh:
+                    if line.startswith("Pss:"):
+                        pss[pid] = max(pss.get(pid, 0.0), int(line.split()[1]) / 1024.0)
         with open(f"/proc/{pid}/stat") as fh:
             f = fh.read().rsplit(")", 1)[1].split()
         cpu[pid] = (int(f[11]) + int(f[12])) / CLK
@@ -144,12 +147,14 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> d
     reader.start()
     pss, cpu, cmds = {}, {}, {}
     direct: set[int] = set()
+    rounds = 0
     while proc.poll() is None:
         direct.update(_children(proc.pid))
         if time.monotonic() - t0 > timeout_s:
             proc.terminate()
         for pid in _descendants(proc.pid):
-            _sample(pid, pss, cpu, cmds)
+            _sample(pid, pss, cpu, cmds, with_pss=rounds % 4 == 0 or pid not in pss)   # ~1 s
+        rounds += 1
         time.sleep(0.25)
     reader.join(5)
     with open(os.path.join(out, "summary.json"), encoding="utf-8") as fh:
