@@ -12,8 +12,9 @@ The sweep file::
 
 Writes DIR/runs/<cell>-seed<k>/ (each a normal run directory), DIR/results.csv (one row
 per run), DIR/aggregate.csv (per cell: mean and 95 % confidence interval) and
-DIR/plots/<metric>.png. Re-running the same command skips runs already complete; a run
-that fails is recorded as failed with its reason and the sweep goes on.
+DIR/plots/<metric>.png. A run that fails is recorded as failed with its reason and the
+sweep goes on; re-running the same command skips the runs that completed (arrived or
+timed out) and runs the failed and unfinished ones again.
 """
 from __future__ import annotations
 
@@ -95,13 +96,20 @@ def plan(sw: dict) -> list[dict]:
     return out
 
 
-def _done(run_dir: str):
+def _summary(run_dir: str):
+    """The run's summary if the run ended (arrived, timed out or failed), else None."""
     try:
         with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
             s = json.load(fh)
     except (OSError, ValueError):
         return None
     return s if s.get("status") in ("arrived", "timeout", "failed") else None
+
+
+def _done(run_dir: str):
+    """The summary of a run a resumed sweep keeps (it completed), else None."""
+    s = _summary(run_dir)
+    return s if s and s["status"] != "failed" else None
 
 
 def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
@@ -112,7 +120,7 @@ def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
         cmd += ["--set", o]
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     proc = subprocess.run(cmd, cwd=here, capture_output=True, text=True)
-    s = _done(run_dir)
+    s = _summary(run_dir)
     if s is None:
         reason = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         s = {"status": "failed", "reason": reason}
@@ -220,10 +228,11 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None) -> int:
     jobs = plan(sw)
     done = {j["name"]: _done(os.path.join(runs_dir, j["name"])) for j in jobs}
     todo = [j for j in jobs if done[j["name"]] is None]
-    for j in todo:                          # a half-written run from an interrupted sweep
+    again = sum(1 for j in todo if os.path.exists(os.path.join(runs_dir, j["name"])))
+    for j in todo:                          # a failed or half-written run: from scratch
         shutil.rmtree(os.path.join(runs_dir, j["name"]), ignore_errors=True)
-    print(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run",
-          file=sys.stderr)
+    print(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run"
+          + (f" ({again} failed or unfinished before: run again)" if again else ""), file=sys.stderr)
     results = {n: s for n, s in done.items() if s is not None}
     workers = parallel or sw["parallel"]
     failed = 0

@@ -67,3 +67,10 @@ def test_a_run_that_fails_inside_a_sweep_is_recorded_and_the_rest_go_on(tmp_path
         agg = {a["params.explode"]: a for a in csv.DictReader(fh)}
     assert agg["True"]["runs"] == "1" and agg["True"]["failed"] == "1"
     assert agg["False"]["failed"] == "0"
+    done = os.path.join(out, "runs", next(d for d in os.listdir(os.path.join(out, "runs"))
+                                          if "False" in d or "false" in d), "summary.json")
+    mtime = os.path.getmtime(done)
+    again = zswarm("sweep", str(path), "--out", out)          # resume: the failed one again
+    assert again.returncode == 0, again.stderr
+    assert "1 already done, 1 to run (1 failed or unfinished before: run again)" in again.stderr
+    assert os.path.getmtime(done) == mtime
