@@ -109,7 +109,7 @@ class WorldShell:
                     raise RuntimeError(why)
                 fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
                 if rid in self.lost and "fingerprint" not in self.lost[rid]["reason"]:
-                    self.lost[rid]["reason"] += f" (it sent another scenario's fingerprint, {fp})"
+                    self.lost[rid]["reason"] += f" (a command on its key carried another scenario's fingerprint, {fp})"
                 self.reject(key, why)
             elif rid not in self.core.ids:
                 self.reject(key, f"no robot {rid} in this run")
@@ -152,7 +152,7 @@ class WorldShell:
         if rid in self.lost:
             return
         if rid in self.other_scenario:
-            why += f" (it sent another scenario's fingerprint, {self.other_scenario[rid]})"
+            why += f" (a command on its key carried another scenario's fingerprint, {self.other_scenario[rid]})"
         caused = self.core.lose(rid)
         info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why,
                 "detected_unix_s": time.time()}
@@ -237,8 +237,8 @@ class WorldShell:
                     while time.monotonic() < end:
                         self.pump(None, 0.02)
                     raise RuntimeError("every robot was lost" + (
-                        f" (robots {sorted(self.other_scenario)} sent another scenario's "
-                        f"fingerprint, the world's is {self.core.fingerprint})"
+                        f" (commands on the keys of robots {sorted(self.other_scenario)} carried "
+                        f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
                         if self.other_scenario else ""))
                 if published != self.core.tick:
                     self.publish_states(pubs)
