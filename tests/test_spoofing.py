@@ -12,7 +12,9 @@ from protocol.messages import Command, encode
 from protocol.session import client_config
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
-ARGS = ["--set", "max_time_s=80", "--no-figures", "--quiet"]
+# a target far away: the run must outlast the rogue's two connection attempts
+ARGS = ["--set", "max_time_s=150", "--set", "target.position_m=[80, 70]", "--no-figures",
+        "--quiet"]
 
 
 def rogue_config(endpoint, user=None, password=None):
