@@ -393,6 +393,8 @@ def main(argv=None) -> int:
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
+    if sc["clock"] == "realtime":     # the recorder's sender thread holds the GIL at most
+        sys.setswitchinterval(0.001)    # 1 ms at a time against the tick loop
     shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
                        closed=bool(args.credentials))
 

@@ -10,8 +10,12 @@ was sent.
 """
 from __future__ import annotations
 
+import math
 import multiprocessing
+import os
+import queue
 import signal
+import threading
 
 import numpy as np
 
@@ -37,23 +41,35 @@ class TickBuffer:
                 diag[k] = (cmd.force_x, cmd.force_y, cmd.phi_rad,
                            cmd.e_rad if cmd.active else np.nan, cmd.lyapunov_share, 1.0)
                 for n, j in enumerate(cmd.link_from[:len(cmd.link_age_ms)]):
-                    dropped = float(cmd.link_dropped[n]) if n < len(cmd.link_dropped) else None
-                    self.links.setdefault(f"{j}->{rid}", []).append(
-                        (tick, t_s, cmd.link_age_ms[n], dropped))
+                    dropped = float(cmd.link_dropped[n]) if n < len(cmd.link_dropped) else math.nan
+                    self.links.setdefault(f"{j}->{rid}", []).extend(
+                        (float(tick), t_s, cmd.link_age_ms[n], dropped))
         self.ticks.append(tick)
         self.times.append(t_s)
         self.states.append(state)
         self.diags.append(diag)
 
     def take(self) -> tuple:
-        batch = (self.ticks, self.times, self.states, self.diags, self.links)
+        """The ticks since the last call, as kept (a swap: nothing to copy on the tick loop)."""
+        raw = (self.ticks, self.times, self.states, self.diags, self.links)
         self.ticks, self.times, self.states, self.diags, self.links = [], [], [], [], {}
-        return batch
+        return raw
+
+    @staticmethod
+    def pack(raw: tuple, robots: int) -> tuple:
+        """(ticks, times_s, states ticks x robots x 5, diagnostics ticks x robots x 6,
+        {"j->i": rows x (tick, t_s, age_ms, dropped or NaN)}): a few arrays, cheap to pickle."""
+        ticks, times, states, diags, links = raw
+        return (np.array(ticks, dtype=np.int64), np.array(times, dtype=np.float64),
+                np.stack(states) if states else np.empty((0, robots, 5)),
+                np.stack(diags) if diags else np.empty((0, robots, 6)),
+                {k: np.array(flat, dtype=np.float64).reshape(-1, 4) for k, flat in links.items()})
 
 
 def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
+    os.nice(10)                                     # it yields the CPU to the control loop
     from world.replay import Replay
     rep = Replay(sc, path, recording_id)
     conn.send("ready")
@@ -89,23 +105,35 @@ class Recorder:
         if not self.conn.poll(ready_timeout_s) or self.conn.recv() != "ready":
             raise RuntimeError("the replay recorder did not start")
 
-    def _send(self, kind: str, item) -> None:
-        try:
-            self.conn.send((kind, item))
-        except (BrokenPipeError, OSError):
-            pass                                      # a dead recorder never stops the run
+        # a sender thread packs and writes: a batch is a few hundred kB, more than the
+        # pipe holds, and the tick loop must not wait for the recorder to read it
+        self.outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.sender = threading.Thread(target=self._sender, name="recorder-sender", daemon=True)
+        self.sender.start()
+
+    def _sender(self) -> None:
+        robots = len(self.buffer.ids)
+        while True:
+            kind, item = self.outbox.get()
+            try:
+                self.conn.send((kind, TickBuffer.pack(item, robots) if kind == "batch" else item))
+            except (BrokenPipeError, OSError):
+                pass                                  # a dead recorder never stops the run
+            if kind == "close":
+                return
 
     def log_tick(self, tick: int, t_s: float, core, state, cmds: dict) -> None:
         self.buffer.add(tick, t_s, state, cmds)
         if (tick + 1) % self.flush_every == 0:
-            self._send("batch", self.buffer.take())
+            self.outbox.put(("batch", self.buffer.take()))
 
     def log_event(self, ev: dict) -> None:
-        self._send("event", ev)
+        self.outbox.put(("event", ev))
 
     def close(self, core=None, timeout_s: float = 60.0) -> None:
-        self._send("batch", self.buffer.take())
-        self._send("close", None)
+        self.outbox.put(("batch", self.buffer.take()))
+        self.outbox.put(("close", None))
+        self.sender.join(timeout_s)
         self.proc.join(timeout_s)
         if self.proc.is_alive():
             self.proc.kill()

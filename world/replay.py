@@ -107,12 +107,10 @@ class Replay:
 
     def write(self, batch: tuple) -> None:
         """One batch of ticks (``world.recorder.TickBuffer.take``) into the file, then flush it."""
-        ticks, times, states, diags, links = batch
-        if ticks:
-            self._ticks = np.array(ticks, dtype=np.int64)
-            self._times = np.array(times, dtype=np.float64)
-            st = np.stack(states)                 # ticks x robots x 5
-            dg = np.stack(diags)                  # ticks x robots x 6
+        ticks, times, st, dg, links = batch       # st: ticks x robots x 5, dg: x 6
+        if len(ticks):
+            self._ticks = np.asarray(ticks, dtype=np.int64)
+            self._times = np.asarray(times, dtype=np.float64)
             every = np.ones(len(ticks), dtype=bool)
             n = len(ticks)
             for k, rid in enumerate(self.ids):
@@ -151,27 +149,27 @@ class Replay:
             lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
             self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
             self._trails(ticks, times, st)
-        for key, rows in links.items():
-            ticks = np.array([r[0] for r in rows], dtype=np.int64)
-            times = np.array([r[1] for r in rows], dtype=np.float64)
+        for key, rows in links.items():           # rows x (tick, t_s, age_ms, dropped | NaN)
+            ticks = rows[:, 0].astype(np.int64)
+            times = rows[:, 1]
             idx = [rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)]
             self.rec.send_columns(f"/series/link/{key}/age_ms", indexes=idx,
-                                  columns=rr.Scalars.columns(scalars=np.array([r[2] for r in rows])))
-            drops = [k for k, r in enumerate(rows) if r[3] is not None]
-            if drops:
+                                  columns=rr.Scalars.columns(scalars=rows[:, 2]))
+            drops = ~np.isnan(rows[:, 3])
+            if drops.any():
                 self.rec.send_columns(f"/series/link/{key}/dropped", indexes=[
                     rr.TimeColumn("tick", sequence=ticks[drops]),
                     rr.TimeColumn("sim_time", duration=times[drops])],
-                    columns=rr.Scalars.columns(scalars=np.array([rows[k][3] for k in drops])))
+                    columns=rr.Scalars.columns(scalars=rows[drops, 3]))
         self.rec.flush(timeout_sec=10.0)
 
     def _trails(self, ticks, times, st) -> None:
         """Each robot's path so far, every TRAIL_EVERY ticks."""
-        for m, tick in enumerate(ticks):
+        for m, tick in enumerate(ticks.tolist()):
             if tick % TRAIL_EVERY:
                 continue
             self.rec.set_time("tick", sequence=tick)
-            self.rec.set_time("sim_time", duration=times[m])
+            self.rec.set_time("sim_time", duration=float(times[m]))
             for k, rid in enumerate(self.ids):
                 self.trail[rid].append((float(st[m, k, 0]), float(st[m, k, 1])))
                 if len(self.trail[rid]) >= 2:
