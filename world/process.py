@@ -13,7 +13,6 @@ import argparse
 import os
 import queue
 import signal
-import socket
 import sys
 import time
 
@@ -337,35 +336,8 @@ class WorldShell:
             self.event(ev["kind"], ev["robots"], f"{ev['kind']} at t={ev['t_s']:.2f} s")
 
     def write_summary(self, status: str) -> None:
-        summary = {"status": status, "reason": self.reason, "scenario": self.sc["name"],
-                   "run_id": self.keys.run_id, "clock": self.sc["clock"], "seed": self.sc["seed"],
-                   "law": self.sc["formation"]["law"]}
-        summary.update(self.core.metrics())
-        summary["wall_time_s"] = time.monotonic() - self.started_wall
-        started = getattr(self, "loop_started", None)
-        summary["loop_wall_s"] = None if started is None else time.monotonic() - started
-        summary["ticks_per_wall_s"] = (self.core.tick / summary["loop_wall_s"]
-                                       if summary["loop_wall_s"] else None)
-        summary["events"] = self.events
-        summary["lost_robots"] = list(self.lost.values())
-        summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
-                                          "exit_code": None}}
-        if self.realtime:
-            n = self.on_time + sum(self.late.values()) + self.missed
-            summary["realtime"] = {
-                "commands_on_time": self.on_time,
-                "commands_late_by_ticks": {str(k): v for k, v in sorted(self.late.items())},
-                "ticks_without_new_command": self.missed,
-                "late_command_share": (sum(self.late.values()) + self.missed) / n if n else 0.0,
-                "tick_overruns": self.overruns}
-        summary["links"] = self.links.summary()
-        sent = sum(v["sent"] for v in summary["links"].values())
-        summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
-                                 if sent else 0.0)
-        summary["rejected_messages"] = dict(sorted({**self.rejected, **self.links.rejected_at_robots}.items()))
-        summary["recording_id"] = self.replay.recording_id if self.replay else None
-        summary["versions"] = record.versions()
-        record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
+        from world.summary import summary_of
+        record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
 
 
 EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}

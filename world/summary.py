@@ -1,0 +1,41 @@
+"""What a run's summary.json holds, gathered from the world shell at the end of a run
+(also when it failed or was interrupted)."""
+from __future__ import annotations
+
+import os
+import socket
+import time
+
+from world import record
+
+
+def summary_of(shell, status: str) -> dict:
+    summary = {"status": status, "reason": shell.reason, "scenario": shell.sc["name"],
+               "run_id": shell.keys.run_id, "clock": shell.sc["clock"], "seed": shell.sc["seed"],
+               "law": shell.sc["formation"]["law"]}
+    summary.update(shell.core.metrics())
+    summary["wall_time_s"] = time.monotonic() - shell.started_wall
+    started = getattr(shell, "loop_started", None)
+    summary["loop_wall_s"] = None if started is None else time.monotonic() - started
+    summary["ticks_per_wall_s"] = (shell.core.tick / summary["loop_wall_s"]
+                                   if summary["loop_wall_s"] else None)
+    summary["events"] = shell.events
+    summary["lost_robots"] = list(shell.lost.values())
+    summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
+                                      "exit_code": None}}
+    if shell.realtime:
+        n = shell.on_time + sum(shell.late.values()) + shell.missed
+        summary["realtime"] = {
+            "commands_on_time": shell.on_time,
+            "commands_late_by_ticks": {str(k): v for k, v in sorted(shell.late.items())},
+            "ticks_without_new_command": shell.missed,
+            "late_command_share": (sum(shell.late.values()) + shell.missed) / n if n else 0.0,
+            "tick_overruns": shell.overruns}
+    summary["links"] = shell.links.summary()
+    sent = sum(v["sent"] for v in summary["links"].values())
+    summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
+                             if sent else 0.0)
+    summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.links.rejected_at_robots}.items()))
+    summary["recording_id"] = shell.replay.recording_id if shell.replay else None
+    summary["versions"] = record.versions()
+    return summary
