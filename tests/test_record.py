@@ -1,4 +1,5 @@
 """The run files: rows reach the disk whole, and a file cut inside a row is mended."""
+import os
 import signal
 import subprocess
 import sys
@@ -56,3 +57,19 @@ def test_trim_partial_row_cuts_back_to_the_last_newline(tmp_path):
     path.write_bytes(b"x" * 10000)                       # no newline at all: nothing whole
     assert trim_partial_row(str(path)) == 10000 and path.read_bytes() == b""
     assert trim_partial_row(str(tmp_path / "missing.csv")) == 0
+
+
+def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
+    """The recorder process cannot create replay.rrd (a folder is in the way): the world
+    says so in one line and exits 1 before it opens its session."""
+    from protocol.session import free_tcp_endpoint
+    from tests.conftest import ROOT, SCENARIOS
+    (tmp_path / "replay.rrd").mkdir()
+    proc = subprocess.run([sys.executable, "-m", "world.process", "--scenario",
+                           os.path.join(SCENARIOS, "paper_potential.toml"), "--listen",
+                           free_tcp_endpoint(), "--out", str(tmp_path), "--run-id", "norrd"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("world: error:")]
+    assert len(errors) == 1 and "replay recorder could not write" in errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -367,8 +367,12 @@ def main(argv=None) -> int:
         return 2
     if sc["clock"] == "realtime":     # the recorder's sender thread holds the GIL at most
         sys.setswitchinterval(0.001)    # 1 ms at a time against the tick loop
-    shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
-                       closed=bool(args.credentials))
+    try:
+        shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
+                           closed=bool(args.credentials))
+    except RuntimeError as exc:
+        print(f"world: error: {exc}", file=sys.stderr)
+        return 1
 
     def on_signal(signum, frame):
         shell.stop_requested = True

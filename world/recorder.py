@@ -71,7 +71,11 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
     os.nice(10)                                     # it yields the CPU to the control loop
     from world.replay import Replay
-    rep = Replay(sc, path, recording_id)
+    try:
+        rep = Replay(sc, path, recording_id)
+    except Exception as exc:                          # told to the world in one line
+        conn.send(f"{type(exc).__name__}: {exc}")
+        return
     conn.send("ready")
     try:
         while True:
@@ -102,8 +106,13 @@ class Recorder:
                                 name="zswarm-recorder", daemon=True)
         self.proc.start()
         child.close()
-        if not self.conn.poll(ready_timeout_s) or self.conn.recv() != "ready":
-            raise RuntimeError("the replay recorder did not start")
+        try:
+            answer = self.conn.recv() if self.conn.poll(ready_timeout_s) else "no answer"
+        except (EOFError, OSError):
+            answer = "it exited"
+        if answer != "ready":
+            self.proc.kill()
+            raise RuntimeError(f"the replay recorder could not write {path}: {answer}")
 
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
