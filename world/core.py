@@ -52,10 +52,9 @@ class WorldCore:
         pos = self.state[:, :2]
         sensed = None
         if sense > 0 and len(self.ids) > 1:        # every robot's range sensor at once
-            within = np.hypot(pos[:, None, 0] - pos[None, :, 0],
+            sensed = np.hypot(pos[:, None, 0] - pos[None, :, 0],
                               pos[:, None, 1] - pos[None, :, 1]) <= sense
-            np.fill_diagonal(within, False)
-            sensed = within
+            np.fill_diagonal(sensed, False)
         rows = self.state.tolist()
         t_s = self.t_s
         for k, rid in enumerate(self.ids):

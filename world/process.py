@@ -259,7 +259,7 @@ class WorldShell:
                 diag.write_cmds(tick, self.core.ids, cmds)
                 self.links.note(cmds)
                 if self.replay:
-                    self.replay.log_tick(tick, t_s, self.core, state_before, cmds)
+                    self.replay.log_tick(tick, t_s, state_before, cmds)
                 for ev in events:
                     self.record_core_event(ev)
                 if self.core.tick % every == 0 or self.core.finished:
@@ -280,7 +280,7 @@ class WorldShell:
             traj.close()
             diag.close()
             if self.replay:
-                self.replay.close(self.core)
+                self.replay.close()
             self.write_summary(status)
             pub_status.put(encode(Status("done", self.core.tick, self.core.t_s,
                                          self.core.distance_to_target_m(), status)))

@@ -131,7 +131,7 @@ class Recorder:
             if kind == "close":
                 return
 
-    def log_tick(self, tick: int, t_s: float, core, state, cmds: dict) -> None:
+    def log_tick(self, tick: int, t_s: float, state, cmds: dict) -> None:
         self.buffer.add(tick, t_s, state, cmds)
         if (tick + 1) % self.flush_every == 0:
             self.outbox.put(("batch", self.buffer.take()))
@@ -139,7 +139,7 @@ class Recorder:
     def log_event(self, ev: dict) -> None:
         self.outbox.put(("event", ev))
 
-    def close(self, core=None, timeout_s: float = 60.0) -> None:
+    def close(self, timeout_s: float = 60.0) -> None:
         self.outbox.put(("batch", self.buffer.take()))
         self.outbox.put(("close", None))
         self.sender.join(timeout_s)
