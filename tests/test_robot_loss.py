@@ -18,13 +18,19 @@ def start(out, scenario, *extra):
                             stderr=subprocess.PIPE, text=True)
 
 
+def signal_robot_mid_run(out, scenario, robot, sig, after_ticks):
+    """Start a run, let it pass ``after_ticks``, send ``sig`` to one robot's process;
+    returns (the run's process, the robot's pid, when the signal went)."""
+    proc = start(out, scenario)
+    wait_for_ticks(out, after_ticks)
+    pid = robot_pid(out, robot)
+    os.kill(pid, sig)
+    return proc, pid, time.time()
+
+
 def test_killed_robot_is_lost_and_the_rest_complete(tmp_path):
     out = str(tmp_path / "kill")
-    proc = start(out, "paper_potential.toml")
-    wait_for_ticks(out, 120)
-    pid = robot_pid(out, 2)
-    os.kill(pid, signal.SIGKILL)
-    t_kill = time.time()
+    proc, _, t_kill = signal_robot_mid_run(out, "paper_potential.toml", 2, signal.SIGKILL, 120)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     s = load_summary(out)
@@ -43,11 +49,7 @@ def test_killed_robot_is_lost_and_the_rest_complete(tmp_path):
 
 def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
     out = str(tmp_path / "hang")
-    proc = start(out, "paper_potential.toml")
-    wait_for_ticks(out, 120)
-    pid = robot_pid(out, 3)
-    os.kill(pid, signal.SIGSTOP)
-    t_stop = time.time()
+    proc, pid, t_stop = signal_robot_mid_run(out, "paper_potential.toml", 3, signal.SIGSTOP, 120)
     try:
         deadline = time.time() + 15
         while time.time() < deadline:
@@ -78,9 +80,8 @@ def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
 
 def test_lost_leader_is_replaced_and_the_formation_still_arrives(tmp_path):
     out = str(tmp_path / "leader")
-    proc = start(out, "paper_leader_follower.toml")
-    wait_for_ticks(out, 400)          # past the obstacle, formation formed
-    os.kill(robot_pid(out, 1), signal.SIGKILL)
+    # past the obstacle, formation formed
+    proc, _, _ = signal_robot_mid_run(out, "paper_leader_follower.toml", 1, signal.SIGKILL, 400)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     s = load_summary(out)
