@@ -14,10 +14,11 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 from __future__ import annotations
 
 from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
+from agents.report import ReportBook
 from protocol import formation
 from protocol import scenario as scn
-from protocol.faults import LinkStats, links_into
-from protocol.messages import Command, Pose, RobotState
+from protocol.faults import links_into
+from protocol.messages import Command, Pose, Report, RobotState
 
 
 class AgentCore:
@@ -45,7 +46,8 @@ class AgentCore:
         self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
         self.links = links_into(sc, robot_id, self.watch)
-        self.stats = {j: LinkStats() for j in self.watch}
+        self.book = ReportBook(robot_id, self.watch, realtime=self.realtime,
+                               every_ticks=sc["runtime"]["flush_every_ticks"])
         for rid in self.watch:
             r = scn.start_of(sc, rid)
             self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
@@ -88,14 +90,11 @@ class AgentCore:
         link = self.links.get(pose.robot_id)
         if link is None:
             return False
-        st = self.stats[pose.robot_id]
-        st.sent += 1
         seq = pose.tick
-        if link.duplicated(seq):
-            st.duplicated += 1
+        duplicated = link.duplicated(seq)
         if link.faulty:
             if link.lost(seq):
-                st.dropped += 1
+                self.book.received(pose.robot_id, seq, delivered=False, duplicated=duplicated)
                 return False
             dx, dy, dth = link.noise(seq)
             if dx or dy or dth:
@@ -107,11 +106,12 @@ class AgentCore:
             if not link.params["reorder"]:
                 usable = max(usable, self._rt_floor.get(pose.robot_id, 0))
                 self._rt_floor[pose.robot_id] = usable
-            st.delay_ms_sum += (usable - now_ns) / 1e6
+            delay_ms = (usable - now_ns) / 1e6
         else:
             usable = link.usable_from(seq) if link.faulty else seq + 1
-            st.delay_ms_sum += (usable - seq - 1) * self.dt_s * 1000.0
-        st.delivered += 1
+            delay_ms = (usable - seq - 1) * self.dt_s * 1000.0
+        self.book.received(pose.robot_id, seq, delivered=True, duplicated=duplicated,
+                           delay_ms=delay_ms)
         if self.realtime and pose.stamp_ns and self.offer(pose, usable):
             self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
             return True
@@ -169,17 +169,14 @@ class AgentCore:
                               state.omega_radps, state.tick), neighbours)
         d = self.law(obs, self.setup, self.memory)
         order = [j for j in self.watch if j in neighbours]
-        st = [self.stats[j] for j in order]
-        links = dict(link_from=tuple(order),
-                     link_age_ms=tuple(self.age_ms(j, state, now_ns) for j in order),
-                     link_transit_ms=tuple(self.transit_ms.get(j, 0.0) for j in order),
-                     link_sent=tuple(s.sent for s in st), link_delivered=tuple(s.delivered for s in st),
-                     link_dropped=tuple(s.dropped for s in st),
-                     link_duplicated=tuple(s.duplicated for s in st),
-                     link_delay_ms_sum=tuple(s.delay_ms_sum for s in st),
-                     rejected_keys=tuple(sorted(self.rejected)[:32]),
-                     rejected_counts=tuple(self.rejected[k] for k in sorted(self.rejected)[:32]))
-        return Command(self.robot_id, state.tick, float(d.alpha_mps2), float(d.beta_radps2),
-                       float(d.force[0]), float(d.force[1]), float(d.phi_rad), float(d.e_rad),
-                       bool(d.active), str(d.mode), float(d.weight), float(d.phi_dot_radps),
-                       float(d.lyapunov_share), **links, scenario_fp=self.fingerprint)
+        self.book.decided(state.tick, d, order, [self.age_ms(j, state, now_ns) for j in order],
+                          [self.transit_ms.get(j, 0.0) for j in order])
+        return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=float(d.alpha_mps2),
+                       beta_radps2=float(d.beta_radps2), scenario_fp=self.fingerprint)
+
+    def report_due(self, tick: int) -> bool:
+        """A report of the ticks decided so far is due after deciding ``tick``."""
+        return self.book.due(tick)
+
+    def report(self, tick: int, *, final: bool = False, cpu_s: float = 0.0) -> Report:
+        return self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s)

@@ -51,6 +51,8 @@ class AgentShell:
         # wake-up per tick instead of one per neighbour
         self.lock = threading.RLock()
         self.wanting = False
+        self.cpu0_s: float | None = None       # process CPU time at the first state
+        self.pub_report = None
 
     # callbacks: decode, validate, store
     def on_state(self, sample) -> None:
@@ -155,6 +157,8 @@ class AgentShell:
         block = zenoh.CongestionControl.BLOCK
         pub_pose = session.declare_publisher(self.keys.pose(self.robot_id), congestion_control=block)
         pub_cmd = session.declare_publisher(self.keys.cmd(self.robot_id), congestion_control=block)
+        self.pub_report = session.declare_publisher(self.keys.report(self.robot_id),
+                                                    congestion_control=block)
         deadline = time.monotonic() + self.sc["runtime"]["ready_timeout_s"]
         pending: RobotState | None = None
         while True:
@@ -167,6 +171,13 @@ class AgentShell:
             if state is None:
                 continue
             self.check_scenario(state, pub_cmd)
+            if self.cpu0_s is None:
+                self.cpu0_s = time.process_time()
+            if state.final:
+                self.send_report(state.tick - 1, final=True)
+                with self.lock:
+                    self.last_tick = state.tick
+                continue
             pending = state
             with self.lock:
                 self.pending_tick = pending.tick
@@ -184,16 +195,26 @@ class AgentShell:
                 item = self.next_item(0.05)
                 if item is not None:
                     self.handle(item)   # a second state while one is pending is rejected
+            if self.core.report_due(pending.tick):
+                self.send_report(pending.tick)
             pub_cmd.put(encode(cmd))
             with self.lock:
                 self.last_tick = pending.tick
+
+    def send_report(self, tick: int, final: bool = False) -> None:
+        """Diagnostics, link counters and rejections since the last report (put before the
+        command of the same tick)."""
+        with self.lock:
+            rep = self.core.report(tick, final=final, cpu_s=time.process_time() - self.cpu0_s)
+        self.pub_report.put(encode(rep))
 
     def check_scenario(self, state: RobotState, pub_cmd) -> None:
         """A world running another scenario (another file, --set or --seed): answer once
         with this robot's fingerprint, so that the world can name the mismatch, and stop."""
         mine = self.core.fingerprint
         if state.scenario_fp and state.scenario_fp != mine:
-            pub_cmd.put(encode(Command(self.robot_id, state.tick, 0.0, 0.0, scenario_fp=mine)))
+            pub_cmd.put(encode(Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=0.0,
+                                       beta_radps2=0.0, scenario_fp=mine)))
             raise ScenarioMismatch(
                 f"this robot's scenario (fingerprint {mine}) differs from the world's "
                 f"({state.scenario_fp}): start every process with the same scenario file, "
@@ -208,6 +229,11 @@ class AgentShell:
             except queue.Empty:
                 break
             newer = self.handle(item)
+            if newer is not None and newer.final:
+                self.send_report(newer.tick - 1, final=True)
+                with self.lock:
+                    self.last_tick = newer.tick
+                return
             if newer is not None and newer.tick > state.tick:
                 state = newer
         ts = session.new_timestamp()
@@ -215,6 +241,8 @@ class AgentShell:
         pub_pose.put(encode(AgentCore.pose_of(state, stamp_ns)), timestamp=ts)
         with self.lock:
             cmd = self.core.decide(state, self.live, time.time_ns())
+        if self.core.report_due(state.tick):
+            self.send_report(state.tick)
         pub_cmd.put(encode(cmd))
         with self.lock:
             self.last_tick = state.tick

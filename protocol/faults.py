@@ -61,15 +61,6 @@ def link_params(sc: dict, src: int, dst: int) -> dict:
 
 
 @dataclass
-class LinkStats:
-    sent: int = 0
-    delivered: int = 0
-    dropped: int = 0
-    duplicated: int = 0
-    delay_ms_sum: float = 0.0
-
-
-@dataclass
 class Link:
     """Fault decisions of one directed link src -> dst."""
     seed: int
@@ -194,3 +185,24 @@ def percentile(values: list, q: float) -> float | None:
     lo = int(math.floor(pos))
     hi = min(lo + 1, len(s) - 1)
     return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+
+
+def percentile_of_counts(counts: dict, q: float) -> float | None:
+    """``percentile`` of the values a histogram {value: count} stands for: the same number
+    the sorted list of those values gives, in memory bounded by the distinct values."""
+    n = sum(counts.values())
+    if not n:
+        return None
+    pos = (n - 1) * q / 100.0
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, n - 1)
+    v_lo = v_hi = None
+    seen = 0
+    for value in sorted(counts):
+        seen += counts[value]
+        if v_lo is None and seen > lo:
+            v_lo = value
+        if seen > hi:
+            v_hi = value
+            break
+    return v_lo + (v_hi - v_lo) * (pos - lo)

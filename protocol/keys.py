@@ -7,7 +7,8 @@ key                   publisher -> subscriber    message
 ====================  =========================  ===================================
 state/<id>            world -> agent <id>        RobotState (the robot's odometry)
 pose/<id>             agent <id> -> neighbours   Pose (robot-to-robot broadcast)
-cmd/<id>              agent <id> -> world        Command
+cmd/<id>              agent <id> -> world        Command (actuation only)
+report/<id>           agent <id> -> world        Report (diagnostics, link counters; per flush)
 events                world -> anyone            Event
 status                world -> anyone            Status
 alive/world           liveliness token of the world
@@ -49,6 +50,13 @@ class Keys:
     @property
     def cmd_all(self) -> str:
         return f"{self.base}/cmd/*"
+
+    def report(self, robot_id: int) -> str:
+        return f"{self.base}/report/{int(robot_id)}"
+
+    @property
+    def report_all(self) -> str:
+        return f"{self.base}/report/*"
 
     @property
     def pose_all(self) -> str:

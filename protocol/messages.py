@@ -12,7 +12,8 @@ keys of ``protocol.keys``.
 RobotState ("state", world -> agent, key state/<id>): the robot's own odometry at a tick.
     robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],
     theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float [rad/s],
-    lost list[int] the robots the world has declared lost (stopped: obstacles now) and
+    final bool (default false): the run ended at this tick; the robot answers with its
+    final Report and no command; lost list[int] the robots the world has declared lost (stopped: obstacles now) and
     lost_xy_m list[float] their positions, x and y interleaved [m]; near list[int] and
     near_xy_m list[float] the other robots within the robot's sensing radius and where
     they are (its range sensor, simulated by the world: how a robot learns who is near
@@ -20,25 +21,36 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
     same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
     epoch; 0 when not stamped).
-Command ("cmd", agent -> world, key cmd/<id>): the command for a tick.
+Command ("cmd", agent -> world, key cmd/<id>): actuation only, every tick.
     robot_id int, tick int, alpha_mps2 float [m/s^2] translational acceleration,
-    beta_radps2 float [rad/s^2] angular acceleration, and diagnostics the world records:
-    force_x, force_y float [N-like, m/s^2] resultant potential force F_i,
-    phi_rad float desired heading atan2(F_y, F_x), e_rad float orientation error
-    wrap(theta - phi), active bool (|F_i| above the dead band, so e_rad is meaningful),
-    mode str (which law produced it: "potential", "lphi", "blend", ...),
-    weight float (blend weight of the potential law, 0..1),
-    phi_dot_radps float [rad/s] the desired heading's rate phi',
-    lyapunov_share float this robot's share of the Lyapunov candidate W of eq. (12),
-    and per incoming link, in the order of link_from list[int] (the sending robots):
-    link_age_ms list[float] [ms] age of the pose used at this tick, and the cumulative
-    counters link_sent, link_delivered, link_dropped, link_duplicated list[int] and
-    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses);
-    link_transit_ms list[float] [ms] (realtime: arrival time minus the publisher's stamp
-    of the newest pose received, the transport's own latency; 0 in lockstep);
-    rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
-    rejected so far, per key (at most 32 keys); scenario_fp str the robot's scenario
+    beta_radps2 float [rad/s^2] angular acceleration, scenario_fp str the robot's scenario
     fingerprint ("" = not checked): a world refuses a run whose robots disagree with it.
+    (Until this version the command also carried the law's diagnostics and the link
+    counters every tick; a decoder ignores those fields if an older robot sends them.)
+Report ("report", agent -> world, key report/<id>): what the robot's law and links did,
+    every ``runtime.flush_every_ticks`` ticks (at most 100) and once more at the end of a
+    run (``final``, the answer to a final state). robot_id int, tick int (the last tick it
+    covers), final bool;
+    diag_ticks bytes (int64 little-endian, one per decided tick of this report) and
+    diag bytes (float64 little-endian, 9 per decided tick, in the order of DIAG_COLUMNS:
+    force_x, force_y [m/s^2] the resultant force F_i, phi_rad the desired heading,
+    phi_dot_radps its rate, e_rad the orientation error wrap(theta - phi), active 1.0
+    when |F_i| is above the dead band (e_rad is meaningful) else 0.0, weight the blend
+    weight of the potential law (0..1), lyapunov_share this robot's share of W of eq.
+    (12), mode the index into ``modes`` of the law's mode ("potential", "lphi", ...));
+    modes list[str];
+    per incoming link, in the order of link_from list[int] (the sending robots), counted
+    over the poses of ticks before the report's tick (all of them in a final report):
+    link_sent, link_delivered, link_dropped, link_duplicated list[int] and
+    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses), the age of
+    the pose used at each tick over the run so far, link_age_ms_p50 / link_age_ms_p99
+    list[float] [ms], and (realtime; 0 in lockstep) the transport's own latency (arrival
+    minus the publisher's stamp) link_transit_ms_p50 / link_transit_ms_p99 list[float] [ms];
+    link_series bytes (float64, rows of (tick, sender, mean age ms, dropped so far), one
+    per link every LINK_SERIES_EVERY ticks: the replay's link series);
+    rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
+    rejected so far, per key (at most 32 keys); cpu_s float [s] the robot process's CPU
+    time since it took its first state.
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -56,8 +68,13 @@ import msgpack
 
 VERSION = 1
 MAX_MESSAGE_BYTES = 16384
+MAX_REPORT_BYTES = 131072
 _UNPACK_LIMITS = dict(max_str_len=1024, max_bin_len=1024, max_array_len=256, max_map_len=64,
                       max_ext_len=0)
+_REPORT_LIMITS = dict(_UNPACK_LIMITS, max_bin_len=MAX_REPORT_BYTES)
+DIAG_COLUMNS = ("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad", "active", "weight",
+                "lyapunov_share", "mode")
+LINK_SERIES_EVERY = 10
 
 
 class ProtocolError(ValueError):
@@ -80,6 +97,7 @@ class RobotState:
     near: tuple = field(default=())
     near_xy_m: tuple = field(default=())
     scenario_fp: str = ""
+    final: bool = False
 
 
 @dataclass(frozen=True)
@@ -103,26 +121,43 @@ class Command:
     tick: int
     alpha_mps2: float
     beta_radps2: float
-    force_x: float = 0.0
-    force_y: float = 0.0
-    phi_rad: float = 0.0
-    e_rad: float = 0.0
-    active: bool = False
-    mode: str = ""
-    weight: float = 0.0
-    phi_dot_radps: float = 0.0
-    lyapunov_share: float = 0.0
+    scenario_fp: str = ""
+
+
+@dataclass(frozen=True)
+class Report:
+    KIND = "report"
+    robot_id: int
+    tick: int
+    final: bool = False
+    diag_ticks: bytes = b""
+    diag: bytes = b""
+    modes: tuple = field(default=())
     link_from: tuple = field(default=())
-    link_age_ms: tuple = field(default=())
     link_sent: tuple = field(default=())
     link_delivered: tuple = field(default=())
     link_dropped: tuple = field(default=())
     link_duplicated: tuple = field(default=())
     link_delay_ms_sum: tuple = field(default=())
-    link_transit_ms: tuple = field(default=())
+    link_age_ms_p50: tuple = field(default=())
+    link_age_ms_p99: tuple = field(default=())
+    link_transit_ms_p50: tuple = field(default=())
+    link_transit_ms_p99: tuple = field(default=())
+    link_series: bytes = b""
     rejected_keys: tuple = field(default=())
     rejected_counts: tuple = field(default=())
-    scenario_fp: str = ""
+    cpu_s: float = 0.0
+
+    def diag_rows(self):
+        """(ticks int64 array, rows x 9 float64 array in DIAG_COLUMNS order)."""
+        import numpy as np
+        ticks = np.frombuffer(self.diag_ticks, dtype="<i8")
+        return ticks, np.frombuffer(self.diag, dtype="<f8").reshape(len(ticks), len(DIAG_COLUMNS))
+
+    def series_rows(self):
+        """rows x (tick, sender, mean age ms, dropped so far) float64 array."""
+        import numpy as np
+        return np.frombuffer(self.link_series, dtype="<f8").reshape(-1, 4)
 
 
 @dataclass(frozen=True)
@@ -146,9 +181,11 @@ class Status:
     result: str = ""
 
 
-_STR_TUPLES = ("rejected_keys",)
-_FLOAT_TUPLES = ("lost_xy_m", "near_xy_m", "link_age_ms", "link_delay_ms_sum", "link_transit_ms")
-MESSAGE_TYPES = (RobotState, Pose, Command, Event, Status)
+_STR_TUPLES = ("rejected_keys", "modes")
+_FLOAT_TUPLES = ("lost_xy_m", "near_xy_m", "link_delay_ms_sum", "link_age_ms_p50",
+                 "link_age_ms_p99", "link_transit_ms_p50", "link_transit_ms_p99")
+_INT64_BYTES = ("diag_ticks",)
+MESSAGE_TYPES = (RobotState, Pose, Command, Report, Event, Status)
 
 
 # --- field checkers: one per field type, chosen once per field (the hot path of every
@@ -209,7 +246,20 @@ def _ints(cls, name, value):
     return tuple(value)
 
 
+def _f64s(cls, name, value):
+    """float64 little-endian bytes, all finite (int64 for the tick columns)."""
+    if type(value) is not bytes or len(value) % 8:
+        raise _bad(cls, name, "bytes of 8-byte numbers", value)
+    if name not in _INT64_BYTES and value:
+        import numpy as np
+        if not np.isfinite(np.frombuffer(value, dtype="<f8")).all():
+            raise _bad(cls, name, "finite float64 values", "non-finite values")
+    return value
+
+
 def _checker(name, typ):
+    if typ in ("bytes", bytes):
+        return _f64s
     if typ in ("float", float):
         return _float
     if typ in ("int", int):
@@ -250,11 +300,12 @@ def decode(data: bytes, cls):
     """Unpack bytes into a ``cls`` record or raise ProtocolError (and nothing else)."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ProtocolError(f"{cls.KIND}: payload must be bytes, got {type(data).__name__}")
-    if len(data) > MAX_MESSAGE_BYTES:
-        raise ProtocolError(f"{cls.KIND}: message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
+    cap = MAX_REPORT_BYTES if cls is Report else MAX_MESSAGE_BYTES
+    if len(data) > cap:
+        raise ProtocolError(f"{cls.KIND}: message of {len(data)} bytes exceeds {cap}")
     try:
         body = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=True,
-                               **_UNPACK_LIMITS)
+                               **(_REPORT_LIMITS if cls is Report else _UNPACK_LIMITS))
     except Exception as exc:  # msgpack raises ValueError subclasses, but be total
         raise ProtocolError(f"{cls.KIND}: undecodable msgpack ({type(exc).__name__})") from None
     if not isinstance(body, dict):

@@ -1,5 +1,5 @@
 """Closed runs: per-run credentials (Zenoh user/password authentication) and an access
-policy on the world's router, so that robot i may publish only its own pose and command
+policy on the world's router, so that robot i may publish only its own pose, command and report
 keys and subscribe only to what it needs, and nothing else may publish commands at all.
 
 A credentials bundle is a JSON file ``{"run_id": ..., "users": {"robot2": "<password>",
@@ -63,7 +63,7 @@ def access_policy(keys: Keys, robot_ids) -> dict:
     for r in robot_ids:
         u = robot_user(r)
         rules += [
-            _rule(f"{u}-put", ["put"], [keys.pose(r), keys.cmd(r)], "ingress"),
+            _rule(f"{u}-put", ["put"], [keys.pose(r), keys.cmd(r), keys.report(r)], "ingress"),
             _rule(f"{u}-sub", ["declare_subscriber"], [keys.state(r), keys.pose_all], "ingress"),
             _rule(f"{u}-live", ["declare_liveliness_subscriber", "liveliness_query"], [keys.alive_all],
                   "ingress"),

@@ -21,6 +21,10 @@ def run(sc: dict, *, on_tick=None) -> tuple[WorldCore, float]:
                     agent.receive(p)
         commands = {s.robot_id: agents[s.robot_id].decide(s) for s in states}
         a, b, events = world.step(commands)
+        world.observe_diagnostics({rid: agents[rid].book.rows[-1] for rid in commands})
+        for s in states:                       # the reports keep the agents' memory bounded
+            if agents[s.robot_id].report_due(s.tick):
+                agents[s.robot_id].report(s.tick)
         if on_tick:
             on_tick(world, states, commands, a, b, events)
     return world, time.perf_counter() - start

@@ -5,16 +5,39 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from protocol.keys import Keys, KeyError_
-from protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, RobotState,
-                               Status, decode, encode)
+import numpy as np
+
+from protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, Report,
+                               RobotState, Status, decode, encode)
 
 SAMPLES = [
     RobotState(2, 10, 0.5, 1.0, -2.0, 0.3, 0.4, -0.1),
     Pose(3, 11, 0.55, 1.5, 2.5, -3.1, 0.0, 0.0, 123456789),
-    Command(1, 12, 0.25, -0.75, 1.0, 2.0, 0.3, -0.01, True, "potential", 1.0, 0.2, 4.5),
+    Command(robot_id=1, tick=12, alpha_mps2=0.25, beta_radps2=-0.75, scenario_fp="00ff"),
     Event("collision", 40, 2.0, (1, 2), -1, "robot-robot: robots 1 and 2"),
     Status("running", 100, 5.0, 12.5, ""),
+    Report(robot_id=2, tick=99, final=True, diag_ticks=np.arange(98, 100, dtype="<i8").tobytes(),
+           diag=np.arange(18, dtype="<f8").tobytes(), modes=("potential",), link_from=(1, 3),
+           link_sent=(100, 100), link_delivered=(90, 100), link_dropped=(10, 0),
+           link_duplicated=(0, 0), link_delay_ms_sum=(0.0, 50.0), link_age_ms_p50=(50.0, 50.0),
+           link_age_ms_p99=(100.0, 50.0), link_transit_ms_p50=(0.0, 0.0),
+           link_transit_ms_p99=(0.0, 0.0), link_series=np.zeros(8, dtype="<f8").tobytes(),
+           rejected_keys=("zswarm/x/pose/9",), rejected_counts=(3,), cpu_s=1.25),
 ]
+
+
+def test_report_rows_and_non_finite_columns():
+    rep = SAMPLES[-1]
+    ticks, rows = rep.diag_rows()
+    assert ticks.tolist() == [98, 99] and rows.shape == (2, 9) and rows[1, 0] == 9.0
+    assert rep.series_rows().shape == (2, 4)
+    b = body(rep)
+    b["diag"] = np.array([1.0, float("nan")], dtype="<f8").tobytes()
+    with pytest.raises(ProtocolError, match="diag"):
+        decode(msgpack.packb(b), Report)
+    b["diag"] = b"\x00" * 7                    # not whole float64s
+    with pytest.raises(ProtocolError, match="diag"):
+        decode(msgpack.packb(b), Report)
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
@@ -72,7 +95,7 @@ def test_truncations_are_rejected():
 @settings(max_examples=400, deadline=None)
 @given(st.binary(max_size=600))
 def test_random_bytes_raise_only_protocol_error(data):
-    for cls in (RobotState, Pose, Command):
+    for cls in (RobotState, Pose, Command, Report):
         try:
             decode(data, cls)
         except ProtocolError:

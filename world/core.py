@@ -12,7 +12,7 @@ import numpy as np
 from protocol import formation
 from protocol import scenario as scn
 from protocol.messages import Command, RobotState
-from world import checks, physics
+from world import checks, physics, reports
 
 LEADER_FOLLOWER_LAWS = ("lphi", "combined")
 
@@ -42,8 +42,9 @@ class WorldCore:
     def t_s(self) -> float:
         return self.tick * self.dt_s
 
-    def states(self) -> list[RobotState]:
-        """The state message of every live robot for the current tick."""
+    def states(self, *, final: bool = False) -> list[RobotState]:
+        """The state message of every live robot for the current tick (``final``: the run
+        ended here; robots answer with their final report, no command)."""
         lost = tuple(rid for rid in self.ids if rid not in self.live)
         lost_xy = tuple(float(v) for k, rid in enumerate(self.ids) if rid not in self.live
                         for v in self.state[k, :2])
@@ -65,8 +66,10 @@ class WorldCore:
                 idx = np.flatnonzero(sensed[k])[:100].tolist()
                 near = tuple(self.ids[m] for m in idx)
                 near_xy = tuple(v for m in idx for v in rows[m][:2])
-            out.append(RobotState(rid, self.tick, t_s, *rows[k], lost, lost_xy, near, near_xy,
-                                  self.fingerprint))
+            x, y, th, v, w = rows[k]
+            out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,
+                                  v_mps=v, omega_radps=w, lost=lost, lost_xy_m=lost_xy, near=near,
+                                  near_xy_m=near_xy, scenario_fp=self.fingerprint, final=final))
         return out
 
     def lose(self, rid: int) -> list[dict]:
@@ -104,14 +107,16 @@ class WorldCore:
         self.tick += 1
         events = [dict(c, kind="collision", collision=c["kind"]) for c in
                   self.monitor.observe(self.tick, self.t_s, self.state, self.live)]
-        active = [c.e_rad for c in commands.values() if c.active]
-        self.monitor.observe_orientation(active)
         if not self.arrived and self.check_arrival():
             self.arrived = True
             self.arrival_tick = self.tick
             events.append({"kind": "arrival", "t_s": self.t_s, "tick": self.tick,
                            "robots": [], "obstacle": None})
         return a, b, events
+
+    def observe_diagnostics(self, rows: dict) -> None:
+        """One tick's reported diagnostics ({robot: DIAG_COLUMNS row}), in tick order."""
+        self.monitor.observe_orientation(reports.active_errors(rows))
 
     def check_arrival(self) -> bool:
         arr = self.sc["arrival"]

@@ -10,6 +10,7 @@ every case.
 from __future__ import annotations
 
 import argparse
+import collections
 import os
 import queue
 import signal
@@ -20,11 +21,11 @@ import zenoh
 
 from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
-from protocol.messages import Command, Event, ProtocolError, Status, encode
+from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
 from protocol.session import hub_config
 from world import record
 from world.core import WorldCore
-from world.links import LinkBook
+from world.reports import ReportBook, diag_array
 
 
 class Stop(Exception):
@@ -52,7 +53,9 @@ class WorldShell:
         self.late_events = 0
         self.missed = 0                      # realtime: ticks a robot had no new command for
         self.overruns = 0
-        self.links = LinkBook(self.realtime)
+        self.reports = ReportBook(self.core.ids, realtime=self.realtime)
+        self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
+        self.cpu: dict[str, float] = {}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -68,6 +71,15 @@ class WorldShell:
             self.inbox.put(("bad", key, str(exc)))
             return
         self.inbox.put(("cmd", msg))
+
+    def on_report(self, sample) -> None:
+        key = str(sample.key_expr)
+        try:
+            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Report)
+        except ProtocolError as exc:
+            self.inbox.put(("bad", key, str(exc)))
+            return
+        self.inbox.put(("report", msg))
 
     def on_alive(self, sample) -> None:
         try:
@@ -96,6 +108,10 @@ class WorldShell:
                 self.alive.discard(rid)
                 if self.started:              # before the start a robot may still come back
                     self.mark_lost(rid, "liveliness token gone")
+        elif kind == "report":
+            rep: Report = item[1]
+            if rep.robot_id in self.core.ids and rep.robot_id not in self.lost:
+                self.reports.take(rep)
         elif kind == "cmd":
             msg: Command = item[1]
             rid = msg.robot_id
@@ -104,7 +120,10 @@ class WorldShell:
                 why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
                        f"world's is {self.core.fingerprint}): start every process with the same "
                        "scenario file, --set and --seed")
-                if self.closed and rid not in self.lost:   # authenticated: that robot, for sure
+                # authenticated: that robot, for sure. Its token may have gone before its
+                # command was handled (two callback threads): a command for the tick it was
+                # lost at or later answers a state it had before, so it still counts
+                if self.closed and (rid not in self.lost or msg.tick >= self.lost[rid]["tick"]):
                     raise RuntimeError(why)
                 fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
                 if rid in self.lost and "fingerprint" not in self.lost[rid]["reason"]:
@@ -228,6 +247,7 @@ class WorldShell:
             every = self.sc["runtime"]["status_every_ticks"]
             held: dict[int, Command] = {}
             self.t0 = time.monotonic()
+            self.note_cpu(start=True)
             published = -1
             while not self.core.finished:
                 self.check_stop()
@@ -256,16 +276,15 @@ class WorldShell:
                     self.publish_states(pubs)
                     published = self.core.tick
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
-                diag.write_cmds(tick, self.core.ids, cmds)
-                self.links.note(cmds)
-                if self.replay:
-                    self.replay.log_tick(tick, t_s, state_before, cmds)
+                self.pending_ticks.append((tick, t_s, state_before))
                 for ev in events:
                     self.record_core_event(ev)
+                self.release(diag)
                 if self.core.tick % every == 0 or self.core.finished:
                     pub_status.put(encode(Status("running", self.core.tick, self.core.t_s,
                                                  self.core.distance_to_target_m())))
             status = "arrived" if self.core.arrived else "timeout"
+            self.final_reports(pubs)
         except Stop:
             status = "interrupted"
             self.reason = "interrupted by a signal"
@@ -277,6 +296,8 @@ class WorldShell:
             self.reason = f"internal error: {type(exc).__name__}: {exc}"
             raise
         finally:
+            self.release(diag, everything=True)
+            self.note_cpu()
             traj.close()
             diag.close()
             if self.replay:
@@ -286,9 +307,52 @@ class WorldShell:
                                          self.core.distance_to_target_m(), status)))
         return status
 
-    def publish_states(self, pubs: dict) -> None:
-        for st in self.core.states():
+    def publish_states(self, pubs: dict, *, final: bool = False) -> None:
+        for st in self.core.states(final=final):
             pubs[st.robot_id].put(encode(st))
+
+    def release(self, diag, *, everything: bool = False) -> None:
+        """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the
+        orientation monitor, the replay (``everything``: all stepped ticks, at the end)."""
+        upto = (self.core.tick if everything else
+                self.reports.complete_through(self.core.live, self.core.tick))
+        if upto <= self.reports.released:
+            return
+        ticks, series = self.reports.release(upto)
+        if self.replay:
+            for rid, rows in series.items():
+                self.replay.log_links(rid, rows, self.core.dt_s)
+        for t, rows in ticks:
+            diag.write_rows(t, self.core.ids, rows, self.reports.mode_of)
+            self.core.observe_diagnostics(rows)
+            tick, t_s, state = self.pending_ticks.popleft()
+            if self.replay:
+                self.replay.log_tick(tick, t_s, state, diag_array(self.core.ids, rows))
+
+    FINAL_REPORT_TIMEOUT_S = 5.0
+
+    def final_reports(self, pubs: dict) -> None:
+        """The run ended: every live robot gets a final state and answers with its final
+        report (its counters over every pose of the run), waited for a few seconds."""
+        self.publish_states(pubs, final=True)
+        deadline = time.monotonic() + min(self.FINAL_REPORT_TIMEOUT_S,
+                                          self.sc["runtime"]["liveness_timeout_s"])
+        while not (self.core.live <= self.reports.final) and time.monotonic() < deadline:
+            self.check_stop()
+            self.pump(None, 0.02)
+        missing = sorted(self.core.live - self.reports.final)
+        if missing:
+            print(f"[world] no final report from robots {missing}: their counters end at "
+                  "their last report", flush=True)
+
+    def note_cpu(self, start: bool = False) -> None:
+        """CPU seconds of the world and its recorder over the tick loop."""
+        now = {"world_s": time.process_time(),
+               "recorder_s": _proc_cpu_s(self.replay.proc.pid) if self.replay else 0.0}
+        if start:
+            self.cpu_start = now
+        elif getattr(self, "cpu_start", None):
+            self.cpu = {k: now[k] - self.cpu_start[k] for k in now}
 
     def lockstep_tick(self, liveness_s: float) -> dict:
         """Every live robot's command for this tick: no wall-clock deadline replaces one; a
@@ -340,6 +404,15 @@ class WorldShell:
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
 
 
+def _proc_cpu_s(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            f = fh.read().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}
 
 
@@ -380,6 +453,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     with zenoh.open(conf) as session:
         subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
+                session.declare_subscriber(keys.report_all, shell.on_report),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
                                                         history=True)]
         token = session.liveliness().declare_token(keys.alive_world)

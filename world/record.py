@@ -110,17 +110,20 @@ DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi
 
 
 class DiagnosticsWriter(TrajectoryWriter):
-    """What each robot's law reported with its command, one row per tick per robot."""
+    """What each robot's law reported for each tick it decided, one row per tick per robot."""
 
     COLUMNS = DIAGNOSTICS_COLUMNS
 
-    def write_cmds(self, tick: int, ids, cmds: dict) -> None:
+    def write_rows(self, tick: int, ids, rows: dict, mode_of) -> None:
+        """One tick: ``rows`` {robot: DIAG_COLUMNS values} of the robots that reported it,
+        ``mode_of(robot, row)`` the name of its mode."""
         lines = []
         for rid in ids:
-            c = cmds.get(rid)
-            if c is not None:
-                lines.append(f"{tick},{rid},{c.force_x!r},{c.force_y!r},{c.phi_rad!r},"
-                             f"{c.phi_dot_radps!r},{c.e_rad!r},{int(c.active)},{c.mode},{c.weight!r}\n")
+            r = rows.get(rid)
+            if r is not None:
+                fx, fy, phi, phi_dot, e, active, weight = map(float, r[:7])
+                lines.append(f"{tick},{rid},{fx!r},{fy!r},{phi!r},{phi_dot!r},{e!r},"
+                             f"{int(active)},{mode_of(rid, r)},{weight!r}\n")
         self.pending.extend(lines)
         self._tick_done()
 

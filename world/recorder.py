@@ -10,7 +10,6 @@ was sent.
 """
 from __future__ import annotations
 
-import math
 import multiprocessing
 import os
 import queue
@@ -30,40 +29,49 @@ class TickBuffer:
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
         self.diags: list[np.ndarray] = []
-        self.links: dict[str, list] = {}
+        self.links: list[tuple] = []            # (key "j->i", rows x (tick, t_s, age, dropped))
 
-    def add(self, tick: int, t_s: float, state: np.ndarray, cmds: dict) -> None:
-        """``state`` is the state at ``tick`` (not modified later); ``cmds`` its commands."""
-        diag = np.full((len(self.ids), 6), np.nan)
-        for k, rid in enumerate(self.ids):
-            cmd = cmds.get(rid)
-            if cmd is not None:
-                diag[k] = (cmd.force_x, cmd.force_y, cmd.phi_rad,
-                           cmd.e_rad if cmd.active else np.nan, cmd.lyapunov_share, 1.0)
-                for n, j in enumerate(cmd.link_from[:len(cmd.link_age_ms)]):
-                    dropped = float(cmd.link_dropped[n]) if n < len(cmd.link_dropped) else math.nan
-                    self.links.setdefault(f"{j}->{rid}", []).extend(
-                        (float(tick), t_s, cmd.link_age_ms[n], dropped))
+    def add(self, tick: int, t_s: float, state: np.ndarray, diag: np.ndarray) -> None:
+        """``state`` is the state at ``tick`` (not modified later); ``diag`` its robots'
+        diagnostics (world.reports.diag_array)."""
         self.ticks.append(tick)
         self.times.append(t_s)
         self.states.append(state)
         self.diags.append(diag)
 
-    def take(self) -> tuple:
-        """The ticks since the last call, as kept (a swap: nothing to copy on the tick loop)."""
-        raw = (self.ticks, self.times, self.states, self.diags, self.links)
-        self.ticks, self.times, self.states, self.diags, self.links = [], [], [], [], {}
+    def add_links(self, rid: int, rows: np.ndarray, dt_s: float) -> None:
+        """A robot's link series rows (tick, sender, mean age ms, dropped so far)."""
+        for j in np.unique(rows[:, 1]).tolist():
+            r = rows[rows[:, 1] == j]
+            self.links.append((f"{int(j)}->{rid}", np.column_stack(
+                [r[:, 0], r[:, 0] * dt_s, r[:, 2], r[:, 3]])))
+
+    def take(self, upto: int | None = None) -> tuple:
+        """The ticks since the last call and the link rows of ticks < ``upto`` (all:
+        None), as kept (a swap: nothing to copy on the tick loop)."""
+        links, keep = [], []
+        for key, rows in self.links:
+            mask = rows[:, 0] < upto if upto is not None else np.ones(len(rows), dtype=bool)
+            if mask.any():
+                links.append((key, rows[mask]))
+            if not mask.all():
+                keep.append((key, rows[~mask]))
+        raw = (self.ticks, self.times, self.states, self.diags, links)
+        self.ticks, self.times, self.states, self.diags, self.links = [], [], [], [], keep
         return raw
 
     @staticmethod
     def pack(raw: tuple, robots: int) -> tuple:
         """(ticks, times_s, states ticks x robots x 5, diagnostics ticks x robots x 6,
-        {"j->i": rows x (tick, t_s, age_ms, dropped or NaN)}): a few arrays, cheap to pickle."""
+        {"j->i": rows x (tick, t_s, age_ms, dropped)}): a few arrays, cheap to pickle."""
         ticks, times, states, diags, links = raw
+        by_key: dict[str, list] = {}
+        for key, rows in links:
+            by_key.setdefault(key, []).append(rows)
         return (np.array(ticks, dtype=np.int64), np.array(times, dtype=np.float64),
                 np.stack(states) if states else np.empty((0, robots, 5)),
                 np.stack(diags) if diags else np.empty((0, robots, 6)),
-                {k: np.array(flat, dtype=np.float64).reshape(-1, 4) for k, flat in links.items()})
+                {k: np.concatenate(v) for k, v in sorted(by_key.items())})
 
 
 def _record(sc: dict, path: str, recording_id: str, conn) -> None:
@@ -100,6 +108,7 @@ class Recorder:
         self.recording_id = recording_id
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         self.buffer = TickBuffer([r["id"] for r in sc["robots"]])
+        self.events: list[dict] = []            # sent with the batch of their tick
         ctx = multiprocessing.get_context("spawn")
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child),
@@ -131,15 +140,32 @@ class Recorder:
             if kind == "close":
                 return
 
-    def log_tick(self, tick: int, t_s: float, state, cmds: dict) -> None:
-        self.buffer.add(tick, t_s, state, cmds)
+    def log_tick(self, tick: int, t_s: float, state, diag) -> None:
+        """A tick whose robots have all reported (world.reports), in tick order. Every
+        ``flush_every`` ticks the events of the ticks so far go out, then the batch: the
+        file is a function of the run only, not of when reports came."""
+        self.buffer.add(tick, t_s, state, diag)
         if (tick + 1) % self.flush_every == 0:
-            self.outbox.put(("batch", self.buffer.take()))
+            self._send_events(tick + 1)
+            self.outbox.put(("batch", self.buffer.take(tick + 1)))
+
+    def log_links(self, rid: int, rows, dt_s: float) -> None:
+        self.buffer.add_links(rid, rows, dt_s)
 
     def log_event(self, ev: dict) -> None:
-        self.outbox.put(("event", ev))
+        self.events.append(ev)
+
+    def _send_events(self, upto: int | None) -> None:
+        keep = []
+        for ev in self.events:
+            if upto is None or ev["tick"] < upto:
+                self.outbox.put(("event", ev))
+            else:
+                keep.append(ev)
+        self.events = keep
 
     def close(self, timeout_s: float = 60.0) -> None:
+        self._send_events(None)
         self.outbox.put(("batch", self.buffer.take()))
         self.outbox.put(("close", None))
         self.sender.join(timeout_s)

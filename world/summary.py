@@ -31,11 +31,16 @@ def summary_of(shell, status: str) -> dict:
             "ticks_without_new_command": shell.missed,
             "late_command_share": (sum(shell.late.values()) + shell.missed) / n if n else 0.0,
             "tick_overruns": shell.overruns}
-    summary["links"] = shell.links.summary()
+    summary["links"] = shell.reports.links_summary()
     sent = sum(v["sent"] for v in summary["links"].values())
     summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
                              if sent else 0.0)
-    summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.links.rejected_at_robots}.items()))
+    summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
+    if shell.cpu:
+        robots = sum(shell.reports.cpu_s.values())
+        summary["cpu"] = {**shell.cpu, "robots_s": robots, "ticks": shell.core.tick,
+                          "ms_per_robot_tick": 1000.0 * (sum(shell.cpu.values()) + robots)
+                          / max(1, shell.core.tick * len(shell.core.ids))}
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     summary["versions"] = record.versions()
     return summary

@@ -1,0 +1,198 @@
+"""The benchmark's baseline: a plain lockstep loop of the same message pattern as a zswarm
+run, with trivial maths.
+
+A world process (the Zenoh router, our hub settings) puts ``state/i`` to each of N robot
+processes (clients, our client settings, tcp loopback, BLOCK congestion control). Each
+robot puts ``pose/i``, waits (callback subscribers, a condition variable) for the tick
+k-1 poses of its formation neighbours (the scenario's, so the pattern is zswarm's own),
+computes a trivial force with numpy and puts ``cmd/i``; the world waits for the N
+commands. No scenario, no codec checks, no fault layer, no recording.
+
+    python -m scripts.bench_plain SCENARIO --ticks T [--warm W]
+
+prints one JSON line: ``tick_ms`` (median over the measured ticks, like zswarm's
+``loop_wall_s / ticks`` it is a mean; both are given) and ``cpu_ms_per_robot_tick`` (the
+CPU of every process over the measured ticks, over N x ticks). Robots measure their own
+CPU over the measured ticks and report it on ``report/<i>``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+import msgpack
+import zenoh
+
+from protocol.keys import Keys
+
+RUN_ID = "bench-plain"
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class Inbox:
+    """Latest messages per robot under one condition variable (callbacks only store)."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.got: dict[int, int] = {}         # robot -> newest tick
+        self.extra: dict[int, object] = {}
+
+    def put(self, rid: int, tick: int, extra=None) -> None:
+        with self.cond:
+            if tick > self.got.get(rid, -2):
+                self.got[rid] = tick
+            if extra is not None:
+                self.extra[rid] = extra
+            self.cond.notify()
+
+    def wait_all(self, rids, tick: int, timeout_s: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        with self.cond:
+            while any(self.got.get(r, -2) < tick for r in rids):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise RuntimeError(f"plain loop: no message of tick {tick} from "
+                                       f"{[r for r in rids if self.got.get(r, -2) < tick]}")
+                self.cond.wait(left)
+
+
+def robot(rid: int, neighbours: list[int], endpoint: str, ticks: int, warm: int) -> None:
+    import numpy as np
+    from protocol.session import client_config
+    keys = Keys(RUN_ID)
+    states, poses = Inbox(), Inbox()
+    latest: dict[int, list] = {}
+
+    def on_state(sample):
+        body = msgpack.unpackb(sample.payload.to_bytes())
+        latest[-1] = body
+        states.put(0, body[0])
+
+    def on_pose(sample):
+        body = msgpack.unpackb(sample.payload.to_bytes())
+        latest[body[1]] = body
+        poses.put(body[1], body[0])
+
+    with zenoh.open(client_config([endpoint])) as session:
+        subs = [session.declare_subscriber(keys.state(rid), on_state)]
+        subs += [session.declare_subscriber(keys.pose(j), on_pose) for j in neighbours]
+        pub_pose = session.declare_publisher(keys.pose(rid), congestion_control=BLOCK)
+        pub_cmd = session.declare_publisher(keys.cmd(rid), congestion_control=BLOCK)
+        pub_report = session.declare_publisher(keys.report(rid), congestion_control=BLOCK)
+        token = session.liveliness().declare_token(keys.alive_robot(rid))
+        cpu0 = 0.0
+        for k in range(warm + ticks):
+            states.wait_all([0], k)
+            if k == warm:
+                cpu0 = time.process_time()
+            st = latest[-1]
+            pub_pose.put(msgpack.packb([k, rid, *st[2:]]))
+            if k > 0:
+                poses.wait_all(neighbours, k - 1)
+            own = np.array(st[2:4])
+            others = np.array([latest[j][2:4] if j in latest else st[2:4] for j in neighbours]
+                              or np.zeros((0, 2)))
+            force = (others - own).sum(axis=0) * 0.1
+            pub_cmd.put(msgpack.packb([k, rid, float(force[0]), float(force[1])]))
+        pub_report.put(msgpack.packb([rid, time.process_time() - cpu0]))
+        time.sleep(0.5)          # let the report out before the session closes
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+
+
+def world(scenario: str, ticks: int, warm: int) -> dict:
+    from protocol import formation
+    from protocol import scenario as scn
+    from protocol.session import free_tcp_endpoint, hub_config
+    sc = scn.load(scenario)
+    ids = scn.robot_ids(sc)
+    keys = Keys(RUN_ID)
+    endpoint = free_tcp_endpoint()
+    cmds, reports = Inbox(), Inbox()
+    ready = Inbox()
+
+    def on_cmd(sample):
+        body = msgpack.unpackb(sample.payload.to_bytes())
+        cmds.put(body[1], body[0])
+
+    def on_report(sample):
+        rid, cpu_s = msgpack.unpackb(sample.payload.to_bytes())
+        reports.put(rid, 0, cpu_s)
+
+    def on_alive(sample):
+        if sample.kind == zenoh.SampleKind.PUT:
+            ready.put(keys.robot_id_of(str(sample.key_expr)), 0)
+
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=here, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    procs = []
+    with zenoh.open(hub_config([endpoint])) as session:
+        subs = [session.declare_subscriber(keys.cmd_all, on_cmd),
+                session.declare_subscriber(keys.report_all, on_report),
+                session.liveliness().declare_subscriber(keys.alive_robot_all, on_alive, history=True)]
+        pubs = {rid: session.declare_publisher(keys.state(rid), congestion_control=BLOCK) for rid in ids}
+        try:
+            for rid in ids:
+                nb = sorted(formation.neighbours(sc, rid))
+                procs.append(subprocess.Popen(
+                    [sys.executable, "-m", "scripts.bench_plain", "--robot", str(rid),
+                     "--neighbours", ",".join(map(str, nb)), "--connect", endpoint,
+                     "--ticks", str(ticks), "--warm", str(warm)], env=env))
+            ready.wait_all(ids, 0, timeout_s=120.0)
+            state = {rid: [float(r["start_m"][0]), float(r["start_m"][1]), float(r["heading_rad"]), 0.0, 0.0]
+                     for rid, r in zip(ids, sc["robots"])}
+            durations = []
+            cpu0 = t_start = 0.0
+            for k in range(warm + ticks):
+                if k == warm:
+                    cpu0, t_start = time.process_time(), time.perf_counter()
+                t0 = time.perf_counter()
+                for rid in ids:
+                    pubs[rid].put(msgpack.packb([k, rid, *state[rid], k * 0.05]))
+                cmds.wait_all(ids, k)
+                durations.append(time.perf_counter() - t0)
+            loop_s = time.perf_counter() - t_start
+            world_cpu = time.process_time() - cpu0
+            reports.wait_all(ids, 0)
+            robots_cpu = sum(reports.extra.values())
+        finally:
+            for p in procs:
+                try:
+                    p.wait(10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            for s in subs:
+                s.undeclare()
+    n = len(ids)
+    measured = durations[warm:]
+    return {"n": n, "ticks": ticks, "tick_ms": 1000.0 * loop_s / ticks,
+            "tick_ms_median": 1000.0 * statistics.median(measured),
+            "cpu_ms_per_robot_tick": 1000.0 * (world_cpu + robots_cpu) / (n * ticks)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="scripts.bench_plain", description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?")
+    ap.add_argument("--ticks", type=int, default=200)
+    ap.add_argument("--warm", type=int, default=20)
+    ap.add_argument("--robot", type=int)
+    ap.add_argument("--neighbours", default="")
+    ap.add_argument("--connect")
+    args = ap.parse_args(argv)
+    if args.robot is not None:
+        robot(args.robot, [int(j) for j in args.neighbours.split(",") if j], args.connect,
+              args.ticks, args.warm)
+        return 0
+    print(json.dumps(world(args.scenario, args.ticks, args.warm)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,86 @@
+"""The robots' reports: what a robot counts (exact whatever the arrival timing) and how the
+world puts reports together tick by tick. Pure functions, tested directly."""
+import random
+
+import numpy as np
+
+from agents.laws import Decision
+from agents.report import ReportBook as RobotBook
+from protocol.faults import percentile, percentile_of_counts
+from protocol.messages import Report, decode, encode
+from world.reports import ReportBook as WorldBook, active_errors, diag_array
+
+
+def decision(k):
+    return Decision(alpha_mps2=0.0, beta_radps2=0.0, force=(k, -k), phi_rad=0.1 * k, e_rad=0.01 * k,
+                    active=k % 2 == 0, mode="potential" if k < 5 else "blend", weight=0.5)
+
+
+def test_percentile_of_counts_equals_the_sorted_list():
+    rng = random.Random(3)
+    for _ in range(500):
+        vals = [rng.choice([0.0, 50.0, 100.0, rng.random()]) for _ in range(rng.randint(1, 40))]
+        hist = {}
+        for v in vals:
+            hist[v] = hist.get(v, 0) + 1
+        for q in (0, 50, 99, 100):
+            assert percentile_of_counts(hist, q) == percentile(vals, q)
+    assert percentile_of_counts({}, 50) is None
+
+
+def test_counters_at_a_tick_count_only_earlier_poses_whatever_came_first():
+    """A neighbour's pose of tick k may arrive before or after this robot decides tick k:
+    the report counts it in either case only from tick k + 1 on."""
+    early, late = RobotBook(1, [2], realtime=False, every_ticks=3), RobotBook(1, [2], realtime=False, every_ticks=3)
+    for k in range(3):
+        early.received(2, k, delivered=k != 1, duplicated=False)   # pose k before decision k
+        early.decided(k, decision(k), [2], [50.0], [0.0])
+        late.decided(k, decision(k), [2], [50.0], [0.0])
+        late.received(2, k, delivered=k != 1, duplicated=False)    # pose k after it
+    a, b = early.report(2), late.report(2)
+    assert a == b
+    assert (a.link_sent, a.link_delivered, a.link_dropped) == ((2,), (1,), (1,))
+    final = late.report(2, final=True)
+    assert (final.link_sent, final.link_dropped) == ((3,), (1,))
+    assert decode(encode(final), Report) == final
+
+
+def test_report_rows_modes_and_schedule():
+    book = RobotBook(4, [1, 2], realtime=False, every_ticks=5)
+    due = []
+    for k in range(12):
+        book.decided(k, decision(k), [1, 2], [50.0, 100.0 + k], [0.0, 0.0])
+        if book.due(k):
+            due.append(book.report(k))
+    assert [r.tick for r in due] == [4, 9]
+    ticks, rows = due[1].diag_rows()
+    assert ticks.tolist() == [5, 6, 7, 8, 9]
+    assert due[1].modes == ("potential", "blend") and rows[0, 8] == 1.0 and rows[0, 0] == 5.0
+    assert due[1].link_age_ms_p50 == (50.0, 104.5)          # ages of ticks 0..9 on link 2
+    series = due[0].series_rows()                            # a row per link at tick 0
+    assert series[:, 0].tolist() == [0.0, 0.0] and series[:, 1].tolist() == [1.0, 2.0]
+
+
+def test_world_hands_on_ticks_in_order_once_every_robot_reported():
+    robots = {rid: RobotBook(rid, [3 - rid], realtime=False, every_ticks=4) for rid in (1, 2)}
+    world = WorldBook([1, 2], realtime=False)
+    reports = {1: [], 2: []}
+    for k in range(8):
+        for rid, book in robots.items():
+            book.decided(k, decision(k + rid), [3 - rid], [50.0], [0.0])
+            if book.due(k):
+                reports[rid].append(book.report(k))
+    world.take(reports[2][0])
+    assert world.complete_through({1, 2}, stepped=8) == 0      # robot 1 has not reported
+    world.take(reports[1][1])                                  # out of order: ticks 4..7
+    world.take(reports[1][0])
+    assert world.complete_through({1, 2}, stepped=8) == 4
+    assert world.complete_through({1}, stepped=6) == 6         # robot 2 lost: not waited for
+    ticks, _ = world.release(4)
+    assert [t for t, _ in ticks] == [0, 1, 2, 3]
+    t, rows = ticks[2]
+    assert set(rows) == {1, 2} and rows[1][0] == 3.0 and world.mode_of(2, rows[2]) == "potential"
+    d = diag_array([1, 2], rows)
+    assert d.shape == (2, 6) and d[0, 5] == 1.0 and np.isnan(d[0, 3])   # tick 2 + 1: inactive
+    assert active_errors(rows) == [0.04]
+    assert set(world.links_summary()) == {"2->1", "1->2"}

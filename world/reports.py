@@ -1,0 +1,137 @@
+"""The robots' reports, put together tick by tick: pure bookkeeping, no I/O.
+
+A robot's command carries actuation only; what its law and links did comes in a
+``Report`` every few ticks (``agents.report``). The world hands each tick on (to
+diagnostics.csv, the orientation monitor and the replay) once every robot expected at
+that tick has reported it, in tick order, whatever order the reports came in: the files
+are then a function of the run, not of the timing. A lost robot is not waited for.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from protocol.messages import DIAG_COLUMNS, Report
+
+_COL = {name: k for k, name in enumerate(DIAG_COLUMNS)}
+
+
+class ReportBook:
+    def __init__(self, ids: list[int], *, realtime: bool) -> None:
+        self.ids = list(ids)
+        self.index = {rid: k for k, rid in enumerate(self.ids)}
+        self.realtime = realtime
+        self.through: dict[int, int] = {rid: -1 for rid in self.ids}   # last tick reported
+        self.rows: dict[int, dict[int, np.ndarray]] = {rid: {} for rid in self.ids}
+        self.modes: dict[int, tuple] = {rid: () for rid in self.ids}
+        self.series: dict[int, list[np.ndarray]] = {rid: [] for rid in self.ids}
+        self.final: set[int] = set()
+        self.links: dict[str, dict] = {}
+        self.rejected_at_robots: dict[str, int] = {}
+        self.cpu_s: dict[int, float] = {}
+        self.released = 0                       # ticks < released have been handed on
+
+    def take(self, rep: Report) -> None:
+        """One report (already decoded and checked to come from its robot's key)."""
+        rid = rep.robot_id
+        if rid not in self.index or rid in self.final:
+            return
+        ticks, rows = rep.diag_rows()
+        box = self.rows[rid]
+        for t, row in zip(ticks.tolist(), rows):
+            if t >= self.released:
+                box[t] = row
+        self.modes[rid] = rep.modes
+        self.through[rid] = max(self.through[rid], rep.tick)
+        series = rep.series_rows()
+        if len(series):
+            self.series[rid].append(series)
+        if rep.final:
+            self.final.add(rid)
+        self.cpu_s[rid] = rep.cpu_s
+        for key, n in zip(rep.rejected_keys, rep.rejected_counts):
+            self.rejected_at_robots[f"{key} (at robot {rid})"] = n
+        n = len(rep.link_from)
+        cols = (rep.link_sent, rep.link_delivered, rep.link_dropped, rep.link_duplicated,
+                rep.link_delay_ms_sum, rep.link_age_ms_p50, rep.link_age_ms_p99,
+                rep.link_transit_ms_p50, rep.link_transit_ms_p99)
+        if any(len(c) != n for c in cols):       # ragged: keep what came before
+            return
+        for k, j in enumerate(rep.link_from):
+            self.links[f"{j}->{rid}"] = {
+                "sent": rep.link_sent[k], "delivered": rep.link_delivered[k],
+                "dropped": rep.link_dropped[k], "duplicated": rep.link_duplicated[k],
+                "delay_ms_sum": rep.link_delay_ms_sum[k],
+                "age_ms_p50": _none(rep.link_age_ms_p50[k]), "age_ms_p99": _none(rep.link_age_ms_p99[k]),
+                "transit_ms_p50": _none(rep.link_transit_ms_p50[k]),
+                "transit_ms_p99": _none(rep.link_transit_ms_p99[k])}
+
+    def complete_through(self, expected, stepped: int) -> int:
+        """Ticks below this one have been stepped by the world and reported by every
+        expected robot (a robot that sent its final report is waited for no more)."""
+        return min([stepped] + [self.through[r] + 1 for r in expected if r not in self.final])
+
+    def release(self, upto: int):
+        """Ticks [released, upto) as (tick, {robot: row of DIAG_COLUMNS}, {robot: modes}),
+        in order; then the link series rows of those ticks as {robot: rows}."""
+        out = []
+        for t in range(self.released, upto):
+            out.append((t, {rid: self.rows[rid].pop(t) for rid in self.ids if t in self.rows[rid]}))
+        series = {}
+        for rid, chunks in self.series.items():
+            keep, now = [], []
+            for c in chunks:
+                mask = c[:, 0] < upto
+                if mask.any():
+                    now.append(c[mask])
+                if (~mask).any():
+                    keep.append(c[~mask])
+            self.series[rid] = keep
+            if now:
+                series[rid] = np.concatenate(now)
+        self.released = max(self.released, upto)
+        return out, series
+
+    def mode_of(self, rid: int, row) -> str:
+        m = int(row[_COL["mode"]])
+        names = self.modes[rid]
+        return names[m] if 0 <= m < len(names) else ""
+
+    def links_summary(self) -> dict:
+        """``links`` of summary.json: {"j->i": {sent, delivered, dropped, ...}}."""
+        out = {}
+        for key in sorted(self.links, key=lambda k: tuple(map(int, k.split("->")))):
+            c = self.links[key]
+            sent, delivered = c["sent"], c["delivered"]
+            out[key] = {"sent": sent, "delivered": delivered, "dropped": c["dropped"],
+                        "duplicated": c["duplicated"],
+                        "drop_ratio": c["dropped"] / sent if sent else 0.0,
+                        "delay_ms_mean": c["delay_ms_sum"] / delivered if delivered else 0.0,
+                        "age_ms_p50": c["age_ms_p50"], "age_ms_p99": c["age_ms_p99"]}
+            if self.realtime:
+                out[key]["transit_ms_p50"] = c["transit_ms_p50"]
+                out[key]["transit_ms_p99"] = c["transit_ms_p99"]
+        return out
+
+
+def _none(v: float):
+    return None if v < 0 or math.isnan(v) else v
+
+
+def diag_array(ids: list[int], rows: dict) -> np.ndarray:
+    """The replay's per-tick diagnostics: robots x (force_x, force_y, phi, e or NaN when
+    inactive, lyapunov share, 1.0 when the robot reported this tick)."""
+    out = np.full((len(ids), 6), np.nan)
+    for k, rid in enumerate(ids):
+        row = rows.get(rid)
+        if row is not None:
+            out[k] = (row[_COL["force_x"]], row[_COL["force_y"]], row[_COL["phi_rad"]],
+                      row[_COL["e_rad"]] if row[_COL["active"]] else np.nan,
+                      row[_COL["lyapunov_share"]], 1.0)
+    return out
+
+
+def active_errors(rows: dict) -> list[float]:
+    """|F_i| above the dead band: the orientation errors of that tick."""
+    return [float(r[_COL["e_rad"]]) for r in rows.values() if r[_COL["active"]]]
