@@ -14,25 +14,7 @@ from dataclasses import dataclass, field
 from agents import potential as pot
 from agents.control import HeadingMemory, law11
 from protocol import formation
-
-
-@dataclass(frozen=True)
-class Kin:
-    """A robot's kinematic state as a law sees it (own odometry or a neighbour's pose)."""
-    x_m: float
-    y_m: float
-    theta_rad: float
-    v_mps: float
-    omega_radps: float
-    tick: int = 0
-
-    @property
-    def xy(self):
-        return (self.x_m, self.y_m)
-
-    @property
-    def velocity(self):
-        return (self.v_mps * math.cos(self.theta_rad), self.v_mps * math.sin(self.theta_rad))
+from protocol.kinematics import Kin  # noqa: F401  (the law's input type, re-exported for laws)
 
 
 @dataclass(frozen=True)
@@ -121,23 +103,28 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
     """This robot's share of W (eq. 12): half of each pair potential it is in, the target
     potential at its centroid estimate, its obstacle potentials, and its own
     k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
-    W with each pair counted once."""
+    W with each pair counted once. (Plain floats: the scalar twins of agents.potential.)"""
     g = setup.gains
     own = obs.own.xy
+    nb = obs.neighbours
     share = 0.0
+    k = g["pair_k"]
     for j, d in setup.desired.items():
-        if j in obs.neighbours:
-            q = math.dist(own, obs.neighbours[j].xy) - d
-            share += 0.5 * float(pot.pair_potential(q, g["pair_k"]))
+        if j in nb:
+            q = math.dist(own, nb[j].xy) - d
+            share += 0.5 * k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
     if g["safety_k"] > 0:
-        for k in obs.neighbours.values():
-            share += 0.5 * pot.safety_potential(own, k.xy, g["safety_k"], g["safety_distance_m"])
+        for kin in nb.values():
+            share += 0.5 * pot.safety_potential(own, kin.xy, g["safety_k"], g["safety_distance_m"])
     if g["target_k"] > 0:
-        c = centroid_estimate(setup, own, {j: k.xy for j, k in obs.neighbours.items()})
-        share += pot.target_potential(c, setup.target, g["target_k"], g["target_soft_m"])
+        cx, cy = centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
+        dx, dy = cx - setup.target[0], cy - setup.target[1]
+        soft = g["target_soft_m"]
+        share += g["target_k"] * (math.sqrt(dx * dx + dy * dy + soft * soft) - soft)
+    reach = g["obstacle_influence_m"]
     for o in setup.obstacles:
-        share += pot.obstacle_potential(own, o["center_m"], o["radius_m"], setup.robot_radius_m,
-                                        g["obstacle_k"], g["obstacle_influence_m"])
+        gap = math.dist(own, o["center_m"]) - o["radius_m"] - setup.robot_radius_m
+        share += pot.cubic_repulsion(gap, reach, g["obstacle_k"])[0]
     e_dot = obs.own.omega_radps - phi_dot_radps
     return share + 0.5 * g["k2"] * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
 
@@ -147,7 +134,7 @@ def advance(k: Kin, h_s: float) -> Kin:
     th = k.theta_rad + k.omega_radps * h_s
     mid = k.theta_rad + 0.5 * k.omega_radps * h_s
     return Kin(k.x_m + k.v_mps * h_s * math.cos(mid), k.y_m + k.v_mps * h_s * math.sin(mid),
-               th, k.v_mps, k.omega_radps, k.tick)
+               th, k.v_mps, k.omega_radps, k.tick)      # positional: the hot path of every tick
 
 
 def dead_reckon(k: Kin, age_s: float) -> Kin:
@@ -159,18 +146,19 @@ def dead_reckon(k: Kin, age_s: float) -> Kin:
 def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_on=True):
     """(F, F') at this robot: F' is the directional derivative of F along the current
     velocities of this robot and its neighbours (central difference, h = dt / 10)."""
+    own, nb = obs.own, obs.neighbours
+    vx, vy = own.velocity
+    moving = [(j, k.x_m, k.y_m) + k.velocity for j, k in nb.items()]
+
+    def centroid_of(o, oth):
+        return centroid_estimate(setup, o, oth)
+
     def at(h):
-        vx, vy = obs.own.velocity
-        own = (obs.own.x_m + vx * h, obs.own.y_m + vy * h)
-        others = {}
-        for j, k in obs.neighbours.items():
-            kx, ky = k.velocity
-            others[j] = (k.x_m + kx * h, k.y_m + ky * h)
-        return pot.total_force(own, others, setup.desired, target=setup.target,
-                               obstacles=setup.obstacles, gains=setup.gains,
-                               robot_radius_m=setup.robot_radius_m,
-                               formation=formation_on, use_target=target_on, near=setup.near,
-                               centroid_of=lambda o, oth: centroid_estimate(setup, o, oth))
+        others = {j: (x + kx * h, y + ky * h) for j, x, y, kx, ky in moving}
+        return pot.total_force((own.x_m + vx * h, own.y_m + vy * h), others, setup.desired,
+                               target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
+                               robot_radius_m=setup.robot_radius_m, formation=formation_on,
+                               use_target=target_on, near=setup.near, centroid_of=centroid_of)
     h = obs.dt_s / 10.0
     return at(0.0), (at(h) - at(-h)) / (2.0 * h)
 

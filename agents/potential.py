@@ -53,7 +53,7 @@ def target_force(c, target, k, soft_m):
     return -k * diff / math.sqrt(diff @ diff + soft_m * soft_m)
 
 
-def _cubic_repulsion(gap, reach, k):
+def cubic_repulsion(gap, reach, k):
     """(potential, force magnitude) of the cubic repulsion for one gap."""
     if gap >= reach:
         return 0.0, 0.0
@@ -64,13 +64,13 @@ def _cubic_repulsion(gap, reach, k):
 def obstacle_potential(r, center, radius_m, robot_radius_m, k, influence_m):
     diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
     gap = math.hypot(diff[0], diff[1]) - radius_m - robot_radius_m
-    return _cubic_repulsion(gap, influence_m, k)[0]
+    return cubic_repulsion(gap, influence_m, k)[0]
 
 
 def obstacle_force(r, center, radius_m, robot_radius_m, k, influence_m):
     diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
     dist = math.hypot(diff[0], diff[1])
-    _, mag = _cubic_repulsion(dist - radius_m - robot_radius_m, influence_m, k)
+    _, mag = cubic_repulsion(dist - radius_m - robot_radius_m, influence_m, k)
     if mag == 0.0 or dist < 1e-9:
         return np.zeros(2)
     return mag * diff / dist
@@ -78,13 +78,13 @@ def obstacle_force(r, center, radius_m, robot_radius_m, k, influence_m):
 
 def safety_potential(r_i, r_j, k, distance_m):
     dist = math.dist(r_i, r_j)
-    return _cubic_repulsion(dist, distance_m, k)[0]
+    return cubic_repulsion(dist, distance_m, k)[0]
 
 
 def safety_force(r_i, r_j, k, distance_m):
     diff = np.asarray(r_i, dtype=float) - np.asarray(r_j, dtype=float)
     dist = math.hypot(diff[0], diff[1])
-    _, mag = _cubic_repulsion(dist, distance_m, k)
+    _, mag = cubic_repulsion(dist, distance_m, k)
     if mag == 0.0 or dist < 1e-9:
         return np.zeros(2)
     return mag * diff / dist

@@ -10,6 +10,7 @@ died), on SIGTERM/SIGINT, or if the world never shows up within the ready timeou
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import queue
 import signal
@@ -19,6 +20,7 @@ import time
 
 import zenoh
 
+from agents.clock import BLOCK, clock_for
 from agents.core import AgentCore
 from agents.laws import LawError
 from protocol import scenario as scn
@@ -35,10 +37,14 @@ class ScenarioMismatch(Exception):
 
 
 class AgentShell:
+    """What both clocks share: validation of what comes in, rejections, reports, the
+    scenario check, and the wake-up of a main thread blocked on its state channel."""
+
     def __init__(self, sc: dict, robot_id: int, keys: Keys) -> None:
         self.sc, self.keys, self.robot_id = sc, keys, robot_id
         self.core = AgentCore(sc, robot_id)
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.clock = clock_for(sc)(self)
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()     # liveliness changes
         self.live = set(self.core.watch)
         self.world_seen = False
         self.world_gone = False
@@ -46,25 +52,38 @@ class AgentShell:
         self.rejected: dict[str, int] = {}
         self.last_tick = -1
         self.pending_tick = -1
-        # poses are taken in on Zenoh's receiving thread, under this lock, without waking
-        # the main thread (which it pokes only while it waits for a missing pose): one
-        # wake-up per tick instead of one per neighbour
+        # realtime: poses are taken on Zenoh's receiving thread, under this lock
         self.lock = threading.RLock()
-        self.wanting = False
         self.cpu0_s: float | None = None       # process CPU time at the first state
         self.pub_report = None
+        self._blocking = False
+        self.main_ident = threading.get_ident()
 
-    # callbacks: decode, validate, store
-    def on_state(self, sample) -> None:
+    # --- waking the main thread ------------------------------------------------------
+    @contextlib.contextmanager
+    def blocking(self):
+        """Around a blocking receive: a stop request or the world's loss raises there."""
+        self._blocking = True
         try:
-            msg = decode(sample.payload.to_bytes(), RobotState)
-            if msg.robot_id != self.robot_id:
-                raise ProtocolError(f"state for robot {msg.robot_id} on robot {self.robot_id}'s key")
-        except ProtocolError as exc:
-            self.inbox.put(("bad", str(sample.key_expr), str(exc)))
-            return
-        self.inbox.put(("state", msg))
+            self.check_stop()
+            yield
+        finally:
+            self._blocking = False
 
+    def on_signal(self, signum, frame) -> None:
+        if signum != WAKE:
+            self.stop = True
+        if self._blocking:
+            raise Shutdown()
+
+    def wake(self) -> None:
+        signal.pthread_kill(self.main_ident, WAKE)
+
+    def check_stop(self) -> None:
+        if self.stop or self.world_gone:
+            raise Shutdown()
+
+    # --- callbacks: decode, validate, store ------------------------------------------
     def on_pose(self, sample) -> None:
         arrival_ns = time.time_ns()
         key = str(sample.key_expr)
@@ -76,58 +95,50 @@ class AgentShell:
         try:
             with self.lock:
                 self.take_pose(msg, arrival_ns)
-                poke = self.wanting
         except Exception as exc:       # never let a bad sample kill the receiving thread
             print(f"[robot {self.robot_id}] pose from {key} not taken: {exc}", flush=True)
-            return
-        if poke:
-            self.inbox.put(("poke",))
 
     def on_alive(self, sample) -> None:
         key = str(sample.key_expr)
         up = sample.kind == zenoh.SampleKind.PUT
         if key == self.keys.alive_world:
-            self.inbox.put(("world", up))
-            return
-        try:
-            self.inbox.put(("peer", self.keys.robot_id_of(key), up))
-        except KeyError_:
-            pass
-
-    def handle(self, item) -> RobotState | None:
-        kind = item[0]
-        if kind == "state":
-            msg = item[1]
-            key = self.keys.state(self.robot_id)
-            floor = max(self.last_tick, self.pending_tick)
-            if msg.tick <= floor:
-                self.reject(key, f"stale tick {msg.tick}")
-                return None
-            if not self.core.realtime and msg.tick != self.last_tick + 1:
-                self.reject(key, f"tick {msg.tick} out of order (expected {self.last_tick + 1})")
-                return None
-            if self.core.realtime and msg.tick > floor + 1000:
-                self.reject(key, f"tick {msg.tick} from the far future")
-                return None
-            return msg
-        if kind == "bad":
-            self.reject(item[1], item[2])
-        elif kind == "world":
-            if item[1]:
+            if up:
                 self.world_seen = True
             elif self.world_seen:
                 self.world_gone = True
-        elif kind == "peer":
-            rid, up = item[1], item[2]
-            if not up and rid in self.live:
+                self.wake()
+            return
+        try:
+            self.inbox.put((self.keys.robot_id_of(key), up))
+        except KeyError_:
+            pass
+
+    def drain_inbox(self) -> None:
+        while True:
+            try:
+                rid, up = self.inbox.get_nowait()
+            except queue.Empty:
+                return
+            if not up:
                 self.live.discard(rid)
-        return None
+
+    def accept_state(self, msg: RobotState) -> RobotState | None:
+        key = self.keys.state(self.robot_id)
+        floor = max(self.last_tick, self.pending_tick)
+        if msg.tick <= floor:
+            self.reject(key, f"stale tick {msg.tick}")
+            return None
+        problem = self.clock.state_problem(msg.tick, self.last_tick, floor)
+        if problem:
+            self.reject(key, problem)
+            return None
+        return msg
 
     def take_pose(self, msg: Pose, arrival_ns: int) -> None:
         """A neighbour's pose, validated before it is stored (under ``self.lock``)."""
         key = self.keys.pose(msg.robot_id)
         now = max(self.last_tick, self.pending_tick) + 1
-        horizon = now + (1000 if self.core.realtime else 1)
+        horizon = now + self.clock.POSE_HORIZON_TICKS
         held = self.core.known.get(msg.robot_id)
         if held is None:
             self.reject(key, f"robot {msg.robot_id} is not a neighbour")
@@ -145,68 +156,19 @@ class AgentShell:
             self.rejected[key] = self.rejected.get(key, 0) + 1
             self.core.rejected[key] = self.rejected[key]
 
-    def next_item(self, timeout_s: float):
-        if self.stop or self.world_gone:
-            raise Shutdown()
-        try:
-            return self.inbox.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
-
-    def run(self, session: zenoh.Session) -> None:
-        block = zenoh.CongestionControl.BLOCK
-        pub_pose = session.declare_publisher(self.keys.pose(self.robot_id), congestion_control=block)
-        pub_cmd = session.declare_publisher(self.keys.cmd(self.robot_id), congestion_control=block)
-        self.pub_report = session.declare_publisher(self.keys.report(self.robot_id),
-                                                    congestion_control=block)
-        deadline = time.monotonic() + self.sc["runtime"]["ready_timeout_s"]
-        pending: RobotState | None = None
-        while True:
-            if not self.world_seen and time.monotonic() > deadline:
-                raise RuntimeError("the world never showed up")
-            item = self.next_item(0.05)
-            if item is None:
-                continue
-            state = self.handle(item)
-            if state is None:
-                continue
-            self.check_scenario(state, pub_cmd)
-            if self.cpu0_s is None:
-                self.cpu0_s = time.process_time()
-            if state.final:
-                self.send_report(state.tick - 1, final=True)
-                with self.lock:
-                    self.last_tick = state.tick
-                continue
-            pending = state
-            with self.lock:
-                self.pending_tick = pending.tick
-                self.core.note_state(pending)
-            if self.core.realtime:
-                self.decide_now(session, pending, pub_pose, pub_cmd)
-                continue
-            pub_pose.put(encode(AgentCore.pose_of(pending)))
-            while True:
-                with self.lock:
-                    self.wanting = bool(self.core.missing(pending.tick, self.live))
-                    if not self.wanting:
-                        cmd = self.core.decide(pending, self.live)
-                        break
-                item = self.next_item(0.05)
-                if item is not None:
-                    self.handle(item)   # a second state while one is pending is rejected
-            if self.core.report_due(pending.tick):
-                self.send_report(pending.tick)
-            pub_cmd.put(encode(cmd))
-            with self.lock:
-                self.last_tick = pending.tick
-
+    # --- what both clocks send ---------------------------------------------------------
     def send_report(self, tick: int, final: bool = False) -> None:
         """Diagnostics, link counters and rejections since the last report (put before the
         command of the same tick)."""
         with self.lock:
             rep = self.core.report(tick, final=final, cpu_s=time.process_time() - self.cpu0_s)
         self.pub_report.put(encode(rep))
+
+    def finish(self, state: RobotState) -> None:
+        """The run ended at ``state.tick``: the final report, no command."""
+        self.send_report(state.tick - 1, final=True)
+        with self.lock:
+            self.last_tick = state.tick
 
     def check_scenario(self, state: RobotState, pub_cmd) -> None:
         """A world running another scenario (another file, --set or --seed): answer once
@@ -220,32 +182,15 @@ class AgentShell:
                 f"({state.scenario_fp}): start every process with the same scenario file, "
                 "--set and --seed")
 
-    def decide_now(self, session, state: RobotState, pub_pose, pub_cmd) -> None:
-        """Realtime: take in what has arrived (the newest state wins), stamp and broadcast
-        the pose with the session's timestamp, and answer at once."""
-        while True:
-            try:
-                item = self.inbox.get_nowait()
-            except queue.Empty:
-                break
-            newer = self.handle(item)
-            if newer is not None and newer.final:
-                self.send_report(newer.tick - 1, final=True)
-                with self.lock:
-                    self.last_tick = newer.tick
-                return
-            if newer is not None and newer.tick > state.tick:
-                state = newer
-        ts = session.new_timestamp()
-        stamp_ns = int(ts.get_time().timestamp() * 1e9)
-        pub_pose.put(encode(AgentCore.pose_of(state, stamp_ns)), timestamp=ts)
-        with self.lock:
-            cmd = self.core.decide(state, self.live, time.time_ns())
-        if self.core.report_due(state.tick):
-            self.send_report(state.tick)
-        pub_cmd.put(encode(cmd))
-        with self.lock:
-            self.last_tick = state.tick
+    def run(self, session: zenoh.Session) -> None:
+        pubs = {name: session.declare_publisher(key, congestion_control=BLOCK) for name, key in
+                (("pose", self.keys.pose(self.robot_id)), ("cmd", self.keys.cmd(self.robot_id)),
+                 ("report", self.keys.report(self.robot_id)))}
+        self.pub_report = pubs["report"]
+        self.clock.run(session, pubs)
+
+
+WAKE = signal.SIGUSR1      # the world's token went: wakes a main thread blocked on its state
 
 
 def main(argv=None) -> int:
@@ -273,18 +218,11 @@ def main(argv=None) -> int:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2
 
-    def on_signal(signum, frame):
-        shell.stop = True
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    for sig in (signal.SIGTERM, signal.SIGINT, WAKE):
+        signal.signal(sig, shell.on_signal)
     code = 0
     with zenoh.open(conf) as session:
-        subs = [session.declare_subscriber(keys.state(args.robot), shell.on_state)]
-        # poses are taken on Zenoh's own receiving thread (indirect=False): no Python thread
-        # to wake per pose; measured on swarm_30 lockstep, 8-25 % less wall and CPU a tick
-        direct = zenoh.handlers.Callback
-        subs += [session.declare_subscriber(keys.pose(j), direct(shell.on_pose, indirect=False))
-                 for j in shell.core.watch]
+        subs = shell.clock.subscribe(session)
         subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,
                                                             history=True))
         token = session.liveliness().declare_token(keys.alive_robot(args.robot))

@@ -168,6 +168,17 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> d
     return summary
 
 
+def plain(n: int, ticks: int) -> dict:
+    """The plain loop of the same message pattern (scripts.bench_plain), in this run."""
+    env = dict(os.environ, PYTHONPATH=HERE)
+    proc = subprocess.run([sys.executable, "-m", "scripts.bench_plain", scenario_for(n),
+                           "--ticks", str(ticks)], cwd=HERE, env=env, capture_output=True,
+                          text=True, timeout=900)
+    if proc.returncode != 0:
+        raise RuntimeError(f"plain loop N={n} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def scenario_for(n: int) -> str:
     return os.path.join(SCEN, "paper_potential.toml" if n == 3 else f"swarm_{n}.toml")
 
@@ -193,13 +204,23 @@ def measure(quick: bool) -> dict:
     fig["centralized_over_lockstep"] = fig["centralized_ticks_per_s"] / fig["lockstep_ticks_per_s"]
     ns = (3, 10) if quick else (3, 10, 30, 100)
     ticks = {3: 200, 10: 200, 30: 100, 100: 60} if not quick else {3: 40, 10: 40}
-    by_n = {}
+    by_n, plain_ms, cpu, plain_cpu = {}, {}, {}, {}
     for n in ns:
-        s = run(scenario_for(n), [f"max_time_s={ticks[n] * 0.05}"], replay=True)
+        # a far target: every run lasts its ticks (no arrival), like the plain loop's
+        s = run(scenario_for(n), [f"max_time_s={ticks[n] * 0.05}", "target.position_m=[1000,1000]"],
+                replay=True)
         by_n[str(n)] = 1000.0 * s["loop_wall_s"] / s["ticks"]
+        cpu[str(n)] = s["cpu"]["ms_per_robot_tick"]
+        p = plain(n, ticks[n])
+        plain_ms[str(n)], plain_cpu[str(n)] = p["tick_ms"], p["cpu_ms_per_robot_tick"]
         if n == 100:
             fig["ready_s_n100"] = s["_bench"]["ready_s"]
     fig["lockstep_tick_ms_by_n"] = by_n
+    fig["plain_tick_ms_by_n"] = plain_ms
+    fig["tick_over_plain_by_n"] = {n: by_n[n] / plain_ms[n] for n in by_n}
+    fig["cpu_ms_per_robot_tick_by_n"] = cpu
+    fig["plain_cpu_ms_per_robot_tick_by_n"] = plain_cpu
+    fig["cpu_over_plain_by_n"] = {n: cpu[n] / plain_cpu[n] for n in cpu}
     big = [n for n in ns if n >= 10]
     if len(big) >= 2:
         xs = [math.log(n) for n in big]
@@ -232,7 +253,8 @@ def measure(quick: bool) -> dict:
     return fig
 
 
-TARGETS = {"lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
+TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
+           "lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
            "max_n_at_50hz": "100 (p99 <= 10 ms, < 0.1 % late)",
            "ready_s_n100": "<= 5 s"}
@@ -246,7 +268,12 @@ def print_table(fig: dict) -> None:
             ("centralized_ticks_per_s", fig["centralized_ticks_per_s"], "same maths, one process"),
             ("centralized_over_lockstep", fig["centralized_over_lockstep"], "prototype: ~45x")]
     for n, v in fig["lockstep_tick_ms_by_n"].items():
-        rows.append((f"lockstep_tick_ms (N={n})", v, ""))
+        rows.append((f"lockstep_tick_ms (N={n})", v, f"plain loop {fig['plain_tick_ms_by_n'][n]:.3f}"))
+        rows.append((f"tick_over_plain (N={n})", fig["tick_over_plain_by_n"][n], TARGETS["tick_over_plain"]))
+    for n, v in fig["cpu_ms_per_robot_tick_by_n"].items():
+        rows.append((f"cpu_ms_per_robot_tick (N={n})", v,
+                     f"plain loop {fig['plain_cpu_ms_per_robot_tick_by_n'][n]:.3f}"))
+        rows.append((f"cpu_over_plain (N={n})", fig["cpu_over_plain_by_n"][n], TARGETS["cpu_over_plain"]))
     rows.append(("lockstep_growth_exponent", fig["lockstep_growth_exponent"], TARGETS["lockstep_growth_exponent"]))
     for n, r in fig["realtime_by_n"].items():
         for k, v in r.items():

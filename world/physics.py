@@ -15,8 +15,9 @@ import math
 import numpy as np
 
 from protocol.geometry import wrap_rad
+from protocol.kinematics import STATE_FIELDS
 
-X, Y, TH, V, W = range(5)
+X, Y, TH, V, W = (STATE_FIELDS.index(f) for f in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"))
 
 
 def _clip(x, lo, hi):

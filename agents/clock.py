@@ -1,0 +1,181 @@
+"""The robot's clock, chosen once per run: how it takes in states and poses and when it
+decides. The process shell (agents.process) holds what both share (validation, reports,
+the scenario check); a clock is the loop.
+
+Both take their state from a Zenoh FIFO channel that the main thread blocks on (one
+wake-up per tick, no Python thread in between); a signal (SIGTERM, SIGINT, or the
+world's token gone, see ``AgentShell.wake``) breaks the wait.
+
+- ``Lockstep``: by the time the state of tick k arrives, every neighbour's pose of tick
+  k-1 is in this robot's session already (the neighbour put it before its command, the
+  router forwarded it before the world had that command, and the world sends state k only
+  after every command of tick k-1, on the same link): the poses wait in FIFO channels and
+  are drained at the tick, with no wake-up of their own. Should one still be missing (it
+  never is in a healthy run), the robot polls for it.
+- ``Realtime``: poses are taken as they arrive, on Zenoh's receiving thread (their arrival
+  time is what the emulated delay counts from), and the robot answers at once with what is
+  usable.
+"""
+from __future__ import annotations
+
+import time
+
+import zenoh
+
+from protocol.messages import ProtocolError, RobotState, decode, encode
+
+BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class Clock:
+    realtime = False
+    POSE_HORIZON_TICKS = 1
+
+    def __init__(self, shell) -> None:
+        self.shell = shell
+
+    def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
+        raise NotImplementedError
+
+    def subscribe(self, session) -> list:
+        sh = self.shell
+        self.state_sub = session.declare_subscriber(sh.keys.state(sh.robot_id),
+                                                    zenoh.handlers.FifoChannel(64))
+        return [self.state_sub]
+
+    def next_state(self, deadline: float) -> RobotState | None:
+        """The next valid state (None: a bad or stale one was rejected). Before the world
+        is seen, poll so that the ready deadline holds; after, block on the channel."""
+        sh = self.shell
+        sh.drain_inbox()
+        if not sh.world_seen:
+            sample = self.state_sub.try_recv()
+            if sample is None:
+                if time.monotonic() > deadline:
+                    raise RuntimeError("the world never showed up")
+                time.sleep(0.005)
+                return None
+        else:
+            with sh.blocking():
+                sample = self.state_sub.recv()
+        try:
+            msg = decode(sample.payload.to_bytes(), RobotState)
+            if msg.robot_id != sh.robot_id:
+                raise ProtocolError(f"state for robot {msg.robot_id} on robot {sh.robot_id}'s key")
+        except ProtocolError as exc:
+            sh.reject(str(sample.key_expr), str(exc))
+            return None
+        sh.world_seen = True
+        return sh.accept_state(msg)
+
+    def run(self, session, pubs) -> None:
+        sh = self.shell
+        deadline = time.monotonic() + sh.sc["runtime"]["ready_timeout_s"]
+        while True:
+            sh.check_stop()
+            state = self.next_state(deadline)
+            if state is None:
+                continue
+            sh.check_scenario(state, pubs["cmd"])
+            if sh.cpu0_s is None:
+                sh.cpu0_s = time.process_time()
+            if state.final:
+                sh.finish(state)
+                continue
+            self.tick(session, state, pubs)
+
+
+class Lockstep(Clock):
+    realtime = False
+    POSE_HORIZON_TICKS = 1
+
+    def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
+        if tick != last_tick + 1:
+            return f"tick {tick} out of order (expected {last_tick + 1})"
+        return None
+
+    def subscribe(self, session) -> list:
+        sh = self.shell
+        subs = super().subscribe(session)
+        self.pose_subs = [session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256))
+                          for j in sh.core.watch]
+        return subs + self.pose_subs
+
+    def drain_poses(self) -> None:
+        take = self.shell.on_pose
+        for sub in self.pose_subs:
+            sample = sub.try_recv()
+            while sample is not None:
+                take(sample)
+                sample = sub.try_recv()
+
+    def tick(self, session, state: RobotState, pubs) -> None:
+        sh, core = self.shell, self.shell.core
+        sh.pending_tick = state.tick
+        core.note_state(state)
+        pubs["pose"].put(encode(core.pose_of(state)))
+        self.drain_poses()
+        while core.missing(state.tick, sh.live):      # not in a healthy run (see above)
+            sh.check_stop()
+            time.sleep(0.0002)
+            self.drain_poses()
+            sh.drain_inbox()
+        cmd = core.decide(state, sh.live)
+        if core.report_due(state.tick):
+            sh.send_report(state.tick)
+        pubs["cmd"].put(encode(cmd))
+        sh.last_tick = state.tick
+
+
+class Realtime(Clock):
+    realtime = True
+    POSE_HORIZON_TICKS = 1000
+
+    def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
+        if tick > floor + 1000:
+            return f"tick {tick} from the far future"
+        return None
+
+    def subscribe(self, session) -> list:
+        sh = self.shell
+        subs = super().subscribe(session)
+        # taken on Zenoh's receiving thread (indirect=False): the arrival time is the
+        # pose's own, and no Python thread is woken per pose
+        direct = zenoh.handlers.Callback
+        return subs + [session.declare_subscriber(sh.keys.pose(j), direct(sh.on_pose, indirect=False))
+                       for j in sh.core.watch]
+
+    def tick(self, session, state: RobotState, pubs) -> None:
+        """Take in what has arrived (the newest state wins), stamp and broadcast the pose
+        with the session's timestamp, and answer at once."""
+        sh = self.shell
+        sample = self.state_sub.try_recv()
+        while sample is not None:                     # a newer state already waiting
+            try:
+                newer = sh.accept_state(decode(sample.payload.to_bytes(), RobotState))
+            except ProtocolError as exc:
+                sh.reject(str(sample.key_expr), str(exc))
+                newer = None
+            if newer is not None and newer.final:
+                sh.finish(newer)
+                return
+            if newer is not None and newer.tick > state.tick:
+                state = newer
+            sample = self.state_sub.try_recv()
+        with sh.lock:
+            sh.pending_tick = state.tick
+            sh.core.note_state(state)
+        ts = session.new_timestamp()
+        stamp_ns = int(ts.get_time().timestamp() * 1e9)
+        pubs["pose"].put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)
+        with sh.lock:
+            cmd = sh.core.decide(state, sh.live, time.time_ns())
+        if sh.core.report_due(state.tick):
+            sh.send_report(state.tick)
+        pubs["cmd"].put(encode(cmd))
+        with sh.lock:
+            sh.last_tick = state.tick
+
+
+def clock_for(sc: dict):
+    return Realtime if sc["clock"] == "realtime" else Lockstep

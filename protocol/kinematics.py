@@ -1,0 +1,50 @@
+"""One robot-kinematics record, shared by the world's state arrays, the state and pose
+messages and a law's input: every conversion goes by field name.
+
+``Kin`` is a named tuple (cheap to build on the tick's path, immutable, fields by name):
+x_m, y_m [m], theta_rad [rad], v_mps [m/s], omega_radps [rad/s], and the tick it was
+taken at. The world's state arrays hold the same five numbers per row in the order of
+``STATE_FIELDS`` (world.physics indexes them by these names too).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+STATE_FIELDS = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps")
+
+
+class Kin(NamedTuple):
+    """A robot's kinematic state as a law sees it (own odometry or a neighbour's pose)."""
+    x_m: float
+    y_m: float
+    theta_rad: float
+    v_mps: float
+    omega_radps: float
+    tick: int = 0
+
+    @property
+    def xy(self) -> tuple[float, float]:
+        return (self.x_m, self.y_m)
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        return (self.v_mps * math.cos(self.theta_rad), self.v_mps * math.sin(self.theta_rad))
+
+    @classmethod
+    def of(cls, msg) -> "Kin":
+        """From a RobotState or Pose message (or anything with the same field names)."""
+        return cls(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
+                   omega_radps=msg.omega_radps, tick=msg.tick)
+
+    @classmethod
+    def of_row(cls, row, tick: int = 0) -> "Kin":
+        """From a row of the world's state array (``STATE_FIELDS`` order)."""
+        x, y, th, v, w = row
+        return cls(x_m=float(x), y_m=float(y), theta_rad=float(th), v_mps=float(v),
+                   omega_radps=float(w), tick=tick)
+
+    def fields(self) -> dict:
+        """The five state fields by name (for a message built by keyword)."""
+        return {"x_m": self.x_m, "y_m": self.y_m, "theta_rad": self.theta_rad,
+                "v_mps": self.v_mps, "omega_radps": self.omega_radps}

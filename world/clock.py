@@ -1,0 +1,137 @@
+"""The world's clock, chosen once per run: when a tick's commands are complete, which
+command a tick applies, and what the summary says of timing. The shell (world.process)
+owns the intake, the physics and the files; a clock decides only these.
+
+- ``Lockstep``: tick k advances when every live robot has sent its command for tick k. No
+  wall-clock deadline ever replaces a command; a robot silent for the liveness timeout is
+  lost. The next tick's states go out before this tick is recorded.
+- ``Realtime``: the world steps at wall rate 1/dt; each robot's newest command (of this
+  tick, or late from an earlier one) is applied, a robot with none new holds its last one;
+  late commands and overruns are counted.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+from protocol.messages import Command
+
+
+class Lockstep:
+    realtime = False
+    states_before_recording = True
+
+    def __init__(self, shell) -> None:
+        self.shell = shell
+
+    @staticmethod
+    def prepare() -> None:
+        pass
+
+    def wanted(self, cmds: dict) -> int:
+        """How many commands the intake lets arrive before it wakes the main thread."""
+        return len(self.shell.core.live) - len(cmds)
+
+    def collect(self, held: dict, liveness_s: float) -> dict:
+        """Every live robot's command for this tick."""
+        sh = self.shell
+        cmds: dict[int, Command] = {}
+        last_progress = time.monotonic()
+        while not sh.core.live <= set(cmds):
+            sh.check_stop()
+            before = len(cmds)
+            sh.pump(cmds, 0.05)
+            if len(cmds) > before:
+                last_progress = time.monotonic()
+            elif time.monotonic() - last_progress > liveness_s:
+                for rid in sorted(sh.core.live - set(cmds)):
+                    sh.mark_lost(rid, f"no command for {liveness_s:g} s")
+        return cmds
+
+    def take(self, msg: Command, cmds: dict | None) -> None:
+        sh = self.shell
+        key = sh.keys.cmd(msg.robot_id)
+        if cmds is None or msg.tick != sh.core.tick:
+            sh.reject(key, f"command for tick {msg.tick} at tick {sh.core.tick}")
+        elif msg.robot_id in cmds:
+            sh.reject(key, f"second command for tick {msg.tick}")
+        else:
+            cmds[msg.robot_id] = msg
+
+    def summary(self) -> dict | None:
+        return None
+
+
+class Realtime:
+    realtime = True
+    states_before_recording = False      # states go out on the wall clock instead
+    LATE_EVENTS_MAX = 200
+
+    def __init__(self, shell) -> None:
+        self.shell = shell
+        self.late: dict[int, int] = {}       # {ticks late: commands}
+        self.on_time = 0
+        self.late_events = 0
+        self.missed = 0                      # ticks a robot had no new command for
+        self.overruns = 0
+
+    @staticmethod
+    def prepare() -> None:
+        sys.setswitchinterval(0.001)   # the recorder's sender thread holds the GIL at most 1 ms
+
+    def wanted(self, cmds: dict) -> int:
+        return 1 << 30                 # never woken by commands: they are taken at the deadline
+
+    def collect(self, held: dict, liveness_s: float) -> dict:
+        """Commands until this tick's wall deadline."""
+        sh = self.shell
+        deadline = sh.t0 + (sh.core.tick + 1) * sh.core.dt_s
+        cmds = dict(held)
+        fresh_before = {rid: c.tick for rid, c in cmds.items()}
+        while True:
+            sh.check_stop()
+            left = deadline - time.monotonic()
+            sh.pump(cmds, min(max(left, 0.0), 0.05))     # drain at least once per tick
+            if left <= 0:
+                break
+        if time.monotonic() - deadline > sh.core.dt_s:
+            self.overruns += 1
+        for rid in sh.core.live:
+            if rid not in cmds or cmds[rid].tick == fresh_before.get(rid):
+                self.missed += 1
+        return cmds
+
+    def take(self, msg: Command, cmds: dict | None) -> None:
+        sh = self.shell
+        if cmds is None or not 0 <= msg.tick <= sh.core.tick:
+            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}")
+            return
+        held = cmds.get(msg.robot_id)
+        if held is None or msg.tick > held.tick:
+            cmds[msg.robot_id] = msg
+            late_by = sh.core.tick - msg.tick
+            if late_by:
+                self.late[late_by] = self.late.get(late_by, 0) + 1
+                self.note_late(msg.robot_id, msg.tick, late_by)
+            else:
+                self.on_time += 1
+
+    def note_late(self, rid: int, tick: int, late_by: int) -> None:
+        """A late command: an event for the first ones, counts for all."""
+        self.late_events += 1
+        if self.late_events <= self.LATE_EVENTS_MAX:
+            more = " (later ones only counted)" if self.late_events == self.LATE_EVENTS_MAX else ""
+            self.shell.event("late-command", [rid], f"command of robot {rid} for tick {tick} came "
+                                                    f"{late_by} tick(s) late{more}", quiet=True)
+
+    def summary(self) -> dict:
+        n = self.on_time + sum(self.late.values()) + self.missed
+        return {"commands_on_time": self.on_time,
+                "commands_late_by_ticks": {str(k): v for k, v in sorted(self.late.items())},
+                "ticks_without_new_command": self.missed,
+                "late_command_share": (sum(self.late.values()) + self.missed) / n if n else 0.0,
+                "tick_overruns": self.overruns}
+
+
+def clock_for(sc: dict):
+    return Realtime if sc["clock"] == "realtime" else Lockstep
