@@ -28,10 +28,6 @@ class Lockstep:
     def prepare() -> None:
         pass
 
-    def wanted(self, cmds: dict) -> int:
-        """How many commands the intake lets arrive before it wakes the main thread."""
-        return len(self.shell.core.live) - len(cmds)
-
     def collect(self, held: dict, liveness_s: float) -> dict:
         """Every live robot's command for this tick."""
         sh = self.shell
@@ -78,9 +74,6 @@ class Realtime:
     @staticmethod
     def prepare() -> None:
         sys.setswitchinterval(0.001)   # the recorder's sender thread holds the GIL at most 1 ms
-
-    def wanted(self, cmds: dict) -> int:
-        return 1 << 30                 # never woken by commands: they are taken at the deadline
 
     def collect(self, held: dict, liveness_s: float) -> dict:
         """Commands until this tick's wall deadline."""

@@ -24,6 +24,7 @@ from protocol.keys import Keys, KeyError_
 from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
 from protocol.session import hub_config
 from world import record
+from world.clock import clock_for
 from world.core import WorldCore
 from world.reports import ReportBook, diag_array
 
@@ -39,6 +40,7 @@ class WorldShell:
         self.closed = closed                 # commands authenticated (per-robot credentials)
         self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.core = WorldCore(sc)
+        self.clock = clock_for(sc)(self)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -47,12 +49,7 @@ class WorldShell:
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
         self.started = False
-        self.realtime = sc["clock"] == "realtime"
-        self.late: dict[int, int] = {}       # realtime: {ticks late: commands}
-        self.on_time = 0
-        self.late_events = 0
-        self.missed = 0                      # realtime: ticks a robot had no new command for
-        self.overruns = 0
+        self.realtime = self.clock.realtime
         self.reports = ReportBook(self.core.ids, realtime=self.realtime)
         self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
         self.cpu: dict[str, float] = {}
@@ -133,32 +130,8 @@ class WorldShell:
                 self.reject(key, f"no robot {rid} in this run")
             elif rid in self.lost:
                 self.reject(key, f"command from lost robot {rid}")
-            elif self.realtime and cmds is not None and 0 <= msg.tick <= self.core.tick:
-                held = cmds.get(rid)
-                if held is None or msg.tick > held.tick:
-                    cmds[rid] = msg
-                    late_by = self.core.tick - msg.tick
-                    if late_by:
-                        self.late[late_by] = self.late.get(late_by, 0) + 1
-                        self.note_late(rid, msg.tick, late_by)
-                    else:
-                        self.on_time += 1
-            elif cmds is None or msg.tick != self.core.tick:
-                self.reject(key, f"command for tick {msg.tick} at tick {self.core.tick}")
-            elif rid in cmds:
-                self.reject(key, f"second command for tick {msg.tick}")
             else:
-                cmds[rid] = msg
-
-    LATE_EVENTS_MAX = 200
-
-    def note_late(self, rid: int, tick: int, late_by: int) -> None:
-        """A late command (realtime): an event for the first ones, counts for all."""
-        self.late_events += 1
-        if self.late_events <= self.LATE_EVENTS_MAX:
-            more = " (later ones only counted)" if self.late_events == self.LATE_EVENTS_MAX else ""
-            self.event("late-command", [rid], f"command of robot {rid} for tick {tick} came "
-                                              f"{late_by} tick(s) late{more}", quiet=True)
+                self.clock.take(msg, cmds)
 
     def reject(self, key: str, why: str) -> None:
         first = key not in self.rejected
@@ -261,18 +234,14 @@ class WorldShell:
                         if self.other_scenario else ""))
                 if published != self.core.tick:
                     self.publish_states(pubs)
-                if self.realtime:
-                    cmds = self.realtime_tick(held)
-                    held = cmds
-                else:
-                    cmds = self.lockstep_tick(liveness_s)
+                cmds = held = self.clock.collect(held, liveness_s)
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
                 a, b, events = self.core.step(cmds)
                 # lockstep: the next tick's states go out before this tick is recorded, so
                 # that the recording overlaps the robots' work instead of delaying it
                 # (realtime publishes on its wall clock instead)
-                if not self.realtime and not self.core.finished and self.core.live:
+                if self.clock.states_before_recording and not self.core.finished and self.core.live:
                     self.publish_states(pubs)
                     published = self.core.tick
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
@@ -354,42 +323,6 @@ class WorldShell:
         elif getattr(self, "cpu_start", None):
             self.cpu = {k: now[k] - self.cpu_start[k] for k in now}
 
-    def lockstep_tick(self, liveness_s: float) -> dict:
-        """Every live robot's command for this tick: no wall-clock deadline replaces one; a
-        robot silent for the liveness timeout is lost."""
-        cmds: dict[int, Command] = {}
-        last_progress = time.monotonic()
-        while not self.core.live <= set(cmds):
-            self.check_stop()
-            before = len(cmds)
-            self.pump(cmds, 0.05)
-            if len(cmds) > before:
-                last_progress = time.monotonic()
-            elif time.monotonic() - last_progress > liveness_s:
-                for rid in sorted(self.core.live - set(cmds)):
-                    self.mark_lost(rid, f"no command for {liveness_s:g} s")
-        return cmds
-
-    def realtime_tick(self, held: dict) -> dict:
-        """Realtime: collect commands until this tick's wall deadline; each robot's newest
-        command (of this tick, or late from an earlier one) is applied; a robot with none
-        new holds its last one."""
-        deadline = self.t0 + (self.core.tick + 1) * self.core.dt_s
-        cmds = dict(held)
-        fresh_before = {rid: c.tick for rid, c in cmds.items()}
-        while True:
-            self.check_stop()
-            left = deadline - time.monotonic()
-            self.pump(cmds, min(max(left, 0.0), 0.05))     # drain at least once per tick
-            if left <= 0:
-                break
-        if time.monotonic() - deadline > self.core.dt_s:
-            self.overruns += 1
-        for rid in self.core.live:
-            if rid not in cmds or cmds[rid].tick == fresh_before.get(rid):
-                self.missed += 1
-        return cmds
-
     def record_core_event(self, ev: dict) -> None:
         if ev["kind"] == "collision":
             kind = ev["collision"]
@@ -438,8 +371,7 @@ def main(argv=None) -> int:
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
-    if sc["clock"] == "realtime":     # the recorder's sender thread holds the GIL at most
-        sys.setswitchinterval(0.001)    # 1 ms at a time against the tick loop
+    clock_for(sc).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
                            closed=bool(args.credentials))

@@ -23,14 +23,9 @@ def summary_of(shell, status: str) -> dict:
     summary["lost_robots"] = list(shell.lost.values())
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
                                       "exit_code": None}}
-    if shell.realtime:
-        n = shell.on_time + sum(shell.late.values()) + shell.missed
-        summary["realtime"] = {
-            "commands_on_time": shell.on_time,
-            "commands_late_by_ticks": {str(k): v for k, v in sorted(shell.late.items())},
-            "ticks_without_new_command": shell.missed,
-            "late_command_share": (sum(shell.late.values()) + shell.missed) / n if n else 0.0,
-            "tick_overruns": shell.overruns}
+    timing = shell.clock.summary()
+    if timing is not None:
+        summary["realtime"] = timing
     summary["links"] = shell.reports.links_summary()
     sent = sum(v["sent"] for v in summary["links"].values())
     summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
