@@ -39,10 +39,7 @@ class AgentCore:
         self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
         # whose poses it subscribes to: its formation neighbours (all robots for the
         # leader-follower laws, whose leader may change); others near it it senses
-        if sc["formation"]["law"] in ("lphi", "combined"):
-            self.watch = [r for r in scn.robot_ids(sc) if r != robot_id]
-        else:
-            self.watch = sorted(formation.neighbours(sc, robot_id))
+        self.watch = formation.watched_by(sc, robot_id)
         self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
         self.links = links_into(sc, robot_id, self.watch)

@@ -28,6 +28,25 @@ from functools import lru_cache
 import numpy as np
 
 COMPLETE_UP_TO = 4
+LEADER_FOLLOWER_LAWS = ("lphi", "combined")
+
+
+def leader_follower_law(form: dict) -> bool:
+    """A leader-follower law (``formation.law``): followers track l-phi slots."""
+    return form["law"] in LEADER_FOLLOWER_LAWS
+
+
+def leader_follower_shape(form: dict) -> bool:
+    """Slots given as l-phi from a leader: the shape "lphi" or a leader-follower law."""
+    return form["shape"] == "lphi" or leader_follower_law(form)
+
+
+def watched_by(sc: dict, robot_id: int) -> list[int]:
+    """Whose poses a robot subscribes to: its formation neighbours, or every other robot
+    under a leader-follower law (whose leader may change)."""
+    if leader_follower_law(sc["formation"]):
+        return [r["id"] for r in sc["robots"] if r["id"] != robot_id]
+    return sorted(neighbours(sc, robot_id))
 
 
 def slots(sc: dict) -> dict[int, tuple[float, float]]:
@@ -36,7 +55,7 @@ def slots(sc: dict) -> dict[int, tuple[float, float]]:
     robots = sc["robots"]
     if form["shape"] == "offsets":
         return {r["id"]: tuple(r["offset_m"]) for r in robots}
-    if form["shape"] == "lphi" or form["law"] in ("lphi", "combined"):
+    if leader_follower_shape(form):
         return lphi_slots(sc)
     pts = shape_points(form["shape"], len(robots), form["side_m"], form.get("columns"))
     return {r["id"]: pts[k] for k, r in enumerate(robots)}
@@ -198,7 +217,7 @@ def reformed(sc: dict, live) -> dict:
     out = dict(sc)
     out["robots"] = [r for r in sc["robots"] if r["id"] in live]
     form = sc["formation"]
-    if not (form["shape"] == "lphi" or form["law"] in ("lphi", "combined")) or not out["robots"]:
+    if not leader_follower_shape(form) or not out["robots"]:
         # the rest keep their slots and their edges among themselves (the hole stays)
         old = slots(sc)
         kept = [e for e in edges(sc) if e[0] in live and e[1] in live]

@@ -10,6 +10,8 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from protocol import formation
+
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the key."""
@@ -269,7 +271,7 @@ def _check_semantics(sc: dict) -> None:
         for i, r in enumerate(sc["robots"]):
             if r.get("offset_m") is None:
                 raise ScenarioError(f"robots.{i}.offset_m: required when formation.shape = 'offsets'")
-    if form["law"] in ("lphi", "combined") or form["shape"] == "lphi":
+    if formation.leader_follower_shape(form):
         if form.get("leader") is None:
             raise ScenarioError("formation.leader: required for leader-follower laws")
         if form["leader"] not in seen:

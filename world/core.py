@@ -14,9 +14,6 @@ from protocol import scenario as scn
 from protocol.messages import Command, RobotState
 from world import checks, physics, reports
 
-LEADER_FOLLOWER_LAWS = ("lphi", "combined")
-
-
 class WorldCore:
     def __init__(self, sc: dict) -> None:
         self.sc = sc
@@ -32,7 +29,7 @@ class WorldCore:
         self.target = tuple(sc["target"]["position_m"])
         self.monitor = checks.Monitor(self.ids, sc["obstacles"], self.edges,
                                       sc["robot"]["radius_m"], self.target)
-        self.leader_follower = sc["formation"]["law"] in LEADER_FOLLOWER_LAWS
+        self.leader_follower = formation.leader_follower_law(sc["formation"])
         self.fingerprint = scn.fingerprint(sc)
         self.arrived = False
         self.arrival_tick: int | None = None

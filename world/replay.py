@@ -4,15 +4,20 @@
 Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 
 - ``/map/obstacles``, ``/map/target`` (static)
-- ``/map/robots/<id>`` position (a circle of the robot's radius), ``.../heading`` arrow,
-  ``.../force`` the resultant force F_i, ``.../phi`` the desired heading (unit arrow),
-  ``.../trail`` the path so far (every ``TRAIL_EVERY`` ticks)
+- ``/map/robots/<id>`` position (a circle of the robot's radius) and two arrows, its
+  heading and its desired heading phi (a unit arrow; zero length while it reported none),
+  one row a tick; ``.../force`` the resultant force F_i,
+  ``.../trail`` the path so far: one segment every ``TRAIL_EVERY`` ticks, shown from the
+  start up to the time cursor by the blueprint's visible time range on that entity (the
+  path is never logged again in full). Colours, radii and labels are static: only what
+  moves is logged per tick.
 - ``/map/edges`` the desired formation edges, coloured green (exact) to red (>= 0.5 m off)
 - ``/events`` text log: collisions, arrival, robot lost, rejected messages
 - ``/series/orientation_error/<id>`` e_i (only while |F_i| is above the dead band),
-  ``/series/edge_error/<i>-<j>``, ``/series/speed/<id>``, ``/series/lyapunov`` (the sum of
-  the robots' shares of W, eq. 12), ``/series/link/<j>-><i>/age_ms`` and ``.../dropped``
-  (the age of the pose robot i used from robot j, and the cumulative drops on that link)
+  ``/series/edge_error`` (one line per desired edge, named "i-j"), ``/series/speed/<id>``, ``/series/lyapunov`` (the sum of
+  the robots' shares of W, eq. 12), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
+  line per incoming link j -> i of robot i (named "j->i"), the mean age of the pose robot i
+  used from robot j and the drops on that link so far, every LINK_SERIES_EVERY ticks
 
 Per-tick data is buffered by the world and sent in columns every ``flush_every_ticks``
 ticks, then the file is flushed: never on a wall-clock timer, so equal runs give equal
@@ -25,6 +30,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from protocol import formation
+from protocol.messages import LINK_SERIES_EVERY
+
 APP_ID = "zswarm"
 TRAIL_EVERY = 10
 PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -35,10 +43,13 @@ def robot_color(k: int) -> tuple:
     return PALETTE[k % len(PALETTE)]
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(ids=()) -> rrb.Blueprint:
+    whole_past = rrb.VisibleTimeRanges(rrb.VisibleTimeRange(
+        "tick", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()))
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="/map", name="map"),
+            rrb.Spatial2DView(origin="/map", name="map",
+                              overrides={f"/map/robots/{rid}/trail": whole_past for rid in ids}),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="/series/orientation_error", name="orientation error e_i (rad)"),
                 rrb.TimeSeriesView(origin="/series/edge_error", name="edge error (m)"),
@@ -61,16 +72,16 @@ class Replay:
         # runs give equal files (`rerun rrd compare`)
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id,
                                       batcher_config=rr.ChunkBatcherConfig.NEVER())
-        self.rec.save(path, default_blueprint=blueprint())
         self.ids = [r["id"] for r in sc["robots"]]
+        self.rec.save(path, default_blueprint=blueprint(self.ids))
         self.radius = sc["robot"]["radius_m"]
-        from protocol import formation
         self.edges = formation.edges(sc)
         index = {rid: k for k, rid in enumerate(self.ids)}
         self._edge_i = np.array([index[i] for i, _, _ in self.edges], dtype=np.int64)
         self._edge_j = np.array([index[j] for _, j, _ in self.edges], dtype=np.int64)
         self._edge_d = np.array([d for _, _, d in self.edges], dtype=float)
-        self.trail: dict[int, list] = {rid: [] for rid in self.ids}
+        self.trail_end: dict[int, tuple] = {}      # the last trail point of each robot
+        self.senders = {rid: formation.watched_by(sc, rid) for rid in self.ids}
         self._static()
 
     def _static(self) -> None:
@@ -83,7 +94,22 @@ class Replay:
         self.rec.log("/map/target", rr.Points2D([self.sc["target"]["position_m"]], radii=[0.3],
                                                 colors=[(220, 20, 60)], labels=["target"]),
                      static=True)
+        if self.edges:
+            self.rec.log("/series/edge_error", rr.SeriesLines(names=[f"{i}-{j}" for i, j, _ in self.edges]),
+                         static=True)
         for k, rid in enumerate(self.ids):
+            col = robot_color(k)
+            base = f"/map/robots/{rid}"
+            self.rec.log(base, rr.Points2D.from_fields(radii=[self.radius], colors=[col],
+                                                       labels=[f"robot {rid}"]),
+                         rr.Arrows2D.from_fields(colors=[col, (60, 60, 230)]), static=True)
+            self.rec.log(f"{base}/force", rr.Arrows2D.from_fields(colors=[(230, 60, 60)]), static=True)
+            self.rec.log(f"{base}/trail", rr.LineStrips2D.from_fields(colors=[col], radii=[0.03]),
+                         static=True)
+            links = [f"{j}->{rid}" for j in self.senders[rid]]
+            if links:
+                for series in ("age_ms", "dropped"):
+                    self.rec.log(f"/series/link/{rid}/{series}", rr.SeriesLines(names=links), static=True)
             self.rec.log(f"/series/speed/{rid}", rr.SeriesLines(colors=[robot_color(k)],
                                                                names=[f"robot {rid}"]), static=True)
             self.rec.log(f"/series/orientation_error/{rid}",
@@ -114,21 +140,19 @@ class Replay:
             every = np.ones(len(ticks), dtype=bool)
             n = len(ticks)
             for k, rid in enumerate(self.ids):
-                col = robot_color(k)
                 xy, th = st[:, k, :2], st[:, k, 2]
                 has = dg[:, k, 5] == 1.0
-                self._send(f"/map/robots/{rid}", every, rr.Points2D.columns(
-                    positions=xy, radii=np.full(n, self.radius, dtype=np.float32),
-                    colors=np.tile(col, (n, 1)), labels=[f"robot {rid}"] * n))
-                self._send(f"/map/robots/{rid}/heading", every, rr.Arrows2D.columns(
-                    origins=xy, vectors=0.6 * np.column_stack([np.cos(th), np.sin(th)]),
-                    colors=np.tile(col, (n, 1))))
+                # one entity, one row a tick: the robot's disc and two arrows, its heading
+                # and its desired heading phi (zero length when it reported none)
+                phi = np.where(has, dg[:, k, 2], 0.0)
+                arrows = np.stack([0.6 * np.column_stack([np.cos(th), np.sin(th)]),
+                                   np.where(has[:, None], np.column_stack([np.cos(phi), np.sin(phi)]), 0.0)],
+                                  axis=1).reshape(-1, 2)
+                self._send(f"/map/robots/{rid}", every, [
+                    *rr.Points2D.columns(positions=xy),
+                    *rr.Arrows2D.columns(origins=np.repeat(xy, 2, axis=0), vectors=arrows).partition([2] * n)])
                 self._send(f"/map/robots/{rid}/force", has, rr.Arrows2D.columns(
-                    origins=xy[has], vectors=dg[has, k, :2], colors=np.tile((230, 60, 60), (int(has.sum()), 1))))
-                phi = dg[has, k, 2]
-                self._send(f"/map/robots/{rid}/phi", has, rr.Arrows2D.columns(
-                    origins=xy[has], vectors=np.column_stack([np.cos(phi), np.sin(phi)]),
-                    colors=np.tile((60, 60, 230), (int(has.sum()), 1))))
+                    origins=xy[has], vectors=dg[has, k, :2]))
                 self._send(f"/series/speed/{rid}", every, rr.Scalars.columns(scalars=st[:, k, 3]))
                 active = has & ~np.isnan(dg[:, k, 3])
                 self._send(f"/series/orientation_error/{rid}", active,
@@ -137,8 +161,8 @@ class Replay:
                 a = st[:, self._edge_i, :2]           # ticks x edges x 2
                 b = st[:, self._edge_j, :2]
                 err = np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]) - self._edge_d
-                for e, (i, j, _) in enumerate(self.edges):
-                    self._send(f"/series/edge_error/{i}-{j}", every, rr.Scalars.columns(scalars=err[:, e]))
+                self._send("/series/edge_error", every, rr.Scalars.columns(
+                    scalars=err.reshape(-1)).partition([len(self.edges)] * n))
                 u = np.minimum(1.0, np.abs(err) / 0.5).reshape(-1)
                 colors = np.column_stack([(255 * u).astype(np.int64), (200 * (1 - u)).astype(np.int64),
                                           np.full(u.shape, 40)]).astype(np.uint8)
@@ -149,33 +173,47 @@ class Replay:
             lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
             self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
             self._trails(ticks, times, st)
-        for key, rows in links.items():           # rows x (tick, t_s, age_ms, dropped | NaN)
-            ticks = rows[:, 0].astype(np.int64)
-            times = rows[:, 1]
-            idx = [rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)]
-            self.rec.send_columns(f"/series/link/{key}/age_ms", indexes=idx,
-                                  columns=rr.Scalars.columns(scalars=rows[:, 2]))
-            drops = ~np.isnan(rows[:, 3])
-            if drops.any():
-                self.rec.send_columns(f"/series/link/{key}/dropped", indexes=[
-                    rr.TimeColumn("tick", sequence=ticks[drops]),
-                    rr.TimeColumn("sim_time", duration=times[drops])],
-                    columns=rr.Scalars.columns(scalars=rows[drops, 3]))
+        self._links(links)
         self.rec.flush(timeout_sec=10.0)
 
+    def _links(self, links: dict) -> None:
+        """{"j->i": rows x (tick, t_s, age_ms, dropped)}: one row per LINK_SERIES_EVERY
+        ticks per receiving robot i, a value per incoming link (NaN where none came)."""
+        by_robot: dict[int, dict[int, np.ndarray]] = {}
+        for key, rows in links.items():
+            j, i = map(int, key.split("->"))
+            by_robot.setdefault(i, {})[j] = rows
+        for i, rows_of in sorted(by_robot.items()):
+            senders = self.senders.get(i, [])
+            ticks = np.unique(np.concatenate([r[:, 0] for r in rows_of.values()]))
+            age = np.full((len(ticks), len(senders)), np.nan)
+            dropped = np.full((len(ticks), len(senders)), np.nan)
+            for m, j in enumerate(senders):
+                rows = rows_of.get(j)
+                if rows is not None:
+                    at = np.searchsorted(ticks, rows[:, 0])
+                    age[at, m], dropped[at, m] = rows[:, 2], rows[:, 3]
+            idx = [rr.TimeColumn("tick", sequence=ticks.astype(np.int64)),
+                   rr.TimeColumn("sim_time", duration=ticks * self.sc["dt_s"])]
+            n = [len(senders)] * len(ticks)
+            self.rec.send_columns(f"/series/link/{i}/age_ms", indexes=idx,
+                                  columns=rr.Scalars.columns(scalars=age.reshape(-1)).partition(n))
+            self.rec.send_columns(f"/series/link/{i}/dropped", indexes=idx,
+                                  columns=rr.Scalars.columns(scalars=dropped.reshape(-1)).partition(n))
+
     def _trails(self, ticks, times, st) -> None:
-        """Each robot's path so far, every TRAIL_EVERY ticks."""
-        for m, tick in enumerate(ticks.tolist()):
-            if tick % TRAIL_EVERY:
-                continue
-            self.rec.set_time("tick", sequence=tick)
-            self.rec.set_time("sim_time", duration=float(times[m]))
-            for k, rid in enumerate(self.ids):
-                self.trail[rid].append((float(st[m, k, 0]), float(st[m, k, 1])))
-                if len(self.trail[rid]) >= 2:
-                    self.rec.log(f"/map/robots/{rid}/trail",
-                                 rr.LineStrips2D(np.array(self.trail[rid]), colors=[robot_color(k)],
-                                                 radii=[0.03]))
+        """One segment per robot every TRAIL_EVERY ticks, from its last trail point."""
+        pick = np.flatnonzero(ticks % TRAIL_EVERY == 0)
+        if not len(pick):
+            return
+        for k, rid in enumerate(self.ids):
+            pts = st[pick, k, :2]
+            prev = np.vstack([self.trail_end.get(rid, pts[0])[None, :], pts[:-1]])
+            self.trail_end[rid] = pts[-1]
+            self.rec.send_columns(f"/map/robots/{rid}/trail", indexes=[
+                rr.TimeColumn("tick", sequence=ticks[pick]),
+                rr.TimeColumn("sim_time", duration=times[pick])],
+                columns=rr.LineStrips2D.columns(strips=np.stack([prev, pts], axis=1)))
 
     def close(self) -> None:
         self.rec.disconnect()
