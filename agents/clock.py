@@ -58,6 +58,7 @@ class Clock:
         else:
             with sh.blocking():
                 sample = self.state_sub.recv()
+        sh.state_ns = time.monotonic_ns()
         try:
             msg = decode(sample.payload.to_bytes(), RobotState)
             if msg.robot_id != sh.robot_id:
@@ -120,10 +121,15 @@ class Lockstep(Clock):
             time.sleep(0.0002)
             self.drain_poses()
             sh.drain_inbox()
+        law_start = time.monotonic_ns()
         cmd = core.decide(state, sh.live)
+        law_end = time.monotonic_ns()
+        data = encode(cmd)
+        if sh.tracing:
+            core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
         if core.report_due(state.tick):
             sh.send_report(state.tick)
-        pubs["cmd"].put(encode(cmd))
+        pubs["cmd"].put(data)
         sh.last_tick = state.tick
 
 
@@ -169,10 +175,15 @@ class Realtime(Clock):
         stamp_ns = int(ts.get_time().timestamp() * 1e9)
         pubs["pose"].put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)
         with sh.lock:
+            law_start = time.monotonic_ns()
             cmd = sh.core.decide(state, sh.live, time.time_ns())
+            law_end = time.monotonic_ns()
+            data = encode(cmd)
+            if sh.tracing:
+                sh.core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
         if sh.core.report_due(state.tick):
             sh.send_report(state.tick)
-        pubs["cmd"].put(encode(cmd))
+        pubs["cmd"].put(data)
         with sh.lock:
             sh.last_tick = state.tick
 

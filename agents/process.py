@@ -57,6 +57,8 @@ class AgentShell:
         self.cpu0_s: float | None = None       # process CPU time at the first state
         self.pub_report = None
         self._blocking = False
+        self.tracing = sc["runtime"]["trace"]
+        self.state_ns = 0                      # when the main thread had the current state
         self.main_ident = threading.get_ident()
 
     # --- waking the main thread ------------------------------------------------------

@@ -36,6 +36,7 @@ class ReportBook:
         self.transit: dict[int, dict[float, int]] = {j: {} for j in self.watch}
         self.block: dict[int, list] = {}      # {j: [age sum, n]} of the current series block
         self.series: list[float] = []
+        self.trace: list[int] = []            # runtime.trace: TRACE_COLUMNS per tick
 
     # --- what happened to a pose as it arrived ---------------------------------------
     def received(self, j: int, seq: int, *, delivered: bool, duplicated: bool,
@@ -88,6 +89,10 @@ class ReportBook:
                 if acc:
                     self.series += (float(tick), float(j), acc[0] / acc[1], float(self.counts[j][2]))
 
+    def traced(self, tick: int, state_ns: int, law_start_ns: int, law_end_ns: int,
+               cmd_put_ns: int) -> None:
+        self.trace += (tick, state_ns, law_start_ns, law_end_ns, cmd_put_ns)
+
     def due(self, tick: int) -> bool:
         return tick >= self.next_due or len(self.rows) >= MAX_ROWS
 
@@ -117,8 +122,8 @@ class ReportBook:
             link_transit_ms_p99=tuple(_pct(self.transit[j], 99) for j in links),
             link_series=np.array(self.series, dtype="<f8").tobytes(),
             rejected_keys=tuple(keys), rejected_counts=tuple(rejected[k] for k in keys),
-            cpu_s=float(cpu_s))
-        self.ticks, self.rows, self.series = [], [], []
+            cpu_s=float(cpu_s), trace=np.array(self.trace, dtype="<i8").tobytes())
+        self.ticks, self.rows, self.series, self.trace = [], [], [], []
         return rep
 
 

@@ -50,7 +50,9 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     per link every LINK_SERIES_EVERY ticks: the replay's link series);
     rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
     rejected so far, per key (at most 32 keys); cpu_s float [s] the robot process's CPU
-    time since it took its first state.
+    time since it took its first state; trace bytes (int64, rows of TRACE_COLUMNS: tick,
+    then CLOCK_MONOTONIC ns when the robot had the state, its law began, ended, and it put
+    the command; only with ``runtime.trace``).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -75,6 +77,7 @@ _REPORT_LIMITS = dict(_UNPACK_LIMITS, max_bin_len=MAX_REPORT_BYTES)
 DIAG_COLUMNS = ("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad", "active", "weight",
                 "lyapunov_share", "mode")
 LINK_SERIES_EVERY = 10
+TRACE_COLUMNS = ("tick", "state_ns", "law_start_ns", "law_end_ns", "cmd_put_ns")
 
 
 class ProtocolError(ValueError):
@@ -147,6 +150,7 @@ class Report:
     rejected_keys: tuple = field(default=())
     rejected_counts: tuple = field(default=())
     cpu_s: float = 0.0
+    trace: bytes = b""
 
     def diag_rows(self):
         """(ticks int64 array, rows x 9 float64 array in DIAG_COLUMNS order)."""
@@ -158,6 +162,11 @@ class Report:
         """rows x (tick, sender, mean age ms, dropped so far) float64 array."""
         import numpy as np
         return np.frombuffer(self.link_series, dtype="<f8").reshape(-1, 4)
+
+    def trace_rows(self):
+        """rows x TRACE_COLUMNS int64 array."""
+        import numpy as np
+        return np.frombuffer(self.trace, dtype="<i8").reshape(-1, len(TRACE_COLUMNS))
 
 
 @dataclass(frozen=True)
@@ -184,7 +193,7 @@ class Status:
 _STR_TUPLES = ("rejected_keys", "modes")
 _FLOAT_TUPLES = ("lost_xy_m", "near_xy_m", "link_delay_ms_sum", "link_age_ms_p50",
                  "link_age_ms_p99", "link_transit_ms_p50", "link_transit_ms_p99")
-_INT64_BYTES = ("diag_ticks",)
+_INT64_BYTES = ("diag_ticks", "trace")
 MESSAGE_TYPES = (RobotState, Pose, Command, Report, Event, Status)
 
 

@@ -157,6 +157,8 @@ SCHEMA = {
         "ready_timeout_s": F("float", 60.0, positive),
         "status_every_ticks": F("int", 20, positive),
         "flush_every_ticks": F("int", 100, positive),
+        # timestamps on the tick's path, summed up in summary.json "trace" (zswarm bench --trace)
+        "trace": F("bool", False),
     }),
 }
 

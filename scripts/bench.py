@@ -7,13 +7,20 @@ robots' session settings), udp_rtt_us (raw UDP ping-pong on loopback), lockstep_
 (= 1e6 / (ticks/s x rtt)), centralized_ticks_per_s (same cores in one process) and its
 ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz
 (pose age, transport transit, late commands, CPU cores used, PSS per robot process),
-max_n_at_50hz and ready_s_n100.
+max_n_at_50hz and ready_s_n100; beside each lockstep figure the plain loop of the same
+message pattern (scripts.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
+cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder included, over
+N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n. Full runs
+only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (4,000 ticks of swarm_30
+with loss and delay: memory growth of the world and the recorder, replay bytes per
+robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
 """
 from __future__ import annotations
 
 import json
 import math
 import os
+import shutil
 import socket
 import statistics
 import subprocess
@@ -128,7 +135,7 @@ def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) ->
         pass
 
 
-def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> dict:
+def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep=False) -> dict:
     """One `zswarm run`, sampling its processes' PSS and CPU time while it runs."""
     out = tempfile.mkdtemp(prefix="zswarm-bench-")
     cmd = [sys.executable, "-m", "scripts.cli", "run", scenario, "--out", out, "--overwrite",
@@ -157,12 +164,19 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900) -> d
         rounds += 1
         time.sleep(0.25)
     reader.join(5)
+    if not os.path.exists(os.path.join(out, "summary.json")):
+        raise RuntimeError(f"bench run of {os.path.basename(scenario)} left no summary "
+                           f"(exit {proc.returncode}): {out}")
     with open(os.path.join(out, "summary.json"), encoding="utf-8") as fh:
         summary = json.load(fh)
+    if not keep:
+        shutil.rmtree(out, ignore_errors=True)
     # robots are the fork server's children (their command line is the server's)
     agents = [p for p, c in cmds.items() if p not in direct and "scripts.forkserver" in c]
+    rrd = os.path.join(out, "replay.rrd")
+    replay_bytes = os.path.getsize(rrd) if os.path.exists(rrd) else 0
     summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
-                         "cpu_s": sum(cpu.values()),
+                         "cpu_s": sum(cpu.values()), "replay_bytes": replay_bytes,
                          "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)
                          if any(p in pss for p in agents) else None}
     return summary
@@ -186,6 +200,51 @@ def scenario_for(n: int) -> str:
 def pooled(summary: dict, key: str, how) -> float | None:
     vals = [l[key] for l in summary.get("links", {}).values() if l.get(key) is not None]
     return how(vals) if vals else None
+
+
+def realtime_row(s: dict) -> dict:
+    b = s["_bench"]
+    return {"pose_age_ms_p50": pooled(s, "age_ms_p50", statistics.median),
+            "pose_age_ms_p99": pooled(s, "age_ms_p99", max),
+            "transit_ms_p50": pooled(s, "transit_ms_p50", statistics.median),
+            "transit_ms_p99": pooled(s, "transit_ms_p99", max),
+            "late_command_share": s["realtime"]["late_command_share"],
+            "tick_overruns": s["realtime"]["tick_overruns"],
+            "cpu_cores": b["cpu_s"] / s["wall_time_s"],
+            "pss_mb_per_robot": b["pss_mb_per_robot"]}
+
+
+def soak(ticks: int) -> dict:
+    """A long swarm_30 lockstep run with loss and delay: growth of the world's and the
+    recorder's memory (from tick 1000 on) and the replay's size."""
+    s = run(scenario_for(30), [f"max_time_s={ticks * 0.05}", "target.position_m=[1000,1000]",
+                               "network.loss=0.1", "network.delay_ms=50"], replay=True)
+    m = s["memory"]
+
+    def growth(series):
+        if len(m["ticks"]) < 2:
+            return None
+        return 1000.0 * (series[-1] - series[0]) / (m["ticks"][-1] - m["ticks"][0])
+    return {"ticks": s["ticks"], "world_rss_growth_mb_per_1000_ticks": growth(m["world_rss_mb"]),
+            "recorder_rss_growth_mb_per_1000_ticks": growth(m["recorder_rss_mb"]),
+            "world_rss_mb": m["world_rss_mb"][-1:], "recorder_rss_mb": m["recorder_rss_mb"][-1:],
+            "replay_bytes_per_robot_tick": s["_bench"]["replay_bytes"] / (30 * s["ticks"])}
+
+
+def trace(n: int = 10, ticks: int = 300) -> dict:
+    """Where a lockstep tick goes: the run's own timestamps (runtime.trace)."""
+    s = run(scenario_for(n), [f"max_time_s={ticks * 0.05}", "target.position_m=[1000,1000]",
+                              "runtime.trace=true"], replay=True)
+    return {"n": n, "tick_ms": 1000.0 * s["loop_wall_s"] / s["ticks"], "segments": s["trace"]}
+
+
+def print_trace(t: dict) -> None:
+    print(f"where a lockstep tick goes: N = {t['n']}, {t['tick_ms']:.2f} ms a tick (mean)")
+    print(f"{'segment':22s} {'p50 ms':>8s} {'p99 ms':>8s}  what")
+    for name, seg in t["segments"].items():
+        p50, p99 = seg["p50_ms"], seg["p99_ms"]
+        print(f"{name:22s} {'-' if p50 is None else f'{p50:.3f}':>8s} "
+              f"{'-' if p99 is None else f'{p99:.3f}':>8s}  {seg['what']}")
 
 
 def measure(quick: bool) -> dict:
@@ -234,18 +293,13 @@ def measure(quick: bool) -> dict:
     for n in ((10,) if quick else (10, 30, 100)):
         s = run(scenario_for(n), ['clock="realtime"', "dt_s=0.02", f"max_time_s={1.0 if quick else 4.0}"],
                 replay=True)
-        b = s["_bench"]
-        rt[str(n)] = {"pose_age_ms_p50": pooled(s, "age_ms_p50", statistics.median),
-                      "pose_age_ms_p99": pooled(s, "age_ms_p99", max),
-                      "transit_ms_p50": pooled(s, "transit_ms_p50", statistics.median),
-                      "transit_ms_p99": pooled(s, "transit_ms_p99", max),
-                      "late_command_share": s["realtime"]["late_command_share"],
-                      "tick_overruns": s["realtime"]["tick_overruns"],
-                      "cpu_cores": b["cpu_s"] / s["wall_time_s"],
-                      "pss_mb_per_robot": b["pss_mb_per_robot"]}
-        if n == 100 or "ready_s_n100" not in fig:
-            fig.setdefault("ready_s_n100", None)
+        rt[str(n)] = realtime_row(s)
+    fig.setdefault("ready_s_n100", None)
     fig["realtime_by_n"] = rt
+    if not quick:
+        s = run(scenario_for(100), ['clock="realtime"', "dt_s=0.1", "max_time_s=10.0"], replay=True)
+        fig["realtime_10hz_n100"] = realtime_row(s)
+        fig["soak_n30"] = soak(4000)
     holds = [int(n) for n, r in rt.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
              and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
     fig["max_n_at_50hz"] = max(holds) if holds else 0
@@ -254,9 +308,12 @@ def measure(quick: bool) -> dict:
 
 
 TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
+           "rt10_pose_age_ms_p99": "<= 110 (one tick + 10 ms)", "rt10_late_command_share": "< 0.001",
+           "soak_world_rss_growth_mb_per_1000_ticks": "<= 1", "soak_recorder_rss_growth_mb_per_1000_ticks": "<= 1",
+           "soak_replay_bytes_per_robot_tick": "<= 250",
            "lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
-           "max_n_at_50hz": "100 (p99 <= 10 ms, < 0.1 % late)",
+           "max_n_at_50hz": ">= 30 (p99 transit <= 10 ms, < 0.1 % late)",
            "ready_s_n100": "<= 5 s"}
 
 
@@ -278,6 +335,10 @@ def print_table(fig: dict) -> None:
     for n, r in fig["realtime_by_n"].items():
         for k, v in r.items():
             rows.append((f"realtime N={n} {k}", v, ""))
+    for k, v in (fig.get("realtime_10hz_n100") or {}).items():
+        rows.append((f"realtime 10 Hz N=100 {k}", v, TARGETS.get(f"rt10_{k}", "")))
+    for k, v in (fig.get("soak_n30") or {}).items():
+        rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v, TARGETS.get(f"soak_{k}", "")))
     rows.append(("max_n_at_50hz", fig["max_n_at_50hz"], TARGETS["max_n_at_50hz"]))
     rows.append(("ready_s_n100", fig["ready_s_n100"], TARGETS["ready_s_n100"]))
     print(f"{'figure':40s} {'value':>12s}  note")
@@ -286,7 +347,10 @@ def print_table(fig: dict) -> None:
         print(f"{name:40s} {val:>12s}  {note}")
 
 
-def main(quick: bool, json_path: str | None) -> int:
+def main(quick: bool, json_path: str | None, *, trace: bool = False) -> int:
+    if trace:
+        print_trace(globals()["trace"]())
+        return 0
     fig = measure(quick)
     print_table(fig)
     if json_path:

@@ -79,6 +79,8 @@ def build_parser() -> Parser:
     bench = sub.add_parser("bench", help="measure what the framework costs (prints a table)")
     bench.add_argument("--quick", action="store_true", help="a short run: fewer N, fewer ticks")
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
+    bench.add_argument("--trace", action="store_true",
+                       help="only print where a tick goes (swarm_10 lockstep, timestamps the code keeps)")
     sub.add_parser("detect", help="measure fault detection times (robot killed, hung; world killed)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
@@ -124,7 +126,7 @@ def main(argv=None) -> int:
                 raise UsageError(str(exc)) from None
         if args.cmd == "bench":
             from scripts import bench
-            return bench.main(args.quick, args.json_path)
+            return bench.main(args.quick, args.json_path, trace=args.trace)
         if args.cmd == "detect":
             from scripts import detect
             return detect.main()

@@ -5,7 +5,9 @@ from tests.conftest import zswarm
 
 FIGURES = ["transport_rtt_us", "udp_rtt_us", "lockstep_ticks_per_s", "lockstep_overhead_ratio",
            "centralized_ticks_per_s", "centralized_over_lockstep", "lockstep_tick_ms_by_n",
-           "lockstep_growth_exponent", "realtime_by_n", "max_n_at_50hz", "ready_s_n100"]
+           "lockstep_growth_exponent", "realtime_by_n", "max_n_at_50hz", "ready_s_n100",
+           "plain_tick_ms_by_n", "tick_over_plain_by_n", "cpu_ms_per_robot_tick_by_n",
+           "plain_cpu_ms_per_robot_tick_by_n"]
 
 
 def test_quick_bench_produces_every_figure(tmp_path):
@@ -23,3 +25,18 @@ def test_quick_bench_produces_every_figure(tmp_path):
         assert rt[key] is not None and rt[key] >= 0, key
     for name in FIGURES[:6]:
         assert name in proc.stdout
+    for key in FIGURES[-4:]:                     # the plain loop beside each lockstep figure
+        assert set(fig[key]) == {"3", "10"} and all(v > 0 for v in fig[key].values()), key
+    ratio = fig["tick_over_plain_by_n"]["10"]
+    assert ratio == fig["lockstep_tick_ms_by_n"]["10"] / fig["plain_tick_ms_by_n"]["10"]
+    assert "soak_n30" not in fig                  # left out of --quick
+
+
+def test_trace_prints_where_a_tick_goes():
+    proc = zswarm("bench", "--trace", timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = {ln.split()[0]: ln.split()[1:3] for ln in proc.stdout.splitlines()[2:] if ln.strip()}
+    for segment in ("world_step", "state_puts", "state_to_robot", "law", "command_to_world",
+                    "recording", "tick"):
+        p50, p99 = map(float, lines[segment])
+        assert 0 < p50 <= p99, segment

@@ -23,10 +23,11 @@ from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
 from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
 from protocol.session import hub_config
-from world import record
+from world import procstat, record
 from world.clock import clock_for
 from world.core import WorldCore
 from world.reports import ReportBook, diag_array
+from world.trace import TickTrace
 
 
 class Stop(Exception):
@@ -41,6 +42,7 @@ class WorldShell:
         self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.core = WorldCore(sc)
         self.clock = clock_for(sc)(self)
+        self.trace = TickTrace() if sc["runtime"]["trace"] else None
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -53,6 +55,7 @@ class WorldShell:
         self.reports = ReportBook(self.core.ids, realtime=self.realtime)
         self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
         self.cpu: dict[str, float] = {}
+        self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -67,6 +70,8 @@ class WorldShell:
         except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
             return
+        if self.trace:
+            self.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
         self.inbox.put(("cmd", msg))
 
     def on_report(self, sample) -> None:
@@ -109,6 +114,8 @@ class WorldShell:
             rep: Report = item[1]
             if rep.robot_id in self.core.ids and rep.robot_id not in self.lost:
                 self.reports.take(rep)
+                if self.trace and rep.trace:
+                    self.trace.robot_rows(rep.robot_id, rep.trace_rows())
         elif kind == "cmd":
             msg: Command = item[1]
             rid = msg.robot_id
@@ -237,18 +244,25 @@ class WorldShell:
                 cmds = held = self.clock.collect(held, liveness_s)
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
+                self.stamp(tick, "step_start")
                 a, b, events = self.core.step(cmds)
+                self.stamp(tick, "step_end")
                 # lockstep: the next tick's states go out before this tick is recorded, so
                 # that the recording overlaps the robots' work instead of delaying it
                 # (realtime publishes on its wall clock instead)
                 if self.clock.states_before_recording and not self.core.finished and self.core.live:
                     self.publish_states(pubs)
                     published = self.core.tick
+                self.stamp(tick, "record_start")
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
                 self.pending_ticks.append((tick, t_s, state_before))
                 for ev in events:
                     self.record_core_event(ev)
                 self.release(diag)
+                self.stamp(tick, "record_end")
+                if self.trace:
+                    self.trace.world_tick_done(tick)
+                self.note_memory()
                 if self.core.tick % every == 0 or self.core.finished:
                     pub_status.put(encode(Status("running", self.core.tick, self.core.t_s,
                                                  self.core.distance_to_target_m())))
@@ -277,8 +291,18 @@ class WorldShell:
         return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
+        tr = self.trace
+        if tr is None:
+            for st in self.core.states(final=final):
+                pubs[st.robot_id].put(encode(st))
+            return
+        tick = self.core.tick
+        tr.stamp(tick, "puts_start", time.monotonic_ns())
         for st in self.core.states(final=final):
-            pubs[st.robot_id].put(encode(st))
+            data = encode(st)
+            tr.state_put(tick, st.robot_id, time.monotonic_ns())
+            pubs[st.robot_id].put(data)
+        tr.stamp(tick, "puts_end", time.monotonic_ns())
 
     def release(self, diag, *, everything: bool = False) -> None:
         """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the
@@ -298,6 +322,10 @@ class WorldShell:
             if self.replay:
                 self.replay.log_tick(tick, t_s, state, diag_array(self.core.ids, rows))
 
+    def stamp(self, tick: int, name: str) -> None:
+        if self.trace:
+            self.trace.stamp(tick, name, time.monotonic_ns())
+
     FINAL_REPORT_TIMEOUT_S = 5.0
 
     def final_reports(self, pubs: dict) -> None:
@@ -314,10 +342,21 @@ class WorldShell:
             print(f"[world] no final report from robots {missing}: their counters end at "
                   "their last report", flush=True)
 
+    MEMORY_EVERY_TICKS = 1000
+
+    def note_memory(self) -> None:
+        """RSS of the world and its recorder every MEMORY_EVERY_TICKS ticks (summary.json
+        "memory"): what a long run's growth is measured from."""
+        if self.core.tick % self.MEMORY_EVERY_TICKS == 0:
+            m = self.memory
+            m["ticks"].append(self.core.tick)
+            m["world_rss_mb"].append(procstat.rss_mb())
+            m["recorder_rss_mb"].append(procstat.rss_mb(self.replay.proc.pid) if self.replay else 0.0)
+
     def note_cpu(self, start: bool = False) -> None:
         """CPU seconds of the world and its recorder over the tick loop."""
         now = {"world_s": time.process_time(),
-               "recorder_s": _proc_cpu_s(self.replay.proc.pid) if self.replay else 0.0}
+               "recorder_s": procstat.cpu_s(self.replay.proc.pid) if self.replay else 0.0}
         if start:
             self.cpu_start = now
         elif getattr(self, "cpu_start", None):
@@ -335,15 +374,6 @@ class WorldShell:
     def write_summary(self, status: str) -> None:
         from world.summary import summary_of
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
-
-
-def _proc_cpu_s(pid: int) -> float:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            f = fh.read().rsplit(")", 1)[1].split()
-        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return 0.0
 
 
 EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}

@@ -36,6 +36,9 @@ def summary_of(shell, status: str) -> dict:
         summary["cpu"] = {**shell.cpu, "robots_s": robots, "ticks": shell.core.tick,
                           "ms_per_robot_tick": 1000.0 * (sum(shell.cpu.values()) + robots)
                           / max(1, shell.core.tick * len(shell.core.ids))}
+    summary["memory"] = shell.memory
+    if shell.trace:
+        summary["trace"] = shell.trace.summary()
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     summary["versions"] = record.versions()
     return summary
