@@ -23,11 +23,11 @@ from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
 from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
 from protocol.session import hub_config
-from world import procstat, record
+from world import record
 from world.clock import clock_for
 from world.core import WorldCore
 from world.reports import ReportBook, diag_array
-from world.trace import TickTrace
+from world.meter import Meter
 
 
 class Stop(Exception):
@@ -42,7 +42,7 @@ class WorldShell:
         self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.core = WorldCore(sc)
         self.clock = clock_for(sc)(self)
-        self.trace = TickTrace() if sc["runtime"]["trace"] else None
+        self.meter = Meter(sc)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -51,16 +51,14 @@ class WorldShell:
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
         self.started = False
-        self.realtime = self.clock.realtime
-        self.reports = ReportBook(self.core.ids, realtime=self.realtime)
+        self.reports = ReportBook(self.core.ids, realtime=self.clock.realtime)
         self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
-        self.cpu: dict[str, float] = {}
-        self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
             from world.recorder import Recorder
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
+            self.meter.recorder_pid = self.replay.proc.pid
 
     # --- callbacks: decode, check, store; nothing else -------------------------------
     def on_cmd(self, sample) -> None:
@@ -70,8 +68,8 @@ class WorldShell:
         except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
             return
-        if self.trace:
-            self.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
+        if self.meter.trace:
+            self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
         self.inbox.put(("cmd", msg))
 
     def on_report(self, sample) -> None:
@@ -114,8 +112,8 @@ class WorldShell:
             rep: Report = item[1]
             if rep.robot_id in self.core.ids and rep.robot_id not in self.lost:
                 self.reports.take(rep)
-                if self.trace and rep.trace:
-                    self.trace.robot_rows(rep.robot_id, rep.trace_rows())
+                if self.meter.trace and rep.trace:
+                    self.meter.trace.robot_rows(rep.robot_id, rep.trace_rows())
         elif kind == "cmd":
             msg: Command = item[1]
             rid = msg.robot_id
@@ -227,7 +225,7 @@ class WorldShell:
             every = self.sc["runtime"]["status_every_ticks"]
             held: dict[int, Command] = {}
             self.t0 = time.monotonic()
-            self.note_cpu(start=True)
+            self.meter.loop_started()
             published = -1
             while not self.core.finished:
                 self.check_stop()
@@ -244,25 +242,23 @@ class WorldShell:
                 cmds = held = self.clock.collect(held, liveness_s)
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
-                self.stamp(tick, "step_start")
+                self.meter.stamp(tick, "step_start")
                 a, b, events = self.core.step(cmds)
-                self.stamp(tick, "step_end")
+                self.meter.stamp(tick, "step_end")
                 # lockstep: the next tick's states go out before this tick is recorded, so
                 # that the recording overlaps the robots' work instead of delaying it
                 # (realtime publishes on its wall clock instead)
                 if self.clock.states_before_recording and not self.core.finished and self.core.live:
                     self.publish_states(pubs)
                     published = self.core.tick
-                self.stamp(tick, "record_start")
+                self.meter.stamp(tick, "record_start")
                 traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
                 self.pending_ticks.append((tick, t_s, state_before))
                 for ev in events:
                     self.record_core_event(ev)
                 self.release(diag)
-                self.stamp(tick, "record_end")
-                if self.trace:
-                    self.trace.world_tick_done(tick)
-                self.note_memory()
+                self.meter.stamp(tick, "record_end")
+                self.meter.tick_done(tick, self.core.tick)
                 if self.core.tick % every == 0 or self.core.finished:
                     pub_status.put(encode(Status("running", self.core.tick, self.core.t_s,
                                                  self.core.distance_to_target_m())))
@@ -280,7 +276,7 @@ class WorldShell:
             raise
         finally:
             self.release(diag, everything=True)
-            self.note_cpu()
+            self.meter.loop_ended(self.core.tick)
             traj.close()
             diag.close()
             if self.replay:
@@ -291,18 +287,7 @@ class WorldShell:
         return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
-        tr = self.trace
-        if tr is None:
-            for st in self.core.states(final=final):
-                pubs[st.robot_id].put(encode(st))
-            return
-        tick = self.core.tick
-        tr.stamp(tick, "puts_start", time.monotonic_ns())
-        for st in self.core.states(final=final):
-            data = encode(st)
-            tr.state_put(tick, st.robot_id, time.monotonic_ns())
-            pubs[st.robot_id].put(data)
-        tr.stamp(tick, "puts_end", time.monotonic_ns())
+        self.meter.publish(self.core.tick, self.core.states(final=final), pubs, encode)
 
     def release(self, diag, *, everything: bool = False) -> None:
         """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the
@@ -322,10 +307,6 @@ class WorldShell:
             if self.replay:
                 self.replay.log_tick(tick, t_s, state, diag_array(self.core.ids, rows))
 
-    def stamp(self, tick: int, name: str) -> None:
-        if self.trace:
-            self.trace.stamp(tick, name, time.monotonic_ns())
-
     FINAL_REPORT_TIMEOUT_S = 5.0
 
     def final_reports(self, pubs: dict) -> None:
@@ -341,26 +322,6 @@ class WorldShell:
         if missing:
             print(f"[world] no final report from robots {missing}: their counters end at "
                   "their last report", flush=True)
-
-    MEMORY_EVERY_TICKS = 1000
-
-    def note_memory(self) -> None:
-        """RSS of the world and its recorder every MEMORY_EVERY_TICKS ticks (summary.json
-        "memory"): what a long run's growth is measured from."""
-        if self.core.tick % self.MEMORY_EVERY_TICKS == 0:
-            m = self.memory
-            m["ticks"].append(self.core.tick)
-            m["world_rss_mb"].append(procstat.rss_mb())
-            m["recorder_rss_mb"].append(procstat.rss_mb(self.replay.proc.pid) if self.replay else 0.0)
-
-    def note_cpu(self, start: bool = False) -> None:
-        """CPU seconds of the world and its recorder over the tick loop."""
-        now = {"world_s": time.process_time(),
-               "recorder_s": procstat.cpu_s(self.replay.proc.pid) if self.replay else 0.0}
-        if start:
-            self.cpu_start = now
-        elif getattr(self, "cpu_start", None):
-            self.cpu = {k: now[k] - self.cpu_start[k] for k in now}
 
     def record_core_event(self, ev: dict) -> None:
         if ev["kind"] == "collision":

@@ -31,14 +31,8 @@ def summary_of(shell, status: str) -> dict:
     summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
                              if sent else 0.0)
     summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
-    if shell.cpu:
-        robots = sum(shell.reports.cpu_s.values())
-        summary["cpu"] = {**shell.cpu, "robots_s": robots, "ticks": shell.core.tick,
-                          "ms_per_robot_tick": 1000.0 * (sum(shell.cpu.values()) + robots)
-                          / max(1, shell.core.tick * len(shell.core.ids))}
-    summary["memory"] = shell.memory
-    if shell.trace:
-        summary["trace"] = shell.trace.summary()
+    summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
+                                       len(shell.core.ids)))
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     summary["versions"] = record.versions()
     return summary

@@ -1,0 +1,76 @@
+"""What the world measures of its own run, apart from the physics: CPU over the tick loop
+(world and recorder; the robots report theirs), memory every MEMORY_EVERY_TICKS ticks,
+and with ``runtime.trace`` the tick's timestamps (world.trace). summary.json gets
+``cpu``, ``memory`` and ``trace`` from here; they are wall-clock figures, never compared
+between runs."""
+from __future__ import annotations
+
+import time
+
+from world import procstat
+from world.trace import TickTrace
+
+MEMORY_EVERY_TICKS = 1000
+
+
+class Meter:
+    def __init__(self, sc: dict) -> None:
+        self.trace = TickTrace() if sc["runtime"]["trace"] else None
+        self.recorder_pid: int | None = None
+        self.cpu: dict[str, float] = {}
+        self._cpu_start: dict[str, float] | None = None
+        self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
+
+    def _cpu_now(self) -> dict[str, float]:
+        return {"world_s": time.process_time(),
+                "recorder_s": procstat.cpu_s(self.recorder_pid) if self.recorder_pid else 0.0}
+
+    def loop_started(self) -> None:
+        self._cpu_start = self._cpu_now()
+
+    def loop_ended(self, ticks_stepped: int) -> None:
+        if self._cpu_start is not None:
+            now = self._cpu_now()
+            self.cpu = {k: now[k] - self._cpu_start[k] for k in now}
+            if not self.memory["ticks"] or self.memory["ticks"][-1] != ticks_stepped:
+                self._sample_memory(ticks_stepped)
+
+    def stamp(self, tick: int, name: str) -> None:
+        if self.trace:
+            self.trace.stamp(tick, name, time.monotonic_ns())
+
+    def tick_done(self, tick: int, ticks_stepped: int) -> None:
+        if self.trace:
+            self.trace.world_tick_done(tick)
+        if ticks_stepped % MEMORY_EVERY_TICKS == 0:
+            self._sample_memory(ticks_stepped)
+
+    def _sample_memory(self, ticks_stepped: int) -> None:
+        m = self.memory
+        m["ticks"].append(ticks_stepped)
+        m["world_rss_mb"].append(procstat.rss_mb())
+        m["recorder_rss_mb"].append(procstat.rss_mb(self.recorder_pid) if self.recorder_pid else 0.0)
+
+    def publish(self, tick: int, states, pubs, encode) -> None:
+        """Put each state; traced, with the time of each put."""
+        tr = self.trace
+        if tr is None:
+            for st in states:
+                pubs[st.robot_id].put(encode(st))
+            return
+        tr.stamp(tick, "puts_start", time.monotonic_ns())
+        for st in states:
+            data = encode(st)
+            tr.state_put(tick, st.robot_id, time.monotonic_ns())
+            pubs[st.robot_id].put(data)
+        tr.stamp(tick, "puts_end", time.monotonic_ns())
+
+    def summary(self, robots_cpu_s: float, ticks: int, n_robots: int) -> dict:
+        out = {"memory": self.memory}
+        if self.cpu:
+            out["cpu"] = {**self.cpu, "robots_s": robots_cpu_s, "ticks": ticks,
+                          "ms_per_robot_tick": 1000.0 * (sum(self.cpu.values()) + robots_cpu_s)
+                          / max(1, ticks * n_robots)}
+        if self.trace:
+            out["trace"] = self.trace.summary()
+        return out
