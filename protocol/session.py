@@ -15,6 +15,10 @@ Keys we set and why:
   waits for it instead of failing.
 - ``transport/link/tx/lease`` (robots only, when given): a short lease so that a hung
   process is seen as gone quickly.
+- ``transport/shared_memory/enabled`` = false: with it on (Zenoh's default), every process
+  that once puts a message above 3 KB (a robot's report) makes a 16 MB shared-memory pool
+  that the router maps: the world held 530 MB of shared pages in a 30-robot run. Our
+  messages are small; TCP on loopback carries them.
 """
 from __future__ import annotations
 
@@ -55,6 +59,7 @@ def merged_config(path: str | None, role: str, endpoints: list[str], *,
         conf = zenoh.Config()
     _setdefault(conf, "scouting/multicast/enabled", "false")
     _setdefault(conf, "scouting/gossip/enabled", "false")
+    _setdefault(conf, "transport/shared_memory/enabled", "false")
     if role == "hub":
         _setdefault(conf, "mode", json.dumps("router"))
         if endpoints:
