@@ -13,6 +13,8 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 """
 from __future__ import annotations
 
+import msgspec
+
 from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
 from agents.report import ReportBook
 from protocol import formation
@@ -78,8 +80,9 @@ class AgentCore:
 
     @staticmethod
     def pose_of(state: RobotState, stamp_ns: int = 0) -> Pose:
-        return Pose(state.robot_id, state.tick, state.t_s, state.x_m, state.y_m, state.theta_rad,
-                    state.v_mps, state.omega_radps, stamp_ns)
+        return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=state.x_m,
+                    y_m=state.y_m, theta_rad=state.theta_rad, v_mps=state.v_mps,
+                    omega_radps=state.omega_radps, stamp_ns=stamp_ns)
 
     def receive(self, pose: Pose, now_ns: int = 0) -> bool:
         """A neighbour's pose as it arrives: the link-fault emulation decides whether it is
@@ -95,8 +98,8 @@ class AgentCore:
                 return False
             dx, dy, dth = link.noise(seq)
             if dx or dy or dth:
-                pose = Pose(pose.robot_id, pose.tick, pose.t_s, pose.x_m + dx, pose.y_m + dy,
-                            pose.theta_rad + dth, pose.v_mps, pose.omega_radps, pose.stamp_ns)
+                pose = msgspec.structs.replace(pose, x_m=pose.x_m + dx, y_m=pose.y_m + dy,
+                                               theta_rad=pose.theta_rad + dth)
         if self.realtime:
             delay_ms = link.delay_ms(seq) if link.faulty else 0.0
             usable = now_ns + int(delay_ms * 1e6)

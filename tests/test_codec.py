@@ -11,11 +11,12 @@ from protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, Protocol
                                RobotState, Status, decode, encode)
 
 SAMPLES = [
-    RobotState(2, 10, 0.5, 1.0, -2.0, 0.3, 0.4, -0.1),
-    Pose(3, 11, 0.55, 1.5, 2.5, -3.1, 0.0, 0.0, 123456789),
+    RobotState(robot_id=2, tick=10, t_s=0.5, x_m=1.0, y_m=-2.0, theta_rad=0.3, v_mps=0.4, omega_radps=-0.1),
+    Pose(robot_id=3, tick=11, t_s=0.55, x_m=1.5, y_m=2.5, theta_rad=-3.1, v_mps=0.0, omega_radps=0.0,
+         stamp_ns=123456789),
     Command(robot_id=1, tick=12, alpha_mps2=0.25, beta_radps2=-0.75, scenario_fp="00ff"),
-    Event("collision", 40, 2.0, (1, 2), -1, "robot-robot: robots 1 and 2"),
-    Status("running", 100, 5.0, 12.5, ""),
+    Event(kind="collision", tick=40, t_s=2.0, robots=(1, 2), obstacle=-1, text="robot-robot: robots 1 and 2"),
+    Status(state="running", tick=100, t_s=5.0, distance_to_target_m=12.5, result=""),
     Report(robot_id=2, tick=99, final=True, diag_ticks=np.arange(98, 100, dtype="<i8").tobytes(),
            diag=np.arange(18, dtype="<f8").tobytes(), modes=("potential",), link_from=(1, 3),
            link_sent=(100, 100), link_delivered=(90, 100), link_dropped=(10, 0),

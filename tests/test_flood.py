@@ -19,8 +19,9 @@ ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
 def junk(rng: random.Random, kind: str, rid: int):
     """One malformed payload for a key of robot rid."""
-    valid = {"cmd": Command(rid, 3, 0.1, 0.1), "pose": Pose(rid, 3, 0.1, 1.0, 1.0, 0.0, 0.0, 0.0),
-             "state": RobotState(rid, 3, 0.1, 1.0, 1.0, 0.0, 0.0, 0.0)}[kind]
+    kin = dict(robot_id=rid, tick=3, t_s=0.1, x_m=1.0, y_m=1.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+    valid = {"cmd": Command(robot_id=rid, tick=3, alpha_mps2=0.1, beta_radps2=0.1), "pose": Pose(**kin),
+             "state": RobotState(**kin)}[kind]
     body = msgpack.unpackb(encode(valid))
     choice = rng.randrange(9)
     if choice == 0:

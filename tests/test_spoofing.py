@@ -46,7 +46,7 @@ def test_rogue_cannot_command_robot_2(tmp_path):
         deadline = time.monotonic() + 60
         while run.poll() is None and time.monotonic() < deadline:
             for tick in range(0, 1600, 2):    # ticks the run can be at: one would match
-                pub.put(encode(Command(2, tick, 2.0, 6.0)))
+                pub.put(encode(Command(robot_id=2, tick=tick, alpha_mps2=2.0, beta_radps2=6.0)))
                 sent += 1
             time.sleep(0.005)
     run.communicate(timeout=60)

@@ -171,9 +171,9 @@ class WorldShell:
 
     def publish_event(self, ev: dict) -> None:
         if getattr(self, "pub_events", None) is not None:
-            self.pub_events.put(encode(Event(ev["kind"], ev["tick"], ev["t_s"], tuple(ev["robots"]),
-                                             -1 if ev["obstacle"] is None else ev["obstacle"],
-                                             ev["text"][:1000])))
+            self.pub_events.put(encode(Event(
+                kind=ev["kind"], tick=ev["tick"], t_s=ev["t_s"], robots=tuple(ev["robots"]),
+                obstacle=-1 if ev["obstacle"] is None else ev["obstacle"], text=ev["text"][:1000])))
 
     def pump(self, cmds: dict | None, timeout_s: float) -> None:
         try:
@@ -216,7 +216,8 @@ class WorldShell:
         status = "failed"
         self.reason = ""
         try:
-            pub_status.put(encode(Status("waiting", 0, 0.0, self.core.distance_to_target_m())))
+            pub_status.put(encode(Status(state="waiting", tick=0, t_s=0.0,
+                                         distance_to_target_m=self.core.distance_to_target_m())))
             self.wait_ready()
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
             self.started = True
@@ -260,8 +261,9 @@ class WorldShell:
                 self.meter.stamp(tick, "record_end")
                 self.meter.tick_done(tick, self.core.tick)
                 if self.core.tick % every == 0 or self.core.finished:
-                    pub_status.put(encode(Status("running", self.core.tick, self.core.t_s,
-                                                 self.core.distance_to_target_m())))
+                    pub_status.put(encode(Status(
+                        state="running", tick=self.core.tick, t_s=self.core.t_s,
+                        distance_to_target_m=self.core.distance_to_target_m())))
             status = "arrived" if self.core.arrived else "timeout"
             self.final_reports(pubs)
         except Stop:
@@ -282,8 +284,9 @@ class WorldShell:
             if self.replay:
                 self.replay.close()
             self.write_summary(status)
-            pub_status.put(encode(Status("done", self.core.tick, self.core.t_s,
-                                         self.core.distance_to_target_m(), status)))
+            pub_status.put(encode(Status(state="done", tick=self.core.tick, t_s=self.core.t_s,
+                                         distance_to_target_m=self.core.distance_to_target_m(),
+                                         result=status)))
         return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
