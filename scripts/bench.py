@@ -169,12 +169,12 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
                            f"(exit {proc.returncode}): {out}")
     with open(os.path.join(out, "summary.json"), encoding="utf-8") as fh:
         summary = json.load(fh)
+    rrd = os.path.join(out, "replay.rrd")
+    replay_bytes = os.path.getsize(rrd) if os.path.exists(rrd) else 0
     if not keep:
         shutil.rmtree(out, ignore_errors=True)
     # robots are the fork server's children (their command line is the server's)
     agents = [p for p, c in cmds.items() if p not in direct and "scripts.forkserver" in c]
-    rrd = os.path.join(out, "replay.rrd")
-    replay_bytes = os.path.getsize(rrd) if os.path.exists(rrd) else 0
     summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
                          "cpu_s": sum(cpu.values()), "replay_bytes": replay_bytes,
                          "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)
@@ -216,15 +216,20 @@ def realtime_row(s: dict) -> dict:
 
 def soak(ticks: int) -> dict:
     """A long swarm_30 lockstep run with loss and delay: growth of the world's and the
-    recorder's memory (from tick 1000 on) and the replay's size."""
+    recorder's memory and the replay's size."""
     s = run(scenario_for(30), [f"max_time_s={ticks * 0.05}", "target.position_m=[1000,1000]",
                                "network.loss=0.1", "network.delay_ms=50"], replay=True)
     m = s["memory"]
 
     def growth(series):
-        if len(m["ticks"]) < 2:
+        """Least-squares slope per 1000 ticks over the samples from tick 2000 on (after
+        the recorder's first write of 1000 ticks, its one step up)."""
+        pts = [(t, v) for t, v in zip(m["ticks"], series) if t >= 2000]
+        if len(pts) < 2:
             return None
-        return 1000.0 * (series[-1] - series[0]) / (m["ticks"][-1] - m["ticks"][0])
+        mt = statistics.mean(t for t, _ in pts)
+        mv = statistics.mean(v for _, v in pts)
+        return 1000.0 * (sum((t - mt) * (v - mv) for t, v in pts) / sum((t - mt) ** 2 for t, _ in pts))
     return {"ticks": s["ticks"], "world_rss_growth_mb_per_1000_ticks": growth(m["world_rss_mb"]),
             "recorder_rss_growth_mb_per_1000_ticks": growth(m["recorder_rss_mb"]),
             "world_rss_mb": m["world_rss_mb"][-1:], "recorder_rss_mb": m["recorder_rss_mb"][-1:],

@@ -85,6 +85,16 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
         conn.send(f"{type(exc).__name__}: {exc}")
         return
     conn.send("ready")
+    events: list[dict] = []
+    batches: list[tuple] = []
+
+    def write() -> None:
+        for ev in events:
+            rep.log_event(ev)
+        if batches:
+            rep.write(merged(batches))
+        events.clear()
+        batches.clear()
     try:
         while True:
             try:
@@ -92,13 +102,37 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
             except (EOFError, OSError):               # the world is gone: keep what came
                 return
             if kind == "batch":
-                rep.write(item)
+                batches.append(item)
+                if sum(len(b[0]) for b in batches) >= WRITE_EVERY_TICKS:
+                    write()
             elif kind == "event":
-                rep.log_event(item)
+                events.append(item)
             elif kind == "close":
                 return
     finally:
+        write()
         rep.close()
+
+
+# rerun keeps about 1 kB for every chunk a recording has (its index), and each write makes
+# a chunk per entity: written every 1000 ticks instead of every batch of 100, a 30-robot
+# run's recorder grew about 1 instead of 2-5 MB per 1,000 ticks, and the file holds fewer
+# schemas (200 instead of 290 bytes per robot-tick). The world's batches still reach this
+# process every flush, so a world that dies loses nothing the pipe had carried: what is
+# held here is written at the end.
+WRITE_EVERY_TICKS = 1000
+
+
+def merged(batches: list[tuple]) -> tuple:
+    """Consecutive packed batches (TickBuffer.pack) as one."""
+    if len(batches) == 1:
+        return batches[0]
+    ticks, times, states, diags = (np.concatenate([b[k] for b in batches]) for k in range(4))
+    links: dict[str, list] = {}
+    for b in batches:
+        for key, rows in b[4].items():
+            links.setdefault(key, []).append(rows)
+    return ticks, times, states, diags, {k: np.concatenate(v) for k, v in sorted(links.items())}
 
 
 class Recorder:
