@@ -98,16 +98,16 @@ class Lockstep(Clock):
     def subscribe(self, session) -> list:
         sh = self.shell
         subs = super().subscribe(session)
-        self.pose_subs = [session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256))
+        self.pose_subs = [(j, session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256)))
                           for j in sh.core.watch]
-        return subs + self.pose_subs
+        return subs + [sub for _, sub in self.pose_subs]
 
     def drain_poses(self) -> None:
         take = self.shell.on_pose
-        for sub in self.pose_subs:
+        for j, sub in self.pose_subs:
             sample = sub.try_recv()
             while sample is not None:
-                take(sample)
+                take(sample, j)
                 sample = sub.try_recv()
 
     def tick(self, session, state: RobotState, pubs) -> None:

@@ -86,14 +86,20 @@ class AgentShell:
             raise Shutdown()
 
     # --- callbacks: decode, validate, store ------------------------------------------
-    def on_pose(self, sample) -> None:
+    def on_pose(self, sample, sender: int | None = None) -> None:
+        """A pose sample (``sender``: the robot whose key it came on, when known)."""
         arrival_ns = time.time_ns()
-        key = str(sample.key_expr)
         try:
-            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Pose)
+            if sender is None:
+                msg = self.keys.decode_robot_message(str(sample.key_expr), sample.payload.to_bytes(), Pose)
+            else:
+                msg = decode(sample.payload.to_bytes(), Pose)
+                if msg.robot_id != sender:
+                    raise ProtocolError(f"pose: robot_id {msg.robot_id} on the key of robot {sender}")
         except ProtocolError as exc:
-            self.reject(key, str(exc))
+            self.reject(str(sample.key_expr), str(exc))
             return
+        key = self.keys.pose(msg.robot_id)
         try:
             with self.lock:
                 self.take_pose(msg, arrival_ns)

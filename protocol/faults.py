@@ -76,11 +76,12 @@ class Link:
     def _u(self, seq: int, stream: int) -> float:
         return uniform(self.seed, self.src, self.dst, seq, stream)
 
-    @property
-    def faulty(self) -> bool:
+    faulty: bool = False            # any fault on this link (set from params: read every pose)
+
+    def __post_init__(self) -> None:
         p = self.params
-        return bool(p["delay_ms"] or p["jitter_ms"] or p["loss"] or p["ge_p"] or p["duplicate"]
-                    or p["noise_position_m"] or p["noise_heading_rad"] or self.partitions)
+        self.faulty = bool(p["delay_ms"] or p["jitter_ms"] or p["loss"] or p["ge_p"] or p["duplicate"]
+                           or p["noise_position_m"] or p["noise_heading_rad"] or self.partitions)
 
     def bad_state(self, seq: int) -> bool:
         """Gilbert-Elliott state for sequence number seq (the chain starts good at 0)."""
