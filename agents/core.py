@@ -49,7 +49,8 @@ class AgentCore:
                                every_ticks=sc["runtime"]["flush_every_ticks"])
         for rid in self.watch:
             r = scn.start_of(sc, rid)
-            self.known[rid] = Kin(r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0, -1)
+            self.known[rid] = Kin(x_m=r["start_m"][0], y_m=r["start_m"][1], theta_rad=r["heading_rad"],
+                                  v_mps=0.0, omega_radps=0.0, tick=-1)
 
     def note_state(self, state: RobotState) -> None:
         """Take in the world's word on lost robots: they leave the formation (the rest close
@@ -127,8 +128,7 @@ class AgentCore:
         box = self.inbox.setdefault(pose.robot_id, {})
         if len(box) >= 64:                  # bounded: keep the newest poses
             del box[min(box)]
-        box[pose.tick] = (usable, Kin(pose.x_m, pose.y_m, pose.theta_rad, pose.v_mps,
-                                      pose.omega_radps, pose.tick), pose.stamp_ns)
+        box[pose.tick] = (usable, Kin.of(pose), pose.stamp_ns)
         return True
 
     def _promote(self, bound: int) -> None:
@@ -164,9 +164,8 @@ class AgentCore:
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
                       for j, k in self.known.items()
                       if (live is None or j in live) and j not in self.lost}
-        obs = Observation(self.robot_id, state.tick, state.t_s, self.dt_s,
-                          Kin(state.x_m, state.y_m, state.theta_rad, state.v_mps,
-                              state.omega_radps, state.tick), neighbours)
+        obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,
+                          own=Kin.of(state), neighbours=neighbours)
         d = self.law(obs, self.setup, self.memory)
         order = [j for j in self.watch if j in neighbours]
         self.book.decided(state.tick, d, order, [self.age_ms(j, state, now_ns) for j in order],
