@@ -37,6 +37,9 @@ class Clock:
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
         raise NotImplementedError
 
+    def drain_poses(self) -> None:
+        """Take in the poses waiting in their channels (none wait in realtime)."""
+
     def subscribe(self, session) -> list:
         sh = self.shell
         self.state_sub = session.declare_subscriber(sh.keys.state(sh.robot_id),
@@ -81,6 +84,7 @@ class Clock:
             if sh.cpu0_s is None:
                 sh.cpu0_s = time.process_time()
             if state.final:
+                self.drain_poses()            # the last poses count in the final report
                 sh.finish(state)
                 continue
             self.tick(session, state, pubs)

@@ -55,3 +55,18 @@ def test_lossy_distributed_run_equals_in_process_reference(lossy_runs):
     s = load_summary(out)
     assert world.final_states() == s["final_states"]
     assert world.tick == s["ticks"]
+
+
+WALL_CLOCK = {"wall_time_s", "loop_wall_s", "ticks_per_wall_s", "cpu", "memory", "processes",
+              "run_id", "recording_id", "versions"}
+
+
+def test_equal_runs_give_equal_summaries_apart_from_wall_clock_fields(lossy_runs):
+    """The link counters, pose ages and everything else of two equal lockstep runs agree
+    exactly: a robot counts the poses of ticks before the one it decides, and its final
+    report all of them, never 'whatever has arrived'."""
+    a, b = load_summary(lossy_runs["a"]), load_summary(lossy_runs["b"])
+    assert set(a) == set(b) and WALL_CLOCK <= set(a)
+    for key in sorted(set(a) - WALL_CLOCK):
+        assert a[key] == b[key], key
+    assert all(link["sent"] == a["ticks"] for link in a["links"].values())   # every pose of the run
