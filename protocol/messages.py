@@ -98,8 +98,8 @@ class _Record(msgspec.Struct, frozen=True, kw_only=True, tag_field="k"):
     v: Literal[1] = VERSION
 
 
-class RobotState(_Record, tag="state", kw_only=True):
-    KIND: ClassVar[str] = "state"
+class _Kinematic(_Record, kw_only=True):
+    """The fields a robot's state and its pose share: who, when, and its kinematics."""
     robot_id: I
     tick: I
     t_s: F
@@ -108,6 +108,10 @@ class RobotState(_Record, tag="state", kw_only=True):
     theta_rad: F
     v_mps: F
     omega_radps: F
+
+
+class RobotState(_Kinematic, tag="state", kw_only=True):
+    KIND: ClassVar[str] = "state"
     lost: Ints = ()
     lost_xy_m: Floats = ()
     near: Ints = ()
@@ -116,16 +120,8 @@ class RobotState(_Record, tag="state", kw_only=True):
     final: bool = False
 
 
-class Pose(_Record, tag="pose", kw_only=True):
+class Pose(_Kinematic, tag="pose", kw_only=True):
     KIND: ClassVar[str] = "pose"
-    robot_id: I
-    tick: I
-    t_s: F
-    x_m: F
-    y_m: F
-    theta_rad: F
-    v_mps: F
-    omega_radps: F
     stamp_ns: I = 0
 
 

@@ -61,25 +61,26 @@ class WorldShell:
             self.meter.recorder_pid = self.replay.proc.pid
 
     # --- callbacks: decode, check, store; nothing else -------------------------------
-    def on_cmd(self, sample) -> None:
+    def _robot_message(self, sample, cls):
+        """A robot's message checked against its key, or None (a "bad" item is queued)."""
         key = str(sample.key_expr)
         try:
-            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Command)
+            return self.keys.decode_robot_message(key, sample.payload.to_bytes(), cls)
         except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
-            return
-        if self.meter.trace:
-            self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
-        self.inbox.put(("cmd", msg))
+            return None
+
+    def on_cmd(self, sample) -> None:
+        msg = self._robot_message(sample, Command)
+        if msg is not None:
+            if self.meter.trace:
+                self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
+            self.inbox.put(("cmd", msg))
 
     def on_report(self, sample) -> None:
-        key = str(sample.key_expr)
-        try:
-            msg = self.keys.decode_robot_message(key, sample.payload.to_bytes(), Report)
-        except ProtocolError as exc:
-            self.inbox.put(("bad", key, str(exc)))
-            return
-        self.inbox.put(("report", msg))
+        msg = self._robot_message(sample, Report)
+        if msg is not None:
+            self.inbox.put(("report", msg))
 
     def on_alive(self, sample) -> None:
         try:
