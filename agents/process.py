@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import queue
 import signal
@@ -236,6 +237,10 @@ def main(argv=None) -> int:
         token = session.liveliness().declare_token(keys.alive_robot(args.robot))
         print(f"[robot {args.robot}] pid {os.getpid()} ready: law {sc['formation']['law']}, "
               f"neighbours {shell.core.watch}", flush=True)
+        # what start-up made (modules, numpy, zenoh) never needs collecting: frozen, it is
+        # not walked by every full collection (robots run the same code, so they collected
+        # at the same tick: in realtime every robot's command of that tick came late)
+        gc.freeze()
         try:
             shell.run(session)
         except Shutdown:

@@ -19,7 +19,7 @@ from protocol.messages import Command
 
 class Lockstep:
     realtime = False
-    states_before_recording = True
+    release_per_tick = None              # hand on every reported tick at once
 
     def __init__(self, shell) -> None:
         self.shell = shell
@@ -60,7 +60,9 @@ class Lockstep:
 
 class Realtime:
     realtime = True
-    states_before_recording = False      # states go out on the wall clock instead
+    # reports come every flush: handing 100 ticks on at once (diagnostics, replay buffer)
+    # held the tick loop for longer than a tick, and every robot's next command came late
+    release_per_tick = 5
     LATE_EVENTS_MAX = 200
 
     def __init__(self, shell) -> None:

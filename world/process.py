@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import gc
 import os
 import queue
 import signal
@@ -247,10 +248,10 @@ class WorldShell:
                 self.meter.stamp(tick, "step_start")
                 a, b, events = self.core.step(cmds)
                 self.meter.stamp(tick, "step_end")
-                # lockstep: the next tick's states go out before this tick is recorded, so
-                # that the recording overlaps the robots' work instead of delaying it
-                # (realtime publishes on its wall clock instead)
-                if self.clock.states_before_recording and not self.core.finished and self.core.live:
+                # the next tick's states go out before this tick is recorded, so that the
+                # recording overlaps the robots' work instead of delaying it (in realtime a
+                # tick's deadline is the next one's start: the same moment)
+                if not self.core.finished and self.core.live:
                     self.publish_states(pubs)
                     published = self.core.tick
                 self.meter.stamp(tick, "record_start")
@@ -298,6 +299,8 @@ class WorldShell:
         orientation monitor, the replay (``everything``: all stepped ticks, at the end)."""
         upto = (self.core.tick if everything else
                 self.reports.complete_through(self.core.live, self.core.tick))
+        if not everything and self.clock.release_per_tick:     # a backlog drains over ticks
+            upto = min(upto, self.reports.released + self.clock.release_per_tick)
         if upto <= self.reports.released:
             return
         ticks, series = self.reports.release(upto)
@@ -385,6 +388,7 @@ def main(argv=None) -> int:
                                                         history=True)]
         token = session.liveliness().declare_token(keys.alive_world)
         print(f"[world] listening on {' '.join(args.listen)}, run {keys.run_id}", flush=True)
+        gc.freeze()             # start-up's objects are never walked by a full collection
         status = shell.run(session)
         token.undeclare()
         for s in subs:
