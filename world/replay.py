@@ -31,7 +31,6 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from protocol import formation
-from protocol.messages import LINK_SERIES_EVERY
 
 APP_ID = "zswarm"
 TRAIL_EVERY = 10
