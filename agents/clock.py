@@ -62,6 +62,11 @@ class Clock:
             with sh.blocking():
                 sample = self.state_sub.recv()
         sh.state_ns = time.monotonic_ns()
+        return self.state_of(sample)
+
+    def state_of(self, sample) -> RobotState | None:
+        """A state sample decoded and checked (None: rejected, and counted)."""
+        sh = self.shell
         try:
             msg = decode(sample.payload.to_bytes(), RobotState)
             if msg.robot_id != sh.robot_id:
@@ -71,6 +76,23 @@ class Clock:
             return None
         sh.world_seen = True
         return sh.accept_state(msg)
+
+    def answer(self, state: RobotState, pubs, now_ns: int = 0) -> None:
+        """The law on this state; the report when one is due (before the command); the
+        command. Traced, with when the law began and ended and the command went."""
+        sh, core = self.shell, self.shell.core
+        with sh.lock:
+            law_start = time.monotonic_ns()
+            cmd = core.decide(state, sh.live, now_ns)
+            law_end = time.monotonic_ns()
+            data = encode(cmd)
+            if sh.tracing:
+                core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
+        if core.report_due(state.tick):
+            sh.send_report(state.tick)
+        pubs["cmd"].put(data)
+        with sh.lock:
+            sh.last_tick = state.tick
 
     def run(self, session, pubs) -> None:
         sh = self.shell
@@ -125,16 +147,7 @@ class Lockstep(Clock):
             time.sleep(0.0002)
             self.drain_poses()
             sh.drain_inbox()
-        law_start = time.monotonic_ns()
-        cmd = core.decide(state, sh.live)
-        law_end = time.monotonic_ns()
-        data = encode(cmd)
-        if sh.tracing:
-            core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
-        if core.report_due(state.tick):
-            sh.send_report(state.tick)
-        pubs["cmd"].put(data)
-        sh.last_tick = state.tick
+        self.answer(state, pubs)
 
 
 class Realtime(Clock):
@@ -161,11 +174,7 @@ class Realtime(Clock):
         sh = self.shell
         sample = self.state_sub.try_recv()
         while sample is not None:                     # a newer state already waiting
-            try:
-                newer = sh.accept_state(decode(sample.payload.to_bytes(), RobotState))
-            except ProtocolError as exc:
-                sh.reject(str(sample.key_expr), str(exc))
-                newer = None
+            newer = self.state_of(sample)
             if newer is not None and newer.final:
                 sh.finish(newer)
                 return
@@ -178,18 +187,7 @@ class Realtime(Clock):
         ts = session.new_timestamp()
         stamp_ns = int(ts.get_time().timestamp() * 1e9)
         pubs["pose"].put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)
-        with sh.lock:
-            law_start = time.monotonic_ns()
-            cmd = sh.core.decide(state, sh.live, time.time_ns())
-            law_end = time.monotonic_ns()
-            data = encode(cmd)
-            if sh.tracing:
-                sh.core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
-        if sh.core.report_due(state.tick):
-            sh.send_report(state.tick)
-        pubs["cmd"].put(data)
-        with sh.lock:
-            sh.last_tick = state.tick
+        self.answer(state, pubs, time.time_ns())
 
 
 def clock_for(sc: dict):

@@ -8,7 +8,7 @@ from agents.laws import Decision
 from agents.report import ReportBook as RobotBook
 from protocol.faults import percentile, percentile_of_counts
 from protocol.messages import Report, decode, encode
-from world.reports import ReportBook as WorldBook, active_errors, diag_array
+from world.reports import ReportsByTick as WorldBook, active_errors, diag_array
 
 
 def decision(k):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 
+from protocol.messages import encode
 from world import procstat
 from world.trace import TickTrace
 
@@ -51,7 +52,7 @@ class Meter:
         m["world_rss_mb"].append(procstat.rss_mb())
         m["recorder_rss_mb"].append(procstat.rss_mb(self.recorder_pid) if self.recorder_pid else 0.0)
 
-    def publish(self, tick: int, states, pubs, encode) -> None:
+    def publish(self, tick: int, states, pubs) -> None:
         """Put each state; traced, with the time of each put."""
         tr = self.trace
         if tr is None:

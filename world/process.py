@@ -27,7 +27,7 @@ from protocol.session import hub_config
 from world import record
 from world.clock import clock_for
 from world.core import WorldCore
-from world.reports import ReportBook, diag_array
+from world.reports import ReportsByTick, diag_array
 from world.meter import Meter
 
 
@@ -52,7 +52,7 @@ class WorldShell:
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
         self.started = False
-        self.reports = ReportBook(self.core.ids, realtime=self.clock.realtime)
+        self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
         self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
         self.started_wall = time.monotonic()
         self.replay = None
@@ -292,7 +292,7 @@ class WorldShell:
         return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
-        self.meter.publish(self.core.tick, self.core.states(final=final), pubs, encode)
+        self.meter.publish(self.core.tick, self.core.states(final=final), pubs)
 
     def release(self, diag, *, everything: bool = False) -> None:
         """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the

@@ -17,7 +17,7 @@ from protocol.messages import DIAG_COLUMNS, Report
 _COL = {name: k for k, name in enumerate(DIAG_COLUMNS)}
 
 
-class ReportBook:
+class ReportsByTick:
     def __init__(self, ids: list[int], *, realtime: bool) -> None:
         self.ids = list(ids)
         self.index = {rid: k for k, rid in enumerate(self.ids)}
