@@ -24,8 +24,17 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def _version() -> str:
+    from importlib import metadata
+    try:
+        return metadata.version("zswarm")
+    except metadata.PackageNotFoundError:
+        return "(not installed)"
+
+
 def build_parser() -> Parser:
     ap = Parser(prog="zswarm", description="Distributed formation-control swarm over Zenoh.")
+    ap.add_argument("--version", action="version", version=f"zswarm {_version()}")
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
     run = sub.add_parser("run", help="run a scenario: one world process and one process per robot")
     run.add_argument("scenario", help="scenario TOML file")
@@ -115,7 +124,7 @@ def main(argv=None) -> int:
                     raise UsageError(f"--robots: expected ids like 2,3, got {args.robots!r}") from None
             return hosts.cmd_agents(args, robots)
         if args.cmd == "check":
-            sc = scn.load(args.scenario, args.overrides, args.seed)
+            sc = load_checked(args)
             print(scn.dumps(sc), end="")
             return 0
         if args.cmd == "sweep":
@@ -148,14 +157,21 @@ def main(argv=None) -> int:
     return EXIT_INVALID
 
 
-def cmd_run(args, argv) -> int:
+def load_checked(args) -> dict:
+    """The scenario as `run` takes it: the schema's checks, then the law's name (ours, or a
+    user's module that can be found; its code is not run here)."""
     from agents.laws import LawError, check_name
-    from scripts import launcher, rundir
     sc = scn.load(args.scenario, args.overrides, args.seed)
     try:
         check_name(sc["formation"]["law"])
     except LawError as exc:
         raise scn.ScenarioError(str(exc)) from None
+    return sc
+
+
+def cmd_run(args, argv) -> int:
+    from scripts import launcher, rundir
+    sc = load_checked(args)
     try:
         run_dir = rundir.prepare(args.out, args.overwrite)
     except rundir.RunDirError as exc:

@@ -73,3 +73,16 @@ def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("world: error:")]
     assert len(errors) == 1 and "replay recorder could not write" in errors[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_atomic_files_get_the_mode_of_an_ordinary_write(tmp_path):
+    from world.record import write_json_atomic
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(str(tmp_path / "s.json"), {"a": 1})
+        os.umask(0o077)
+        write_json_atomic(str(tmp_path / "private.json"), {"a": 1})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "s.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "private.json").stat().st_mode & 0o777 == 0o600

@@ -54,3 +54,19 @@ def test_missing_file_and_missing_key(tmp_path):
     p.write_text('name = "x"\n')
     with pytest.raises(scn.ScenarioError, match="missing required key 'dt_s'"):
         scn.load(str(p))
+
+
+def test_check_refuses_a_law_that_run_would_refuse():
+    from tests.conftest import zswarm
+    bad = zswarm("check", PAPER, "--set", 'formation.law="bogus"')
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.strip().splitlines() == [bad.stderr.strip()]
+    assert "formation.law: unknown law 'bogus'" in bad.stderr and "Traceback" not in bad.stderr
+    ours = zswarm("check", PAPER)
+    assert ours.returncode == 0 and 'law = "potential"' in ours.stdout
+
+
+def test_version():
+    from tests.conftest import zswarm
+    proc = zswarm("--version")
+    assert proc.returncode == 0 and proc.stdout.startswith("zswarm 0.")

@@ -12,11 +12,28 @@ TRAJECTORY_COLUMNS = ("tick", "t_s", "robot_id", "x_m", "y_m", "theta_rad", "v_m
                       "omega_radps", "alpha", "beta")
 
 
+def _umask() -> int:
+    """This process's umask, read without changing it (Linux), else by setting it back."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: str, text: str) -> None:
-    """Write a whole file or nothing: a temporary file in the same folder, then rename."""
+    """Write a whole file or nothing: a temporary file in the same folder, then rename.
+    The file gets the mode an ordinary write would give it (0666 less the umask), not the
+    temporary file's 0600, so that colleagues can read a shared results folder."""
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()
