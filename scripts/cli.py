@@ -90,6 +90,7 @@ def build_parser() -> Parser:
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
     bench.add_argument("--trace", action="store_true",
                        help="only print where a tick goes (swarm_10 lockstep, timestamps the code keeps)")
+    sub.add_parser("keys", help="print the reference of every scenario key (docs/scenario-keys.md)")
     sub.add_parser("detect", help="measure fault detection times (robot killed, hung; world killed)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
@@ -126,6 +127,10 @@ def main(argv=None) -> int:
         if args.cmd == "check":
             sc = load_checked(args)
             print(scn.dumps(sc), end="")
+            return 0
+        if args.cmd == "keys":
+            from protocol.scenario_keys import reference
+            print(reference(), end="")
             return 0
         if args.cmd == "sweep":
             from scripts import sweep

@@ -70,3 +70,26 @@ def test_version():
     from tests.conftest import zswarm
     proc = zswarm("--version")
     assert proc.returncode == 0 and proc.stdout.startswith("zswarm 0.")
+
+
+def test_scenario_key_reference_is_made_from_the_schema():
+    """docs/scenario-keys.md is what `zswarm keys` prints, and it names every key of the
+    shipped paper scenario (dotted, arrays indexed as N)."""
+    from protocol.scenario_keys import reference
+    here = os.path.dirname(SCENARIOS)
+    with open(os.path.join(here, "docs", "scenario-keys.md"), encoding="utf-8") as fh:
+        assert fh.read() == reference(), "regenerate it: zswarm keys > docs/scenario-keys.md"
+
+    def keys(value, prefix=""):
+        if isinstance(value, dict):
+            for k, v in value.items():
+                yield from keys(v, f"{prefix}{k}.")
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            for v in value:
+                yield from keys(v, f"{prefix}N.")
+        else:
+            yield prefix[:-1]
+    listed = {line.split("`")[1] for line in reference().splitlines() if line.startswith("| `")}
+    raw = scn.read_toml(PAPER)
+    missing = {k for k in keys(raw) if k not in listed and not k.startswith("params.")}
+    assert not missing, missing
