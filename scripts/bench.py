@@ -173,8 +173,8 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
     replay_bytes = os.path.getsize(rrd) if os.path.exists(rrd) else 0
     if not keep:
         shutil.rmtree(out, ignore_errors=True)
-    # robots are the fork server's children (their command line is the server's)
-    agents = [p for p, c in cmds.items() if p not in direct and "scripts.forkserver" in c]
+    # robots are the fork server's children; their title names them
+    agents = [p for p, c in cmds.items() if p not in direct and c.startswith("zswarm robot ")]
     summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
                          "cpu_s": sum(cpu.values()), "replay_bytes": replay_bytes,
                          "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)

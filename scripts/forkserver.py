@@ -19,6 +19,8 @@ import subprocess
 import sys
 import threading
 import time
+
+import setproctitle      # read this process's argv area at import, before any fork
 import traceback
 
 
@@ -97,6 +99,13 @@ class ForkServer:
 
 
 # --- the server ----------------------------------------------------------------------------
+def _title(argv: list[str]) -> str:
+    """What ps and top show for a robot: "zswarm robot 3 run RUN_ID (agents.process ...)"."""
+    opts = dict(zip(argv[::2], argv[1::2]))
+    return (f"zswarm robot {opts.get('--robot', '?')} run {opts.get('--run-id', '?')} "
+            f"(agents.process {' '.join(argv)})")
+
+
 def _child(req: dict) -> None:
     import agents.process
     os.setsid()
@@ -110,6 +119,7 @@ def _child(req: dict) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGCHLD):
         signal.signal(sig, signal.SIG_DFL)
     sys.argv = ["agents.process", *req["argv"]]
+    setproctitle.setproctitle(_title(req["argv"]))
     code = 1
     try:
         code = agents.process.main(req["argv"]) or 0

@@ -88,6 +88,8 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     kids = descendants(proc.pid)
     assert len([k for k, c in kids if "world.process" in c]) == 1
     assert {robot_pid(out, r) for r in (1, 2, 3)} <= {k for k, _ in kids}
+    titles = dict(kids)                           # ps and top tell the robots apart
+    assert all(titles[robot_pid(out, r)].startswith(f"zswarm robot {r} run ") for r in (1, 2, 3))
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
