@@ -243,6 +243,8 @@ class WorldShell:
                 if published != self.core.tick:
                     self.publish_states(pubs)
                 cmds = held = self.clock.collect(held, liveness_s)
+                if not self.core.live:       # all lost while it waited: no tick without robots
+                    continue
                 tick, t_s = self.core.tick, self.core.t_s
                 state_before = self.core.state.copy()
                 self.meter.stamp(tick, "step_start")
