@@ -22,13 +22,12 @@ import time
 
 import zenoh
 
-from protocol.messages import ProtocolError, RobotState, decode, encode
+from protocol.messages import ProtocolError, RobotState, encode
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
 
 class Clock:
-    realtime = False
     POSE_HORIZON_TICKS = 1
 
     def __init__(self, shell) -> None:
@@ -68,9 +67,8 @@ class Clock:
         """A state sample decoded and checked (None: rejected, and counted)."""
         sh = self.shell
         try:
-            msg = decode(sample.payload.to_bytes(), RobotState)
-            if msg.robot_id != sh.robot_id:
-                raise ProtocolError(f"state for robot {msg.robot_id} on robot {sh.robot_id}'s key")
+            msg = sh.keys.decode_robot_message(str(sample.key_expr), sample.payload.to_bytes(),
+                                               RobotState, robot_id=sh.robot_id)
         except ProtocolError as exc:
             sh.reject(str(sample.key_expr), str(exc))
             return None
@@ -113,7 +111,6 @@ class Clock:
 
 
 class Lockstep(Clock):
-    realtime = False
     POSE_HORIZON_TICKS = 1
 
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
@@ -151,7 +148,6 @@ class Lockstep(Clock):
 
 
 class Realtime(Clock):
-    realtime = True
     POSE_HORIZON_TICKS = 1000
 
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:

@@ -26,7 +26,7 @@ from agents.core import AgentCore
 from agents.laws import LawError
 from protocol import scenario as scn
 from protocol.keys import Keys, KeyError_
-from protocol.messages import Command, Pose, ProtocolError, RobotState, decode, encode
+from protocol.messages import Command, Pose, ProtocolError, RobotState, encode
 from protocol.session import client_config
 
 class Shutdown(Exception):
@@ -91,12 +91,8 @@ class AgentShell:
         """A pose sample (``sender``: the robot whose key it came on, when known)."""
         arrival_ns = time.time_ns()
         try:
-            if sender is None:
-                msg = self.keys.decode_robot_message(str(sample.key_expr), sample.payload.to_bytes(), Pose)
-            else:
-                msg = decode(sample.payload.to_bytes(), Pose)
-                if msg.robot_id != sender:
-                    raise ProtocolError(f"pose: robot_id {msg.robot_id} on the key of robot {sender}")
+            msg = self.keys.decode_robot_message(str(sample.key_expr), sample.payload.to_bytes(),
+                                                 Pose, robot_id=sender)
         except ProtocolError as exc:
             self.reject(str(sample.key_expr), str(exc))
             return
