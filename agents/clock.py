@@ -19,12 +19,21 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
 from __future__ import annotations
 
 import time
+from typing import Any, NamedTuple
 
 import zenoh
 
+from protocol.config import RobotConfig
 from protocol.messages import ProtocolError, RobotState, encode
 
 BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class Publishers(NamedTuple):
+    """A robot's three publishers (zenoh.Publisher)."""
+    pose: Any
+    cmd: Any
+    report: Any
 
 
 class Clock:
@@ -88,19 +97,19 @@ class Clock:
                 core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
         if core.report_due(state.tick):
             sh.send_report(state.tick)
-        pubs["cmd"].put(data)
+        pubs.cmd.put(data)
         with sh.lock:
             sh.last_tick = state.tick
 
     def run(self, session, pubs) -> None:
         sh = self.shell
-        deadline = time.monotonic() + sh.sc["runtime"]["ready_timeout_s"]
+        deadline = time.monotonic() + sh.config.runtime.ready_timeout_s
         while True:
             sh.check_stop()
             state = self.next_state(deadline)
             if state is None:
                 continue
-            sh.check_scenario(state, pubs["cmd"])
+            sh.check_scenario(state, pubs.cmd)
             if sh.cpu0_s is None:
                 sh.cpu0_s = time.process_time()
             if state.final:
@@ -137,7 +146,7 @@ class Lockstep(Clock):
         sh, core = self.shell, self.shell.core
         sh.pending_tick = state.tick
         core.note_state(state)
-        pubs["pose"].put(encode(core.pose_of(state)))
+        pubs.pose.put(encode(core.pose_of(state)))
         self.drain_poses()
         while core.missing(state.tick, sh.live):      # not in a healthy run (see above)
             sh.check_stop()
@@ -182,9 +191,10 @@ class Realtime(Clock):
             sh.core.note_state(state)
         ts = session.new_timestamp()
         stamp_ns = int(ts.get_time().timestamp() * 1e9)
-        pubs["pose"].put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)
+        pubs.pose.put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)
         self.answer(state, pubs, time.time_ns())
 
 
-def clock_for(sc: dict):
-    return Realtime if sc["clock"] == "realtime" else Lockstep
+def clock_for(config: RobotConfig):
+    """The robot's clock part, chosen once from its configuration."""
+    return Realtime if config.realtime else Lockstep

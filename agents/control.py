@@ -50,10 +50,10 @@ def law11(*, theta_rad, v_mps, omega_radps, force, force_dot, gains, dt_s, memor
     fx, fy = float(force[0]), float(force[1])
     dfx, dfy = float(force_dot[0]), float(force_dot[1])
     c, s = math.cos(theta_rad), math.sin(theta_rad)
-    alpha = fx * c + fy * s - gains["k1"] * v_mps
+    alpha = fx * c + fy * s - gains.k1 * v_mps
     norm2 = fx * fx + fy * fy
     norm = math.sqrt(norm2)
-    db = gains["force_dead_band"]
+    db = gains.force_dead_band
     weight = smoothstep((norm - db) / db)
     if weight > 0.0:
         phi = math.atan2(fy, fx)
@@ -65,13 +65,13 @@ def law11(*, theta_rad, v_mps, omega_radps, force, force_dot, gains, dt_s, memor
         raw = 0.0
     else:
         raw = (phi_dot - memory.prev_phi_dot) / dt_s
-    tau = gains["phi_ddot_tau_s"]
+    tau = gains.phi_ddot_tau_s
     memory.phi_ddot += dt_s / (tau + dt_s) * (raw - memory.phi_ddot)
-    lim = gains["phi_ddot_max_radps2"]
+    lim = gains.phi_ddot_max_radps2
     memory.phi_ddot = max(-lim, min(lim, memory.phi_ddot))
     memory.prev_phi_dot = phi_dot if weight > 0.0 else None
     e = wrap(theta_rad - phi)
-    track = -gains["k2"] * e - gains["k3"] * (omega_radps - phi_dot) + memory.phi_ddot
-    hold = -gains["k3"] * omega_radps
+    track = -gains.k2 * e - gains.k3 * (omega_radps - phi_dot) + memory.phi_ddot
+    hold = -gains.k3 * omega_radps
     beta = weight * track + (1.0 - weight) * hold
     return Law11Out(alpha, beta, phi, phi_dot, e, weight)

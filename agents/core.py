@@ -18,39 +18,34 @@ import msgspec
 from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
 from agents.report import ReportBook
 from protocol import formation
-from protocol import scenario as scn
+from protocol.config import Obstacle, RobotConfig
 from protocol.faults import links_into
 from protocol.messages import Command, Pose, Report, RobotState
 
 
 class AgentCore:
-    def __init__(self, sc: dict, robot_id: int) -> None:
-        scn.start_of(sc, robot_id)
-        self.robot_id = robot_id
-        self.dt_s = sc["dt_s"]
-        self.setup = Setup.from_scenario(sc, robot_id)
-        self.law = resolve(sc["formation"]["law"])
-        self.fingerprint = scn.fingerprint(sc)
+    def __init__(self, config: RobotConfig) -> None:
+        self.config = config
+        self.robot_id = config.robot_id
+        self.dt_s = config.dt_s
+        self.setup = Setup.of(config)
+        self.law = resolve(config.law)
+        self.fingerprint = config.fingerprint
         self.memory: dict = {}
         self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
-        self.sc = sc
         self.lost: set[int] = set()
-        self.realtime = sc["clock"] == "realtime"
+        self.realtime = config.realtime
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
         self._rt_floor: dict[int, int] = {}
         self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
         # whose poses it subscribes to: its formation neighbours (all robots for the
         # leader-follower laws, whose leader may change); others near it it senses
-        self.watch = formation.watched_by(sc, robot_id)
-        self.known: dict[int, Kin] = {}     # the newest usable pose of each neighbour
+        self.watch = list(config.watch)
+        self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
-        self.links = links_into(sc, robot_id, self.watch)
-        self.book = ReportBook(robot_id, self.watch, realtime=self.realtime,
-                               every_ticks=sc["runtime"]["flush_every_ticks"])
-        for rid in self.watch:
-            r = scn.start_of(sc, rid)
-            self.known[rid] = Kin(x_m=r["start_m"][0], y_m=r["start_m"][1], theta_rad=r["heading_rad"],
-                                  v_mps=0.0, omega_radps=0.0, tick=-1)
+        self.links = links_into(config)
+        self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
+                               every_ticks=config.runtime.flush_every_ticks)
 
     def note_state(self, state: RobotState) -> None:
         """Take in the world's word on lost robots: they leave the formation (the rest close
@@ -58,18 +53,19 @@ class AgentCore:
         lost = set(state.lost)
         if lost != self.lost:
             self.lost = lost
-            live = set(scn.robot_ids(self.sc)) - lost
-            self.setup = Setup.from_scenario(formation.reformed(self.sc, live), self.robot_id)
+            team = self.config.team
+            live = {r["id"] for r in team["robots"]} - lost
+            self.setup = Setup.of(self.config, formation.reformed(team, live))
             self.memory.pop("heading", None)
         near, nxy = state.near, state.near_xy_m
         self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
                            for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
         if lost:
             xy = state.lost_xy_m
-            radius = self.sc["robot"]["radius_m"]
-            self.setup.obstacles = list(self.sc["obstacles"]) + [
-                {"center_m": [xy[2 * k], xy[2 * k + 1]], "radius_m": radius}
-                for k in range(min(len(state.lost), len(xy) // 2))]
+            radius = self.config.limits.radius_m
+            self.setup.obstacles = self.config.obstacles + tuple(
+                Obstacle(center_m=(xy[2 * k], xy[2 * k + 1]), radius_m=radius)
+                for k in range(min(len(state.lost), len(xy) // 2)))
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         """Age of the pose held from j: simulated time in lockstep; in realtime wall time
@@ -104,7 +100,7 @@ class AgentCore:
         if self.realtime:
             delay_ms = link.delay_ms(seq) if link.faulty else 0.0
             usable = now_ns + int(delay_ms * 1e6)
-            if not link.params["reorder"]:
+            if not link.params.reorder:
                 usable = max(usable, self._rt_floor.get(pose.robot_id, 0))
                 self._rt_floor[pose.robot_id] = usable
             delay_ms = (usable - now_ns) / 1e6

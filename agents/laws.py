@@ -9,11 +9,12 @@ from __future__ import annotations
 import importlib
 import math
 from dataclasses import dataclass, field
-
+from typing import Mapping
 
 from agents import potential as pot
 from agents.control import HeadingMemory, law11
 from protocol import formation
+from protocol.config import Follower, Gains, Limits, RobotConfig, follower_of
 from protocol.kinematics import Kin  # noqa: F401  (the law's input type, re-exported for laws)
 
 
@@ -29,31 +30,36 @@ class Observation:
 
 @dataclass
 class Setup:
-    """Everything a law needs from the scenario, computed once per robot."""
-    scenario: dict
+    """Everything a law needs, computed once per robot from its slice of the scenario
+    (``protocol.config.RobotConfig``) and again when robots are lost."""
     robot_id: int
     desired: dict               # {neighbour id: d_ij}
-    gains: dict
-    target: tuple
-    obstacles: list
+    gains: Gains
+    target: tuple               # (x, y) m
+    obstacles: tuple            # (Obstacle, ...): the scenario's, then lost robots' discs
     robot_radius_m: float
-    limits: dict
-    params: dict = field(default_factory=dict)
+    limits: Limits
+    params: Mapping = field(default_factory=dict)   # the scenario's [params], for user laws
     slots: dict = field(default_factory=dict)    # {id: slot (x, y)} of the live formation
     slot_centroid: tuple = (0.0, 0.0)
     near: dict = field(default_factory=dict)     # {id: (x, y)} other robots the range sensor sees
     n_robots: int = 0
+    follower: Follower | None = None             # its l-phi slot (leader-follower laws)
 
     @classmethod
-    def from_scenario(cls, sc: dict, robot_id: int) -> "Setup":
-        slots = formation.slots(sc)
-        return cls(scenario=sc, robot_id=robot_id, desired=formation.neighbours(sc, robot_id),
-                   gains=sc["gains"], target=tuple(sc["target"]["position_m"]),
-                   obstacles=sc["obstacles"], robot_radius_m=sc["robot"]["radius_m"],
-                   limits=sc["robot"], params=sc.get("params", {}), slots=slots,
+    def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
+        """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
+        after a loss, ``protocol.formation.reformed`` of it)."""
+        team = config.team if team is None else team
+        slots = formation.slots(team)
+        return cls(robot_id=config.robot_id, desired=formation.neighbours(team, config.robot_id),
+                   gains=config.gains, target=config.target_m, obstacles=config.obstacles,
+                   robot_radius_m=config.limits.radius_m, limits=config.limits,
+                   params=config.params, slots=slots,
                    slot_centroid=(sum(p[0] for p in slots.values()) / max(1, len(slots)),
                                   sum(p[1] for p in slots.values()) / max(1, len(slots))),
-                   n_robots=len(slots))
+                   n_robots=len(slots),
+                   follower=follower_of(team["formation"], config.robot_id))
 
 
 def centroid_estimate(setup: Setup, own_xy, others: dict):
@@ -108,25 +114,25 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
     own = obs.own.xy
     nb = obs.neighbours
     share = 0.0
-    k = g["pair_k"]
+    k = g.pair_k
     for j, d in setup.desired.items():
         if j in nb:
             q = math.dist(own, nb[j].xy) - d
             share += 0.5 * k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
-    if g["safety_k"] > 0:
+    if g.safety_k > 0:
         for kin in nb.values():
-            share += 0.5 * pot.safety_potential(own, kin.xy, g["safety_k"], g["safety_distance_m"])
-    if g["target_k"] > 0:
+            share += 0.5 * pot.safety_potential(own, kin.xy, g.safety_k, g.safety_distance_m)
+    if g.target_k > 0:
         cx, cy = centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
         dx, dy = cx - setup.target[0], cy - setup.target[1]
-        soft = g["target_soft_m"]
-        share += g["target_k"] * (math.sqrt(dx * dx + dy * dy + soft * soft) - soft)
-    reach = g["obstacle_influence_m"]
+        soft = g.target_soft_m
+        share += g.target_k * (math.sqrt(dx * dx + dy * dy + soft * soft) - soft)
+    reach = g.obstacle_influence_m
     for o in setup.obstacles:
-        gap = math.dist(own, o["center_m"]) - o["radius_m"] - setup.robot_radius_m
-        share += pot.cubic_repulsion(gap, reach, g["obstacle_k"])[0]
+        gap = math.dist(own, o.center_m) - o.radius_m - setup.robot_radius_m
+        share += pot.cubic_repulsion(gap, reach, g.obstacle_k)[0]
     e_dot = obs.own.omega_radps - phi_dot_radps
-    return share + 0.5 * g["k2"] * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
+    return share + 0.5 * g.k2 * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
 
 
 def advance(k: Kin, h_s: float) -> Kin:
@@ -169,7 +175,7 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_do
     heading = memory.setdefault("heading", HeadingMemory())
     out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
                 force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
-                memory=heading, phi_dot_max_radps=setup.limits["max_omega_radps"])
+                memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps)
     w = lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps) if with_lyapunov else 0.0
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,

@@ -18,13 +18,14 @@ Our robots take accelerations: an inner loop ``alpha = k_v (v2 - v)``,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import replace
 
 import numpy as np
 
 from agents import potential as pot
 from agents.control import smoothstep, wrap
 from protocol import geometry
+from protocol.config import Follower
 from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 
 L_MIN_M = 1e-9
@@ -64,23 +65,16 @@ def lphi_control(l, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float,
 
 def inner_loop(v_des, w_des, v, w, gains, limits) -> tuple[float, float]:
     """Accelerations that track (v_des, w_des), the targets clipped to the speed limits."""
-    v_des = max(-limits["max_speed_mps"], min(limits["max_speed_mps"], v_des))
-    w_des = max(-limits["max_omega_radps"], min(limits["max_omega_radps"], w_des))
-    return gains["lphi_inner_k_v"] * (v_des - v), gains["lphi_inner_k_omega"] * (w_des - w)
+    v_des = max(-limits.max_speed_mps, min(limits.max_speed_mps, v_des))
+    w_des = max(-limits.max_omega_radps, min(limits.max_omega_radps, w_des))
+    return gains.lphi_inner_k_v * (v_des - v), gains.lphi_inner_k_omega * (w_des - w)
 
 
-@dataclass(frozen=True)
-class Slot:
-    leader: int
-    l_m: float
-    phi_rad: float
+Slot = Follower     # a follower's l-phi slot behind its leader
 
 
 def slot_of(setup: Setup) -> Slot | None:
-    for f in setup.scenario["formation"]["followers"]:
-        if f["id"] == setup.robot_id:
-            return Slot(f["leader"], f["l_m"], f["phi_rad"])
-    return None
+    return setup.follower
 
 
 def _rate(field, obs: Observation, h_s: float):
@@ -96,7 +90,7 @@ def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
 
     def field(own, _others):
         return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
-                               gains=dict(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m)
+                               gains=replace(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m)
     force, force_dot = _rate(field, obs, obs.dt_s / 10.0)
     return law11_decision(obs, setup, memory, force, force_dot, "leader")
 
@@ -106,10 +100,10 @@ def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, fl
     g = setup.gains
     lead = obs.neighbours.get(slot.leader)
     if lead is None:                       # leader unknown (lost): brake
-        return -g["lphi_inner_k_v"] * obs.own.v_mps, -g["lphi_inner_k_omega"] * obs.own.omega_radps
-    l, phi, gamma = lphi_of(lead, obs.own, g["lphi_d_m"])
+        return -g.lphi_inner_k_v * obs.own.v_mps, -g.lphi_inner_k_omega * obs.own.omega_radps
+    l, phi, gamma = lphi_of(lead, obs.own, g.lphi_d_m)
     v2, w2 = lphi_control(l, phi, gamma, lead.v_mps, lead.omega_radps, slot.l_m, slot.phi_rad,
-                          g["lphi_a1"], g["lphi_a2"], g["lphi_d_m"])
+                          g.lphi_a1, g.lphi_a2, g.lphi_d_m)
     return inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
 
 
@@ -125,12 +119,12 @@ def follower_potential_field(setup: Setup, slot: Slot):
         if lead is not None:
             sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
             sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
-            force += pot.pair_force(reference_point(own, g["lphi_d_m"]), (sx, sy), 0.0, g["pair_k"])
+            force += pot.pair_force(reference_point(own, g.lphi_d_m), (sx, sy), 0.0, g.pair_k)
         for k in others.values():
-            force += pot.safety_force(own.xy, k.xy, g["safety_k"], g["safety_distance_m"])
+            force += pot.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
         for o in setup.obstacles:
-            force += pot.obstacle_force(own.xy, o["center_m"], o["radius_m"], setup.robot_radius_m,
-                                        g["obstacle_k"], g["obstacle_influence_m"])
+            force += pot.obstacle_force(own.xy, o.center_m, o.radius_m, setup.robot_radius_m,
+                                        g.obstacle_k, g.obstacle_influence_m)
         return force
     return field
 
@@ -141,14 +135,14 @@ def blend_weight(obs: Observation, setup: Setup) -> float:
     ``blend_ramp_m``) to ``blend_weight`` inside. Continuous in the robot's position, so the
     command never jumps at the switch."""
     g = setup.gains
-    ramp = g["blend_ramp_m"]
+    ramp = g.blend_ramp_m
     gap = pot.obstacle_gap(obs.own.xy, setup.obstacles, setup.robot_radius_m)
-    w_obs = smoothstep((g["obstacle_influence_m"] - gap) / ramp)
+    w_obs = smoothstep((g.obstacle_influence_m - gap) / ramp)
     w_safe = 0.0
-    if g["safety_k"] > 0:
+    if g.safety_k > 0:
         for k in obs.neighbours.values():
-            w_safe = max(w_safe, smoothstep((g["safety_distance_m"] - math.dist(obs.own.xy, k.xy)) / ramp))
-    return g["blend_weight"] * max(w_obs, w_safe)
+            w_safe = max(w_safe, smoothstep((g.safety_distance_m - math.dist(obs.own.xy, k.xy)) / ramp))
+    return g.blend_weight * max(w_obs, w_safe)
 
 
 def lphi_law(obs: Observation, setup: Setup, memory: dict) -> Decision:

@@ -94,7 +94,7 @@ def obstacle_gap(r, obstacles, robot_radius_m) -> float:
     """Smallest surface-to-surface gap from a robot at r to any obstacle (inf if none)."""
     best = math.inf
     for o in obstacles:
-        best = min(best, math.dist(r, o["center_m"]) - o["radius_m"] - robot_radius_m)
+        best = min(best, math.dist(r, o.center_m) - o.radius_m - robot_radius_m)
     return best
 
 
@@ -111,7 +111,7 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     ox, oy = float(own[0]), float(own[1])
     fx = fy = 0.0
     if formation:
-        k = gains["pair_k"]
+        k = gains.pair_k
         for j, d in desired.items():
             r = others.get(j)
             if r is None:
@@ -122,9 +122,9 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
                 m = k * math.asinh(dist - d) / dist
                 fx += m * dx
                 fy += m * dy
-    ks = gains["safety_k"]
+    ks = gains.safety_k
     if ks > 0:
-        reach = gains["safety_distance_m"]
+        reach = gains.safety_distance_m
         pts = list(others.values())
         if near:
             pts += [r for j, r in near.items() if j not in others]
@@ -136,7 +136,7 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
                 m = ks * u * u / dist
                 fx += m * dx
                 fy += m * dy
-    if use_target and gains["target_k"] > 0:
+    if use_target and gains.target_k > 0:
         if centroid_of is not None:
             cx, cy = centroid_of(own, others)
         else:
@@ -144,16 +144,16 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
             cx = (ox + sum(r[0] for r in others.values())) / n
             cy = (oy + sum(r[1] for r in others.values())) / n
         dx, dy = cx - target[0], cy - target[1]
-        soft = gains["target_soft_m"]
-        m = -gains["target_k"] / math.sqrt(dx * dx + dy * dy + soft * soft)
+        soft = gains.target_soft_m
+        m = -gains.target_k / math.sqrt(dx * dx + dy * dy + soft * soft)
         fx += m * dx
         fy += m * dy
-    ko, reach = gains["obstacle_k"], gains["obstacle_influence_m"]
+    ko, reach = gains.obstacle_k, gains.obstacle_influence_m
     for o in obstacles:
-        c = o["center_m"]
+        c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
         dist = math.hypot(dx, dy)
-        gap = dist - o["radius_m"] - robot_radius_m
+        gap = dist - o.radius_m - robot_radius_m
         if gap < reach and dist > 1e-9:
             u = (reach - gap) / reach
             m = ko * u * u / dist
@@ -172,17 +172,17 @@ def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius
     for i, j, d in edges:
         if i in pos and j in pos:
             q = float(np.linalg.norm(pos[i] - pos[j])) - d
-            total += float(pair_potential(q, gains["pair_k"]))
-    if gains["safety_k"] > 0:
+            total += float(pair_potential(q, gains.pair_k))
+    if gains.safety_k > 0:
         for a, i in enumerate(ids):
             for j in ids[a + 1:]:
-                total += safety_potential(pos[i], pos[j], gains["safety_k"], gains["safety_distance_m"])
-    if gains["target_k"] > 0 and ids:
+                total += safety_potential(pos[i], pos[j], gains.safety_k, gains.safety_distance_m)
+    if gains.target_k > 0 and ids:
         centroid = np.mean([pos[i] for i in ids], axis=0)
-        total += len(ids) * target_potential(centroid, target, gains["target_k"],
-                                             gains["target_soft_m"])
+        total += len(ids) * target_potential(centroid, target, gains.target_k,
+                                             gains.target_soft_m)
     for i in ids:
         for o in obstacles:
-            total += obstacle_potential(pos[i], o["center_m"], o["radius_m"], robot_radius_m,
-                                        gains["obstacle_k"], gains["obstacle_influence_m"])
+            total += obstacle_potential(pos[i], o.center_m, o.radius_m, robot_radius_m,
+                                        gains.obstacle_k, gains.obstacle_influence_m)
     return total

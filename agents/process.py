@@ -21,10 +21,11 @@ import time
 
 import zenoh
 
-from agents.clock import BLOCK, clock_for
+from agents.clock import BLOCK, Publishers, clock_for
 from agents.core import AgentCore
 from agents.laws import LawError
 from protocol import scenario as scn
+from protocol.config import RobotConfig, robot_config
 from protocol.keys import Keys, KeyError_
 from protocol.messages import Command, Pose, ProtocolError, RobotState, encode
 from protocol.session import client_config
@@ -41,10 +42,10 @@ class AgentShell:
     """What both clocks share: validation of what comes in, rejections, reports, the
     scenario check, and the wake-up of a main thread blocked on its state channel."""
 
-    def __init__(self, sc: dict, robot_id: int, keys: Keys) -> None:
-        self.sc, self.keys, self.robot_id = sc, keys, robot_id
-        self.core = AgentCore(sc, robot_id)
-        self.clock = clock_for(sc)(self)
+    def __init__(self, config: RobotConfig, keys: Keys) -> None:
+        self.config, self.keys, self.robot_id = config, keys, config.robot_id
+        self.core = AgentCore(config)
+        self.clock = clock_for(config)(self)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()     # liveliness changes
         self.live = set(self.core.watch)
         self.world_seen = False
@@ -58,7 +59,7 @@ class AgentShell:
         self.cpu0_s: float | None = None       # process CPU time at the first state
         self.pub_report = None
         self._blocking = False
-        self.tracing = sc["runtime"]["trace"]
+        self.tracing = config.runtime.trace
         self.state_ns = 0                      # when the main thread had the current state
         self.main_ident = threading.get_ident()
 
@@ -188,10 +189,12 @@ class AgentShell:
                 "--set and --seed")
 
     def run(self, session: zenoh.Session) -> None:
-        pubs = {name: session.declare_publisher(key, congestion_control=BLOCK) for name, key in
-                (("pose", self.keys.pose(self.robot_id)), ("cmd", self.keys.cmd(self.robot_id)),
-                 ("report", self.keys.report(self.robot_id)))}
-        self.pub_report = pubs["report"]
+        def publisher(key):
+            return session.declare_publisher(key, congestion_control=BLOCK)
+        pubs = Publishers(pose=publisher(self.keys.pose(self.robot_id)),
+                          cmd=publisher(self.keys.cmd(self.robot_id)),
+                          report=publisher(self.keys.report(self.robot_id)))
+        self.pub_report = pubs.report
         self.clock.run(session, pubs)
 
 
@@ -210,10 +213,11 @@ def main(argv=None) -> int:
     ap.add_argument("--credentials", help="credentials bundle of a closed run")
     args = ap.parse_args(argv)
     try:
-        sc = scn.load(args.scenario, args.overrides, args.seed)
+        # parsed once; the robot keeps only its own slice of the scenario
+        config = robot_config(scn.load(args.scenario, args.overrides, args.seed), args.robot)
         keys = Keys(args.run_id)
-        shell = AgentShell(sc, args.robot, keys)
-        conf = client_config(args.connect, lease_ms=sc["runtime"]["robot_lease_ms"],
+        shell = AgentShell(config, keys)
+        conf = client_config(args.connect, lease_ms=config.runtime.robot_lease_ms,
                              path=args.zenoh_config)
         if args.credentials:
             from protocol import security
@@ -231,7 +235,7 @@ def main(argv=None) -> int:
         subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,
                                                             history=True))
         token = session.liveliness().declare_token(keys.alive_robot(args.robot))
-        print(f"[robot {args.robot}] pid {os.getpid()} ready: law {sc['formation']['law']}, "
+        print(f"[robot {args.robot}] pid {os.getpid()} ready: law {config.law}, "
               f"neighbours {shell.core.watch}", flush=True)
         # what start-up made (modules, numpy, zenoh) never needs collecting: frozen, it is
         # not walked by every full collection (robots run the same code, so they collected

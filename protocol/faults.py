@@ -28,10 +28,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from protocol.config import LINK_KEYS, LinkFaults, Partition, RobotConfig  # noqa: F401 (LINK_KEYS: re-exported)
+
 M64 = (1 << 64) - 1
 STREAM_LOSS, STREAM_GE, STREAM_DELAY, STREAM_DUP, STREAM_NOISE = range(1, 6)
-LINK_KEYS = ("delay_ms", "jitter_ms", "reorder", "loss", "ge_p", "ge_r", "ge_loss_good",
-             "ge_loss_bad", "duplicate", "noise_position_m", "noise_heading_rad")
 
 
 def _mix(x: int) -> int:
@@ -50,25 +50,15 @@ def uniform(seed: int, src: int, dst: int, seq: int, stream: int) -> float:
     return (h >> 11) * (1.0 / (1 << 53))
 
 
-def link_params(sc: dict, src: int, dst: int) -> dict:
-    """The fault settings of link src -> dst: the [network] defaults, then overrides."""
-    net = sc.get("network", {})
-    params = {k: net[k] for k in LINK_KEYS}
-    for link in net.get("links", []):
-        if link["from"] == src and link["to"] == dst:
-            params.update({k: v for k, v in link.items() if k in LINK_KEYS})
-    return params
-
-
 @dataclass
 class Link:
     """Fault decisions of one directed link src -> dst."""
     seed: int
     src: int
     dst: int
-    params: dict
+    params: LinkFaults
     dt_s: float
-    partitions: list = field(default_factory=list)
+    partitions: tuple[Partition, ...] = ()
     _bad: list = field(default_factory=list)
     _usable: list = field(default_factory=list)
     _fifo_floor: int = 0
@@ -79,13 +69,11 @@ class Link:
     faulty: bool = False            # any fault on this link (set from params: read every pose)
 
     def __post_init__(self) -> None:
-        p = self.params
-        self.faulty = bool(p["delay_ms"] or p["jitter_ms"] or p["loss"] or p["ge_p"] or p["duplicate"]
-                           or p["noise_position_m"] or p["noise_heading_rad"] or self.partitions)
+        self.faulty = self.params.any or bool(self.partitions)
 
     def bad_state(self, seq: int) -> bool:
         """Gilbert-Elliott state for sequence number seq (the chain starts good at 0)."""
-        p, r = self.params["ge_p"], self.params["ge_r"]
+        p, r = self.params.ge_p, self.params.ge_r
         while len(self._bad) <= seq:
             t = len(self._bad)
             prev = self._bad[-1] if self._bad else False
@@ -96,9 +84,9 @@ class Link:
     def cut(self, seq: int) -> bool:
         t_s = seq * self.dt_s
         for part in self.partitions:
-            if part["start_s"] <= t_s < part["end_s"]:
-                side = {rid: g for g, members in enumerate(part["groups"]) for rid in members}
-                if self.src in side and self.dst in side and side[self.src] != side[self.dst]:
+            if part.start_s <= t_s < part.end_s:
+                a, b = part.side_of(self.src), part.side_of(self.dst)
+                if a is not None and b is not None and a != b:
                     return True
         return False
 
@@ -108,10 +96,10 @@ class Link:
         if self.cut(seq):
             return True
         p = self.params
-        if p["loss"] and self._u(seq, STREAM_LOSS) < p["loss"]:
+        if p.loss and self._u(seq, STREAM_LOSS) < p.loss:
             return True
-        if p["ge_p"] > 0:
-            rate = p["ge_loss_bad"] if self.bad_state(seq) else p["ge_loss_good"]
+        if p.ge_p > 0:
+            rate = p.ge_loss_bad if self.bad_state(seq) else p.ge_loss_good
             # a separate draw for the loss itself; rate 1 or 0 needs no draw
             if rate >= 1.0 or (rate > 0 and self._u(seq, STREAM_LOSS + 16) < rate):
                 return True
@@ -119,7 +107,7 @@ class Link:
 
     def delay_ms(self, seq: int) -> float:
         p = self.params
-        return p["delay_ms"] + (p["jitter_ms"] * self._u(seq, STREAM_DELAY) if p["jitter_ms"] else 0.0)
+        return p.delay_ms + (p.jitter_ms * self._u(seq, STREAM_DELAY) if p.jitter_ms else 0.0)
 
     def delay_ticks(self, seq: int) -> int:
         """Emulated delay rounded up to whole ticks."""
@@ -134,7 +122,7 @@ class Link:
         while len(self._usable) <= seq:          # filled in order: no recursion
             t = len(self._usable)
             own = t + 1 + self.delay_ticks(t)
-            if not self.params["reorder"]:
+            if not self.params.reorder:
                 own = max(own, self._fifo_floor)
                 if not self.lost(t):
                     self._fifo_floor = own
@@ -142,11 +130,12 @@ class Link:
         return self._usable[seq]
 
     def duplicated(self, seq: int) -> bool:
-        return bool(self.params["duplicate"]) and self._u(seq, STREAM_DUP) < self.params["duplicate"]
+        dup = self.params.duplicate
+        return bool(dup) and self._u(seq, STREAM_DUP) < dup
 
     def noise(self, seq: int) -> tuple[float, float, float]:
         """Gaussian (dx, dy, dtheta) for the pose of tick seq (Box-Muller on seeded draws)."""
-        sp, sh = self.params["noise_position_m"], self.params["noise_heading_rad"]
+        sp, sh = self.params.noise_position_m, self.params.noise_heading_rad
         if not (sp or sh):
             return 0.0, 0.0, 0.0
         out = []
@@ -170,11 +159,10 @@ class Link:
         return -1
 
 
-def links_into(sc: dict, dst: int, sources) -> dict[int, Link]:
-    """The incoming links of robot dst from each source robot."""
-    net = sc.get("network", {})
-    return {src: Link(sc["seed"], src, dst, link_params(sc, src, dst), sc["dt_s"],
-                      net.get("partitions", [])) for src in sources}
+def links_into(config: RobotConfig) -> dict[int, Link]:
+    """The incoming links of a robot from each robot it watches."""
+    return {src: Link(config.seed, src, config.robot_id, faults, config.dt_s, config.partitions)
+            for src, faults in config.link_faults.items()}
 
 
 def percentile(values: list, q: float) -> float | None:

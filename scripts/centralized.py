@@ -5,12 +5,13 @@ from __future__ import annotations
 import time
 
 from agents.core import AgentCore
+from protocol.config import robot_config, world_config
 from world.core import WorldCore
 
 
 def run(sc: dict, *, on_tick=None) -> tuple[WorldCore, float]:
-    world = WorldCore(sc)
-    agents = {rid: AgentCore(sc, rid) for rid in world.ids}
+    world = WorldCore(world_config(sc))
+    agents = {rid: AgentCore(robot_config(sc, rid)) for rid in world.ids}
     start = time.perf_counter()
     while not world.finished:
         states = world.states()

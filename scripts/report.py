@@ -43,7 +43,9 @@ def _series(rows):
 def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
     """(ticks, W) of eq. (12) with the potentials of agents.potential."""
     from agents import potential as pot
-    g = sc["gains"]
+    from protocol.config import gains_of, obstacles_of
+    g = gains_of(sc)
+    obstacles = obstacles_of(sc)
     edges = formation.edges(sc)
     d_by = {(r["tick"], r["robot_id"]): r for r in diag}
     by_tick = defaultdict(dict)
@@ -54,13 +56,13 @@ def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
         rows = by_tick[tick]
         pos = {rid: (r["x_m"], r["y_m"]) for rid, r in rows.items()}
         total = pot.potential_energy(pos, edges, target=sc["target"]["position_m"],
-                                     obstacles=sc["obstacles"], gains=g,
+                                     obstacles=obstacles, gains=g,
                                      robot_radius_m=sc["robot"]["radius_m"])
         for rid, r in rows.items():
             d = d_by.get((tick, rid))
             e = d["e_rad"] if d else 0.0
             pd = d["phi_dot_radps"] if d else 0.0
-            total += 0.5 * g["k2"] * e * e + 0.5 * (r["omega_radps"] - pd) ** 2 + 0.5 * r["v_mps"] ** 2
+            total += 0.5 * g.k2 * e * e + 0.5 * (r["omega_radps"] - pd) ** 2 + 0.5 * r["v_mps"] ** 2
         ticks.append(tick)
         w.append(total)
     return np.array(ticks), np.array(w)

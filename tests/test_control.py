@@ -3,10 +3,11 @@ import math
 import numpy as np
 import pytest
 
+from protocol.config import Gains, with_defaults
 from agents.control import HeadingMemory, law11, smoothstep, wrap
 
-G = {"k1": 1.0, "k2": 4.0, "k3": 4.0, "force_dead_band": 0.05, "phi_ddot_tau_s": 0.2,
-     "phi_ddot_max_radps2": 5.0}
+G = with_defaults(Gains, k1=1.0, k2=4.0, k3=4.0, force_dead_band=0.05, phi_ddot_tau_s=0.2,
+                  phi_ddot_max_radps2=5.0)
 
 
 def call(theta, v=0.0, omega=0.0, force=(1.0, 0.0), force_dot=(0.0, 0.0), mem=None):
@@ -60,4 +61,4 @@ def test_phi_ddot_is_filtered_and_bounded():
     mem = HeadingMemory()
     call(0.0, force_dot=(0.0, 0.0), mem=mem)
     call(0.0, force_dot=(0.0, 100.0), mem=mem)    # phi' jumps: raw phi'' would be huge
-    assert abs(mem.phi_ddot) <= G["phi_ddot_max_radps2"] + 1e-12
+    assert abs(mem.phi_ddot) <= G.phi_ddot_max_radps2 + 1e-12

@@ -3,6 +3,7 @@ import math
 
 import pytest
 
+from protocol.config import LinkFaults, Partition
 from protocol.faults import LINK_KEYS, Link, percentile, uniform
 
 BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
@@ -13,7 +14,9 @@ N = 20_000
 
 def link(seed=7, src=1, dst=2, dt_s=0.05, partitions=(), **kw):
     assert set(kw) <= set(LINK_KEYS)
-    return Link(seed, src, dst, dict(BASE, **kw), dt_s, list(partitions))
+    parts = tuple(Partition(groups=tuple(tuple(g) for g in p["groups"]), start_s=p["start_s"],
+                            end_s=p["end_s"]) for p in partitions)
+    return Link(seed, src, dst, LinkFaults(**dict(BASE, **kw)), dt_s, parts)
 
 
 def test_draws_are_pure_functions_of_their_arguments():

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from world import physics
+from protocol.config import Limits, with_defaults
 
-LIM = {"max_accel_mps2": 2.0, "max_angular_accel_radps2": 6.0, "max_speed_mps": 1.5,
-       "max_omega_radps": 3.0}
+LIM = with_defaults(Limits, max_accel_mps2=2.0, max_angular_accel_radps2=6.0, max_speed_mps=1.5,
+                    max_omega_radps=3.0)
 
 
 def test_straight_line_is_exact():

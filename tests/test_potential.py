@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from agents import potential as pot
+from protocol.config import Gains, Obstacle, with_defaults
 
-GAINS = {"pair_k": 1.3, "safety_k": 0.7, "safety_distance_m": 1.0, "target_k": 1.0,
-         "target_soft_m": 2.0, "obstacle_k": 4.0, "obstacle_influence_m": 1.5}
+GAINS = with_defaults(Gains, pair_k=1.3, safety_k=0.7, safety_distance_m=1.0, target_k=1.0,
+                      target_soft_m=2.0, obstacle_k=4.0, obstacle_influence_m=1.5)
 
 
 @pytest.mark.parametrize("k", [0.5, 1.0, 2.0, 7.5])
@@ -69,7 +70,7 @@ def test_total_force_is_minus_gradient_of_total_potential():
     F_i = -dU/dr_i with U the potential part of eq. (12), each pair counted once."""
     positions = {1: [0.3, 0.2], 2: [2.1, 2.4], 3: [2.6, -0.4]}
     edges = [(1, 2, 3.0), (1, 3, 3.0), (2, 3, 3.0)]
-    target, obstacles = (25.0, 20.0), [{"center_m": [1.0, 3.2], "radius_m": 0.5}]
+    target, obstacles = (25.0, 20.0), (Obstacle(center_m=(1.0, 3.2), radius_m=0.5),)
     for rid in positions:
         others = {j: np.array(p) for j, p in positions.items() if j != rid}
         desired = {j: 3.0 for j in others}

@@ -40,8 +40,8 @@ class Monitor:
             n = len(self.ids)
             index = {rid: k for k, rid in enumerate(self.ids)}
             self._iu = np.triu_indices(n, 1)
-            self._oc = np.array([o["center_m"] for o in self.obstacles], dtype=float).reshape(-1, 2)
-            self._orad = np.array([o["radius_m"] for o in self.obstacles], dtype=float)
+            self._oc = np.array([o.center_m for o in self.obstacles], dtype=float).reshape(-1, 2)
+            self._orad = np.array([o.radius_m for o in self.obstacles], dtype=float)
             known = [(i, j, d) for i, j, d in self.edges if i in index and j in index]
             self._e_ids = known
             self._ei = np.array([index[i] for i, _, _ in known], dtype=np.int64)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 import time
 
+from protocol.config import WorldConfig
 from protocol.messages import Command
 
 
@@ -128,5 +129,6 @@ class Realtime:
                 "tick_overruns": self.overruns}
 
 
-def clock_for(sc: dict):
-    return Realtime if sc["clock"] == "realtime" else Lockstep
+def clock_for(config: WorldConfig):
+    """The world's clock part, chosen once from its configuration."""
+    return Realtime if config.realtime else Lockstep

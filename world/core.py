@@ -10,27 +10,27 @@ import math
 import numpy as np
 
 from protocol import formation
-from protocol import scenario as scn
+from protocol.config import WorldConfig
 from protocol.messages import Command, RobotState
 from world import checks, physics, reports
 
+
 class WorldCore:
-    def __init__(self, sc: dict) -> None:
-        self.sc = sc
-        self.ids = scn.robot_ids(sc)
-        self.dt_s = sc["dt_s"]
-        self.max_ticks = int(math.ceil(sc["max_time_s"] / self.dt_s - 1e-9))
-        self.state = np.array([[r["start_m"][0], r["start_m"][1], r["heading_rad"], 0.0, 0.0]
-                               for r in sc["robots"]], dtype=float)
+    def __init__(self, config: WorldConfig) -> None:
+        self.config = config
+        self.ids = list(config.robot_ids)
+        self.dt_s = config.dt_s
+        self.max_ticks = int(math.ceil(config.max_time_s / self.dt_s - 1e-9))
+        self.state = np.array([[x, y, th, 0.0, 0.0] for x, y, th in config.starts], dtype=float)
         self.tick = 0
         self.live = set(self.ids)
-        self.formation_now = sc
-        self.edges = formation.edges(sc)
-        self.target = tuple(sc["target"]["position_m"])
-        self.monitor = checks.Monitor(self.ids, sc["obstacles"], self.edges,
-                                      sc["robot"]["radius_m"], self.target)
-        self.leader_follower = formation.leader_follower_law(sc["formation"])
-        self.fingerprint = scn.fingerprint(sc)
+        self.formation_now = config.team
+        self.edges = formation.edges(config.team)
+        self.target = config.target_m
+        self.monitor = checks.Monitor(self.ids, config.obstacles, self.edges,
+                                      config.limits.radius_m, self.target)
+        self.leader_follower = config.leader_follower
+        self.fingerprint = config.fingerprint
         self.arrived = False
         self.arrival_tick: int | None = None
         self.monitor.observe(0, 0.0, self.state)
@@ -46,7 +46,7 @@ class WorldCore:
         lost_xy = tuple(float(v) for k, rid in enumerate(self.ids) if rid not in self.live
                         for v in self.state[k, :2])
         out = []
-        sense = self.sc["robot"]["sensing_radius_m"]
+        sense = self.config.limits.sensing_radius_m
         pos = self.state[:, :2]
         sensed = None
         if sense > 0 and len(self.ids) > 1:        # every robot's range sensor at once
@@ -77,7 +77,7 @@ class WorldCore:
             return []
         old_leader = self.formation_now["formation"].get("leader")
         self.live.discard(rid)
-        self.formation_now = formation.reformed(self.sc, self.live)
+        self.formation_now = formation.reformed(self.config.team, self.live)
         self.edges = formation.edges(self.formation_now)
         self.monitor.edges = self.edges
         new_leader = self.formation_now["formation"].get("leader")
@@ -100,7 +100,7 @@ class WorldCore:
             else:
                 alpha[k] = -self.state[k, physics.V] / self.dt_s
                 beta[k] = -self.state[k, physics.W] / self.dt_s
-        self.state, a, b = physics.step(self.state, alpha, beta, self.dt_s, self.sc["robot"])
+        self.state, a, b = physics.step(self.state, alpha, beta, self.dt_s, self.config.limits)
         self.tick += 1
         events = [dict(c, kind="collision", collision=c["kind"]) for c in
                   self.monitor.observe(self.tick, self.t_s, self.state, self.live)]
@@ -116,8 +116,8 @@ class WorldCore:
         self.monitor.observe_orientation(reports.active_errors(rows))
 
     def check_arrival(self) -> bool:
-        arr = self.sc["arrival"]
-        tol = self.sc["target"]["tolerance_m"]
+        arr = self.config.arrival
+        tol = self.config.target_tolerance_m
         live = [k for k, rid in enumerate(self.ids) if rid in self.live]
         if not live:
             return False
@@ -126,11 +126,11 @@ class WorldCore:
             return checks.arrived_leader_follower(
                 self.state[live], [self.ids[k] for k in live], form["leader"], self.target, tol,
                 form["followers"],
-                self.sc["gains"]["lphi_d_m"], arr["lphi_l_tolerance_m"],
-                arr["lphi_phi_tolerance_rad"], arr["speed_tolerance_mps"])
-        return checks.arrived_potential(self.state[live], self.target, tol, arr["speed_tolerance_mps"],
+                self.config.team["gains"]["lphi_d_m"], arr.lphi_l_tolerance_m,
+                arr.lphi_phi_tolerance_rad, arr.speed_tolerance_mps)
+        return checks.arrived_potential(self.state[live], self.target, tol, arr.speed_tolerance_mps,
                                         self.monitor.last_formation_error_m,
-                                        arr["formation_tolerance_m"])
+                                        arr.formation_tolerance_m)
 
     @property
     def finished(self) -> bool:
@@ -173,5 +173,5 @@ class WorldCore:
             form = self.formation_now["formation"]
             out["lphi_error_final"] = {
                 str(k): v for k, v in checks.lphi_errors(self.state, self.ids, form["followers"],
-                                                         self.sc["gains"]["lphi_d_m"]).items()}
+                                                         self.config.team["gains"]["lphi_d_m"]).items()}
         return out

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 
+from protocol.config import WorldConfig
 from protocol.messages import encode
 from world import procstat
 from world.trace import TickTrace
@@ -15,8 +16,8 @@ MEMORY_EVERY_TICKS = 1000
 
 
 class Meter:
-    def __init__(self, sc: dict) -> None:
-        self.trace = TickTrace() if sc["runtime"]["trace"] else None
+    def __init__(self, config: WorldConfig) -> None:
+        self.trace = TickTrace() if config.runtime.trace else None
         self.recorder_pid: int | None = None
         self.cpu: dict[str, float] = {}
         self._cpu_start: dict[str, float] | None = None

@@ -26,10 +26,10 @@ def _clip(x, lo, hi):
 
 def limit_inputs(state, alpha, beta, dt_s, limits):
     """Accelerations after the actuator limits, for arrays of robots."""
-    amax, bmax = limits["max_accel_mps2"], limits["max_angular_accel_radps2"]
+    amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
     a = _clip(alpha, -amax, amax)
     b = _clip(beta, -bmax, bmax)
-    vmax, wmax = limits["max_speed_mps"], limits["max_omega_radps"]
+    vmax, wmax = limits.max_speed_mps, limits.max_omega_radps
     v_next = _clip(state[:, V] + a * dt_s, -vmax, vmax)
     w_next = _clip(state[:, W] + b * dt_s, -wmax, wmax)
     return (v_next - state[:, V]) / dt_s, (w_next - state[:, W]) / dt_s

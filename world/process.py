@@ -21,6 +21,7 @@ import time
 import zenoh
 
 from protocol import scenario as scn
+from protocol.config import world_config
 from protocol.keys import Keys, KeyError_
 from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
 from protocol.session import hub_config
@@ -38,12 +39,15 @@ class Stop(Exception):
 class WorldShell:
     def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
                  closed: bool = False) -> None:
-        self.sc, self.keys, self.out = sc, keys, out_dir
+        """``sc``, the validated scenario, is parsed here into the world's slice
+        (``self.config``); only the recorder's process is handed the whole of it."""
+        self.config = config = world_config(sc)
+        self.keys, self.out = keys, out_dir
         self.closed = closed                 # commands authenticated (per-robot credentials)
         self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
-        self.core = WorldCore(sc)
-        self.clock = clock_for(sc)(self)
-        self.meter = Meter(sc)
+        self.core = WorldCore(config)
+        self.clock = clock_for(config)(self)
+        self.meter = Meter(config)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -195,14 +199,14 @@ class WorldShell:
 
     # --- the run -----------------------------------------------------------------------
     def wait_ready(self) -> None:
-        deadline = time.monotonic() + self.sc["runtime"]["ready_timeout_s"]
+        deadline = time.monotonic() + self.config.runtime.ready_timeout_s
         want = set(self.core.ids)
         while not want <= self.alive:
             self.check_stop()
             if time.monotonic() > deadline:
                 missing = sorted(want - self.alive)
                 raise RuntimeError(f"robots {missing} never joined within "
-                                   f"{self.sc['runtime']['ready_timeout_s']:g} s")
+                                   f"{self.config.runtime.ready_timeout_s:g} s")
             self.pump(None, 0.05)
 
     def run(self, session: zenoh.Session) -> str:
@@ -212,9 +216,9 @@ class WorldShell:
         self.pub_events = session.declare_publisher(self.keys.events)
         pub_status = session.declare_publisher(self.keys.status)
         traj = record.TrajectoryWriter(os.path.join(self.out, "trajectory.csv"),
-                                       self.sc["runtime"]["flush_every_ticks"])
+                                       self.config.runtime.flush_every_ticks)
         diag = record.DiagnosticsWriter(os.path.join(self.out, "diagnostics.csv"),
-                                        self.sc["runtime"]["flush_every_ticks"])
+                                        self.config.runtime.flush_every_ticks)
         status = "failed"
         self.reason = ""
         try:
@@ -224,8 +228,8 @@ class WorldShell:
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
             self.started = True
             self.loop_started = time.monotonic()
-            liveness_s = self.sc["runtime"]["liveness_timeout_s"]
-            every = self.sc["runtime"]["status_every_ticks"]
+            liveness_s = self.config.runtime.liveness_timeout_s
+            every = self.config.runtime.status_every_ticks
             held: dict[int, Command] = {}
             self.t0 = time.monotonic()
             self.meter.loop_started()
@@ -323,7 +327,7 @@ class WorldShell:
         report (its counters over every pose of the run), waited for a few seconds."""
         self.publish_states(pubs, final=True)
         deadline = time.monotonic() + min(self.FINAL_REPORT_TIMEOUT_S,
-                                          self.sc["runtime"]["liveness_timeout_s"])
+                                          self.config.runtime.liveness_timeout_s)
         while not (self.core.live <= self.reports.final) and time.monotonic() < deadline:
             self.check_stop()
             self.pump(None, 0.02)
@@ -371,7 +375,7 @@ def main(argv=None) -> int:
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
-    clock_for(sc).prepare()
+    clock_for(world_config(sc)).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
                            closed=bool(args.credentials))

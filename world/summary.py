@@ -10,9 +10,9 @@ from world import record
 
 
 def summary_of(shell, status: str) -> dict:
-    summary = {"status": status, "reason": shell.reason, "scenario": shell.sc["name"],
-               "run_id": shell.keys.run_id, "clock": shell.sc["clock"], "seed": shell.sc["seed"],
-               "law": shell.sc["formation"]["law"]}
+    summary = {"status": status, "reason": shell.reason, "scenario": shell.config.name,
+               "run_id": shell.keys.run_id, "clock": shell.config.clock, "seed": shell.config.seed,
+               "law": shell.config.law}
     summary.update(shell.core.metrics())
     summary["wall_time_s"] = time.monotonic() - shell.started_wall
     started = getattr(shell, "loop_started", None)

@@ -1,0 +1,285 @@
+"""The scenario as frozen, typed records, parsed once at the boundary.
+
+``protocol.scenario`` validates a TOML file into a plain table (defaults filled in, one-line
+errors); this module turns that table into records that the processes pass on. Each
+process takes only its slice: a robot its ``RobotConfig`` (``robot_config``), the world
+its ``WorldConfig`` (``world_config``). On the tick's path code reads attributes of these
+records, never string keys of the table.
+
+Field names are the scenario's own keys (``[gains] k1`` is ``Gains.k1``), so a record is
+built by keyword from its table, and a test checks that every record names exactly the
+keys of its table in the schema. Pure: no I/O.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from types import MappingProxyType
+from typing import Mapping
+
+from protocol.kinematics import Kin
+
+FROZEN = dict(frozen=True, slots=True, kw_only=True)
+
+
+@dataclass(**FROZEN)
+class Gains:
+    """``[gains]``: the control laws' gains (DESIGN.md names each after its equation)."""
+    pair_k: float
+    k1: float
+    k2: float
+    k3: float
+    target_k: float
+    target_soft_m: float
+    obstacle_k: float
+    obstacle_influence_m: float
+    safety_k: float
+    safety_distance_m: float
+    force_dead_band: float
+    phi_ddot_max_radps2: float
+    phi_ddot_tau_s: float
+    lphi_a1: float
+    lphi_a2: float
+    lphi_d_m: float
+    lphi_inner_k_v: float
+    lphi_inner_k_omega: float
+    blend_weight: float
+    blend_ramp_m: float
+
+
+@dataclass(**FROZEN)
+class Limits:
+    """``[robot]``: every robot's size, actuator limits and range sensor."""
+    radius_m: float
+    max_speed_mps: float
+    max_omega_radps: float
+    max_accel_mps2: float
+    max_angular_accel_radps2: float
+    sensing_radius_m: float
+
+
+@dataclass(**FROZEN)
+class Obstacle:
+    """One ``[[obstacles]]`` disc."""
+    center_m: tuple[float, float]
+    radius_m: float
+
+
+@dataclass(**FROZEN)
+class Arrival:
+    """``[arrival]``: when a run counts as arrived."""
+    speed_tolerance_mps: float
+    formation_tolerance_m: float
+    lphi_l_tolerance_m: float
+    lphi_phi_tolerance_rad: float
+
+
+@dataclass(**FROZEN)
+class Runtime:
+    """``[runtime]``: timeouts and reporting rates of the processes."""
+    liveness_timeout_s: float
+    robot_lease_ms: int
+    ready_timeout_s: float
+    status_every_ticks: int
+    flush_every_ticks: int
+    trace: bool
+
+
+@dataclass(**FROZEN)
+class LinkFaults:
+    """The faults of one directed link (``[network]`` defaults, then ``[[network.links]]``)."""
+    delay_ms: float
+    jitter_ms: float
+    reorder: bool
+    loss: float
+    ge_p: float
+    ge_r: float
+    ge_loss_good: float
+    ge_loss_bad: float
+    duplicate: float
+    noise_position_m: float
+    noise_heading_rad: float
+
+    @property
+    def any(self) -> bool:
+        """Any fault at all (a clean link skips the emulation)."""
+        return bool(self.delay_ms or self.jitter_ms or self.loss or self.ge_p or self.duplicate
+                    or self.noise_position_m or self.noise_heading_rad)
+
+
+@dataclass(**FROZEN)
+class Partition:
+    """One ``[[network.partitions]]``: links between different groups cut in [start_s, end_s)."""
+    groups: tuple[tuple[int, ...], ...]
+    start_s: float
+    end_s: float
+
+    def side_of(self, robot_id: int) -> int | None:
+        for g, members in enumerate(self.groups):
+            if robot_id in members:
+                return g
+        return None
+
+
+@dataclass(**FROZEN)
+class Follower:
+    """One ``[[formation.followers]]`` slot: l_m and phi_rad behind ``leader``."""
+    id: int
+    leader: int
+    l_m: float
+    phi_rad: float
+
+
+@dataclass(**FROZEN)
+class RobotConfig:
+    """One robot's slice of the scenario: what its process needs and nothing of the others'
+    settings. ``team`` is the formation's geometry (robots' starts, the formation table,
+    lphi_d_m): a robot rebuilds its neighbours and slot from it when robots are lost, never
+    on the tick's path."""
+    robot_id: int
+    fingerprint: str
+    dt_s: float
+    clock: str                          # "lockstep" | "realtime"
+    law: str                            # ours by name, or package.module:function
+    gains: Gains
+    limits: Limits
+    target_m: tuple[float, float]
+    obstacles: tuple[Obstacle, ...]
+    watch: tuple[int, ...]              # whose poses it takes
+    starts: Mapping[int, Kin]           # the watched robots' scenario starts (tick -1)
+    seed: int
+    link_faults: Mapping[int, LinkFaults]   # {source robot: faults of source -> this robot}
+    partitions: tuple[Partition, ...]
+    runtime: Runtime
+    params: Mapping                     # the scenario's free [params] table, for user laws
+    team: Mapping
+
+    @property
+    def realtime(self) -> bool:
+        return self.clock == "realtime"
+
+
+@dataclass(**FROZEN)
+class WorldConfig:
+    """The world's slice: the physics, the checks and the run's timing. ``team`` as in
+    ``RobotConfig``: the formation's geometry, for its checks and for re-forming."""
+    fingerprint: str
+    name: str
+    dt_s: float
+    max_time_s: float
+    clock: str
+    seed: int
+    law: str
+    robot_ids: tuple[int, ...]
+    starts: tuple[tuple[float, float, float], ...]     # (x_m, y_m, heading_rad) by robot_ids
+    limits: Limits
+    target_m: tuple[float, float]
+    target_tolerance_m: float
+    obstacles: tuple[Obstacle, ...]
+    arrival: Arrival
+    runtime: Runtime
+    team: Mapping
+
+    @property
+    def realtime(self) -> bool:
+        return self.clock == "realtime"
+
+    @property
+    def leader_follower(self) -> bool:
+        from protocol import formation
+        return formation.leader_follower_law(self.team["formation"])
+
+
+def record(cls, table: Mapping):
+    """A record built by keyword from its scenario table (same names)."""
+    return cls(**{f.name: table[f.name] for f in fields(cls)})
+
+
+TABLE_OF = {Gains: "gains", Limits: "robot", Arrival: "arrival", Runtime: "runtime"}
+
+
+def with_defaults(cls, **values):
+    """A record with the scenario's defaults for every field not given (for a law tested
+    on its own, or a user's study): ``with_defaults(Gains, pair_k=2.0)``."""
+    from protocol import scenario as scn
+    sub = scn.SCHEMA[TABLE_OF[cls]].sub
+    return cls(**{f.name: values.get(f.name, sub[f.name].default) for f in fields(cls)})
+
+
+def gains_of(sc: Mapping) -> Gains:
+    return record(Gains, sc["gains"])
+
+
+def limits_of(sc: Mapping) -> Limits:
+    return record(Limits, sc["robot"])
+
+
+def obstacles_of(sc: Mapping) -> tuple[Obstacle, ...]:
+    return tuple(Obstacle(center_m=(float(o["center_m"][0]), float(o["center_m"][1])),
+                          radius_m=o["radius_m"]) for o in sc["obstacles"])
+
+
+def follower_of(form: Mapping, robot_id: int) -> Follower | None:
+    for f in form.get("followers", ()):
+        if f["id"] == robot_id:
+            return record(Follower, f)
+    return None
+
+
+LINK_KEYS = tuple(f.name for f in fields(LinkFaults))
+
+
+def link_faults(sc: Mapping, src: int, dst: int) -> LinkFaults:
+    """The faults of link src -> dst: the [network] defaults, then that link's overrides."""
+    net = sc["network"]
+    values = {k: net[k] for k in LINK_KEYS}
+    for link in net["links"]:
+        if link["from"] == src and link["to"] == dst:
+            values.update({k: v for k, v in link.items() if k in values and v is not None})
+    return LinkFaults(**values)
+
+
+def partitions_of(sc: Mapping) -> tuple[Partition, ...]:
+    return tuple(Partition(groups=tuple(tuple(g) for g in p["groups"]), start_s=p["start_s"],
+                           end_s=p["end_s"]) for p in sc["network"]["partitions"])
+
+
+def team_of(sc: Mapping) -> Mapping:
+    """The formation's geometry, all protocol.formation needs to rebuild a graph."""
+    return MappingProxyType({"robots": sc["robots"], "formation": sc["formation"],
+                             "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]}})
+
+
+def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
+    """Robot ``robot_id``'s slice of a validated scenario (ScenarioError: no such robot)."""
+    from protocol import formation
+    from protocol import scenario as scn
+    scn.start_of(sc, robot_id)
+    watch = tuple(formation.watched_by(sc, robot_id))
+    starts = {}
+    for rid in watch:
+        r = scn.start_of(sc, rid)
+        starts[rid] = Kin(x_m=r["start_m"][0], y_m=r["start_m"][1], theta_rad=r["heading_rad"],
+                          v_mps=0.0, omega_radps=0.0, tick=-1)
+    return RobotConfig(
+        robot_id=robot_id, fingerprint=scn.fingerprint(sc), dt_s=sc["dt_s"], clock=sc["clock"],
+        law=sc["formation"]["law"], gains=gains_of(sc), limits=limits_of(sc),
+        target_m=(float(sc["target"]["position_m"][0]), float(sc["target"]["position_m"][1])),
+        obstacles=obstacles_of(sc), watch=watch, starts=MappingProxyType(starts),
+        seed=sc["seed"],
+        link_faults=MappingProxyType({src: link_faults(sc, src, robot_id) for src in watch}),
+        partitions=partitions_of(sc), runtime=record(Runtime, sc["runtime"]),
+        params=MappingProxyType(dict(sc.get("params", {}))), team=team_of(sc))
+
+
+def world_config(sc: Mapping) -> WorldConfig:
+    from protocol import scenario as scn
+    return WorldConfig(
+        fingerprint=scn.fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
+        max_time_s=sc["max_time_s"], clock=sc["clock"], seed=sc["seed"],
+        law=sc["formation"]["law"], robot_ids=tuple(scn.robot_ids(sc)),
+        starts=tuple((r["start_m"][0], r["start_m"][1], r["heading_rad"]) for r in sc["robots"]),
+        limits=limits_of(sc),
+        target_m=(float(sc["target"]["position_m"][0]), float(sc["target"]["position_m"][1])),
+        target_tolerance_m=sc["target"]["tolerance_m"], obstacles=obstacles_of(sc),
+        arrival=record(Arrival, sc["arrival"]), runtime=record(Runtime, sc["runtime"]),
+        team=team_of(sc))
