@@ -1,5 +1,5 @@
 """The robot's clock, chosen once per run: how it takes in states and poses and when it
-decides. The process shell (agents.process) holds what both share (validation, reports,
+decides. The process shell (zswarm.agents.process) holds what both share (validation, reports,
 the scenario check); a clock is the loop.
 
 Both take their state from a Zenoh FIFO channel that the main thread blocks on (one
@@ -23,8 +23,8 @@ from typing import Any, NamedTuple
 
 import zenoh
 
-from protocol.config import RobotConfig
-from protocol.messages import ProtocolError, RobotState, encode
+from zswarm.protocol.config import RobotConfig
+from zswarm.protocol.messages import ProtocolError, RobotState, encode
 
 BLOCK = zenoh.CongestionControl.BLOCK
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from protocol import geometry
+from zswarm.protocol import geometry
 
 wrap = geometry.wrap_rad     # angle wrapped to (-pi, pi]
 

@@ -1,6 +1,6 @@
 """The agent's loop logic without I/O: what to keep, when a tick may be decided, and the
-command. The process shell (agents.process) feeds it from Zenoh; the in-process reference
-(scripts.centralized) feeds it directly, so both give the same numbers.
+command. The process shell (zswarm.agents.process) feeds it from Zenoh; the in-process reference
+(zswarm.centralized) feeds it directly, so both give the same numbers.
 
 Lockstep rule (DESIGN.md): at tick k a robot uses its own state of tick k and its
 neighbours' poses of tick k-1 at the latest; it waits for exactly those (from every
@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import msgspec
 
-from agents.laws import Kin, Observation, Setup, dead_reckon, resolve
-from agents.report import ReportBook
-from protocol import formation
-from protocol.config import Obstacle, RobotConfig
-from protocol.faults import links_into
-from protocol.messages import Command, Pose, Report, RobotState
+from zswarm.agents.laws import Kin, Observation, Setup, dead_reckon, resolve
+from zswarm.agents.report import ReportBook
+from zswarm.protocol import formation
+from zswarm.protocol.config import Obstacle, RobotConfig
+from zswarm.protocol.faults import links_into
+from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
 
 class AgentCore:
@@ -49,7 +49,7 @@ class AgentCore:
 
     def note_state(self, state: RobotState) -> None:
         """Take in the world's word on lost robots: they leave the formation (the rest close
-        it, protocol.formation.reformed) and become obstacles of the robot's radius."""
+        it, zswarm.protocol.formation.reformed) and become obstacles of the robot's radius."""
         lost = set(state.lost)
         if lost != self.lost:
             self.lost = lost

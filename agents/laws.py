@@ -11,11 +11,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
-from agents import potential as pot
-from agents.control import HeadingMemory, law11
-from protocol import formation
-from protocol.config import Follower, Gains, Limits, RobotConfig, follower_of
-from protocol.kinematics import Kin  # noqa: F401  (the law's input type, re-exported for laws)
+from zswarm.agents import potential as pot
+from zswarm.agents.control import HeadingMemory, law11
+from zswarm.protocol import formation
+from zswarm.protocol.config import Follower, Gains, Limits, RobotConfig, follower_of
+from zswarm.protocol.kinematics import Kin  # noqa: F401  (the law's input type, re-exported for laws)
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class Observation:
 @dataclass
 class Setup:
     """Everything a law needs, computed once per robot from its slice of the scenario
-    (``protocol.config.RobotConfig``) and again when robots are lost."""
+    (``zswarm.protocol.config.RobotConfig``) and again when robots are lost."""
     robot_id: int
     desired: dict               # {neighbour id: d_ij}
     gains: Gains
@@ -49,7 +49,7 @@ class Setup:
     @classmethod
     def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
         """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
-        after a loss, ``protocol.formation.reformed`` of it)."""
+        after a loss, ``zswarm.protocol.formation.reformed`` of it)."""
         team = config.team if team is None else team
         slots = formation.slots(team)
         return cls(robot_id=config.robot_id, desired=formation.neighbours(team, config.robot_id),
@@ -109,7 +109,7 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
     """This robot's share of W (eq. 12): half of each pair potential it is in, the target
     potential at its centroid estimate, its obstacle potentials, and its own
     k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
-    W with each pair counted once. (Plain floats: the scalar twins of agents.potential.)"""
+    W with each pair counted once. (Plain floats: the scalar twins of zswarm.agents.potential.)"""
     g = setup.gains
     own = obs.own.xy
     nb = obs.neighbours
@@ -206,7 +206,7 @@ def _cwd_on_path() -> None:
 
 def _user_law(name: str) -> tuple[str, str] | None:
     """None for one of ours; (module, function) for a user's law; LawError otherwise."""
-    import agents.lphi  # noqa: F401  (registers the leader-follower laws)
+    import zswarm.agents.lphi  # noqa: F401  (registers the leader-follower laws)
     if name in REGISTRY:
         return None
     if ":" not in name:

@@ -22,11 +22,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from agents import potential as pot
-from agents.control import smoothstep, wrap
-from protocol import geometry
-from protocol.config import Follower
-from agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
+from zswarm.agents import potential as pot
+from zswarm.agents.control import smoothstep, wrap
+from zswarm.protocol import geometry
+from zswarm.protocol.config import Follower
+from zswarm.agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 
 L_MIN_M = 1e-9
 

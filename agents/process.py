@@ -1,7 +1,7 @@
 """One robot's process: receives its odometry from the world, broadcasts its pose, keeps
 its neighbours' poses, and publishes its command each tick.
 
-    python -m agents.process --scenario RUN/scenario.toml --robot 2 \
+    python -m zswarm.agents.process --scenario RUN/scenario.toml --robot 2 \
         --connect tcp/127.0.0.1:7447 --run-id ID
 
 It exits by itself when the world's liveliness token goes (the run ended or the world
@@ -21,14 +21,14 @@ import time
 
 import zenoh
 
-from agents.clock import BLOCK, Publishers, clock_for
-from agents.core import AgentCore
-from agents.laws import LawError
-from protocol import scenario as scn
-from protocol.config import RobotConfig, robot_config
-from protocol.keys import Keys, KeyError_
-from protocol.messages import Command, Pose, ProtocolError, RobotState, encode
-from protocol.session import client_config
+from zswarm.agents.clock import BLOCK, Publishers, clock_for
+from zswarm.agents.core import AgentCore
+from zswarm.agents.laws import LawError
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.config import RobotConfig, robot_config
+from zswarm.protocol.keys import Keys, KeyError_
+from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
+from zswarm.protocol.session import client_config
 
 class Shutdown(Exception):
     pass
@@ -202,7 +202,7 @@ WAKE = signal.SIGUSR1      # the world's token went: wakes a main thread blocked
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="agents.process", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="zswarm.agents.process", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--robot", type=int, required=True)
     ap.add_argument("--connect", action="append", required=True)
@@ -220,7 +220,7 @@ def main(argv=None) -> int:
         conf = client_config(args.connect, lease_ms=config.runtime.robot_lease_ms,
                              path=args.zenoh_config)
         if args.credentials:
-            from protocol import security
+            from zswarm.protocol import security
             security.secure_client(conf, security.read_bundle(args.credentials),
                                    security.robot_user(args.robot))
     except (scn.ScenarioError, LawError, ValueError) as exc:

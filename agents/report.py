@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol.faults import percentile_of_counts
-from protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, Report
+from zswarm.protocol.faults import percentile_of_counts
+from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, Report
 
 MAX_ROWS = 100        # decided ticks per report (the message's size cap)
 

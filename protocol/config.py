@@ -1,6 +1,6 @@
 """The scenario as frozen, typed records, parsed once at the boundary.
 
-``protocol.scenario`` validates a TOML file into a plain table (defaults filled in, one-line
+``zswarm.protocol.scenario`` validates a TOML file into a plain table (defaults filled in, one-line
 errors); this module turns that table into records that the processes pass on. Each
 process takes only its slice: a robot its ``RobotConfig`` (``robot_config``), the world
 its ``WorldConfig`` (``world_config``). On the tick's path code reads attributes of these
@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Mapping
 
-from protocol.kinematics import Kin
+from zswarm.protocol.kinematics import Kin
 
 FROZEN = dict(frozen=True, slots=True, kw_only=True)
 
@@ -185,7 +185,7 @@ class WorldConfig:
 
     @property
     def leader_follower(self) -> bool:
-        from protocol import formation
+        from zswarm.protocol import formation
         return formation.leader_follower_law(self.team["formation"])
 
 
@@ -200,7 +200,7 @@ TABLE_OF = {Gains: "gains", Limits: "robot", Arrival: "arrival", Runtime: "runti
 def with_defaults(cls, **values):
     """A record with the scenario's defaults for every field not given (for a law tested
     on its own, or a user's study): ``with_defaults(Gains, pair_k=2.0)``."""
-    from protocol import scenario as scn
+    from zswarm.protocol import scenario as scn
     sub = scn.SCHEMA[TABLE_OF[cls]].sub
     return cls(**{f.name: values.get(f.name, sub[f.name].default) for f in fields(cls)})
 
@@ -244,15 +244,15 @@ def partitions_of(sc: Mapping) -> tuple[Partition, ...]:
 
 
 def team_of(sc: Mapping) -> Mapping:
-    """The formation's geometry, all protocol.formation needs to rebuild a graph."""
+    """The formation's geometry, all zswarm.protocol.formation needs to rebuild a graph."""
     return MappingProxyType({"robots": sc["robots"], "formation": sc["formation"],
                              "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]}})
 
 
 def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
     """Robot ``robot_id``'s slice of a validated scenario (ScenarioError: no such robot)."""
-    from protocol import formation
-    from protocol import scenario as scn
+    from zswarm.protocol import formation
+    from zswarm.protocol import scenario as scn
     scn.start_of(sc, robot_id)
     watch = tuple(formation.watched_by(sc, robot_id))
     starts = {}
@@ -272,7 +272,7 @@ def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
 
 
 def world_config(sc: Mapping) -> WorldConfig:
-    from protocol import scenario as scn
+    from zswarm.protocol import scenario as scn
     return WorldConfig(
         fingerprint=scn.fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
         max_time_s=sc["max_time_s"], clock=sc["clock"], seed=sc["seed"],

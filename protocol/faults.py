@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from protocol.config import LINK_KEYS, LinkFaults, Partition, RobotConfig  # noqa: F401 (LINK_KEYS: re-exported)
+from zswarm.protocol.config import LINK_KEYS, LinkFaults, Partition, RobotConfig  # noqa: F401 (LINK_KEYS: re-exported)
 
 M64 = (1 << 64) - 1
 STREAM_LOSS, STREAM_GE, STREAM_DELAY, STREAM_DUP, STREAM_NOISE = range(1, 6)

@@ -94,8 +94,8 @@ class Keys:
     def decode_robot_message(self, key: str, payload: bytes, cls, robot_id: int | None = None):
         """Decode a per-robot message and check that it names the robot of its key
         (``robot_id``: that robot, when the subscriber already knows it). Raises
-        protocol.messages.ProtocolError for anything else."""
-        from protocol.messages import ProtocolError, decode
+        zswarm.protocol.messages.ProtocolError for anything else."""
+        from zswarm.protocol.messages import ProtocolError, decode
         try:
             rid = self.robot_id_of(key) if robot_id is None else robot_id
         except KeyError_ as exc:

@@ -4,7 +4,7 @@ messages and a law's input: every conversion goes by field name.
 ``Kin`` is a named tuple (cheap to build on the tick's path, immutable, fields by name):
 x_m, y_m [m], theta_rad [rad], v_mps [m/s], omega_radps [rad/s], and the tick it was
 taken at. The world's state arrays hold the same five numbers per row in the order of
-``STATE_FIELDS`` (world.physics indexes them by these names too).
+``STATE_FIELDS`` (zswarm.world.physics indexes them by these names too).
 """
 from __future__ import annotations
 

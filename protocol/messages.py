@@ -10,7 +10,7 @@ our hand-written checks took, and decoding was a quarter of a robot's Python tim
 records are frozen msgspec Structs built by keyword only.
 
 A robot written in another language joins a swarm by speaking these records on the
-keys of ``protocol.keys``.
+keys of ``zswarm.protocol.keys``.
 
 RobotState ("state", world -> agent, key state/<id>): the robot's own odometry at a tick.
     robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],

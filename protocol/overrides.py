@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tomllib
 
-from protocol.scenario import ScenarioError
+from zswarm.protocol.scenario import ScenarioError
 
 
 def parse_value(text: str):

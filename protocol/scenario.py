@@ -10,7 +10,7 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from protocol import formation
+from zswarm.protocol import formation
 
 
 class ScenarioError(ValueError):
@@ -315,7 +315,7 @@ def read_toml(path: str, what: str = "scenario") -> dict:
 
 def load(path: str, overrides: list[str] = (), seed: int | None = None) -> dict:
     """Read, override and validate a scenario file."""
-    from protocol.overrides import apply_override
+    from zswarm.protocol.overrides import apply_override
     raw = read_toml(path)
     for item in overrides:
         apply_override(raw, item)

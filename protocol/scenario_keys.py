@@ -1,4 +1,4 @@
-"""The reference of every scenario key, made from the schema itself (protocol.scenario), so
+"""The reference of every scenario key, made from the schema itself (zswarm.protocol.scenario), so
 that it cannot drift from what `zswarm check` and `zswarm run` accept.
 
     zswarm keys > docs/scenario-keys.md
@@ -7,7 +7,7 @@ A test checks that the committed file is what this prints.
 """
 from __future__ import annotations
 
-from protocol import scenario as scn
+from zswarm.protocol import scenario as scn
 
 _BOUNDS = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.unit_interval: "in [0, 1]"}
 _KINDS = {"vec2": "[x, y] (numbers)", "tables": "array of tables", "table": "table",

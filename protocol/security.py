@@ -13,7 +13,7 @@ import os
 import secrets
 import tempfile
 
-from protocol.keys import Keys
+from zswarm.protocol.keys import Keys
 
 ACL_MESSAGES_OUT = ["put", "delete", "liveliness_token", "declare_subscriber",
                     "declare_liveliness_subscriber"]

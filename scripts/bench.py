@@ -8,7 +8,7 @@ robots' session settings), udp_rtt_us (raw UDP ping-pong on loopback), lockstep_
 ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz
 (pose age, transport transit, late commands, CPU cores used, PSS per robot process),
 max_n_at_50hz and ready_s_n100; beside each lockstep figure the plain loop of the same
-message pattern (scripts.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
+message pattern (zswarm.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
 cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder included, over
 N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n. Full runs
 only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (4,000 ticks of swarm_30
@@ -36,13 +36,13 @@ CLK = os.sysconf("SC_CLK_TCK")
 
 def _spawn_peer(*args) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=HERE)
-    return subprocess.Popen([sys.executable, "-m", "scripts.bench_peer", *map(str, args)], env=env,
+    return subprocess.Popen([sys.executable, "-m", "zswarm.bench_peer", *map(str, args)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def transport_rtt_us(count: int) -> float:
     import zenoh
-    from protocol.session import free_tcp_endpoint, hub_config
+    from zswarm.protocol.session import free_tcp_endpoint, hub_config
     ep = free_tcp_endpoint()
     ping, pong = "zswarm/bench/ping", "zswarm/bench/pong"
     warm = 200
@@ -138,7 +138,7 @@ def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) ->
 def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep=False) -> dict:
     """One `zswarm run`, sampling its processes' PSS and CPU time while it runs."""
     out = tempfile.mkdtemp(prefix="zswarm-bench-")
-    cmd = [sys.executable, "-m", "scripts.cli", "run", scenario, "--out", out, "--overwrite",
+    cmd = [sys.executable, "-m", "zswarm.cli", "run", scenario, "--out", out, "--overwrite",
            "--no-figures", "--quiet"] + [a for o in overrides for a in ("--set", o)]
     if not replay:
         cmd.append("--no-replay")
@@ -183,9 +183,9 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
 
 
 def plain(n: int, ticks: int) -> dict:
-    """The plain loop of the same message pattern (scripts.bench_plain), in this run."""
+    """The plain loop of the same message pattern (zswarm.bench_plain), in this run."""
     env = dict(os.environ, PYTHONPATH=HERE)
-    proc = subprocess.run([sys.executable, "-m", "scripts.bench_plain", scenario_for(n),
+    proc = subprocess.run([sys.executable, "-m", "zswarm.bench_plain", scenario_for(n),
                            "--ticks", str(ticks)], cwd=HERE, env=env, capture_output=True,
                           text=True, timeout=900)
     if proc.returncode != 0:
@@ -253,8 +253,8 @@ def print_trace(t: dict) -> None:
 
 
 def measure(quick: bool) -> dict:
-    from protocol import scenario as scn
-    from scripts import centralized
+    from zswarm.protocol import scenario as scn
+    from zswarm import centralized
     fig: dict = {}
     fig["transport_rtt_us"] = transport_rtt_us(300 if quick else 3000)
     fig["udp_rtt_us"] = udp_rtt_us(300 if quick else 3000)
@@ -359,6 +359,6 @@ def main(quick: bool, json_path: str | None, *, trace: bool = False) -> int:
     fig = measure(quick)
     print_table(fig)
     if json_path:
-        from world.record import write_json_atomic
+        from zswarm.world.record import write_json_atomic
         write_json_atomic(json_path, fig)
     return 0

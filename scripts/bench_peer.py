@@ -7,7 +7,7 @@ import sys
 
 import zenoh
 
-from protocol.session import client_config
+from zswarm.protocol.session import client_config
 
 
 def zenoh_pong(endpoint: str, ping_key: str, pong_key: str, count: int) -> None:

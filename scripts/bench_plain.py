@@ -8,7 +8,7 @@ k-1 poses of its formation neighbours (the scenario's, so the pattern is zswarm'
 computes a trivial force with numpy and puts ``cmd/i``; the world waits for the N
 commands. No scenario, no codec checks, no fault layer, no recording.
 
-    python -m scripts.bench_plain SCENARIO --ticks T [--warm W]
+    python -m zswarm.bench_plain SCENARIO --ticks T [--warm W]
 
 prints one JSON line: ``tick_ms`` (median over the measured ticks, like zswarm's
 ``loop_wall_s / ticks`` it is a mean; both are given) and ``cpu_ms_per_robot_tick`` (the
@@ -29,7 +29,7 @@ import time
 import msgpack
 import zenoh
 
-from protocol.keys import Keys
+from zswarm.protocol.keys import Keys
 
 RUN_ID = "bench-plain"
 BLOCK = zenoh.CongestionControl.BLOCK
@@ -64,7 +64,7 @@ class Inbox:
 
 def robot(rid: int, neighbours: list[int], endpoint: str, ticks: int, warm: int) -> None:
     import numpy as np
-    from protocol.session import client_config
+    from zswarm.protocol.session import client_config
     keys = Keys(RUN_ID)
     states, poses = Inbox(), Inbox()
     latest: dict[int, list] = {}
@@ -108,9 +108,9 @@ def robot(rid: int, neighbours: list[int], endpoint: str, ticks: int, warm: int)
 
 
 def world(scenario: str, ticks: int, warm: int) -> dict:
-    from protocol import formation
-    from protocol import scenario as scn
-    from protocol.session import free_tcp_endpoint, hub_config
+    from zswarm.protocol import formation
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.session import free_tcp_endpoint, hub_config
     sc = scn.load(scenario)
     ids = scn.robot_ids(sc)
     keys = Keys(RUN_ID)
@@ -142,7 +142,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
             for rid in ids:
                 nb = sorted(formation.neighbours(sc, rid))
                 procs.append(subprocess.Popen(
-                    [sys.executable, "-m", "scripts.bench_plain", "--robot", str(rid),
+                    [sys.executable, "-m", "zswarm.bench_plain", "--robot", str(rid),
                      "--neighbours", ",".join(map(str, nb)), "--connect", endpoint,
                      "--ticks", str(ticks), "--warm", str(warm)], env=env))
             ready.wait_all(ids, 0, timeout_s=120.0)
@@ -178,7 +178,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="scripts.bench_plain", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="zswarm.bench_plain", description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?")
     ap.add_argument("--ticks", type=int, default=200)
     ap.add_argument("--warm", type=int, default=20)

@@ -10,7 +10,7 @@ import os
 import shlex
 import sys
 
-from protocol import scenario as scn
+from zswarm.protocol import scenario as scn
 
 EXIT_INVALID = 2
 
@@ -112,10 +112,10 @@ def main(argv=None) -> int:
         if args.cmd == "run":
             return cmd_run(args, argv)
         if args.cmd == "world":
-            from scripts import hosts
+            from zswarm import hosts
             return hosts.cmd_world(args, "zswarm " + " ".join(shlex.quote(a) for a in argv))
         if args.cmd in ("agent", "agents"):
-            from scripts import hosts
+            from zswarm import hosts
             if args.cmd == "agent":
                 robots = [args.robot]
             else:
@@ -129,26 +129,26 @@ def main(argv=None) -> int:
             print(scn.dumps(sc), end="")
             return 0
         if args.cmd == "keys":
-            from protocol.scenario_keys import reference
+            from zswarm.protocol.scenario_keys import reference
             print(reference(), end="")
             return 0
         if args.cmd == "sweep":
-            from scripts import sweep
+            from zswarm import sweeps
             try:
-                return sweep.main(args.sweep_file, args.out, args.parallel)
-            except sweep.SweepError as exc:
+                return sweeps.main(args.sweep_file, args.out, args.parallel)
+            except sweeps.SweepError as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "bench":
-            from scripts import bench
+            from zswarm import bench
             return bench.main(args.quick, args.json_path, trace=args.trace)
         if args.cmd == "detect":
-            from scripts import detect
+            from zswarm import detect
             return detect.main()
         if args.cmd == "report":
-            from scripts import report
+            from zswarm import report
             return report.main(args.run_dir)
         if args.cmd == "replay":
-            from scripts import replay
+            from zswarm import replay
             return replay.main(args.run_dir, check=args.check)
     except (scn.ScenarioError, UsageError) as exc:
         print(f"zswarm: error: {exc}", file=sys.stderr)
@@ -162,20 +162,25 @@ def main(argv=None) -> int:
     return EXIT_INVALID
 
 
-def load_checked(args) -> dict:
-    """The scenario as `run` takes it: the schema's checks, then the law's name (ours, or a
-    user's module that can be found; its code is not run here)."""
-    from agents.laws import LawError, check_name
-    sc = scn.load(args.scenario, args.overrides, args.seed)
+def check_law(sc: dict) -> None:
+    """The law's name: ours, or a user's module that can be found (its code is not run
+    here); ScenarioError otherwise."""
+    from zswarm.agents.laws import LawError, check_name
     try:
         check_name(sc["formation"]["law"])
     except LawError as exc:
         raise scn.ScenarioError(str(exc)) from None
+
+
+def load_checked(args) -> dict:
+    """The scenario as `run` takes it: the schema's checks, then the law's name."""
+    sc = scn.load(args.scenario, args.overrides, args.seed)
+    check_law(sc)
     return sc
 
 
 def cmd_run(args, argv) -> int:
-    from scripts import launcher, rundir
+    from zswarm import launcher, rundir
     sc = load_checked(args)
     try:
         run_dir = rundir.prepare(args.out, args.overwrite)
@@ -183,7 +188,7 @@ def cmd_run(args, argv) -> int:
         raise UsageError(str(exc)) from None
     command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
     if args.zenoh_config:
-        from protocol.session import SessionConfigError, client_config, hub_config
+        from zswarm.protocol.session import SessionConfigError, client_config, hub_config
         try:
             hub_config(["tcp/127.0.0.1:0"], args.zenoh_config)
             client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
@@ -193,7 +198,7 @@ def cmd_run(args, argv) -> int:
                                  command=command, closed=not args.open,
                                  zenoh_config=args.zenoh_config)
     if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
-        from scripts import report
+        from zswarm import report
         try:
             report.write_figures(run_dir)
         except Exception as exc:      # figures are a convenience: the run's files are whole

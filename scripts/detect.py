@@ -14,14 +14,14 @@ import sys
 import tempfile
 import time
 
-from scripts.bench import HERE, SCEN, _children
+from zswarm.bench import HERE, SCEN, _children
 
 LONG = ["--set", "target.position_m=[400,300]", "--set", "max_time_s=600", "--no-figures",
         "--no-replay", "--quiet"]
 
 
 def _start(out: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+    return subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                              os.path.join(SCEN, "paper_potential.toml"), "--out", out, *LONG],
                             cwd=HERE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
@@ -103,7 +103,7 @@ def measure() -> dict:
                                        before_stop=lambda: os.kill(victim, signal.SIGCONT))
 
     run, p = _started(base, "world")
-    world = _pid(p.pid, "world.process")
+    world = _pid(p.pid, "zswarm.world.process")
     robots = [_robot_pid(run, r) for r in (1, 2, 3)]
     t0 = time.monotonic()
     os.kill(world, signal.SIGKILL)

@@ -56,7 +56,7 @@ class Forked:
 
 class ForkServer:
     def __init__(self, env: dict) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "scripts.forkserver"], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "zswarm.forkserver"], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, start_new_session=True)
         self.codes: dict[int, int] = {}
@@ -100,14 +100,14 @@ class ForkServer:
 
 # --- the server ----------------------------------------------------------------------------
 def _title(argv: list[str]) -> str:
-    """What ps and top show for a robot: "zswarm robot 3 run RUN_ID (agents.process ...)"."""
+    """What ps and top show for a robot: "zswarm robot 3 run RUN_ID (zswarm.agents.process ...)"."""
     opts = dict(zip(argv[::2], argv[1::2]))
     return (f"zswarm robot {opts.get('--robot', '?')} run {opts.get('--run-id', '?')} "
-            f"(agents.process {' '.join(argv)})")
+            f"(zswarm.agents.process {' '.join(argv)})")
 
 
 def _child(req: dict) -> None:
-    import agents.process
+    import zswarm.agents.process
     os.setsid()
     fd = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     os.dup2(fd, 1)
@@ -118,11 +118,11 @@ def _child(req: dict) -> None:
     os.close(null)
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGCHLD):
         signal.signal(sig, signal.SIG_DFL)
-    sys.argv = ["agents.process", *req["argv"]]
+    sys.argv = ["zswarm.agents.process", *req["argv"]]
     setproctitle.setproctitle(_title(req["argv"]))
     code = 1
     try:
-        code = agents.process.main(req["argv"]) or 0
+        code = zswarm.agents.process.main(req["argv"]) or 0
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     except BaseException:
@@ -139,7 +139,7 @@ def _say(obj: dict) -> None:
 
 
 def main() -> int:
-    import agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
+    import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()
     open_in = True

@@ -12,8 +12,8 @@ import signal
 import subprocess
 import sys
 
-from protocol import scenario as scn
-from protocol.session import SessionConfigError, client_config, hub_config
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.session import SessionConfigError, client_config, hub_config
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -24,8 +24,8 @@ def default_run_id(sc: dict, given: str | None) -> str:
 
 
 def cmd_world(args, command: str) -> int:
-    from scripts import launcher, rundir
-    from scripts.cli import UsageError, print_summary
+    from zswarm import launcher, rundir
+    from zswarm.cli import UsageError, print_summary
     sc = scn.load(args.scenario, args.overrides, args.seed)
     try:
         hub_config(args.listen, args.zenoh_config)          # refuse a bad config up front
@@ -35,16 +35,16 @@ def cmd_world(args, command: str) -> int:
         run_dir = rundir.prepare(args.out, args.overwrite)
     except rundir.RunDirError as exc:
         raise UsageError(str(exc)) from None
-    from world.record import write_atomic
+    from zswarm.world.record import write_atomic
     path = os.path.join(run_dir, "scenario.toml")
     write_atomic(path, scn.dumps(sc))
     run_id = default_run_id(sc, args.run_id)
     print(f"world: run {run_id}, listening on {' '.join(args.listen)}; waiting for robots "
           f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
-    cmd = [sys.executable, "-m", "world.process", "--scenario", path, "--run-id", run_id,
+    cmd = [sys.executable, "-m", "zswarm.world.process", "--scenario", path, "--run-id", run_id,
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
     if not args.open:
-        from protocol import security
+        from zswarm.protocol import security
         bundle_path = os.path.join(run_dir, "credentials.json")
         security.write_bundle(bundle_path, security.make_bundle(run_id, scn.robot_ids(sc)))
         cmd += ["--credentials", bundle_path]
@@ -61,7 +61,7 @@ def cmd_world(args, command: str) -> int:
         code = _wait(proc)
     summary = launcher.read_summary(run_dir)
     summary.setdefault("processes", {}).setdefault("world", {})["exit_code"] = code
-    from world.record import write_json_atomic
+    from zswarm.world.record import write_json_atomic
     write_json_atomic(os.path.join(run_dir, "summary.json"), summary)
     print_summary(summary, run_dir)
     code = {0: 0, 130: 130}.get(code, 1)
@@ -84,7 +84,7 @@ def _wait(proc: subprocess.Popen) -> int:
 
 def cmd_agents(args, robots: list[int]) -> int:
     """Start robot processes on this host; wait for all of them; forward Ctrl-C."""
-    from scripts.cli import UsageError
+    from zswarm.cli import UsageError
     sc = scn.load(args.scenario, args.overrides, args.seed)
     ids = scn.robot_ids(sc)
     for rid in robots:
@@ -95,13 +95,13 @@ def cmd_agents(args, robots: list[int]) -> int:
     except SessionConfigError as exc:
         raise UsageError(str(exc)) from None
     run_id = default_run_id(sc, args.run_id)
-    from scripts.launcher import ONE_THREAD_VARS
+    from zswarm.launcher import ONE_THREAD_VARS
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
     for var in ONE_THREAD_VARS:
         env.setdefault(var, "1")
     procs = []
     for rid in robots:
-        cmd = [sys.executable, "-m", "agents.process", "--scenario", os.path.abspath(args.scenario),
+        cmd = [sys.executable, "-m", "zswarm.agents.process", "--scenario", os.path.abspath(args.scenario),
                "--robot", str(rid), "--run-id", run_id] + \
               [a for ep in args.connect for a in ("--connect", ep)] + \
               [a for o in args.overrides for a in ("--set", o)]

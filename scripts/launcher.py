@@ -21,12 +21,12 @@ import uuid
 
 import zenoh
 
-from protocol import scenario as scn
-from protocol.keys import Keys, KeyError_
-from protocol.messages import ProtocolError, Status, decode
-from protocol.session import client_config, free_tcp_endpoint
-from scripts.forkserver import ForkServer
-from world.record import trim_partial_row, write_atomic, write_json_atomic
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.keys import Keys, KeyError_
+from zswarm.protocol.messages import ProtocolError, Status, decode
+from zswarm.protocol.session import client_config, free_tcp_endpoint
+from zswarm.forkserver import ForkServer
+from zswarm.world.record import trim_partial_row, write_atomic, write_json_atomic
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 # numpy's BLAS starts a thread per core at import, which doubles a process's start-up CPU
@@ -35,8 +35,10 @@ ONE_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 class Launch:
     def __init__(self, sc: dict, run_dir: str, *, replay: bool = True, quiet: bool = False,
-                 command: str = "", closed: bool = True, zenoh_config: str | None = None) -> None:
+                 command: str = "", closed: bool = True, zenoh_config: str | None = None,
+                 silent: bool = False) -> None:
         self.sc, self.run_dir, self.replay, self.quiet = sc, run_dir, replay, quiet
+        self.silent = silent
         self.run_id = f"{sc['name'][:40]}-{uuid.uuid4().hex[:8]}".replace(".", "-")
         self.keys = Keys("".join(c if c.isalnum() or c in "_-" else "-" for c in self.run_id))
         self.endpoint = free_tcp_endpoint()
@@ -53,7 +55,7 @@ class Launch:
         self.bundle = None
         self.bundle_path = None
         if closed:
-            from protocol import security
+            from zswarm.protocol import security
             self.bundle = security.make_bundle(self.keys.run_id, scn.robot_ids(sc))
             self.bundle_path = os.path.join(run_dir, "credentials.json")
             security.write_bundle(self.bundle_path, self.bundle)
@@ -123,7 +125,7 @@ class Launch:
         return common
 
     def start_world(self) -> None:
-        world_args = ["world.process", *self.common_args(), "--listen", self.endpoint,
+        world_args = ["zswarm.world.process", *self.common_args(), "--listen", self.endpoint,
                       "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
@@ -133,7 +135,7 @@ class Launch:
     def start_robots(self) -> None:
         """After the world's hub is up (so that a hundred robots starting at once do not
         starve the world's own start), from a fork server that imported the robot's code
-        once and never opens a Zenoh session (scripts.forkserver)."""
+        once and never opens a Zenoh session (zswarm.forkserver)."""
         for rid in scn.robot_ids(self.sc):
             name = f"robot-{rid}"
             self.logs[name] = os.path.join(self.run_dir, "logs", f"{name}.log")
@@ -145,7 +147,7 @@ class Launch:
         box: list = []
         conf = client_config([self.endpoint], path=self.zenoh_config)
         if self.bundle:
-            from protocol import security
+            from zswarm.protocol import security
             security.secure_client(conf, self.bundle, "launcher")
         th = threading.Thread(target=lambda: box.append(zenoh.open(conf)), daemon=True)
         th.start()
@@ -167,7 +169,7 @@ class Launch:
         ready_timeout = self.sc["runtime"]["ready_timeout_s"]
         t0 = self.t_start
         ready = False
-        progress = Progress(self.sc, quiet=self.quiet)
+        progress = Progress(self.sc, quiet=self.quiet, silent=self.silent)
         while True:
             if self.interrupted:
                 return self.stop_world(progress)
@@ -271,9 +273,10 @@ def read_summary(run_dir: str, failure: str | None = None) -> dict:
 class Progress:
     """One progress line: rewritten in place on a terminal, a line every few seconds else."""
 
-    def __init__(self, sc: dict, quiet: bool) -> None:
+    def __init__(self, sc: dict, quiet: bool, silent: bool = False) -> None:
         self.tty = sys.stderr.isatty()
-        self.quiet = quiet
+        self.quiet = quiet or silent
+        self.silent = silent
         self.max_time_s = sc["max_time_s"]
         self.last_print = 0.0
         self.dirty = False
@@ -292,7 +295,10 @@ class Progress:
             self.last_print = time.monotonic()
 
     def note(self, text: str) -> None:
-        """A line worth keeping (readiness): printed even when the progress line is off."""
+        """A line worth keeping (readiness): printed even when the progress line is off
+        (not when ``silent``: the Python API's runs print nothing)."""
+        if self.silent:
+            return
         self.clear()
         print(text, file=sys.stderr, flush=True)
 
@@ -304,11 +310,11 @@ class Progress:
 
 
 def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=True,
-        zenoh_config=None) -> tuple[int, dict]:
+        zenoh_config=None, silent=False) -> tuple[int, dict]:
     """Run a scenario; returns (exit status, summary)."""
     write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
     launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command, closed=closed,
-                    zenoh_config=zenoh_config)
+                    zenoh_config=zenoh_config, silent=silent)
 
     def on_signal(signum, frame):
         launch.interrupted = True

@@ -15,9 +15,9 @@ from collections import defaultdict
 
 import numpy as np
 
-from protocol import formation
-from protocol import scenario as scn
-from world.record import read_trajectory
+from zswarm.protocol import formation
+from zswarm.protocol import scenario as scn
+from zswarm.world.record import read_trajectory
 
 FIG_DPI = 120
 FIG_SIZE_IN = (8.0, 6.0)
@@ -41,9 +41,9 @@ def _series(rows):
 
 
 def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
-    """(ticks, W) of eq. (12) with the potentials of agents.potential."""
-    from agents import potential as pot
-    from protocol.config import gains_of, obstacles_of
+    """(ticks, W) of eq. (12) with the potentials of zswarm.agents.potential."""
+    from zswarm.agents import potential as pot
+    from zswarm.protocol.config import gains_of, obstacles_of
     g = gains_of(sc)
     obstacles = obstacles_of(sc)
     edges = formation.edges(sc)

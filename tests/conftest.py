@@ -11,7 +11,7 @@ SCENARIOS = os.path.join(ROOT, "scenarios")
 
 def zswarm(*args, timeout=600, **kw):
     """Run the zswarm command as a user would (the installed entry point's module)."""
-    return subprocess.run([sys.executable, "-m", "scripts.cli", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "zswarm.cli", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, **kw)
 
 
@@ -47,7 +47,7 @@ def running_swarm(out, *args, scenario="paper_potential.toml", ticks=100):
     (process, world endpoint, run id) read from the world's log."""
     import re
     from tests.test_interrupt import wait_for_ticks
-    run = subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                             os.path.join(SCENARIOS, scenario), "--out", out, *args],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(out, ticks)

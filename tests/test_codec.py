@@ -4,10 +4,10 @@ import msgpack
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from protocol.keys import Keys, KeyError_
+from zswarm.protocol.keys import Keys, KeyError_
 import numpy as np
 
-from protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, Report,
+from zswarm.protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, Report,
                                RobotState, Status, decode, encode)
 
 SAMPLES = [

@@ -4,8 +4,8 @@ import dataclasses
 
 import pytest
 
-from protocol import config, scenario as scn
-from protocol.config import Arrival, Gains, Limits, Runtime
+from zswarm.protocol import config, scenario as scn
+from zswarm.protocol.config import Arrival, Gains, Limits, Runtime
 
 SWARM = "scenarios/swarm_10.toml"
 LF = "scenarios/paper_leader_follower.toml"

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from protocol.config import LinkFaults, Partition
-from protocol.faults import LINK_KEYS, Link, percentile, uniform
+from zswarm.protocol.config import LinkFaults, Partition
+from zswarm.protocol.faults import LINK_KEYS, Link, percentile, uniform
 
 BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
         "ge_loss_good": 0.0, "ge_loss_bad": 1.0, "duplicate": 0.0, "noise_position_m": 0.0,

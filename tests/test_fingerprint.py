@@ -5,8 +5,8 @@ import subprocess
 import sys
 import time
 
-from protocol import scenario as scn
-from protocol.session import free_tcp_endpoint
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.session import free_tcp_endpoint
 from tests.conftest import ROOT, SCENARIOS, load_summary
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
@@ -24,7 +24,7 @@ def test_fingerprint_follows_the_resolved_scenario(tmp_path):
 def mismatched_run(tmp_path, closed: bool):
     endpoint = free_tcp_endpoint()
     out = str(tmp_path / "mismatch")
-    cli = [sys.executable, "-m", "scripts.cli"]
+    cli = [sys.executable, "-m", "zswarm.cli"]
     world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
                               "--run-id", "fp", "--no-replay"] + ([] if closed else ["--open"]),
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -9,9 +9,9 @@ import time
 import msgpack
 import zenoh
 
-from protocol.keys import Keys
-from protocol.messages import Command, Pose, RobotState, encode
-from protocol.session import client_config
+from zswarm.protocol.keys import Keys
+from zswarm.protocol.messages import Command, Pose, RobotState, encode
+from zswarm.protocol.session import client_config
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from protocol import formation
-from protocol import scenario as scn
+from zswarm.protocol import formation
+from zswarm.protocol import scenario as scn
 from tests.conftest import SCENARIOS
 
 

@@ -8,7 +8,7 @@ import time
 import pytest
 
 from tests.conftest import ROOT, SCENARIOS, load_summary, zswarm
-from world.record import read_trajectory
+from zswarm.world.record import read_trajectory
 
 
 def children_of(pid):
@@ -62,7 +62,7 @@ def alive(pid):
 
 def start_long_run(out):
     # a far target and a long horizon: the run is still going when we interrupt it
-    return subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+    return subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                              os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out,
                              "--set", "target.position_m=[400,300]", "--set", "max_time_s=600",
                              "--no-figures", "--quiet"],
@@ -86,7 +86,7 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     proc = start_long_run(out)
     wait_for_ticks(out, 150)
     kids = descendants(proc.pid)
-    assert len([k for k, c in kids if "world.process" in c]) == 1
+    assert len([k for k, c in kids if "zswarm.world.process" in c]) == 1
     assert {robot_pid(out, r) for r in (1, 2, 3)} <= {k for k, _ in kids}
     titles = dict(kids)                           # ps and top tell the robots apart
     assert all(titles[robot_pid(out, r)].startswith(f"zswarm robot {r} run ") for r in (1, 2, 3))
@@ -110,7 +110,7 @@ def test_world_killed_robots_exit_and_run_is_reported_failed(tmp_path):
     proc = start_long_run(out)
     wait_for_ticks(out, 150)
     kids = children_of(proc.pid)
-    world = [pid for pid, cmd in kids if "world.process" in cmd]
+    world = [pid for pid, cmd in kids if "zswarm.world.process" in cmd]
     robots = [robot_pid(out, r) for r in (1, 2, 3)]
     assert len(world) == 1
     os.kill(world[0], signal.SIGKILL)

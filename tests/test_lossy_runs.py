@@ -3,8 +3,8 @@ import os
 
 import pytest
 
-from protocol import scenario as scn
-from scripts import centralized
+from zswarm.protocol import scenario as scn
+from zswarm import centralized
 from tests.conftest import SCENARIOS, load_summary, zswarm
 
 FAULTS = ["--set", "network.loss=0.2", "--set", "network.delay_ms=100",

@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.laws import Kin, advance
-from agents.lphi import lphi_control, lphi_of, lphi_rates
+from zswarm.agents.laws import Kin, advance
+from zswarm.agents.lphi import lphi_control, lphi_of, lphi_rates
 
 D = 0.5
 

@@ -51,7 +51,7 @@ def hosts():
 
 def run_split(hosts, out, *extra, port=17447):
     a, b, _, _ = hosts
-    cli = [sys.executable, "-m", "scripts.cli"]
+    cli = [sys.executable, "-m", "zswarm.cli"]
     world = subprocess.Popen(["ip", "netns", "exec", a, *cli, "world", PAPER, "--listen",
                               f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
                               "--no-replay", *extra],

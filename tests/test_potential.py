@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from agents import potential as pot
-from protocol.config import Gains, Obstacle, with_defaults
+from zswarm.agents import potential as pot
+from zswarm.protocol.config import Gains, Obstacle, with_defaults
 
 GAINS = with_defaults(Gains, pair_k=1.3, safety_k=0.7, safety_distance_m=1.0, target_k=1.0,
                       target_soft_m=2.0, obstacle_k=4.0, obstacle_influence_m=1.5)

@@ -7,7 +7,7 @@ import textwrap
 
 import numpy as np
 
-from world.record import TrajectoryWriter, read_trajectory, trim_partial_row
+from zswarm.world.record import TrajectoryWriter, read_trajectory, trim_partial_row
 
 
 def test_rows_reach_disk_only_whole_and_at_flush_points(tmp_path):
@@ -30,7 +30,7 @@ def test_writer_killed_mid_run_leaves_whole_rows(tmp_path):
     path = str(tmp_path / "t.csv")
     code = textwrap.dedent(f"""
         import numpy as np, sys
-        from world.record import TrajectoryWriter
+        from zswarm.world.record import TrajectoryWriter
         w = TrajectoryWriter({path!r}, flush_every=1)
         st = np.random.default_rng(1).normal(size=(30, 5))
         k = 0
@@ -62,10 +62,10 @@ def test_trim_partial_row_cuts_back_to_the_last_newline(tmp_path):
 def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
     """The recorder process cannot create replay.rrd (a folder is in the way): the world
     says so in one line and exits 1 before it opens its session."""
-    from protocol.session import free_tcp_endpoint
+    from zswarm.protocol.session import free_tcp_endpoint
     from tests.conftest import ROOT, SCENARIOS
     (tmp_path / "replay.rrd").mkdir()
-    proc = subprocess.run([sys.executable, "-m", "world.process", "--scenario",
+    proc = subprocess.run([sys.executable, "-m", "zswarm.world.process", "--scenario",
                            os.path.join(SCENARIOS, "paper_potential.toml"), "--listen",
                            free_tcp_endpoint(), "--out", str(tmp_path), "--run-id", "norrd"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
@@ -76,7 +76,7 @@ def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
 
 
 def test_atomic_files_get_the_mode_of_an_ordinary_write(tmp_path):
-    from world.record import write_json_atomic
+    from zswarm.world.record import write_json_atomic
     old = os.umask(0o022)
     try:
         write_json_atomic(str(tmp_path / "s.json"), {"a": 1})

@@ -4,11 +4,11 @@ import random
 
 import numpy as np
 
-from agents.laws import Decision
-from agents.report import ReportBook as RobotBook
-from protocol.faults import percentile, percentile_of_counts
-from protocol.messages import Report, decode, encode
-from world.reports import ReportsByTick as WorldBook, active_errors, diag_array
+from zswarm.agents.laws import Decision
+from zswarm.agents.report import ReportBook as RobotBook
+from zswarm.protocol.faults import percentile, percentile_of_counts
+from zswarm.protocol.messages import Report, decode, encode
+from zswarm.world.reports import ReportsByTick as WorldBook, active_errors, diag_array
 
 
 def decision(k):

@@ -12,7 +12,7 @@ from tests.conftest import ROOT
 
 
 def start(out, scenario, *extra):
-    return subprocess.Popen([sys.executable, "-m", "scripts.cli", "run",
+    return subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                              os.path.join(SCENARIOS, scenario), "--out", out, "--no-figures",
                              "--quiet", *extra], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -71,7 +71,7 @@ def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
     texts = [e["text"] for e in s["events"] if e["kind"] == "robot-lost"]
     assert len(texts) == 1 and "not re-admitted" in texts[0]
     # after SIGCONT no command of robot 3 was ever applied: from the loss on it only brakes
-    from world.record import read_trajectory
+    from zswarm.world.record import read_trajectory
     rows = [r for r in read_trajectory(os.path.join(out, "trajectory.csv"))
             if r["robot_id"] == 3 and r["tick"] >= lost[0]["tick"]]
     assert rows and all(r["alpha"] * r["v_mps"] <= 0 for r in rows)

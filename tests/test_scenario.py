@@ -2,8 +2,8 @@ import os
 
 import pytest
 
-from protocol import scenario as scn
-from protocol import formation
+from zswarm.protocol import scenario as scn
+from zswarm.protocol import formation
 from tests.conftest import SCENARIOS
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
@@ -75,7 +75,7 @@ def test_version():
 def test_scenario_key_reference_is_made_from_the_schema():
     """docs/scenario-keys.md is what `zswarm keys` prints, and it names every key of the
     shipped paper scenario (dotted, arrays indexed as N)."""
-    from protocol.scenario_keys import reference
+    from zswarm.protocol.scenario_keys import reference
     here = os.path.dirname(SCENARIOS)
     with open(os.path.join(here, "docs", "scenario-keys.md"), encoding="utf-8") as fh:
         assert fh.read() == reference(), "regenerate it: zswarm keys > docs/scenario-keys.md"

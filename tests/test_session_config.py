@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from protocol.session import SessionConfigError, client_config, merged_config
+from zswarm.protocol.session import SessionConfigError, client_config, merged_config
 
 
 def write(tmp_path, text):

@@ -7,9 +7,9 @@ import time
 import pytest
 import zenoh
 
-from protocol.keys import Keys
-from protocol.messages import Command, encode
-from protocol.session import client_config
+from zswarm.protocol.keys import Keys
+from zswarm.protocol.messages import Command, encode
+from zswarm.protocol.session import client_config
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 # a target far away: the run must outlast the rogue's two connection attempts

@@ -3,10 +3,10 @@ import math
 import os
 
 
-from protocol import scenario as scn
-from scripts import centralized
+from zswarm.protocol import scenario as scn
+from zswarm import centralized
 from tests.conftest import SCENARIOS, load_summary, zswarm
-from world.record import read_trajectory
+from zswarm.world.record import read_trajectory
 
 
 def test_paper_potential_arrives_in_formation(paper_potential_run):

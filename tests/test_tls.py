@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from protocol.session import free_tcp_endpoint
+from zswarm.protocol.session import free_tcp_endpoint
 from tests.conftest import ROOT, SCENARIOS, load_summary
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
@@ -48,7 +48,7 @@ def test_closed_run_over_tls(certs, tmp_path):
     port = free_tcp_endpoint().rsplit(":", 1)[1]
     endpoint = f"tls/localhost:{port}"
     out = str(tmp_path / "tls-run")
-    cli = [sys.executable, "-m", "scripts.cli"]
+    cli = [sys.executable, "-m", "zswarm.cli"]
     world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
                               "--zenoh-config", world_conf, "--run-id", "tls", "--set", "max_time_s=5",
                               "--no-replay"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from protocol import geometry
+from zswarm.protocol import geometry
 
 
 @dataclass

@@ -1,5 +1,5 @@
 """The world's clock, chosen once per run: when a tick's commands are complete, which
-command a tick applies, and what the summary says of timing. The shell (world.process)
+command a tick applies, and what the summary says of timing. The shell (zswarm.world.process)
 owns the intake, the physics and the files; a clock decides only these.
 
 - ``Lockstep``: tick k advances when every live robot has sent its command for tick k. No
@@ -14,8 +14,8 @@ from __future__ import annotations
 import sys
 import time
 
-from protocol.config import WorldConfig
-from protocol.messages import Command
+from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.messages import Command
 
 
 class Lockstep:

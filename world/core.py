@@ -1,7 +1,7 @@
 """The world's tick without I/O: states out, commands in, one physics step, checks.
 
-The process shell (world.process) moves the messages; the in-process reference
-(scripts.centralized) calls it directly.
+The process shell (zswarm.world.process) moves the messages; the in-process reference
+(zswarm.centralized) calls it directly.
 """
 from __future__ import annotations
 
@@ -9,10 +9,20 @@ import math
 
 import numpy as np
 
-from protocol import formation
-from protocol.config import WorldConfig
-from protocol.messages import Command, RobotState
-from world import checks, physics, reports
+from zswarm.protocol import formation
+from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.messages import Command, RobotState
+from zswarm.world import checks, physics, reports
+
+
+def event_text(ev: dict) -> tuple[str, list, str, int | None]:
+    """(kind, robots, text, obstacle) of an event of ``WorldCore.step``, as a run records it."""
+    if ev["kind"] == "collision":
+        kind = ev["collision"]
+        what = (f"robots {ev['robots'][0]} and {ev['robots'][1]}" if kind == "robot-robot"
+                else f"robot {ev['robots'][0]} hit obstacle {ev['obstacle']}")
+        return "collision", list(ev["robots"]), f"{kind}: {what}", ev["obstacle"]
+    return ev["kind"], list(ev["robots"]), f"{ev['kind']} at t={ev['t_s']:.2f} s", None
 
 
 class WorldCore:
@@ -71,7 +81,7 @@ class WorldCore:
 
     def lose(self, rid: int) -> list[dict]:
         """A robot is lost: it brakes to rest from now on, leaves the formation (the rest
-        close it, protocol.formation.reformed) and is an obstacle to the others. Returns the
+        close it, zswarm.protocol.formation.reformed) and is an obstacle to the others. Returns the
         events it causes (a leader change)."""
         if rid not in self.live:
             return []

@@ -1,16 +1,16 @@
 """What the world measures of its own run, apart from the physics: CPU over the tick loop
 (world and recorder; the robots report theirs), memory every MEMORY_EVERY_TICKS ticks,
-and with ``runtime.trace`` the tick's timestamps (world.trace). summary.json gets
+and with ``runtime.trace`` the tick's timestamps (zswarm.world.trace). summary.json gets
 ``cpu``, ``memory`` and ``trace`` from here; they are wall-clock figures, never compared
 between runs."""
 from __future__ import annotations
 
 import time
 
-from protocol.config import WorldConfig
-from protocol.messages import encode
-from world import procstat
-from world.trace import TickTrace
+from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.messages import encode
+from zswarm.world import procstat
+from zswarm.world.trace import TickTrace
 
 MEMORY_EVERY_TICKS = 1000
 

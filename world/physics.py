@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from protocol.geometry import wrap_rad
-from protocol.kinematics import STATE_FIELDS
+from zswarm.protocol.geometry import wrap_rad
+from zswarm.protocol.kinematics import STATE_FIELDS
 
 X, Y, TH, V, W = (STATE_FIELDS.index(f) for f in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"))
 

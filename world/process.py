@@ -1,6 +1,6 @@
 """The world process: the Zenoh hub of a run, the lockstep clock, physics and the recording.
 
-    python -m world.process --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
+    python -m zswarm.world.process --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
         --out RUN --run-id ID
 
 Exit status: 0 the run completed (arrived or timed out), 1 it failed (robots never
@@ -20,16 +20,16 @@ import time
 
 import zenoh
 
-from protocol import scenario as scn
-from protocol.config import world_config
-from protocol.keys import Keys, KeyError_
-from protocol.messages import Command, Event, ProtocolError, Report, Status, encode
-from protocol.session import hub_config
-from world import record
-from world.clock import clock_for
-from world.core import WorldCore
-from world.reports import ReportsByTick, diag_array
-from world.meter import Meter
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.config import world_config
+from zswarm.protocol.keys import Keys, KeyError_
+from zswarm.protocol.messages import Command, Event, ProtocolError, Report, Status, encode
+from zswarm.protocol.session import hub_config
+from zswarm.world import record
+from zswarm.world.clock import clock_for
+from zswarm.world.core import WorldCore, event_text
+from zswarm.world.reports import ReportsByTick, diag_array
+from zswarm.world.meter import Meter
 
 
 class Stop(Exception):
@@ -61,7 +61,7 @@ class WorldShell:
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
-            from world.recorder import Recorder
+            from zswarm.world.recorder import Recorder
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
             self.meter.recorder_pid = self.replay.proc.pid
 
@@ -289,6 +289,10 @@ class WorldShell:
             self.meter.loop_ended(self.core.tick)
             traj.close()
             diag.close()
+            try:
+                record.write_parquet(traj.path)
+            except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
+                print(f"[world] trajectory.parquet not written: {exc}", flush=True)
             if self.replay:
                 self.replay.close()
             self.write_summary(status)
@@ -337,16 +341,11 @@ class WorldShell:
                   "their last report", flush=True)
 
     def record_core_event(self, ev: dict) -> None:
-        if ev["kind"] == "collision":
-            kind = ev["collision"]
-            what = (f"robots {ev['robots'][0]} and {ev['robots'][1]}" if kind == "robot-robot"
-                    else f"robot {ev['robots'][0]} hit obstacle {ev['obstacle']}")
-            self.event("collision", ev["robots"], f"{kind}: {what}", ev["obstacle"])
-        else:
-            self.event(ev["kind"], ev["robots"], f"{ev['kind']} at t={ev['t_s']:.2f} s")
+        kind, robots, text, obstacle = event_text(ev)
+        self.event(kind, robots, text, obstacle)
 
     def write_summary(self, status: str) -> None:
-        from world.summary import summary_of
+        from zswarm.world.summary import summary_of
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
 
 
@@ -354,7 +353,7 @@ EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="world.process", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="zswarm.world.process", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--listen", action="append", required=True)
     ap.add_argument("--out", required=True)
@@ -369,7 +368,7 @@ def main(argv=None) -> int:
         keys = Keys(args.run_id)
         conf = hub_config(args.listen, args.zenoh_config)
         if args.credentials:
-            from protocol import security
+            from zswarm.protocol import security
             bundle = security.read_bundle(args.credentials)
             dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc))
     except (scn.ScenarioError, ValueError) as exc:

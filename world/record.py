@@ -61,6 +61,7 @@ class TrajectoryWriter:
     COLUMNS = TRAJECTORY_COLUMNS
 
     def __init__(self, path: str, flush_every: int) -> None:
+        self.path = path
         self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self.pending: list[str] = [",".join(self.COLUMNS) + "\n"]
         self.flush_every = flush_every
@@ -143,6 +144,29 @@ class DiagnosticsWriter(TrajectoryWriter):
                              f"{int(active)},{mode_of(rid, r)},{weight!r}\n")
         self.pending.extend(lines)
         self._tick_done()
+
+
+def write_parquet(csv_path: str) -> str:
+    """trajectory.parquet beside a finished trajectory.csv, the same rows with typed columns
+    (int64 tick and robot_id, float64 the rest), written whole or not at all. pyarrow comes
+    with rerun-sdk; its CSV reader parses the shortest-repr floats back to the same doubles."""
+    import pyarrow as pa
+    from pyarrow import csv as pacsv
+    from pyarrow import parquet as pq
+    types = {c: (pa.int64() if c in ("tick", "robot_id") else pa.float64()) for c in TRAJECTORY_COLUMNS}
+    table = pacsv.read_csv(csv_path, convert_options=pacsv.ConvertOptions(column_types=types))
+    path = os.path.splitext(csv_path)[0] + ".parquet"
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=os.path.dirname(path))
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
 
 
 def read_trajectory(path: str) -> list[dict]:

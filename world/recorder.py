@@ -33,7 +33,7 @@ class TickBuffer:
 
     def add(self, tick: int, t_s: float, state: np.ndarray, diag: np.ndarray) -> None:
         """``state`` is the state at ``tick`` (not modified later); ``diag`` its robots'
-        diagnostics (world.reports.diag_array)."""
+        diagnostics (zswarm.world.reports.diag_array)."""
         self.ticks.append(tick)
         self.times.append(t_s)
         self.states.append(state)
@@ -78,7 +78,7 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
     os.nice(10)                                     # it yields the CPU to the control loop
-    from world.replay import Replay
+    from zswarm.world.replay import Replay
     try:
         rep = Replay(sc, path, recording_id)
     except Exception as exc:                          # told to the world in one line
@@ -175,7 +175,7 @@ class Recorder:
                 return
 
     def log_tick(self, tick: int, t_s: float, state, diag) -> None:
-        """A tick whose robots have all reported (world.reports), in tick order. Every
+        """A tick whose robots have all reported (zswarm.world.reports), in tick order. Every
         ``flush_every`` ticks the events of the ticks so far go out, then the batch: the
         file is a function of the run only, not of when reports came."""
         self.buffer.add(tick, t_s, state, diag)

@@ -1,5 +1,5 @@
 """The run's rerun recording (``replay.rrd``), written only by the world's recorder process
-(world.recorder), from the ticks and events the world sends it.
+(zswarm.world.recorder), from the ticks and events the world sends it.
 
 Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 
@@ -30,7 +30,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from protocol import formation
+from zswarm.protocol import formation
 
 APP_ID = "zswarm"
 TRAIL_EVERY = 10
@@ -131,7 +131,7 @@ class Replay:
             rr.TimeColumn("sim_time", duration=self._times[rows])], columns=columns)
 
     def write(self, batch: tuple) -> None:
-        """One batch of ticks (``world.recorder.TickBuffer.take``) into the file, then flush it."""
+        """One batch of ticks (``zswarm.world.recorder.TickBuffer.take``) into the file, then flush it."""
         ticks, times, st, dg, links = batch       # st: ticks x robots x 5, dg: x 6
         if len(ticks):
             self._ticks = np.asarray(ticks, dtype=np.int64)

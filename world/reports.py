@@ -1,7 +1,7 @@
 """The robots' reports, put together tick by tick: pure bookkeeping, no I/O.
 
 A robot's command carries actuation only; what its law and links did comes in a
-``Report`` every few ticks (``agents.report``). The world hands each tick on (to
+``Report`` every few ticks (``zswarm.agents.report``). The world hands each tick on (to
 diagnostics.csv, the orientation monitor and the replay) once every robot expected at
 that tick has reported it, in tick order, whatever order the reports came in: the files
 are then a function of the run, not of the timing. A lost robot is not waited for.
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from protocol.messages import DIAG_COLUMNS, Report
+from zswarm.protocol.messages import DIAG_COLUMNS, Report
 
 _COL = {name: k for k, name in enumerate(DIAG_COLUMNS)}
 

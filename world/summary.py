@@ -6,7 +6,7 @@ import os
 import socket
 import time
 
-from world import record
+from zswarm.world import record
 
 
 def summary_of(shell, status: str) -> dict:

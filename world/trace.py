@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol.faults import percentile
+from zswarm.protocol.faults import percentile
 
 SEGMENTS = (
     ("world_step", "the world's physics step and checks"),

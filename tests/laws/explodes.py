@@ -1,5 +1,5 @@
 """A user law that raises at tick 5 when its scenario sets params.explode: a run that fails."""
-from agents.laws import potential_law
+from zswarm.agents.laws import potential_law
 
 
 def law(obs, setup, memory):

@@ -28,7 +28,7 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-from protocol import scenario as scn
+from zswarm.protocol import scenario as scn
 
 METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
            "formation_error_final_m", "formation_error_rms_m", "drop_ratio", "wall_time_s")
@@ -114,7 +114,7 @@ def _done(run_dir: str):
 
 def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
     run_dir = os.path.join(runs_dir, job["name"])
-    cmd = [sys.executable, "-m", "scripts.cli", "run", sw["base"], "--out", run_dir, "--overwrite",
+    cmd = [sys.executable, "-m", "zswarm.cli", "run", sw["base"], "--out", run_dir, "--overwrite",
            "--seed", str(job["seed"]), "--no-figures", "--quiet"]
     for o in job["overrides"]:
         cmd += ["--set", o]
@@ -125,7 +125,7 @@ def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
         reason = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         s = {"status": "failed", "reason": reason}
         os.makedirs(run_dir, exist_ok=True)
-        from world.record import write_json_atomic
+        from zswarm.world.record import write_json_atomic
         write_json_atomic(os.path.join(run_dir, "summary.json"), s)
     return s
 
@@ -173,7 +173,7 @@ def mean_ci(vals: list[float]) -> tuple[float | None, float | None]:
 
 
 def write_csv(path: str, rows: list[dict]) -> None:
-    from world.record import write_atomic
+    from zswarm.world.record import write_atomic
     import io
     if not rows:
         write_atomic(path, "")
