@@ -24,6 +24,10 @@ from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
 
 class AgentCore:
+    """A robot's loop logic on the lockstep clock (simulated time: ticks);
+    ``RealtimeCore`` is the same on wall time. ``core_for`` picks one, once."""
+    realtime = False
+
     def __init__(self, config: RobotConfig) -> None:
         self.config = config
         self.robot_id = config.robot_id
@@ -34,9 +38,7 @@ class AgentCore:
         self.memory: dict = {}
         self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
         self.lost: set[int] = set()
-        self.realtime = config.realtime
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
-        self._rt_floor: dict[int, int] = {}
         self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
         # whose poses it subscribes to: its formation neighbours (all robots for the
         # leader-follower laws, whose leader may change); others near it it senses
@@ -68,11 +70,8 @@ class AgentCore:
                 for k in range(min(len(state.lost), len(xy) // 2)))
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
-        """Age of the pose held from j: simulated time in lockstep; in realtime wall time
-        from the publisher's stamp (exact on one host; across hosts it includes the
-        clocks' offset). The scenario stand-in counts from tick -1."""
-        if self.realtime and self.stamp_ns.get(j):
-            return max(0.0, (now_ns - self.stamp_ns[j]) / 1e6)
+        """Age of the pose held from j, in simulated time (the scenario stand-in counts
+        from tick -1)."""
         return (state.tick - self.known[j].tick) * self.dt_s * 1000.0
 
     @staticmethod
@@ -97,22 +96,17 @@ class AgentCore:
             if dx or dy or dth:
                 pose = msgspec.structs.replace(pose, x_m=pose.x_m + dx, y_m=pose.y_m + dy,
                                                theta_rad=pose.theta_rad + dth)
-        if self.realtime:
-            delay_ms = link.delay_ms(seq) if link.faulty else 0.0
-            usable = now_ns + int(delay_ms * 1e6)
-            if not link.params.reorder:
-                usable = max(usable, self._rt_floor.get(pose.robot_id, 0))
-                self._rt_floor[pose.robot_id] = usable
-            delay_ms = (usable - now_ns) / 1e6
-        else:
-            usable = link.usable_from(seq) if link.faulty else seq + 1
-            delay_ms = (usable - seq - 1) * self.dt_s * 1000.0
+        usable, delay_ms = self.usable(link, pose, now_ns)
         self.book.received(pose.robot_id, seq, delivered=True, duplicated=duplicated,
                            delay_ms=delay_ms)
-        if self.realtime and pose.stamp_ns and self.offer(pose, usable):
-            self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
-            return True
         return self.offer(pose, usable)
+
+    def usable(self, link, pose: Pose, now_ns: int) -> tuple[int, float]:
+        """(when the pose may be used, its emulated delay in ms): the tick it becomes
+        usable at (never before the tick after it was taken)."""
+        seq = pose.tick
+        usable = link.usable_from(seq) if link.faulty else seq + 1
+        return usable, (usable - seq - 1) * self.dt_s * 1000.0
 
     def offer(self, pose: Pose, usable_from_tick: int | None = None) -> bool:
         """Store a neighbour's pose; it may be used from ``usable_from_tick`` on (default:
@@ -146,17 +140,14 @@ class AgentCore:
         return link.expected_tick(tick) if link.faulty else tick - 1
 
     def missing(self, tick: int, live: set | None = None) -> list[int]:
-        """Neighbours (alive) whose expected pose for ``tick`` has not come yet (in
-        realtime, none: a robot never waits)."""
-        if self.realtime:
-            return []
+        """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
         self._promote(tick)
         return [j for j in self.watch if (live is None or j in live) and j not in self.lost
                 and self.known[j].tick < self.expected_tick(j, tick)]
 
     def decide(self, state: RobotState, live: set | None = None, now_ns: int = 0) -> Command:
         self.note_state(state)
-        self._promote(now_ns if self.realtime else state.tick)
+        self._promote(self.now(state, now_ns))
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
                       for j, k in self.known.items()
                       if (live is None or j in live) and j not in self.lost}
@@ -169,9 +160,56 @@ class AgentCore:
         return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=float(d.alpha_mps2),
                        beta_radps2=float(d.beta_radps2), scenario_fp=self.fingerprint)
 
+    @staticmethod
+    def now(state: RobotState, now_ns: int) -> int:
+        """The time poses are promoted at: the tick."""
+        return state.tick
+
     def report_due(self, tick: int) -> bool:
         """A report of the ticks decided so far is due after deciding ``tick``."""
         return self.book.due(tick)
 
     def report(self, tick: int, *, final: bool = False, cpu_s: float = 0.0) -> Report:
         return self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s)
+
+
+class RealtimeCore(AgentCore):
+    """The realtime clock: an emulated delay is in wall milliseconds from the pose's
+    arrival (FIFO unless ``reorder``); pose age is wall time from the publisher's stamp
+    (exact on one host; across hosts it includes the clocks' offset); a robot never waits."""
+    realtime = True
+
+    def __init__(self, config: RobotConfig) -> None:
+        super().__init__(config)
+        self._floor_ns: dict[int, int] = {}     # FIFO: the last usable time of each link
+
+    def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
+        if self.stamp_ns.get(j):
+            return max(0.0, (now_ns - self.stamp_ns[j]) / 1e6)
+        return super().age_ms(j, state, now_ns)
+
+    def usable(self, link, pose: Pose, now_ns: int) -> tuple[int, float]:
+        delay_ms = link.delay_ms(pose.tick) if link.faulty else 0.0
+        usable = now_ns + int(delay_ms * 1e6)
+        if not link.params.reorder:
+            usable = max(usable, self._floor_ns.get(pose.robot_id, 0))
+            self._floor_ns[pose.robot_id] = usable
+        return usable, (usable - now_ns) / 1e6
+
+    def receive(self, pose: Pose, now_ns: int = 0) -> bool:
+        kept = super().receive(pose, now_ns)
+        if kept and pose.stamp_ns:
+            self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
+        return kept
+
+    def missing(self, tick: int, live: set | None = None) -> list[int]:
+        return []
+
+    @staticmethod
+    def now(state: RobotState, now_ns: int) -> int:
+        return now_ns
+
+
+def core_for(config: RobotConfig) -> AgentCore:
+    """The robot's core on its clock, chosen once."""
+    return RealtimeCore(config) if config.realtime else AgentCore(config)

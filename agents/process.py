@@ -22,7 +22,7 @@ import time
 import zenoh
 
 from zswarm.agents.clock import BLOCK, Publishers, clock_for
-from zswarm.agents.core import AgentCore
+from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import RobotConfig, robot_config
@@ -44,7 +44,7 @@ class AgentShell:
 
     def __init__(self, config: RobotConfig, keys: Keys) -> None:
         self.config, self.keys, self.robot_id = config, keys, config.robot_id
-        self.core = AgentCore(config)
+        self.core = core_for(config)
         self.clock = clock_for(config)(self)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()     # liveliness changes
         self.live = set(self.core.watch)
