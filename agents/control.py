@@ -1,4 +1,4 @@
-"""Control law (11) as DESIGN.md reads it, with a sound phi' and phi''. Pure maths.
+"""Control law (11) as docs/design.md (section 7) reads it, with a sound phi' and phi''. Pure maths.
 
 ``alpha = F . (cos theta, sin theta) - k1 v`` (the force projected on the heading),
 ``beta = -k2 e - k3 (omega - phi') + phi''`` with ``phi = atan2(F_y, F_x)`` and

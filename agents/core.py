@@ -2,7 +2,7 @@
 command. The process shell (zswarm.agents.process) feeds it from Zenoh; the in-process reference
 (zswarm.centralized) feeds it directly, so both give the same numbers.
 
-Lockstep rule (DESIGN.md): at tick k a robot uses its own state of tick k and its
+Lockstep rule (docs/design.md, section 5): at tick k a robot uses its own state of tick k and its
 neighbours' poses of tick k-1 at the latest; it waits for exactly those (from every
 neighbour still alive), never for "whatever arrived". Poses are dead-reckoned to tick k.
 At tick 0 the neighbours' scenario starts stand in for the poses of tick -1.

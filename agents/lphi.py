@@ -6,7 +6,7 @@ Geometry: the follower's reference point is d ahead of its axle centre,
 (counter-clockwise from the leader's heading) and ``gamma = th1 + phi - th2``.
 
 The feedback-linearising law (eq. 5: ``l' = a1 (l_d - l)``, ``phi' = a2 (phi_d - phi)``) is
-solved without the division by cos(gamma) (DESIGN.md): with
+solved without the division by cos(gamma) (docs/design.md, section 7): with
 ``A = a1 (l_d - l) + v1 cos phi`` and ``B = a2 l (phi_d - phi) - v1 sin phi + l omega1``,
 ``v2 = A cos gamma - B sin gamma`` and ``omega2 = (A sin gamma + B cos gamma) / d``; the 2x2
 system has determinant d, so the only singularity is l -> 0 (phi undefined). There the

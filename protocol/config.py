@@ -23,7 +23,7 @@ FROZEN = dict(frozen=True, slots=True, kw_only=True)
 
 @dataclass(**FROZEN)
 class Gains:
-    """``[gains]``: the control laws' gains (DESIGN.md names each after its equation)."""
+    """``[gains]``: the control laws' gains (docs/scenario-keys.md gives each one's meaning)."""
     pair_k: float
     k1: float
     k2: float

@@ -1,6 +1,6 @@
 """Zenoh session configuration for zswarm processes.
 
-Topology (STACK-NOTES): with multicast and gossip scouting off, peers do not forward for
+Topology (docs/design.md, section 11): with multicast and gossip scouting off, peers do not forward for
 one another, so one process is the hub (``router`` mode, listening) and every other
 process is a ``client`` that connects to it. The world is the hub; robots and the
 launcher are clients. Endpoints are explicit (``tcp/127.0.0.1:PORT`` on one host).

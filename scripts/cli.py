@@ -90,7 +90,9 @@ def build_parser() -> Parser:
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
     bench.add_argument("--trace", action="store_true",
                        help="only print where a tick goes (swarm_10 lockstep, timestamps the code keeps)")
-    sub.add_parser("keys", help="print the reference of every scenario key (docs/scenario-keys.md)")
+    keys = sub.add_parser("keys", help="print the reference of every scenario key (docs/scenario-keys.md)")
+    keys.add_argument("--json-schema", action="store_true",
+                      help="print the scenario's JSON Schema instead (docs/scenario.schema.json)")
     sub.add_parser("detect", help="measure fault detection times (robot killed, hung; world killed)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
@@ -129,8 +131,8 @@ def main(argv=None) -> int:
             print(scn.dumps(sc), end="")
             return 0
         if args.cmd == "keys":
-            from zswarm.protocol.scenario_keys import reference
-            print(reference(), end="")
+            from zswarm.protocol.scenario_keys import json_schema, reference
+            print(json_schema() if args.json_schema else reference(), end="")
             return 0
         if args.cmd == "sweep":
             from zswarm import sweeps

@@ -1,6 +1,6 @@
 """A fork server for robot processes: it imports the robot's code (numpy, zenoh, msgpack,
 the maths) once, then forks one child per robot on request. It never opens a Zenoh
-session, so every fork happens before any session exists (STACK-NOTES: a fork after
+session, so every fork happens before any session exists (docs/design.md: a fork after
 ``zenoh.open`` hangs). Each child starts its own session as a normal robot process.
 
 Protocol on stdin/stdout, one JSON object per line:

@@ -90,6 +90,8 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     assert {robot_pid(out, r) for r in (1, 2, 3)} <= {k for k, _ in kids}
     titles = dict(kids)                           # ps and top tell the robots apart
     assert all(titles[robot_pid(out, r)].startswith(f"zswarm robot {r} run ") for r in (1, 2, 3))
+    assert len([c for c in titles.values() if c.startswith("zswarm world run ")]) == 1
+    assert len([c for c in titles.values() if c.startswith("zswarm recorder ")]) == 1
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr

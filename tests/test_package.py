@@ -38,3 +38,32 @@ def test_a_run_from_another_directory(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["ticks"] == 20 and summary["status"] == "timeout"
+
+
+def test_the_wheel_puts_zswarm_alone_into_site_packages(tmp_path):
+    """What `pip install .` would install: the wheel's top-level names, and the
+    distribution's top_level.txt of this installation."""
+    import glob
+    import zipfile
+    from importlib import metadata
+    import shutil
+    root = os.path.dirname(SCENARIOS)
+    src = tmp_path / "src"                  # a copy: the build leaves nothing in the clone
+    src.mkdir()
+    for part in ("pyproject.toml", "README.md", "LICENSE"):
+        shutil.copy(os.path.join(root, part), src / part)
+    for part in PARTS:
+        shutil.copytree(os.path.join(root, part), src / part,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                           "--wheel-dir", str(tmp_path), str(src)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (wheel,) = glob.glob(str(tmp_path / "zswarm-*.whl"))
+    names = {n.split("/")[0] for n in zipfile.ZipFile(wheel).namelist()}
+    assert {n for n in names if not n.endswith(".dist-info")} == {"zswarm"}
+    inside = {n for n in zipfile.ZipFile(wheel).namelist()}
+    assert {"zswarm/agents/process.py", "zswarm/world/process.py", "zswarm/protocol/config.py",
+            "zswarm/cli.py", "zswarm/api.py"} <= inside
+    top = metadata.distribution("zswarm").read_text("top_level.txt").split()
+    assert top == ["zswarm"]

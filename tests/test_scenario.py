@@ -93,3 +93,36 @@ def test_scenario_key_reference_is_made_from_the_schema():
     raw = scn.read_toml(PAPER)
     missing = {k for k in keys(raw) if k not in listed and not k.startswith("params.")}
     assert not missing, missing
+
+
+def test_every_key_has_a_meaning_and_the_json_schema_is_committed():
+    from zswarm.protocol import scenario_keys
+    from zswarm.protocol.scenario_meanings import MEANINGS
+    assert set(scenario_keys.keys()) == set(MEANINGS)
+    assert all(MEANINGS[k].strip() for k in MEANINGS)
+    here = os.path.dirname(SCENARIOS)
+    with open(os.path.join(here, "docs", "scenario.schema.json"), encoding="utf-8") as fh:
+        assert fh.read() == scenario_keys.json_schema(), \
+            "regenerate it: zswarm keys --json-schema > docs/scenario.schema.json"
+
+
+def test_the_json_schema_takes_our_scenarios_and_refuses_what_run_refuses():
+    import glob
+    import json
+
+    import jsonschema
+    from zswarm.protocol import scenario_keys
+    schema = json.loads(scenario_keys.json_schema())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    check = jsonschema.Draft202012Validator(schema)
+    files = [f for f in glob.glob(os.path.join(SCENARIOS, "*.toml")) if "sweep" not in f]
+    assert len(files) >= 6
+    for path in files:
+        errors = list(check.iter_errors(scn.read_toml(path)))
+        assert not errors, (path, errors[0].message)
+    bad = scn.read_toml(PAPER)
+    bad["gains"]["k9"] = 1.0
+    bad["robot"]["radius_m"] = -0.1
+    bad["clock"] = "sometimes"
+    messages = " ".join(e.message for e in check.iter_errors(bad))
+    assert "'k9' was unexpected" in messages and "-0.1" in messages and "'sometimes'" in messages

@@ -117,7 +117,7 @@ def centroid_distance(state: np.ndarray, target) -> float:
 def arrived_potential(state, target, tolerance_m, speed_tol_mps, formation_error_m,
                       formation_tol_m) -> bool:
     """Potential law: the formation centroid within tolerance of the target, every robot
-    nearly at rest, and the formation settled (DESIGN.md section 4, 'Arrival')."""
+    nearly at rest, and the formation settled (docs/design.md section 7, 'Arrival')."""
     return (centroid_distance(state, target) <= tolerance_m
             and float(np.max(np.abs(state[:, 3]))) <= speed_tol_mps
             and formation_error_m <= formation_tol_m)

@@ -78,6 +78,8 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
     os.nice(10)                                     # it yields the CPU to the control loop
+    import setproctitle
+    setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
     from zswarm.world.replay import Replay
     try:
         rep = Replay(sc, path, recording_id)

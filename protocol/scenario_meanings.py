@@ -1,0 +1,105 @@
+"""What each scenario key means, for the generated reference (docs/scenario-keys.md) and
+the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
+an array of tables. A test checks that every key of the schema has a meaning here and
+that nothing here names a key the schema does not have."""
+
+LINK = {
+    "delay_ms": "fixed delay of a received pose (lockstep: simulated time, rounded up to whole ticks)",
+    "jitter_ms": "extra delay drawn uniformly from [0, jitter_ms] for each pose",
+    "reorder": "let jitter reorder poses (false: delivery stays FIFO)",
+    "loss": "independent (Bernoulli) loss probability of each pose",
+    "ge_p": "Gilbert-Elliott burst loss: probability good -> bad per pose (0: off)",
+    "ge_r": "Gilbert-Elliott: probability bad -> good per pose (mean burst 1 / ge_r)",
+    "ge_loss_good": "Gilbert-Elliott: loss probability in the good state",
+    "ge_loss_bad": "Gilbert-Elliott: loss probability in the bad state",
+    "duplicate": "probability that a pose arrives twice (the copy is counted and ignored)",
+    "noise_position_m": "standard deviation of Gaussian noise on a received pose's x and y",
+    "noise_heading_rad": "standard deviation of Gaussian noise on a received pose's heading",
+}
+
+MEANINGS = {
+    "name": "the scenario's name (in run ids, summaries and file names)",
+    "description": "free text",
+    "dt_s": "simulated time of one tick (the realtime clock's wall period too)",
+    "max_time_s": "simulated time after which the run ends as timeout",
+    "seed": "seed of every link-fault decision (--seed overrides it)",
+    "clock": "lockstep (deterministic: a tick waits for every command) or realtime (wall rate 1/dt)",
+    "target.position_m": "where the formation goes (its centroid; the leader for leader-follower laws)",
+    "target.tolerance_m": "arrival: distance of the centroid (or leader) from the target",
+    "obstacles": "discs the robots must avoid",
+    "obstacles.N.center_m": "centre of obstacle N",
+    "obstacles.N.radius_m": "radius of obstacle N",
+    "robot.radius_m": "every robot's disc radius (collisions, clearances, lost robots as obstacles)",
+    "robot.max_speed_mps": "speed limit |v|, applied by the world",
+    "robot.max_omega_radps": "turn-rate limit |omega|, applied by the world",
+    "robot.max_accel_mps2": "limit on |alpha|, the commanded translational acceleration",
+    "robot.max_angular_accel_radps2": "limit on |beta|, the commanded angular acceleration",
+    "robot.sensing_radius_m": "range sensor: other robots within it are reported to a robot (0: off)",
+    "robots": "the robots, one table each",
+    "robots.N.id": "robot id (a positive integer, unique)",
+    "robots.N.start_m": "start position",
+    "robots.N.heading_rad": "start heading, counter-clockwise from +x",
+    "robots.N.offset_m": "slot in the formation frame (formation.shape = \"offsets\")",
+    "formation.law": "control law: potential (law 11), lphi, combined, or package.module:function",
+    "formation.shape": "desired shape: polygon, line, wedge, grid, offsets, or lphi (leader-follower slots)",
+    "formation.side_m": "spacing of the shape (a polygon's side)",
+    "formation.columns": "grid width (formation.shape = \"grid\"; default: about sqrt(N))",
+    "formation.neighbours": "nearest slots each robot is bound to in formations of 5 or more (0: every pair)",
+    "formation.leader": "the formation leader (leader-follower laws)",
+    "formation.followers": "leader-follower slots, one table per follower",
+    "formation.followers.N.id": "the follower",
+    "formation.followers.N.leader": "whom it follows (the formation leader or another follower)",
+    "formation.followers.N.l_m": "desired distance l from its leader to its reference point (> lphi_d_m)",
+    "formation.followers.N.phi_rad": "desired bearing phi at the leader, counter-clockwise from its heading",
+    "gains.pair_k": "K_ij of the pair potential (eq. 6)",
+    "gains.k1": "k1 of law (11): speed damping",
+    "gains.k2": "k2 of law (11): heading-error stiffness",
+    "gains.k3": "k3 of law (11): heading-rate damping",
+    "gains.target_k": "K_t: the target's pull (bounded by it)",
+    "gains.target_soft_m": "s: the target potential is a spring of stiffness K_t/s within s",
+    "gains.obstacle_k": "K_o: an obstacle's push at contact",
+    "gains.obstacle_influence_m": "rho0: surface gap beyond which an obstacle does not push",
+    "gains.safety_k": "K_s: bounded robot-robot repulsion (0: off)",
+    "gains.safety_distance_m": "distance within which the safety repulsion acts",
+    "gains.force_dead_band": "|F| below which the heading is held (e means something only above it)",
+    "gains.phi_ddot_max_radps2": "bound on phi'' in law (11)",
+    "gains.phi_ddot_tau_s": "time constant of the filter on phi''",
+    "gains.lphi_a1": "a1 of eq. (5): l' = a1 (l_d - l)",
+    "gains.lphi_a2": "a2 of eq. (5): phi' = a2 (phi_d - phi)",
+    "gains.lphi_d_m": "d: the follower's reference point ahead of its axle centre",
+    "gains.lphi_inner_k_v": "inner loop alpha = k_v (v2 - v) tracking l-phi's v2",
+    "gains.lphi_inner_k_omega": "inner loop beta = k_omega (omega2 - omega) tracking l-phi's omega2",
+    "gains.blend_weight": "combined law: the potential law's weight deep inside an obstacle's region",
+    "gains.blend_ramp_m": "combined law: depth over which the weight rises (smoothstep)",
+    "arrival.speed_tolerance_mps": "arrival: every robot slower than this",
+    "arrival.formation_tolerance_m": "arrival (potential law): largest edge error",
+    "arrival.lphi_l_tolerance_m": "arrival (leader-follower): every |l - l_d|",
+    "arrival.lphi_phi_tolerance_rad": "arrival (leader-follower): every |phi - phi_d|",
+    **{f"network.{k}": v + " (every link)" for k, v in LINK.items()},
+    "network.links": "per-link overrides of the [network] faults",
+    "network.links.N.from": "the link's sender",
+    "network.links.N.to": "the link's receiver",
+    **{f"network.links.N.{k}": v for k, v in LINK.items()},
+    "network.partitions": "timed cuts between groups of robots",
+    "network.partitions.N.groups": "two or more lists of robot ids; links between groups are cut",
+    "network.partitions.N.start_s": "poses taken from this simulated time on are cut",
+    "network.partitions.N.end_s": "... until this one (exclusive)",
+    "params": "a free table for a user's law (setup.params)",
+    "runtime.liveness_timeout_s": "a robot silent this long is declared lost",
+    "runtime.robot_lease_ms": "Zenoh lease of a robot's session (a hung robot's token goes after it)",
+    "runtime.ready_timeout_s": "how long every process may take to come up",
+    "runtime.status_every_ticks": "the world's progress status rate",
+    "runtime.flush_every_ticks": "files flushed and robots' reports sent every this many ticks",
+    "runtime.trace": "keep timestamps along the tick (summary.json trace; zswarm bench --trace)",
+}
+
+UNITS = (("_radps2", "rad/s^2"), ("_mps2", "m/s^2"), ("_radps", "rad/s"), ("_mps", "m/s"),
+         ("_rad", "rad"), ("_ms", "ms"), ("_m", "m"), ("_s", "s"))
+
+
+def unit_of(key: str) -> str:
+    """The unit a key's name carries ("" for none)."""
+    for suffix, unit in UNITS:
+        if key.endswith(suffix):
+            return unit
+    return ""
