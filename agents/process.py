@@ -28,7 +28,8 @@ from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import RobotConfig, robot_config
 from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
-from zswarm.protocol.session import client_config
+from zswarm.protocol import lifetime
+from zswarm.protocol.session import Refused, client_config, open_client
 
 class Shutdown(Exception):
     pass
@@ -229,8 +230,23 @@ def main(argv=None) -> int:
 
     for sig in (signal.SIGTERM, signal.SIGINT, WAKE):
         signal.signal(sig, shell.on_signal)
+    lifetime.die_with_parent()
+    print(f"[robot {args.robot}] connecting to {' '.join(args.connect)}", flush=True)
+    try:
+        session = open_client(conf, args.connect, stopped=lambda: shell.stop)
+    except Refused as exc:
+        what = ("its credentials (--credentials: this run's file for robot "
+                f"{args.robot})" if args.credentials else
+                "credentials: the world runs a closed run (give --credentials)")
+        print(f"robot {args.robot}: error: refused: {exc}; check {what}, the run id "
+              f"({args.run_id}) and TLS certificates", file=sys.stderr, flush=True)
+        os._exit(1)                  # the connecting thread cannot be joined
+    if session is None:
+        print(f"[robot {args.robot}] stopped before it reached its world", flush=True)
+        sys.stdout.flush()
+        os._exit(130)
     code = 0
-    with zenoh.open(conf) as session:
+    with session:
         subs = shell.clock.subscribe(session)
         subs.append(session.liveliness().declare_subscriber(keys.alive_all, shell.on_alive,
                                                             history=True))
@@ -246,6 +262,8 @@ def main(argv=None) -> int:
         except Shutdown:
             if shell.world_gone:
                 print(f"[robot {args.robot}] the world is gone: exiting", flush=True)
+            else:
+                code = 130           # SIGINT or SIGTERM
         except RuntimeError as exc:
             print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
             code = 1

@@ -120,3 +120,62 @@ def client_config(connect: list[str], *, lease_ms: int | None = None,
                   path: str | None = None) -> zenoh.Config:
     """A robot's or the launcher's session: a client of the hub, waiting for it if needed."""
     return merged_config(path, "client", connect, lease_ms=lease_ms)
+
+
+class Refused(RuntimeError):
+    """The world's router accepts connections but opens no session for this client."""
+
+
+def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint's address."""
+    proto, _, rest = endpoint.partition("/")
+    if proto not in ("tcp", "tls"):
+        return False
+    host, _, port = rest.split("#", 1)[0].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return True
+    except (OSError, ValueError):
+        return False
+
+
+def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped, refused_after_s: float = 4.0,
+                poll_s: float = 0.05):
+    """Open a client session while answering signals: Zenoh's open blocks in native code
+    and retries for ever, so it runs on a helper thread and this (main) thread keeps
+    running Python signal handlers. Returns the session, or None once ``stopped()`` is
+    true first (the helper thread is then still connecting: the caller leaves with
+    ``os._exit``, having nothing to clean up). Raises Refused when an endpoint has accepted
+    TCP connections for ``refused_after_s`` and still no session opened: the router
+    refuses this client (credentials, TLS certificates, or another run)."""
+    import threading
+    box: dict = {}
+
+    def opener():
+        try:
+            box["session"] = zenoh.open(conf)
+        except Exception as exc:          # told to the main thread
+            box["error"] = exc
+    thread = threading.Thread(target=opener, name="zenoh-open", daemon=True)
+    thread.start()
+    import time
+    reachable_since = None
+    next_probe = time.monotonic() + 0.5          # a healthy open takes milliseconds
+    while thread.is_alive():
+        thread.join(poll_s)
+        if stopped():
+            return None
+        now = time.monotonic()
+        if not thread.is_alive() or now < next_probe:
+            continue
+        next_probe = now + 0.5
+        if any(_reachable(e, 0.2) for e in endpoints):
+            reachable_since = reachable_since or now
+            if now - reachable_since >= refused_after_s:
+                raise Refused(f"the world at {' '.join(endpoints)} accepts connections but "
+                              f"refused this session for {refused_after_s:g} s")
+        else:
+            reachable_since = None
+    if "error" in box:
+        raise box["error"]
+    return box["session"]

@@ -115,7 +115,10 @@ def cmd_agents(args, robots: list[int]) -> int:
     print(f"agents: robots {robots} of run {run_id} connecting to {' '.join(args.connect)}",
           file=sys.stderr, flush=True)
 
+    interrupted = []
+
     def forward(signum, frame):
+        interrupted.append(signum)
         for _, p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
@@ -125,6 +128,9 @@ def cmd_agents(args, robots: list[int]) -> int:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+    if interrupted:
+        print(f"agents: interrupted; robots exited with {codes}", file=sys.stderr)
+        return 130
     bad = {rid: c for rid, c in codes.items() if c != 0}
     if bad:
         print(f"zswarm: error: robots exited with {bad}", file=sys.stderr)

@@ -362,6 +362,8 @@ def main(argv=None) -> int:
     ap.add_argument("--zenoh-config")
     ap.add_argument("--credentials", help="credentials bundle: a closed run")
     args = ap.parse_args(argv)
+    from zswarm.protocol import lifetime
+    lifetime.die_with_parent()   # a launcher killed outright: the world ends its files and goes
     import setproctitle          # ps and top name it, as they name the robots and recorder
     setproctitle.setproctitle(f"zswarm world run {args.run_id} (zswarm.world.process "
                               f"{' '.join(sys.argv[1:] if argv is None else argv)})")

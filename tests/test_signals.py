@@ -1,0 +1,134 @@
+"""Every process answers Ctrl-C and SIGTERM in every state, a robot dies with its parent,
+and a robot the world refuses says so and leaves: real processes, real sockets."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import ROOT, SCENARIOS
+from zswarm.protocol.session import free_tcp_endpoint
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+CLI = [sys.executable, "-m", "zswarm.cli"]
+
+
+def children_of(pid: int) -> set[int]:
+    out = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.add(int(entry))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out | {g for c in set(out) for g in children_of(c)}
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def wait_for(predicate, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def nothing_listens() -> str:
+    return free_tcp_endpoint()          # a port that was free: nothing accepts there
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("command", [["agent", "--robot", "2"], ["agents", "--robots", "1,2,3"]])
+def test_robots_connecting_to_nothing_end_within_a_second(command, sig):
+    proc = subprocess.Popen([*CLI, *command[:1], PAPER, *command[1:], "--connect", nothing_listens()],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    want = 1 if command[0] == "agent" else 3
+    assert wait_for(lambda: len(children_of(proc.pid)) >= want, 30)
+    time.sleep(1.0)                               # connecting: zenoh.open retries for ever
+    kids = children_of(proc.pid)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    code = proc.wait(timeout=10)
+    assert wait_for(lambda: not any(alive(k) for k in kids), 1.0)
+    assert time.monotonic() - sent < 1.5
+    assert code == 130, proc.stderr.read()[-2000:]
+
+
+def test_a_robot_whose_agent_is_killed_goes_within_a_second():
+    proc = subprocess.Popen([*CLI, "agent", PAPER, "--robot", "1", "--connect", nothing_listens()],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert wait_for(lambda: children_of(proc.pid), 30)
+    time.sleep(1.0)
+    (robot,) = children_of(proc.pid)
+    proc.kill()
+    proc.wait(timeout=10)
+    assert wait_for(lambda: not alive(robot), 1.0)
+
+
+def test_a_world_waiting_for_robots_ends_on_sigint(tmp_path):
+    out = tmp_path / "w"
+    proc = subprocess.Popen([*CLI, "world", PAPER, "--listen", free_tcp_endpoint(), "--out", str(out),
+                             "--no-replay"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert wait_for(lambda: (out / "credentials.json").exists(), 60)
+    time.sleep(0.5)
+    kids = children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 130
+    assert wait_for(lambda: not any(alive(k) for k in kids), 1.0)
+
+
+@pytest.mark.parametrize("credentials", ["none", "another run's"])
+def test_a_refused_robot_says_so_and_leaves(tmp_path, credentials):
+    endpoint = free_tcp_endpoint()
+    out = tmp_path / "w"
+    world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
+                              "--run-id", "closed1", "--no-replay"], cwd=ROOT,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: (out / "credentials.json").exists(), 60)
+        extra = []
+        if credentials != "none":
+            from zswarm.protocol import security
+            other = tmp_path / "other.json"
+            security.write_bundle(str(other), security.make_bundle("closed1", [1, 2, 3]))
+            extra = ["--credentials", str(other)]
+        started = time.monotonic()
+        robot = subprocess.run([*CLI, "agent", PAPER, "--robot", "1", "--connect", endpoint,
+                                "--run-id", "closed1", *extra], cwd=ROOT, capture_output=True,
+                               text=True, timeout=60)
+        took = time.monotonic() - started
+    finally:
+        world.send_signal(signal.SIGINT)
+        world.wait(timeout=30)
+    lines = [ln for ln in robot.stderr.splitlines() if ln.startswith("robot 1: error")]
+    assert robot.returncode == 1 and took < 7.0, robot.stderr[-2000:]
+    assert len(lines) == 1 and lines[0].startswith("robot 1: error: refused:")
+    assert ("give --credentials" if credentials == "none" else "this run's file for robot 1") in lines[0]
+    assert "Traceback" not in robot.stderr
+
+
+@pytest.mark.parametrize("after_s", [0.3, 0.8])
+def test_a_run_interrupted_during_start_up_leaves_nothing(tmp_path, after_s):
+    out = tmp_path / "early"
+    proc = subprocess.Popen([*CLI, "run", os.path.join(SCENARIOS, "swarm_10.toml"), "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    kids = children_of(proc.pid)
+    proc.send_signal(signal.SIGINT)
+    code = proc.wait(timeout=20)
+    assert code == 130, proc.stderr.read()[-2000:]
+    assert wait_for(lambda: not any(alive(k) for k in kids | children_of(proc.pid)), 1.0)
+    assert not [p for p in out.rglob(".tmp-*")]          # no half-written file
