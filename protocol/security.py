@@ -3,8 +3,11 @@ policy on the world's router, so that robot i may publish only its own pose, com
 keys and subscribe only to what it needs, and nothing else may publish commands at all.
 
 A credentials bundle is a JSON file ``{"run_id": ..., "users": {"robot2": "<password>",
-"launcher": "<password>"}}`` written readable by its owner only. ``zswarm world`` writes
-one into its run directory; robots elsewhere read it with ``--credentials``.
+"launcher": "<password>"}}`` written readable by its owner only. A run writes
+``credentials/`` into its run directory (``write_credentials``): ``world.json`` with every
+secret (the world's router checks them all), ``launcher.json`` with the launcher's, and
+``robot-<id>.json`` with robot <id>'s secret alone, so a robot host given its own file
+cannot log in as any other robot or as the launcher.
 """
 from __future__ import annotations
 
@@ -37,6 +40,38 @@ def write_bundle(path: str, bundle: dict) -> None:
 
 class CredentialsError(ValueError):
     pass
+
+
+CREDENTIALS_DIR = "credentials"
+
+
+def only(bundle: dict, user: str) -> dict:
+    """The bundle with one user's secret and nothing else."""
+    return {"run_id": bundle["run_id"], "users": {user: bundle["users"][user]}}
+
+
+def robot_file(directory: str, robot_id: int) -> str:
+    return os.path.join(directory, f"robot-{int(robot_id)}.json")
+
+
+def write_credentials(run_dir: str, bundle: dict, robot_ids) -> str:
+    """``run_dir/credentials/``: world.json (every secret), launcher.json and one
+    robot-<id>.json per robot, each with that robot's secret only; the directory and its
+    files readable by their owner only. It appears whole (written aside, then renamed).
+    Returns its path."""
+    final = os.path.join(run_dir, CREDENTIALS_DIR)
+    tmp = tempfile.mkdtemp(prefix=".tmp-credentials-", dir=run_dir)     # mode 0700
+    try:
+        write_bundle(os.path.join(tmp, "world.json"), bundle)
+        write_bundle(os.path.join(tmp, "launcher.json"), only(bundle, "launcher"))
+        for rid in robot_ids:
+            write_bundle(robot_file(tmp, rid), only(bundle, robot_user(rid)))
+        os.replace(tmp, final)
+    except BaseException:
+        import shutil
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
 
 
 def read_bundle(path: str) -> dict:
@@ -97,6 +132,9 @@ def secure_hub(conf, bundle: dict, robot_ids) -> str:
 
 def secure_client(conf, bundle: dict, user: str) -> None:
     if user not in bundle["users"]:
-        raise CredentialsError(f"--credentials: the bundle has no user {user!r}")
+        held = ", ".join(sorted(bundle["users"])) or "none"
+        raise CredentialsError(f"--credentials: this file holds no secret for {user!r} (it holds: "
+                               f"{held}); give {user.replace('robot', 'robot-')}.json from the "
+                               "world's credentials/")
     conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
     conf.insert_json5("transport/auth/usrpwd/password", json.dumps(bundle["users"][user]))

@@ -75,8 +75,9 @@ def build_parser() -> Parser:
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
         p.add_argument("--seed", type=int)
     for p in (agent, agents):
-        p.add_argument("--credentials", metavar="FILE",
-                       help="the credentials bundle `zswarm world` wrote (closed runs)")
+        p.add_argument("--credentials", metavar="PATH",
+                       help="closed runs: the robot's own file from the world's credentials/ "
+                            "(robot-<id>.json); for agents, that directory (its robots' files)")
     check = sub.add_parser("check", help="validate a scenario and print it resolved")
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
@@ -244,4 +245,7 @@ def print_summary(s: dict, run_dir: str) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # `python -m zswarm.cli` runs this file as __main__; the modules it calls raise
+    # zswarm.cli's own UsageError, so the run goes through that module, not this copy
+    from zswarm.cli import main as cli_main
+    sys.exit(cli_main())

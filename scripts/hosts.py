@@ -45,11 +45,12 @@ def cmd_world(args, command: str) -> int:
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
     if not args.open:
         from zswarm.protocol import security
-        bundle_path = os.path.join(run_dir, "credentials.json")
-        security.write_bundle(bundle_path, security.make_bundle(run_id, scn.robot_ids(sc)))
-        cmd += ["--credentials", bundle_path]
-        print(f"world: closed run; robots need --credentials {bundle_path} (copy it to their "
-              f"hosts; readable by you only)", file=sys.stderr, flush=True)
+        ids = scn.robot_ids(sc)
+        where = security.write_credentials(run_dir, security.make_bundle(run_id, ids), ids)
+        cmd += ["--credentials", os.path.join(where, "world.json")]
+        print(f"world: closed run; each robot host needs its robots' files of {where} "
+              f"(robot-<id>.json, its own secret only): zswarm agent --credentials "
+              f"robot-<id>.json, or zswarm agents --credentials DIR", file=sys.stderr, flush=True)
     if args.zenoh_config:
         cmd += ["--zenoh-config", args.zenoh_config]
     if args.no_replay:
@@ -82,6 +83,22 @@ def _wait(proc: subprocess.Popen) -> int:
             signal.signal(s, h)
 
 
+def credentials_of(given: str, robot_id: int) -> str:
+    """A robot's credentials file: ``given`` itself, or its robot-<id>.json when ``given``
+    is a directory (`zswarm agents --credentials DIR` reads only its robots' files)."""
+    from zswarm.cli import UsageError
+    from zswarm.protocol import security
+    if os.path.isdir(given):
+        path = security.robot_file(given, robot_id)
+        if not os.path.exists(path):
+            raise UsageError(f"--credentials {given}: no file for robot {robot_id} "
+                             f"({os.path.basename(path)})")
+        return os.path.abspath(path)
+    if not os.path.exists(given):
+        raise UsageError(f"--credentials {given}: no such file or directory")
+    return os.path.abspath(given)
+
+
 def cmd_agents(args, robots: list[int]) -> int:
     """Start robot processes on this host; wait for all of them; forward Ctrl-C."""
     from zswarm.cli import UsageError
@@ -95,6 +112,7 @@ def cmd_agents(args, robots: list[int]) -> int:
     except SessionConfigError as exc:
         raise UsageError(str(exc)) from None
     run_id = default_run_id(sc, args.run_id)
+    creds = {rid: credentials_of(args.credentials, rid) for rid in robots} if args.credentials else {}
     from zswarm.launcher import ONE_THREAD_VARS
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
     for var in ONE_THREAD_VARS:
@@ -110,7 +128,7 @@ def cmd_agents(args, robots: list[int]) -> int:
         if args.zenoh_config:
             cmd += ["--zenoh-config", args.zenoh_config]
         if args.credentials:
-            cmd += ["--credentials", os.path.abspath(args.credentials)]
+            cmd += ["--credentials", creds[rid]]
         procs.append((rid, subprocess.Popen(cmd, env=env, start_new_session=True)))
     print(f"agents: robots {robots} of run {run_id} connecting to {' '.join(args.connect)}",
           file=sys.stderr, flush=True)

@@ -53,12 +53,12 @@ class Launch:
         self.t_start = time.monotonic()
         self.zenoh_config = zenoh_config
         self.bundle = None
-        self.bundle_path = None
+        self.credentials_dir = None
         if closed:
             from zswarm.protocol import security
             self.bundle = security.make_bundle(self.keys.run_id, scn.robot_ids(sc))
-            self.bundle_path = os.path.join(run_dir, "credentials.json")
-            security.write_bundle(self.bundle_path, self.bundle)
+            self.credentials_dir = security.write_credentials(run_dir, self.bundle,
+                                                              scn.robot_ids(sc))
 
     # --- processes ---------------------------------------------------------------------
     def child_env(self) -> dict:
@@ -116,16 +116,18 @@ class Launch:
             pass
 
     # --- the run -----------------------------------------------------------------------
-    def common_args(self) -> list[str]:
+    def common_args(self, credentials: str | None = None) -> list[str]:
+        """The arguments world and robots share; ``credentials``: the process's own file
+        in the run's credentials/ (world.json, robot-<id>.json)."""
         common = ["--scenario", os.path.join(self.run_dir, "scenario.toml"), "--run-id", self.keys.run_id]
-        if self.bundle_path:
-            common += ["--credentials", self.bundle_path]
+        if self.credentials_dir and credentials:
+            common += ["--credentials", os.path.join(self.credentials_dir, credentials)]
         if self.zenoh_config:
             common += ["--zenoh-config", self.zenoh_config]
         return common
 
     def start_world(self) -> None:
-        world_args = ["zswarm.world.process", *self.common_args(), "--listen", self.endpoint,
+        world_args = ["zswarm.world.process", *self.common_args("world.json"), "--listen", self.endpoint,
                       "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
@@ -139,7 +141,8 @@ class Launch:
         for rid in scn.robot_ids(self.sc):
             name = f"robot-{rid}"
             self.logs[name] = os.path.join(self.run_dir, "logs", f"{name}.log")
-            self.procs[name] = self.server.start(name, [*self.common_args(), "--robot", str(rid),
+            own = f"robot-{rid}.json"
+            self.procs[name] = self.server.start(name, [*self.common_args(own), "--robot", str(rid),
                                                         "--connect", self.endpoint], self.logs[name])
 
     def open_session(self, timeout_s: float):

@@ -30,7 +30,7 @@ def mismatched_run(tmp_path, closed: bool):
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     creds = []
     if closed:
-        path = os.path.join(out, "credentials.json")
+        path = os.path.join(out, "credentials")
         deadline = time.monotonic() + 60
         while not os.path.exists(path) and time.monotonic() < deadline:
             time.sleep(0.02)

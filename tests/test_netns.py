@@ -56,7 +56,7 @@ def run_split(hosts, out, *extra, port=17447):
                               f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
                               "--no-replay", *extra],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    creds = os.path.join(out, "credentials.json")        # a closed run: the world writes it
+    creds = os.path.join(out, "credentials")        # a closed run: the world writes it
     deadline = time.monotonic() + 60
     while not os.path.exists(creds) and time.monotonic() < deadline and world.poll() is None:
         time.sleep(0.02)

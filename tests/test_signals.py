@@ -82,7 +82,7 @@ def test_a_world_waiting_for_robots_ends_on_sigint(tmp_path):
     proc = subprocess.Popen([*CLI, "world", PAPER, "--listen", free_tcp_endpoint(), "--out", str(out),
                              "--no-replay"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    assert wait_for(lambda: (out / "credentials.json").exists(), 60)
+    assert wait_for(lambda: (out / "credentials").exists(), 60)
     time.sleep(0.5)
     kids = children_of(proc.pid)
     proc.send_signal(signal.SIGINT)
@@ -98,7 +98,7 @@ def test_a_refused_robot_says_so_and_leaves(tmp_path, credentials):
                               "--run-id", "closed1", "--no-replay"], cwd=ROOT,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        assert wait_for(lambda: (out / "credentials.json").exists(), 60)
+        assert wait_for(lambda: (out / "credentials").exists(), 60)
         extra = []
         if credentials != "none":
             from zswarm.protocol import security

@@ -38,7 +38,7 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     with pytest.raises(zenoh.ZError):
         zenoh.open(rogue_config(endpoint))
     # with robot 1's valid credentials: connected, but its puts on robot 2's key are dropped
-    with open(os.path.join(out, "credentials.json")) as fh:
+    with open(os.path.join(out, "credentials", "robot-1.json")) as fh:
         bundle = json.load(fh)
     sent = 0
     with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"])) as rogue:

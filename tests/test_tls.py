@@ -53,7 +53,7 @@ def test_closed_run_over_tls(certs, tmp_path):
                               "--zenoh-config", world_conf, "--run-id", "tls", "--set", "max_time_s=5",
                               "--no-replay"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True)
-    creds = os.path.join(out, "credentials.json")
+    creds = os.path.join(out, "credentials")
     deadline = time.monotonic() + 60
     while not os.path.exists(creds) and time.monotonic() < deadline:
         time.sleep(0.02)

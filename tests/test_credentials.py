@@ -1,0 +1,51 @@
+"""A secret per robot: a run's credentials/ holds one file per robot with that robot's
+secret alone, readable by its owner only; a robot given another robot's file is refused
+before it connects."""
+import json
+import os
+import stat
+import subprocess
+import sys
+
+from conftest import ROOT, SCENARIOS, zswarm
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+
+
+def test_each_robot_file_holds_its_own_secret_only(tmp_path):
+    out = tmp_path / "run"
+    proc = zswarm("run", PAPER, "--out", str(out), "--set", "max_time_s=1", "--no-replay",
+                  "--no-figures")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    creds = out / "credentials"
+    assert sorted(os.listdir(creds)) == ["launcher.json", "robot-1.json", "robot-2.json",
+                                         "robot-3.json", "world.json"]
+    assert stat.S_IMODE(os.stat(creds).st_mode) == 0o700
+    world = json.loads((creds / "world.json").read_text())
+    assert set(world["users"]) == {"robot1", "robot2", "robot3", "launcher"}
+    for name in os.listdir(creds):
+        assert stat.S_IMODE(os.stat(creds / name).st_mode) == 0o600
+        if name.startswith("robot-"):
+            own = json.loads((creds / name).read_text())
+            user = "robot" + name[len("robot-"):-len(".json")]
+            assert own == {"run_id": world["run_id"], "users": {user: world["users"][user]}}
+    assert json.loads((creds / "launcher.json").read_text())["users"].keys() == {"launcher"}
+    assert not (out / "credentials.json").exists()
+
+
+def test_a_robot_given_another_robots_file_is_refused_in_one_line(tmp_path):
+    out = tmp_path / "run"
+    assert zswarm("run", PAPER, "--out", str(out), "--set", "max_time_s=1", "--no-replay",
+                  "--no-figures").returncode == 0
+    robot = subprocess.run([sys.executable, "-m", "zswarm.cli", "agent", PAPER, "--robot", "1",
+                            "--connect", "tcp/127.0.0.1:9", "--credentials",
+                            str(out / "credentials" / "robot-2.json")], cwd=ROOT,
+                           capture_output=True, text=True, timeout=60)
+    errors = [ln for ln in robot.stderr.splitlines() if ln.startswith("robot 1: error:")]
+    assert robot.returncode != 0 and len(errors) == 1, robot.stderr[-2000:]
+    assert "holds no secret for 'robot1'" in errors[0] and "robot2" in errors[0]
+    missing = subprocess.run([sys.executable, "-m", "zswarm.cli", "agents", PAPER, "--robots", "1,4",
+                              "--connect", "tcp/127.0.0.1:9", "--credentials",
+                              str(out / "credentials")], cwd=ROOT, capture_output=True, text=True,
+                             timeout=60)
+    assert missing.returncode == 2 and "no robot has id 4" in missing.stderr
