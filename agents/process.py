@@ -239,7 +239,8 @@ def main(argv=None) -> int:
                 f"{args.robot})" if args.credentials else
                 "credentials: the world runs a closed run (give --credentials)")
         print(f"robot {args.robot}: error: refused: {exc}; check {what}, the run id "
-              f"({args.run_id}) and TLS certificates", file=sys.stderr, flush=True)
+              f"({args.run_id}), TLS certificates, and that no other process runs as robot "
+              f"{args.robot}", file=sys.stderr, flush=True)
         os._exit(1)                  # the connecting thread cannot be joined
     if session is None:
         print(f"[robot {args.robot}] stopped before it reached its world", flush=True)

@@ -27,9 +27,18 @@ def robot_user(robot_id: int) -> str:
 
 
 def make_bundle(run_id: str, robot_ids) -> dict:
-    users = {robot_user(r): secrets.token_urlsafe(18) for r in robot_ids}
-    users["launcher"] = secrets.token_urlsafe(18)
-    return {"run_id": run_id, "users": users}
+    """Every user's password and Zenoh session id. The access policy binds each user to its
+    session id too, and a router admits one session per id at a time: a second session
+    logging in as robot i is refused while robot i is connected."""
+    names = [robot_user(r) for r in robot_ids] + ["launcher"]
+    return {"run_id": run_id, "users": {u: secrets.token_urlsafe(18) for u in names},
+            "zids": {u: _zid() for u in names}}
+
+
+def _zid() -> str:
+    """A random 16-byte Zenoh session id as hex (never all zeros, never a leading zero
+    nibble: Zenoh prints ids without leading zeros)."""
+    return secrets.choice("123456789abcdef") + secrets.token_hex(15) + secrets.choice("0123456789abcdef")
 
 
 def write_bundle(path: str, bundle: dict) -> None:
@@ -46,8 +55,11 @@ CREDENTIALS_DIR = "credentials"
 
 
 def only(bundle: dict, user: str) -> dict:
-    """The bundle with one user's secret and nothing else."""
-    return {"run_id": bundle["run_id"], "users": {user: bundle["users"][user]}}
+    """The bundle with one user's secret (and session id) and nothing else."""
+    out = {"run_id": bundle["run_id"], "users": {user: bundle["users"][user]}}
+    if user in bundle.get("zids", {}):
+        out["zids"] = {user: bundle["zids"][user]}
+    return out
 
 
 def robot_file(directory: str, robot_id: int) -> str:
@@ -90,8 +102,18 @@ def _rule(rid, msgs, keys, flow):
     return {"id": rid, "permission": "allow", "flows": [flow], "messages": msgs, "key_exprs": keys}
 
 
-def access_policy(keys: Keys, robot_ids) -> dict:
+def _subject(user: str, zids: dict) -> dict:
+    """A user's ACL subject: its username and, when the bundle has one, its session id
+    (both must match: the password alone, in another session, gets nothing)."""
+    subject = {"id": user, "usernames": [user]}
+    if user in zids:
+        subject["zids"] = [zids[user]]
+    return subject
+
+
+def access_policy(keys: Keys, robot_ids, zids: dict | None = None) -> dict:
     """The router's access_control section: default deny, then what each may do."""
+    zids = zids or {}
     rules, subjects, policies = [], [], []
     everything = [f"{keys.base}/**"]
     rules.append(_rule("out", ACL_MESSAGES_OUT, everything, "egress"))
@@ -104,14 +126,14 @@ def access_policy(keys: Keys, robot_ids) -> dict:
                   "ingress"),
             _rule(f"{u}-token", ["liveliness_token"], [keys.alive_robot(r)], "ingress"),
         ]
-        subjects.append({"id": u, "usernames": [u]})
+        subjects.append(_subject(u, zids))
         policies.append({"rules": ["out", f"{u}-put", f"{u}-sub", f"{u}-live", f"{u}-token"],
                          "subjects": [u]})
     rules += [_rule("launcher-sub", ["declare_subscriber"], [keys.status, keys.events], "ingress"),
               _rule("launcher-live", ["declare_liveliness_subscriber", "liveliness_query"],
                     [keys.alive_all], "ingress"),
               _rule("launcher-token", ["liveliness_token"], [keys.alive_launcher], "ingress")]
-    subjects.append({"id": "launcher", "usernames": ["launcher"]})
+    subjects.append(_subject("launcher", zids))
     policies.append({"rules": ["out", "launcher-sub", "launcher-live", "launcher-token"],
                      "subjects": ["launcher"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
@@ -126,7 +148,8 @@ def secure_hub(conf, bundle: dict, robot_ids) -> str:
         for user, pw in bundle["users"].items():
             fh.write(f"{user}:{pw}\n")
     conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(path))
-    conf.insert_json5("access_control", json.dumps(access_policy(Keys(bundle["run_id"]), robot_ids)))
+    conf.insert_json5("access_control", json.dumps(access_policy(Keys(bundle["run_id"]), robot_ids,
+                                                                 bundle.get("zids"))))
     return path
 
 
@@ -138,3 +161,6 @@ def secure_client(conf, bundle: dict, user: str) -> None:
                                "world's credentials/")
     conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
     conf.insert_json5("transport/auth/usrpwd/password", json.dumps(bundle["users"][user]))
+    zid = bundle.get("zids", {}).get(user)
+    if zid:
+        conf.insert_json5("id", json.dumps(zid))

@@ -28,7 +28,8 @@ def test_each_robot_file_holds_its_own_secret_only(tmp_path):
         if name.startswith("robot-"):
             own = json.loads((creds / name).read_text())
             user = "robot" + name[len("robot-"):-len(".json")]
-            assert own == {"run_id": world["run_id"], "users": {user: world["users"][user]}}
+            assert own == {"run_id": world["run_id"], "users": {user: world["users"][user]},
+                           "zids": {user: world["zids"][user]}}
     assert json.loads((creds / "launcher.json").read_text())["users"].keys() == {"launcher"}
     assert not (out / "credentials.json").exists()
 

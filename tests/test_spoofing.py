@@ -1,5 +1,6 @@
 """Closed runs: a rogue session cannot command robot 2, without credentials or with
-robot 1's."""
+robot 1's; a second session with robot 1's own file is refused while robot 1 runs, and one
+with robot 1's password in another session cannot even move robot 1."""
 import json
 import os
 import time
@@ -17,8 +18,10 @@ ARGS = ["--set", "max_time_s=150", "--set", "target.position_m=[80, 70]", "--no-
         "--quiet"]
 
 
-def rogue_config(endpoint, user=None, password=None):
+def rogue_config(endpoint, user=None, password=None, zid=None):
     conf = client_config([endpoint])
+    if zid:
+        conf.insert_json5("id", json.dumps(zid))
     conf.insert_json5("connect/timeout_ms", "1500")
     conf.insert_json5("connect/exit_on_failure", "true")
     if user:
@@ -40,20 +43,26 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     # with robot 1's valid credentials: connected, but its puts on robot 2's key are dropped
     with open(os.path.join(out, "credentials", "robot-1.json")) as fh:
         bundle = json.load(fh)
+    # robot 1's own file (its password and session id): the router admits one session
+    # per id, and robot 1 is connected
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"],
+                                bundle["zids"]["robot1"]))
     sent = 0
     with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"])) as rogue:
-        pub = rogue.declare_publisher(keys.cmd(2))
+        pubs = {rid: rogue.declare_publisher(keys.cmd(rid)) for rid in (1, 2)}
         deadline = time.monotonic() + 60
         while run.poll() is None and time.monotonic() < deadline:
             for tick in range(0, 1600, 2):    # ticks the run can be at: one would match
-                pub.put(encode(Command(robot_id=2, tick=tick, alpha_mps2=2.0, beta_radps2=6.0)))
-                sent += 1
+                for rid, pub in pubs.items():  # robot 2's key, and robot 1's own
+                    pub.put(encode(Command(robot_id=rid, tick=tick, alpha_mps2=2.0, beta_radps2=6.0)))
+                    sent += 1
             time.sleep(0.005)
     run.communicate(timeout=60)
     assert run.returncode == 0 and sent > 1000
     s = load_summary(out)
     assert s["closed"] is True
-    assert not any("/cmd/2" in k for k in s["rejected_messages"])   # never reached the world
+    assert not any("/cmd/" in k for k in s["rejected_messages"])    # never reached the world
     with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
             open(os.path.join(out, "trajectory.csv"), "rb") as b:
         assert a.read() == b.read()                                 # never applied
