@@ -212,6 +212,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int)
     ap.add_argument("--zenoh-config")
     ap.add_argument("--credentials", help="credentials bundle of a closed run")
+    ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
     args = ap.parse_args(argv)
     try:
         # parsed once; the robot keeps only its own slice of the scenario
@@ -224,6 +225,9 @@ def main(argv=None) -> int:
             from zswarm.protocol import security
             security.secure_client(conf, security.read_bundle(args.credentials),
                                    security.robot_user(args.robot))
+        if args.tls:
+            from zswarm.protocol import security
+            security.tls_client(conf, args.tls, args.connect, args.robot)
     except (scn.ScenarioError, LawError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2

@@ -164,3 +164,41 @@ def secure_client(conf, bundle: dict, user: str) -> None:
     zid = bundle.get("zids", {}).get(user)
     if zid:
         conf.insert_json5("id", json.dumps(zid))
+
+
+def _tls_files(tls_dir: str, names) -> list[str]:
+    paths = [os.path.abspath(os.path.join(tls_dir, n)) for n in names]
+    missing = [os.path.basename(p) for p in paths if not os.path.exists(p)]
+    if missing:
+        raise CredentialsError(f"--tls {tls_dir}: missing {', '.join(missing)} "
+                               "(make them with zswarm certs)")
+    return paths
+
+
+def _check_tls_endpoints(endpoints, flag: str) -> None:
+    plain = [e for e in endpoints if not e.startswith("tls/")]
+    if plain:
+        raise CredentialsError(f"--tls: {flag} must be tls/HOST:PORT endpoints, got {' '.join(plain)}")
+
+
+def tls_hub(conf, tls_dir: str, listen) -> None:
+    """Mutual TLS on the world's router: its certificate, and robots' certificates checked
+    against the swarm's CA (``zswarm certs``)."""
+    _check_tls_endpoints(listen, "--listen")
+    ca, cert, key = _tls_files(tls_dir, ("ca.pem", "world.pem", "world.key"))
+    for name, value in (("root_ca_certificate", ca), ("listen_certificate", cert),
+                        ("listen_private_key", key)):
+        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
+    conf.insert_json5("transport/link/tls/enable_mtls", "true")
+
+
+def tls_client(conf, tls_dir: str, connect, robot_id: int) -> None:
+    """Mutual TLS for robot ``robot_id``: the world's certificate checked against the CA and
+    the name in the endpoint, and the robot's own certificate shown to the world."""
+    _check_tls_endpoints(connect, "--connect")
+    ca, cert, key = _tls_files(tls_dir, ("ca.pem", f"robot-{int(robot_id)}.pem",
+                                         f"robot-{int(robot_id)}.key"))
+    for name, value in (("root_ca_certificate", ca), ("connect_certificate", cert),
+                        ("connect_private_key", key)):
+        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
+    conf.insert_json5("transport/link/tls/enable_mtls", "true")

@@ -74,6 +74,15 @@ def build_parser() -> Parser:
                        help="a standard Zenoh JSON5 config; ours fills what it leaves unset")
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
         p.add_argument("--seed", type=int)
+    for p in (world, agent, agents):
+        p.add_argument("--tls", metavar="DIR",
+                       help="mutual TLS with the certificates of `zswarm certs` (tls/ endpoints)")
+    certs = sub.add_parser("certs", help="make a CA and the world's and robots' certificates "
+                                         "for mutual TLS")
+    certs.add_argument("dir")
+    certs.add_argument("--world-host", required=True,
+                       help="the name or address robots connect to (checked against the certificate)")
+    certs.add_argument("--robots", required=True, help="comma-separated ids, e.g. 1,2,3")
     for p in (agent, agents):
         p.add_argument("--credentials", metavar="PATH",
                        help="closed runs: the robot's own file from the world's credentials/ "
@@ -131,6 +140,14 @@ def main(argv=None) -> int:
             sc = load_checked(args)
             print(scn.dumps(sc), end="")
             return 0
+        if args.cmd == "certs":
+            from zswarm import certs
+            try:
+                ids = [int(x) for x in args.robots.split(",") if x.strip()]
+                return certs.main(args.dir, args.world_host, ids)
+            except ValueError as exc:
+                raise UsageError(str(exc) if isinstance(exc, certs.CertError) else
+                                 f"--robots: expected ids like 1,2,3, got {args.robots!r}") from None
         if args.cmd == "keys":
             from zswarm.protocol.scenario_keys import json_schema, reference
             print(json_schema() if args.json_schema else reference(), end="")

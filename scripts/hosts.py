@@ -27,9 +27,12 @@ def cmd_world(args, command: str) -> int:
     from zswarm import launcher, rundir
     from zswarm.cli import UsageError, print_summary
     sc = scn.load(args.scenario, args.overrides, args.seed)
+    from zswarm.protocol import security
     try:
-        hub_config(args.listen, args.zenoh_config)          # refuse a bad config up front
-    except SessionConfigError as exc:
+        conf = hub_config(args.listen, args.zenoh_config)   # refuse a bad config up front
+        if args.tls:
+            security.tls_hub(conf, args.tls, args.listen)
+    except (SessionConfigError, security.CredentialsError) as exc:
         raise UsageError(str(exc)) from None
     try:
         run_dir = rundir.prepare(args.out, args.overwrite)
@@ -44,7 +47,6 @@ def cmd_world(args, command: str) -> int:
     cmd = [sys.executable, "-m", "zswarm.world.process", "--scenario", path, "--run-id", run_id,
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
     if not args.open:
-        from zswarm.protocol import security
         ids = scn.robot_ids(sc)
         where = security.write_credentials(run_dir, security.make_bundle(run_id, ids), ids)
         cmd += ["--credentials", os.path.join(where, "world.json")]
@@ -53,6 +55,8 @@ def cmd_world(args, command: str) -> int:
               f"robot-<id>.json, or zswarm agents --credentials DIR", file=sys.stderr, flush=True)
     if args.zenoh_config:
         cmd += ["--zenoh-config", args.zenoh_config]
+    if args.tls:
+        cmd += ["--tls", os.path.abspath(args.tls)]
     if args.no_replay:
         cmd.append("--no-replay")
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_COMMAND=command)
@@ -107,9 +111,13 @@ def cmd_agents(args, robots: list[int]) -> int:
     for rid in robots:
         if rid not in ids:
             raise UsageError(f"--robot: no robot has id {rid} in {args.scenario} (ids: {ids})")
+    from zswarm.protocol import security
     try:
-        client_config(args.connect, path=args.zenoh_config)
-    except SessionConfigError as exc:
+        for rid in robots:
+            conf = client_config(args.connect, path=args.zenoh_config)
+            if args.tls:
+                security.tls_client(conf, args.tls, args.connect, rid)
+    except (SessionConfigError, security.CredentialsError) as exc:
         raise UsageError(str(exc)) from None
     run_id = default_run_id(sc, args.run_id)
     creds = {rid: credentials_of(args.credentials, rid) for rid in robots} if args.credentials else {}
@@ -129,6 +137,8 @@ def cmd_agents(args, robots: list[int]) -> int:
             cmd += ["--zenoh-config", args.zenoh_config]
         if args.credentials:
             cmd += ["--credentials", creds[rid]]
+        if args.tls:
+            cmd += ["--tls", os.path.abspath(args.tls)]
         procs.append((rid, subprocess.Popen(cmd, env=env, start_new_session=True)))
     print(f"agents: robots {robots} of run {run_id} connecting to {' '.join(args.connect)}",
           file=sys.stderr, flush=True)

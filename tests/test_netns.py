@@ -49,11 +49,11 @@ def hosts():
     cleanup()
 
 
-def run_split(hosts, out, *extra, port=17447):
+def run_split(hosts, out, *extra, port=17447, proto="tcp"):
     a, b, _, _ = hosts
     cli = [sys.executable, "-m", "zswarm.cli"]
     world = subprocess.Popen(["ip", "netns", "exec", a, *cli, "world", PAPER, "--listen",
-                              f"tcp/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
+                              f"{proto}/{ADDR_A}:{port}", "--out", out, "--run-id", "split",
                               "--no-replay", *extra],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     creds = os.path.join(out, "credentials")        # a closed run: the world writes it
@@ -61,7 +61,7 @@ def run_split(hosts, out, *extra, port=17447):
     while not os.path.exists(creds) and time.monotonic() < deadline and world.poll() is None:
         time.sleep(0.02)
     robots = subprocess.run(["ip", "netns", "exec", b, *cli, "agents", PAPER, "--robots", "1,2,3",
-                             "--connect", f"tcp/{ADDR_A}:{port}", "--run-id", "split",
+                             "--connect", f"{proto}/{ADDR_A}:{port}", "--run-id", "split",
                              "--credentials", creds, *extra],
                             cwd=ROOT, capture_output=True, text=True, timeout=600)
     w_out, w_err = world.communicate(timeout=600)
@@ -78,6 +78,22 @@ def test_split_across_namespaces_equals_loopback(hosts, paper_potential_run, tmp
     for key in ("status", "ticks", "arrival_time_s", "collisions", "formation_error_final_m",
                 "min_obstacle_clearance_m", "final_states", "edge_lengths_final_m"):
         assert s[key] == ref[key], key
+    with open(os.path.join(out, "trajectory.csv"), "rb") as x, \
+            open(os.path.join(loop, "trajectory.csv"), "rb") as y:
+        assert x.read() == y.read()
+
+
+def test_mutual_tls_across_namespaces_equals_loopback(hosts, paper_potential_run, tmp_path):
+    """The README's two-command TLS set-up, across the veth pair: certificates for the
+    world's address, then the same trajectory bytes as on loopback."""
+    certs = str(tmp_path / "certs")
+    made = subprocess.run([sys.executable, "-m", "zswarm.cli", "certs", certs, "--world-host",
+                           ADDR_A, "--robots", "1,2,3"], cwd=ROOT, capture_output=True, text=True)
+    assert made.returncode == 0, made.stderr
+    out = str(tmp_path / "mtls")
+    s = run_split(hosts, out, "--tls", certs, port=17450, proto="tls")
+    assert s["status"] == "arrived"
+    _, loop = paper_potential_run
     with open(os.path.join(out, "trajectory.csv"), "rb") as x, \
             open(os.path.join(loop, "trajectory.csv"), "rb") as y:
         assert x.read() == y.read()

@@ -361,6 +361,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-replay", action="store_true")
     ap.add_argument("--zenoh-config")
     ap.add_argument("--credentials", help="credentials bundle: a closed run")
+    ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
     args = ap.parse_args(argv)
     from zswarm.protocol import lifetime
     lifetime.die_with_parent()   # a launcher killed outright: the world ends its files and goes
@@ -376,6 +377,9 @@ def main(argv=None) -> int:
             from zswarm.protocol import security
             bundle = security.read_bundle(args.credentials)
             dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc))
+        if args.tls:
+            from zswarm.protocol import security
+            security.tls_hub(conf, args.tls, args.listen)
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
