@@ -45,6 +45,7 @@ class Setup:
     near: dict = field(default_factory=dict)     # {id: (x, y)} other robots the range sensor sees
     n_robots: int = 0
     follower: Follower | None = None             # its l-phi slot (leader-follower laws)
+    triangles: tuple = ()                        # ((j, k, A*, S), ...): area terms (no mirror)
 
     @classmethod
     def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
@@ -59,7 +60,8 @@ class Setup:
                    slot_centroid=(sum(p[0] for p in slots.values()) / max(1, len(slots)),
                                   sum(p[1] for p in slots.values()) / max(1, len(slots))),
                    n_robots=len(slots),
-                   follower=follower_of(team["formation"], config.robot_id))
+                   follower=follower_of(team["formation"], config.robot_id),
+                   triangles=formation.triangles(team, config.robot_id))
 
 
 def centroid_estimate(setup: Setup, own_xy, others: dict):
@@ -119,6 +121,10 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
         if j in nb:
             q = math.dist(own, nb[j].xy) - d
             share += 0.5 * k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
+    for j, kk, a_star, scale in setup.triangles if g.area_k > 0 else ():
+        if j in nb and kk in nb:              # a third of each triangle's area potential
+            area = formation.signed_area(own, nb[j].xy, nb[kk].xy)
+            share += pot.area_potential(area, a_star, scale, g.area_k) / 3.0
     if g.safety_k > 0:
         for kin in nb.values():
             share += 0.5 * pot.safety_potential(own, kin.xy, g.safety_k, g.safety_distance_m)
@@ -164,7 +170,8 @@ def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_
         return pot.total_force((own.x_m + vx * h, own.y_m + vy * h), others, setup.desired,
                                target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
                                robot_radius_m=setup.robot_radius_m, formation=formation_on,
-                               use_target=target_on, near=setup.near, centroid_of=centroid_of)
+                               use_target=target_on, near=setup.near, centroid_of=centroid_of,
+                               triangles=setup.triangles if formation_on else ())
     h = obs.dt_s / 10.0
     return at(0.0), (at(h) - at(-h)) / (2.0 * h)
 

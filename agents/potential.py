@@ -15,6 +15,13 @@ is well defined:
   slope at rho0 (no jump when a robot enters the region) and is K_o at contact.
 - safety repulsion between any two robots closer than a safety distance d_s (centre to
   centre), the same cubic shape with gain K_s.
+- area (``formation.reflection = "forbid"``), on each triangle (i, j, k) of the
+  desired-distance graph with signed area A and desired A* at the slots (Anderson, Sun,
+  Sugie, Azuma, Sakurama 2017, distance and area constraints):
+  ``V_a = K_a S log cosh((A - A*) / S)`` with S the area scale (the formation's side
+  squared); the force on i, ``-K_a tanh((A - A*) / S) grad_i A``, is bounded in the area
+  error, linear in it for small errors and zero at A = A*.
+  Distances alone admit the mirror image of the slots (A = -A*); this term does not.
 """
 from __future__ import annotations
 
@@ -41,6 +48,17 @@ def pair_force(r_i, r_j, d_ij, k=1.0):
     if dist < 1e-9:
         return np.zeros(2)
     return k * math.asinh(dist - d_ij) * diff / dist
+
+
+def log_cosh(x: float) -> float:
+    """log(cosh x) without overflow."""
+    ax = abs(x)
+    return ax + math.log1p(math.exp(-2.0 * ax)) - math.log(2.0)
+
+
+def area_potential(area, area_star, scale, k) -> float:
+    """V_a of one triangle (module text); 0 at the desired signed area."""
+    return k * scale * log_cosh((area - area_star) / scale)
 
 
 def target_potential(c, target, k, soft_m):
@@ -99,12 +117,13 @@ def obstacle_gap(r, obstacles, robot_radius_m) -> float:
 
 
 def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
-                formation=True, use_target=True, near=None, centroid_of=None):
+                formation=True, use_target=True, near=None, centroid_of=None, triangles=()):
     """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
 
     others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
     formation neighbours among them; near: {id: (x, y)} of other robots its range sensor
-    sees (safety repulsion only). The target pulls at ``centroid_of(own, others)``, by
+    sees (safety repulsion only); triangles: ((j, k, A*), ...) the area terms of the
+    triangles (own, j, k). The target pulls at ``centroid_of(own, others)``, by
     default the centroid of own + others. Plain floats: this runs several times per tick
     per robot, where numpy's per-call cost on 2-vectors dominates.
     """
@@ -122,6 +141,15 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
                 m = k * math.asinh(dist - d) / dist
                 fx += m * dx
                 fy += m * dy
+        ka = gains.area_k
+        for j, k_, a_star, scale in triangles if ka > 0 else ():
+            rj, rk = others.get(j), others.get(k_)
+            if rj is None or rk is None:
+                continue
+            area = 0.5 * ((rj[0] - ox) * (rk[1] - oy) - (rk[0] - ox) * (rj[1] - oy))
+            m = -ka * math.tanh((area - a_star) / scale) * 0.5
+            fx += m * (rj[1] - rk[1])          # grad_own A = (y_j - y_k, x_k - x_j) / 2
+            fy += m * (rk[0] - rj[0])
     ks = gains.safety_k
     if ks > 0:
         reach = gains.safety_distance_m
@@ -162,7 +190,8 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     return np.array([fx, fy])
 
 
-def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius_m) -> float:
+def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius_m,
+                     triangles=()) -> float:
     """Sum of all potentials of a configuration, each pair counted once: the potential part
     of eq. (12). The target term is N V_t(c), whose gradient for each robot is the full
     target force applied to it."""
@@ -173,6 +202,11 @@ def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius
         if i in pos and j in pos:
             q = float(np.linalg.norm(pos[i] - pos[j])) - d
             total += float(pair_potential(q, gains.pair_k))
+    for i, j, k, a_star, scale in triangles:     # (i, j, k, A*, S): each triangle once
+        if i in pos and j in pos and k in pos and gains.area_k > 0:
+            area = 0.5 * float((pos[j][0] - pos[i][0]) * (pos[k][1] - pos[i][1])
+                               - (pos[k][0] - pos[i][0]) * (pos[j][1] - pos[i][1]))
+            total += area_potential(area, a_star, scale, gains.area_k)
     if gains.safety_k > 0:
         for a, i in enumerate(ids):
             for j in ids[a + 1:]:

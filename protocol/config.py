@@ -25,6 +25,7 @@ FROZEN = dict(frozen=True, slots=True, kw_only=True)
 class Gains:
     """``[gains]``: the control laws' gains (docs/scenario-keys.md gives each one's meaning)."""
     pair_k: float
+    area_k: float
     k1: float
     k2: float
     k3: float

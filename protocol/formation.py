@@ -171,14 +171,77 @@ def rigid_pairs(p: np.ndarray, k: int) -> set:
     return pairs
 
 
-def shape_error(positions: dict, target_slots: dict) -> float:
+def signed_area(a, b, c) -> float:
+    """Signed area of the triangle (a, b, c): positive when counter-clockwise."""
+    return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
+
+
+TRIANGLES_PER_ROBOT = 3
+
+
+def area_triangles(sc: dict) -> tuple:
+    """The triangles whose signed areas tell the shape from its mirror image (Anderson et
+    al. 2017), as (a, b, c, A*, S): A* the signed area of (a, b, c) at the slots, S the area
+    scale (the side squared). Triangles of the desired-distance graph, smallest perimeter
+    first, each taken while every robot in it has fewer than TRIANGLES_PER_ROBOT: every
+    robot is held against folding over by one or two small triangles, not stiffened by all
+    of them. Nearly collinear ones (|A*| < 5 % of S), whose mirror image is themselves, are
+    left out. Empty with ``formation.reflection = "allow"`` and for leader-follower shapes.
+    Every process computes the same set from the same formation."""
+    form = sc["formation"]
+    if form.get("reflection", "forbid") == "allow" or leader_follower_shape(form):
+        return ()
+    slot = slots(sc)
+    scale = form.get("side_m", 1.0) ** 2
+    linked = {(i, j) for i, j, _ in edges(sc) if i in slot and j in slot}
+    ids = sorted({i for e in linked for i in e})
+    nb = {i: sorted({b for a, b in linked if a == i} | {a for a, b in linked if b == i}) for i in ids}
+    found = []
+    for a in ids:
+        for x, b in enumerate(nb[a]):
+            for c in nb[a][x + 1:]:
+                if a < b and (b, c) in linked:
+                    area = signed_area(slot[a], slot[b], slot[c])
+                    if abs(area) >= 0.05 * scale:
+                        perimeter = (math.dist(slot[a], slot[b]) + math.dist(slot[b], slot[c])
+                                     + math.dist(slot[a], slot[c]))
+                        found.append((perimeter, a, b, c, area))
+    count = dict.fromkeys(ids, 0)
+    out = []
+    for _, a, b, c, area in sorted(found):
+        if max(count[a], count[b], count[c]) < TRIANGLES_PER_ROBOT:
+            out.append((a, b, c, area, scale))
+            for r in (a, b, c):
+                count[r] += 1
+    return tuple(out)
+
+
+def triangles(sc: dict, robot_id: int) -> tuple:
+    """Robot ``robot_id``'s area terms, ((j, k, A*, S), ...) with A* the signed area of
+    (robot, j, k): its triangles of ``area_triangles``, turned so that it comes first."""
+    out = []
+    for a, b, c, area, scale in area_triangles(sc):
+        if robot_id == a:
+            out.append((b, c, area, scale))
+        elif robot_id == b:
+            out.append((c, a, area, scale))          # a cyclic turn keeps the signed area
+        elif robot_id == c:
+            out.append((a, b, area, scale))
+    return tuple(out)
+
+
+def shape_error(positions: dict, target_slots: dict, *, mirrored: bool = False) -> float:
     """Largest slot error (m) after the best rotation and translation of the slots onto the
-    positions (2-D Kabsch, reflection excluded): a flipped or distorted shape shows here."""
+    positions (2-D Kabsch, reflection excluded): a flipped or distorted shape shows here.
+    ``mirrored``: of the slots' mirror image instead (it fits better when the formation
+    came out as the mirror image of its slots)."""
     ids = [i for i in positions if i in target_slots]
     if len(ids) < 2:
         return 0.0
     p = np.array([positions[i] for i in ids], dtype=float)
     q = np.array([target_slots[i] for i in ids], dtype=float)
+    if mirrored:
+        q[:, 1] = -q[:, 1]
     pc, qc = p - p.mean(axis=0), q - q.mean(axis=0)
     angle = math.atan2(float(np.sum(qc[:, 0] * pc[:, 1] - qc[:, 1] * pc[:, 0])),
                        float(np.sum(qc[:, 0] * pc[:, 0] + qc[:, 1] * pc[:, 1])))

@@ -86,9 +86,11 @@ SCHEMA = {
         "neighbours": F("int", 6, non_negative),
         "leader": F("int", None, positive),
         "followers": F("tables", [], sub=FOLLOWER),
+        "reflection": F("enum", "forbid", choices=("forbid", "allow")),
     }),
     "gains": F("table", {}, sub={
         "pair_k": F("float", 1.0, positive),
+        "area_k": F("float", 1.0, non_negative),
         "k1": F("float", 1.0, positive),
         "k2": F("float", 4.0, positive),
         "k3": F("float", 4.0, positive),

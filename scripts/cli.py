@@ -249,6 +249,13 @@ def print_summary(s: dict, run_dir: str) -> None:
     if s.get("formation_error_final_m") is not None:
         lines.append(f"formation error: final {s['formation_error_final_m']:.4f} m, "
                      f"rms {s.get('formation_error_rms_m', 0):.4f} m")
+    if s.get("shape_error_final_m") is not None:
+        line = f"shape error: final {s['shape_error_final_m']:.4f} m"
+        mirror = s.get("mirror_shape_error_final_m")
+        if mirror is not None and mirror + 0.05 < s["shape_error_final_m"]:
+            line += (f" (mirror image: the slots' reflection fits within {mirror:.4f} m; "
+                     "formation.reflection = \"forbid\" rules it out)")
+        lines.append(line)
     if s.get("min_obstacle_clearance_m") is not None:
         lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "
                      f"min pair distance: {s.get('min_pair_distance_m') or 0:.3f} m")

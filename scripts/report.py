@@ -47,6 +47,7 @@ def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
     g = gains_of(sc)
     obstacles = obstacles_of(sc)
     edges = formation.edges(sc)
+    tris = formation.area_triangles(sc)
     d_by = {(r["tick"], r["robot_id"]): r for r in diag}
     by_tick = defaultdict(dict)
     for r in traj:
@@ -57,7 +58,7 @@ def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
         pos = {rid: (r["x_m"], r["y_m"]) for rid, r in rows.items()}
         total = pot.potential_energy(pos, edges, target=sc["target"]["position_m"],
                                      obstacles=obstacles, gains=g,
-                                     robot_radius_m=sc["robot"]["radius_m"])
+                                     robot_radius_m=sc["robot"]["radius_m"], triangles=tris)
         for rid, r in rows.items():
             d = d_by.get((tick, rid))
             e = d["e_rad"] if d else 0.0

@@ -160,6 +160,8 @@ class WorldCore:
 
     def metrics(self) -> dict:
         m = self.monitor
+        live_xy = {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live}
+        slots = formation.slots(self.formation_now)
         out = {
             "arrived": self.arrived,
             "arrival_time_s": None if self.arrival_tick is None else self.arrival_tick * self.dt_s,
@@ -172,9 +174,10 @@ class WorldCore:
             "formation_error_final_m": m.last_formation_error_m,
             "formation_error_rms_m": m.formation_error_rms_m,
             "orientation_error_final_rad": m.last_orientation_error_rad,
-            "shape_error_final_m": formation.shape_error(
-                {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live},
-                formation.slots(self.formation_now)),
+            "shape_error_final_m": formation.shape_error(live_xy, slots),
+            # the same of the slots' mirror image: below the shape error, the formation
+            # came out as the mirror image of its slots (distances alone cannot tell)
+            "mirror_shape_error_final_m": formation.shape_error(live_xy, slots, mirrored=True),
             "edge_lengths_final_m": {f"{i}-{j}": d + e for (i, j, d), e in
                                      zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
             "final_states": self.final_states(),
