@@ -259,6 +259,14 @@ def print_summary(s: dict, run_dir: str) -> None:
     if s.get("min_obstacle_clearance_m") is not None:
         lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "
                      f"min pair distance: {s.get('min_pair_distance_m') or 0:.3f} m")
+    motion = s.get("motion")
+    if motion:
+        paths = list(motion["path_length_m"].values())
+        backs = {r: n for r, n in motion["reversals"].items() if n}
+        lines.append(f"motion: path {min(paths):.1f}-{max(paths):.1f} m, max jerk "
+                     f"{max(motion['max_jerk_mps3'].values()):.1f} m/s^3, reversals: "
+                     + (", ".join(f"robot {r} {n}x (to {motion['min_speed_mps'][r]:.2f} m/s)"
+                                  for r, n in backs.items()) if backs else "none"))
     for rid, e in (s.get("lphi_error_final") or {}).items():
         lines.append(f"  follower {rid}: |l - l_d| = {e['l_error_m']:.3f} m, "
                      f"|phi - phi_d| = {e['phi_error_rad']:.3f} rad")

@@ -3,7 +3,8 @@
 - trajectories.png: paths, obstacles, target and formation snapshots (paper Figs. 5, 7, 8)
 - orientation_error.png: e_i against ticks while |F_i| is above the dead band (Fig. 6)
 - formation_error.png: each desired edge's |r_ij| - d_ij against time
-- lyapunov.png: W of eq. (12) recomputed exactly from the trajectory (each pair once,
+- lyapunov.png (potential law only: eq. 12 is law 11's Lyapunov function, not the
+  leader-follower laws'): W of eq. (12) recomputed exactly from the trajectory (each pair once,
   target and obstacle potentials added), with its largest rise between ticks
 """
 from __future__ import annotations
@@ -150,7 +151,18 @@ def write_figures(run_dir: str) -> dict:
     fig.tight_layout()
     save(fig, "formation_error.png")
 
-    # Lyapunov candidate
+    # Lyapunov candidate: eq. (12) is the Lyapunov function of law (11) only; for the
+    # leader-follower laws it is not theirs, and a figure of it would read as a broken one
+    if formation.leader_follower_law(sc["formation"]):
+        findings = {"figures": sorted(written), "lyapunov": None,
+                    "lyapunov_why_not": "eq. (12) is law (11)'s Lyapunov function, not the "
+                                        f"{sc['formation']['law']} law's"}
+        stale = os.path.join(out_dir, "lyapunov.png")
+        if os.path.exists(stale):
+            os.unlink(stale)
+        with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
+            json.dump(findings, fh, indent=2)
+        return findings
     ticks, w = lyapunov(sc, traj, diag)
     rises = np.diff(w)
     max_rise = float(rises.max()) if len(rises) else 0.0
@@ -179,6 +191,9 @@ def main(run_dir: str) -> int:
     found = write_figures(run_dir)
     for name in found["figures"]:
         print(os.path.join(run_dir, "figures", name))
+    if found.get("lyapunov", True) is None:
+        print(f"Lyapunov W: not drawn ({found['lyapunov_why_not']})")
+        return 0
     print(f"Lyapunov W: largest rise per tick {found['lyapunov_max_rise']:.3g} "
           f"({found['lyapunov_rising_ticks']} of {found['ticks']} ticks rise)")
     return 0

@@ -32,7 +32,7 @@ def test_rrd_holds_every_robot_every_tick_and_the_events(paper_lphi_only_run):
         assert rows[f"/map/robots/{rid}"] == s["ticks"]
         assert rows[f"/map/robots/{rid}/force"] == s["ticks"]
         assert rows[f"/series/speed/{rid}"] == s["ticks"]
-    assert rows["/series/lyapunov"] == s["ticks"]
+    assert "/series/lyapunov" not in rows      # eq. (12) is not the l-phi law's function
     collisions = [t for t in texts if t.startswith("collision:")]
     assert len(collisions) == len(s["collisions"]) >= 1
     assert any("arrival" in t for t in texts) == s["arrived"]
@@ -82,11 +82,22 @@ def png_size(path):
 
 def test_report_writes_the_figures(paper_leader_follower_run):
     _, out = paper_leader_follower_run
-    for name in ("trajectories.png", "orientation_error.png", "formation_error.png", "lyapunov.png"):
+    for name in ("trajectories.png", "orientation_error.png", "formation_error.png"):
         path = os.path.join(out, "figures", name)
         assert os.path.getsize(path) > 10_000, name
         assert png_size(path) == (960, 720), name
+    assert not os.path.exists(os.path.join(out, "figures", "lyapunov.png"))
     again = zswarm("report", out)
     assert again.returncode == 0 and "trajectories.png" in again.stdout
+    assert "Lyapunov W: not drawn (eq. (12) is law (11)'s Lyapunov function, not the combined" \
+        in again.stdout
     missing = zswarm("report", os.path.join(out, "nope"))
     assert missing.returncode == 2 and "not a run directory" in missing.stderr
+
+
+def test_the_potential_law_gets_its_lyapunov_figure_and_series(paper_potential_run):
+    _, out = paper_potential_run
+    path = os.path.join(out, "figures", "lyapunov.png")
+    assert os.path.getsize(path) > 10_000 and png_size(path) == (960, 720)
+    rows, _, _ = read_rrd(os.path.join(out, "replay.rrd"))
+    assert rows["/series/lyapunov"] == load_summary(out)["ticks"]

@@ -13,6 +13,7 @@ from zswarm.protocol import formation
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command, RobotState
 from zswarm.world import checks, physics, reports
+from zswarm.world.motion import Motion
 
 
 def event_text(ev: dict) -> tuple[str, list, str, int | None]:
@@ -41,6 +42,7 @@ class WorldCore:
                                       config.limits.radius_m, self.target)
         self.leader_follower = config.leader_follower
         self.fingerprint = config.fingerprint
+        self.motion = Motion(self.ids, self.dt_s)
         self.arrived = False
         self.arrival_tick: int | None = None
         self.monitor.observe(0, 0.0, self.state)
@@ -110,7 +112,9 @@ class WorldCore:
             else:
                 alpha[k] = -self.state[k, physics.V] / self.dt_s
                 beta[k] = -self.state[k, physics.W] / self.dt_s
+        before = self.state
         self.state, a, b = physics.step(self.state, alpha, beta, self.dt_s, self.config.limits)
+        self.motion.observe(before, self.state, a)
         self.tick += 1
         events = [dict(c, kind="collision", collision=c["kind"]) for c in
                   self.monitor.observe(self.tick, self.t_s, self.state, self.live)]
@@ -181,6 +185,7 @@ class WorldCore:
             "edge_lengths_final_m": {f"{i}-{j}": d + e for (i, j, d), e in
                                      zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
             "final_states": self.final_states(),
+            "motion": self.motion.summary(),
         }
         if self.leader_follower and self.live:
             form = self.formation_now["formation"]

@@ -15,7 +15,7 @@ Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 - ``/events`` text log: collisions, arrival, robot lost, rejected messages
 - ``/series/orientation_error/<id>`` e_i (only while |F_i| is above the dead band),
   ``/series/edge_error`` (one line per desired edge, named "i-j"), ``/series/speed/<id>``, ``/series/lyapunov`` (the sum of
-  the robots' shares of W, eq. 12), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
+  the robots' shares of W, eq. 12; the potential law's runs only), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
   line per incoming link j -> i of robot i (named "j->i"), the mean age of the pose robot i
   used from robot j and the drops on that link so far, every LINK_SERIES_EVERY ticks
 
@@ -42,7 +42,9 @@ def robot_color(k: int) -> tuple:
     return PALETTE[k % len(PALETTE)]
 
 
-def blueprint(ids=()) -> rrb.Blueprint:
+def blueprint(ids=(), *, with_w: bool = True) -> rrb.Blueprint:
+    """The viewer's layout; ``with_w``: the Lyapunov W view (law 11's function: the
+    potential law's runs only)."""
     whole_past = rrb.VisibleTimeRanges(rrb.VisibleTimeRange(
         "tick", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()))
     return rrb.Blueprint(
@@ -53,7 +55,7 @@ def blueprint(ids=()) -> rrb.Blueprint:
                 rrb.TimeSeriesView(origin="/series/orientation_error", name="orientation error e_i (rad)"),
                 rrb.TimeSeriesView(origin="/series/edge_error", name="edge error (m)"),
                 rrb.TimeSeriesView(origin="/series/speed", name="speed (m/s)"),
-                rrb.TimeSeriesView(origin="/series/lyapunov", name="Lyapunov W"),
+                *([rrb.TimeSeriesView(origin="/series/lyapunov", name="Lyapunov W")] if with_w else []),
                 rrb.TimeSeriesView(origin="/series/link", name="links: pose age (ms), drops"),
                 rrb.TextLogView(origin="/events", name="events"),
             ),
@@ -72,7 +74,8 @@ class Replay:
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id,
                                       batcher_config=rr.ChunkBatcherConfig.NEVER())
         self.ids = [r["id"] for r in sc["robots"]]
-        self.rec.save(path, default_blueprint=blueprint(self.ids))
+        self.with_w = not formation.leader_follower_law(sc["formation"])
+        self.rec.save(path, default_blueprint=blueprint(self.ids, with_w=self.with_w))
         self.radius = sc["robot"]["radius_m"]
         self.edges = formation.edges(sc)
         index = {rid: k for k, rid in enumerate(self.ids)}
@@ -168,9 +171,10 @@ class Replay:
                 strips = np.stack([a, b], axis=2).reshape(-1, 2, 2)
                 self._send("/map/edges", every, rr.LineStrips2D.columns(
                     strips=strips, colors=colors).partition([len(self.edges)] * n))
-            some = dg[:, :, 5].max(axis=1) == 1.0
-            lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
-            self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
+            if self.with_w:
+                some = dg[:, :, 5].max(axis=1) == 1.0
+                lyap = np.where(dg[:, :, 5] == 1.0, dg[:, :, 4], 0.0).sum(axis=1)
+                self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
             self._trails(ticks, times, st)
         self._links(links)
         self.rec.flush(timeout_sec=10.0)
