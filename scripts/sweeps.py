@@ -21,7 +21,6 @@ from __future__ import annotations
 import csv
 import itertools
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -33,8 +32,14 @@ from zswarm.protocol import scenario as scn
 METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
            "formation_error_final_m", "formation_error_rms_m", "drop_ratio", "wall_time_s")
 SWEEP_KEYS = {"base", "seeds", "parallel", "set", "grid", "name", "description"}
-T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
-       9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
+# what each metric is, for the plots' axes and which interval it gets
+UNITS = {"arrived": "share of runs arrived", "arrival_time_s": "arrival time (s)",
+         "collisions": "collisions per run", "min_obstacle_clearance_m": "min obstacle clearance (m)",
+         "formation_error_final_m": "final formation error (m)",
+         "formation_error_rms_m": "rms formation error (m)", "drop_ratio": "pose drop ratio",
+         "wall_time_s": "wall time (s)"}
+NON_NEGATIVE = {"arrival_time_s", "collisions", "formation_error_final_m", "formation_error_rms_m",
+                "drop_ratio", "wall_time_s"}
 
 
 class SweepError(ValueError):
@@ -142,6 +147,11 @@ def row_of(job: dict, s: dict) -> dict:
 
 
 def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
+    """Per cell: for each metric its mean and 95 % interval (``_lo``, ``_hi``; ``_ci95`` is
+    the half-width of a symmetric one). ``arrived`` is a proportion: Wilson score interval.
+    The others: Student-t on the runs' values (quantile computed for the cell's degrees of
+    freedom), the low end clipped at 0 for quantities that cannot be negative."""
+    from zswarm import stats
     cells: dict[tuple, list] = {}
     for r in rows:
         cells.setdefault(tuple(r[k] for k in keys), []).append(r)
@@ -152,24 +162,15 @@ def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
         agg["runs"], agg["failed"] = len(rs), len(rs) - len(ok)
         for m in METRICS:
             vals = [float(r[m]) for r in ok if r[m] is not None and r[m] != ""]
-            mean, half = mean_ci(vals)
-            agg[f"{m}_mean"], agg[f"{m}_ci95"] = mean, half
+            if m == "arrived":
+                mean, lo, hi = stats.wilson(int(sum(vals)), len(vals))
+                half = None
+            else:
+                mean, lo, hi = stats.mean_interval(vals, non_negative=m in NON_NEGATIVE)
+                half = None if hi is None else hi - mean
+            agg[f"{m}_mean"], agg[f"{m}_ci95"], agg[f"{m}_lo"], agg[f"{m}_hi"] = mean, half, lo, hi
         out.append(agg)
     return out
-
-
-def mean_ci(vals: list[float]) -> tuple[float | None, float | None]:
-    """Mean and half-width of a 95 % Student-t confidence interval."""
-    n = len(vals)
-    if n == 0:
-        return None, None
-    mean = sum(vals) / n
-    if n == 1:
-        return mean, None
-    sd = math.sqrt(sum((v - mean) ** 2 for v in vals) / (n - 1))
-    df = n - 1
-    t = T95.get(df) or T95[max(k for k in T95 if k <= df)] if df <= 30 else 1.96
-    return mean, t * sd / math.sqrt(n)
 
 
 def write_csv(path: str, rows: list[dict]) -> None:
@@ -183,6 +184,13 @@ def write_csv(path: str, rows: list[dict]) -> None:
     w.writeheader()
     w.writerows(rows)
     write_atomic(path, buf.getvalue())
+
+
+def _label(key: str) -> str:
+    """An axis label for a dotted scenario key, with its unit from the key's name."""
+    from zswarm.protocol.scenario_meanings import unit_of
+    unit = unit_of(key)
+    return f"{key} ({unit})" if unit else key
 
 
 def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
@@ -202,12 +210,14 @@ def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
             items = sorted(items, key=lambda a: a[x_key] if x_key else 0)
             xs = [a[x_key] if x_key else 0 for a in items]
             ys = [a[f"{m}_mean"] if a[f"{m}_mean"] is not None else float("nan") for a in items]
-            es = [a[f"{m}_ci95"] or 0.0 for a in items]
-            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3,
-                        label=f"{line_key.split('.')[-1]} = {g}" if line_key else None)
-        ax.set_xlabel(x_key or "")
-        ax.set_ylabel(m)
-        ax.set_title(f"{m} (mean, 95 % CI)")
+            below = [y - a[f"{m}_lo"] if a[f"{m}_lo"] is not None else 0.0 for y, a in zip(ys, items)]
+            above = [a[f"{m}_hi"] - y if a[f"{m}_hi"] is not None else 0.0 for y, a in zip(ys, items)]
+            ax.errorbar(xs, ys, yerr=[below, above], marker="o", capsize=3,
+                        label=f"{_label(line_key)} = {g}" if line_key else None)
+        ax.set_xlabel(_label(x_key) if x_key else "")
+        ax.set_ylabel(UNITS.get(m, m))
+        how = "Wilson" if m == "arrived" else "Student-t"
+        ax.set_title(f"{UNITS.get(m, m)}: mean and 95 % interval ({how})")
         ax.grid(True, alpha=0.3)
         if line_key:
             ax.legend()
@@ -243,6 +253,9 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None) -> int:
             for fut in as_completed(futures):
                 j = futures[fut]
                 results[j["name"]] = s = fut.result()
+                # results.csv grows as runs finish: an interrupted sweep shows what it has
+                write_csv(os.path.join(out_dir, "results.csv"),
+                          [row_of(k, results[k["name"]]) for k in jobs if k["name"] in results])
                 if s.get("status") == "failed":
                     failed += 1
                     tqdm.write(f"run {j['name']} failed: {s.get('reason')}", file=sys.stderr)
@@ -270,10 +283,10 @@ def print_table(agg: list[dict], keys: list[str]) -> None:
     print(" | ".join("---" for _ in cols))
     for a in agg:
         def f(m, digits=3):
-            v, e = a[f"{m}_mean"], a[f"{m}_ci95"]
+            v, lo, hi = a[f"{m}_mean"], a[f"{m}_lo"], a[f"{m}_hi"]
             if v is None:
                 return "-"
-            return f"{v:.{digits}f}" + (f" ± {e:.{digits}f}" if e else "")
+            return f"{v:.{digits}f}" + (f" [{lo:.{digits}f}, {hi:.{digits}f}]" if lo is not None else "")
         print(" | ".join([*(str(a[k]) for k in keys), str(a["runs"]), f("arrived", 2),
                           f("collisions", 2), f("min_obstacle_clearance_m"),
                           f("formation_error_final_m"), f("formation_error_rms_m"), f("drop_ratio")]))

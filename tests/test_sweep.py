@@ -30,6 +30,11 @@ def test_small_sweep_runs_then_resumes(tmp_path):
     with open(os.path.join(out, "aggregate.csv")) as fh:
         agg = list(csv.DictReader(fh))
     assert len(agg) == 4 and all(a["runs"] == "2" for a in agg)
+    for a in agg:              # no run arrived: a share of 0 with a Wilson interval in [0, 1]
+        assert float(a["arrived_mean"]) == 0.0 and float(a["arrived_lo"]) == 0.0
+        assert 0.5 < float(a["arrived_hi"]) < 1.0
+        assert float(a["formation_error_final_m_lo"]) >= 0.0      # cannot be negative
+        assert float(a["formation_error_final_m_lo"]) <= float(a["formation_error_final_m_mean"])
     assert os.path.getsize(os.path.join(out, "plots", "formation_error_final_m.png")) > 5000
     mtimes = {d: os.path.getmtime(os.path.join(out, "runs", d, "summary.json"))
               for d in os.listdir(os.path.join(out, "runs"))}
