@@ -13,6 +13,8 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 """
 from __future__ import annotations
 
+import math
+
 import msgspec
 
 from zswarm.agents.laws import Kin, Observation, Setup, dead_reckon, resolve
@@ -21,6 +23,9 @@ from zswarm.protocol import formation
 from zswarm.protocol.config import Obstacle, RobotConfig
 from zswarm.protocol.faults import links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
+
+
+INBOX_POSES = 64           # poses held per neighbour beyond those its link's delay holds back
 
 
 class AgentCore:
@@ -46,6 +51,11 @@ class AgentCore:
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
         self.links = links_into(config)
+        # a pose waits in the inbox for its emulated delay: room for that many ticks of
+        # poses and more (a pose dropped here for room would be waited for for ever)
+        tick_ms = config.dt_s * 1000.0
+        self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
+                          for j, f in config.link_faults.items()}
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
                                every_ticks=config.runtime.flush_every_ticks)
 
@@ -116,7 +126,7 @@ class AgentCore:
             return False
         usable = pose.tick + 1 if usable_from_tick is None else usable_from_tick
         box = self.inbox.setdefault(pose.robot_id, {})
-        if len(box) >= 64:                  # bounded: keep the newest poses
+        if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):   # bounded: the newest
             del box[min(box)]
         box[pose.tick] = (usable, Kin.of(pose), pose.stamp_ns)
         return True

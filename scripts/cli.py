@@ -91,6 +91,20 @@ def build_parser() -> Parser:
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     check.add_argument("--seed", type=int)
+    mg = sub.add_parser("margin", help="the largest value of one key at which runs still pass "
+                                       "a criterion (bisection per seed, lockstep)")
+    mg.add_argument("scenario")
+    mg.add_argument("--vary", required=True, metavar="KEY", help="a dotted key, e.g. network.delay_ms")
+    mg.add_argument("--range", required=True, metavar="LO:HI")
+    mg.add_argument("--seeds", type=int, default=1)
+    mg.add_argument("--require", default=None, metavar="CHECKS",
+                    help="arrived, no-collision, formation-error<=X, shape-error<=X, lphi-error<=X "
+                         "(comma-separated; default arrived,no-collision,formation-error<=0.1)")
+    mg.add_argument("--resolution", type=float, help="bisect until this close (default: range/64)")
+    mg.add_argument("--scan", type=int, default=5, help="values of the coarse scan (default 5)")
+    mg.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    mg.add_argument("--parallel", type=int, default=2)
+    mg.add_argument("--out", required=True)
     sw = sub.add_parser("sweep", help="run a grid of overrides x seeds; results table and plots")
     sw.add_argument("sweep_file")
     sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
@@ -152,6 +166,15 @@ def main(argv=None) -> int:
             from zswarm.protocol.scenario_keys import json_schema, reference
             print(json_schema() if args.json_schema else reference(), end="")
             return 0
+        if args.cmd == "margin":
+            from zswarm import margin
+            try:
+                return margin.main(args.scenario, args.vary, args.range, args.out, seeds=args.seeds,
+                                   require=args.require or margin.DEFAULT_CRITERION,
+                                   resolution=args.resolution, scan=args.scan,
+                                   overrides=args.overrides, parallel=args.parallel)
+            except margin.MarginError as exc:
+                raise UsageError(str(exc)) from None
         if args.cmd == "sweep":
             from zswarm import sweeps
             try:

@@ -1,0 +1,226 @@
+"""`zswarm margin SCENARIO --vary KEY --range LO:HI --out DIR`: the largest value of one
+scenario key (a delay, a loss rate, a burst length...) at which a run still meets a
+criterion, searched separately for each seed in lockstep, so each probe is exact and can
+be repeated.
+
+The search: a coarse scan of ``--scan`` evenly spaced values over [LO, HI] first (the
+response need not be monotone), then bisection between the last passing value before the
+first failure and that failure, down to ``--resolution``. Where passes and failures
+alternate in the scan, ``margin.json`` says so. Each probe is a normal run directory under
+DIR/runs/; a probe already there is not run again (the search resumes).
+
+The criterion is named checks over the run's summary, not free code: ``arrived``,
+``no-collision``, ``formation-error<=X``, ``shape-error<=X``, ``lphi-error<=X`` (the
+largest of every follower's |l - l_d| and |phi - phi_d|).
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+from zswarm.protocol import scenario as scn
+
+DEFAULT_CRITERION = "arrived,no-collision,formation-error<=0.1"
+_BOUND = re.compile(r"^(formation-error|shape-error|lphi-error)<=([0-9.eE+-]+)$")
+
+
+class MarginError(ValueError):
+    pass
+
+
+def parse_criterion(text: str) -> list[tuple[str, float | None]]:
+    """'arrived,no-collision,formation-error<=0.1' as [(name, bound or None), ...]."""
+    out = []
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        if item in ("arrived", "no-collision"):
+            out.append((item, None))
+            continue
+        m = _BOUND.match(item)
+        if not m:
+            raise MarginError(f"--require: unknown check {item!r} (known: arrived, no-collision, "
+                              "formation-error<=X, shape-error<=X, lphi-error<=X)")
+        out.append((m.group(1), float(m.group(2))))
+    if not out:
+        raise MarginError("--require: no check given")
+    return out
+
+
+def metric(s: dict, name: str) -> float | None:
+    """The summary's value for one check (None when the run has none, e.g. failed)."""
+    if name == "arrived":
+        return 1.0 if s.get("arrived") else 0.0
+    if name == "no-collision":
+        cols = s.get("collisions")
+        return None if cols is None else float(len(cols))
+    if name == "formation-error":
+        return s.get("formation_error_final_m")
+    if name == "shape-error":
+        return s.get("shape_error_final_m")
+    if name == "lphi-error":
+        errs = s.get("lphi_error_final") or {}
+        vals = [max(e["l_error_m"], e["phi_error_rad"]) for e in errs.values()]
+        return max(vals) if vals else None
+    raise MarginError(f"unknown check {name!r}")
+
+
+def passes(s: dict, criterion) -> tuple[bool, dict]:
+    values = {name: metric(s, name) for name, _ in criterion}
+    ok = s.get("status") in ("arrived", "timeout")
+    for name, bound in criterion:
+        v = values[name]
+        if name == "arrived":
+            ok = ok and v == 1.0
+        elif name == "no-collision":
+            ok = ok and v == 0.0
+        else:
+            ok = ok and v is not None and v <= bound
+    return ok, values
+
+
+def parse_range(text: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise MarginError(f"--range: expected LO:HI, got {text!r}") from None
+    if not lo < hi:
+        raise MarginError(f"--range: expected LO < HI, got {text!r}")
+    return lo, hi
+
+
+class Search:
+    """The probes of one margin search: run (or reuse) a run per (seed, value)."""
+
+    def __init__(self, scenario: str, key: str, overrides: list[str], criterion, out_dir: str,
+                 *, integer: bool) -> None:
+        self.scenario, self.key, self.overrides = scenario, key, overrides
+        self.criterion, self.out_dir, self.integer = criterion, out_dir, integer
+        self.runs_dir = os.path.join(out_dir, "runs")
+        os.makedirs(self.runs_dir, exist_ok=True)
+
+    def value(self, v: float):
+        return int(round(v)) if self.integer else round(v, 9)
+
+    def probe(self, seed: int, v) -> dict:
+        from zswarm.sweeps import _done, run_one
+        name = f"seed{seed}-{self.key}={v}"
+        run_dir = os.path.join(self.runs_dir, name)
+        s = _done(run_dir)
+        if s is None:
+            job = {"name": name, "seed": seed, "overrides": self.overrides + [f"{self.key}={v}"]}
+            s = run_one({"base": self.scenario}, job, self.runs_dir)
+        ok, values = passes(s, self.criterion)
+        return {"value": v, "passed": ok, "status": s.get("status"), "metrics": values}
+
+
+def search_seed(search: Search, seed: int, lo: float, hi: float, scan: int, resolution: float,
+                pool: ThreadPoolExecutor) -> dict:
+    points = sorted({search.value(lo + (hi - lo) * k / (scan - 1)) for k in range(scan)})
+    probes = list(pool.map(lambda v: search.probe(seed, v), points))
+    first_fail = next((k for k, p in enumerate(probes) if not p["passed"]), None)
+    out = {"seed": seed, "resolution": resolution, "probes": probes, "alternates": False}
+    if first_fail is None:
+        out.update(margin=points[-1], first_failure=None)
+        return out
+    out["alternates"] = any(p["passed"] for p in probes[first_fail + 1:])
+    if first_fail == 0:
+        out.update(margin=None, first_failure=points[0])
+        return out
+    good, bad = points[first_fail - 1], points[first_fail]
+    while bad - good > resolution:
+        mid = search.value((good + bad) / 2)
+        if mid in (good, bad):                 # an integer key: nothing left between them
+            break
+        p = search.probe(seed, mid)
+        probes.append(p)
+        if p["passed"]:
+            good = mid
+        else:
+            bad = mid
+    probes.sort(key=lambda p: p["value"])
+    out.update(margin=good, first_failure=bad)
+    return out
+
+
+def main(scenario: str, key: str, range_text: str, out_dir: str, *, seeds: int = 1,
+         require: str = DEFAULT_CRITERION, resolution: float | None = None, scan: int = 5,
+         overrides: list[str] = (), parallel: int = 2) -> int:
+    from zswarm import stats
+    criterion = parse_criterion(require)
+    lo, hi = parse_range(range_text)
+    if scan < 2:
+        raise MarginError("--scan: at least 2 values")
+    base = scn.load(scenario, list(overrides))           # a bad key: one line, nothing run
+    for v in (lo, hi):
+        scn.load(scenario, list(overrides) + [f"{key}={v}"])
+    integer = _is_int_key(base, key)
+    resolution = resolution if resolution is not None else (hi - lo) / 64
+    out_dir = os.path.abspath(out_dir)
+    search = Search(os.path.abspath(scenario), key, list(overrides), criterion, out_dir,
+                    integer=integer)
+    results = []
+    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
+        for seed in range(1, seeds + 1):
+            print(f"margin: seed {seed}: scanning {key} over [{lo:g}, {hi:g}]", file=sys.stderr, flush=True)
+            results.append(search_seed(search, seed, lo, hi, scan, resolution, pool))
+    margins = [r["margin"] for r in results if r["margin"] is not None]
+    mean, low, high = stats.mean_interval([float(m) for m in margins])
+    doc = {"key": key, "range": [lo, hi], "criterion": [n if b is None else f"{n}<={b:g}" for n, b in criterion],
+           "seeds": results, "mean": mean, "interval": None if low is None else [low, high]}
+    from zswarm.world.record import write_atomic, write_json_atomic
+    write_json_atomic(os.path.join(out_dir, "margin.json"), doc)
+    lines = ["seed,value,passed,status," + ",".join(n for n, _ in criterion)]
+    for r in results:
+        for p in r["probes"]:
+            lines.append(f"{r['seed']},{p['value']},{int(p['passed'])},{p['status']},"
+                         + ",".join("" if p["metrics"][n] is None else repr(p["metrics"][n])
+                                    for n, _ in criterion))
+    write_atomic(os.path.join(out_dir, "margin.csv"), "\n".join(lines) + "\n")
+    plot(out_dir, doc)
+    for r in results:
+        note = " (passes and failures alternate in the scan)" if r["alternates"] else ""
+        print(f"seed {r['seed']}: margin {r['margin']}, first failure {r['first_failure']}{note}")
+    if mean is not None:
+        print(f"{key}: margin mean {mean:.4g}" + (f", 95 % interval [{low:.4g}, {high:.4g}]" if low is not None else ""))
+    print(f"files: {out_dir} (margin.json, margin.csv, margin.png, runs/)")
+    return 0
+
+
+def _is_int_key(sc: dict, key: str) -> bool:
+    node = sc
+    for part in key.split("."):
+        node = node[int(part)] if isinstance(node, list) else node.get(part)
+        if node is None:
+            return False
+    return type(node) is int
+
+
+def plot(out_dir: str, doc: dict) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from zswarm.sweeps import _label
+    names = [c.split("<=")[0] for c in doc["criterion"]]
+    fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
+    for ax, name, text in zip(axes[:, 0], names, doc["criterion"]):
+        for r in doc["seeds"]:
+            xs = [p["value"] for p in r["probes"] if p["metrics"][name] is not None]
+            ys = [p["metrics"][name] for p in r["probes"] if p["metrics"][name] is not None]
+            line, = ax.plot(xs, ys, marker="o", ms=3, label=f"seed {r['seed']}")
+            if r["margin"] is not None:
+                ax.axvline(r["margin"], color=line.get_color(), ls="--", lw=1)
+        if "<=" in text:
+            ax.axhline(float(text.split("<=")[1]), color="0.4", ls=":", lw=1)
+        ax.set_ylabel({"arrived": "arrived (1/0)", "no-collision": "collisions"}.get(name, f"{name} (m)"))
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].set_title(f"margin of {doc['key']}: criterion {', '.join(doc['criterion'])} "
+                         "(dashed: each seed's margin)", fontsize=9)
+    axes[0, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel(_label(doc["key"]))
+    fig.tight_layout()
+    path = os.path.join(out_dir, "margin.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

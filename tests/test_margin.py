@@ -1,0 +1,47 @@
+"""`zswarm margin`: a delay margin of the paper's potential law found by scan and bisection
+through real runs, resumed without running again; bad input refused in one line."""
+import json
+import os
+
+from conftest import SCENARIOS, zswarm
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+
+
+def test_delay_margin_by_scan_and_bisection_then_resumed(tmp_path):
+    out = str(tmp_path / "m")
+    args = ["margin", PAPER, "--vary", "network.delay_ms", "--range", "0:3000", "--scan", "3",
+            "--resolution", "500", "--out", out]
+    first = zswarm(*args)
+    assert first.returncode == 0, first.stderr[-2000:]
+    doc = json.load(open(os.path.join(out, "margin.json")))
+    assert doc["key"] == "network.delay_ms"
+    assert doc["criterion"] == ["arrived", "no-collision", "formation-error<=0.1"]
+    (seed,) = doc["seeds"]
+    by_value = {p["value"]: p for p in seed["probes"]}
+    assert {0.0, 1500.0, 3000.0} <= set(by_value)                 # the coarse scan
+    assert by_value[seed["margin"]]["passed"] and not by_value[seed["first_failure"]]["passed"]
+    assert 0 < seed["first_failure"] - seed["margin"] <= 500        # the stated resolution
+    assert all(p["passed"] for v, p in by_value.items() if v <= seed["margin"])
+    assert by_value[0.0]["metrics"]["formation-error"] < 0.01
+    assert os.path.getsize(os.path.join(out, "margin.png")) > 5000
+    rows = open(os.path.join(out, "margin.csv")).read().splitlines()
+    assert rows[0] == "seed,value,passed,status,arrived,no-collision,formation-error"
+    assert len(rows) == 1 + len(seed["probes"])
+    runs = sorted(os.listdir(os.path.join(out, "runs")))
+    stamps = {r: os.path.getmtime(os.path.join(out, "runs", r, "summary.json")) for r in runs}
+    again = zswarm(*args)
+    assert again.returncode == 0
+    assert json.load(open(os.path.join(out, "margin.json")))["seeds"][0]["margin"] == seed["margin"]
+    assert stamps == {r: os.path.getmtime(os.path.join(out, "runs", r, "summary.json")) for r in runs}
+
+
+def test_bad_criterion_and_range_are_refused_in_one_line(tmp_path):
+    bad = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0:1", "--require",
+                 "arrived,fast", "--out", str(tmp_path / "x"))
+    assert bad.returncode == 2 and "unknown check 'fast'" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "x").exists()
+    rng = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0.5:0.1", "--out", str(tmp_path / "y"))
+    assert rng.returncode == 2 and "expected LO < HI" in rng.stderr
+    key = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0:1.5", "--out", str(tmp_path / "z"))
+    assert key.returncode == 2 and "network.loss: expected a value in [0, 1]" in key.stderr
