@@ -215,8 +215,8 @@ def plot(out_dir: str, doc: dict) -> str:
             ax.axhline(float(text.split("<=")[1]), color="0.4", ls=":", lw=1)
         ax.set_ylabel({"arrived": "arrived (1/0)", "no-collision": "collisions"}.get(name, f"{name} (m)"))
         ax.grid(True, alpha=0.3)
-    axes[0, 0].set_title(f"margin of {doc['key']}: criterion {', '.join(doc['criterion'])} "
-                         "(dashed: each seed's margin)", fontsize=9)
+    axes[0, 0].set_title(f"margin of {doc['key']}: criterion {', '.join(doc['criterion'])}\n"
+                         "dashed: each seed's margin (the largest passing value)", fontsize=9)
     axes[0, 0].legend(fontsize=8)
     axes[-1, 0].set_xlabel(_label(doc["key"]))
     fig.tight_layout()
