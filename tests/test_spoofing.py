@@ -9,7 +9,7 @@ import pytest
 import zenoh
 
 from zswarm.protocol.keys import Keys
-from zswarm.protocol.messages import Command, encode
+from zswarm.protocol.messages import Command, Pose, encode
 from zswarm.protocol.session import client_config
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
@@ -51,18 +51,22 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     sent = 0
     with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"])) as rogue:
         pubs = {rid: rogue.declare_publisher(keys.cmd(rid)) for rid in (1, 2)}
+        poses = {rid: rogue.declare_publisher(keys.pose(rid)) for rid in (1, 2)}
         deadline = time.monotonic() + 60
         while run.poll() is None and time.monotonic() < deadline:
             for tick in range(0, 1600, 2):    # ticks the run can be at: one would match
                 for rid, pub in pubs.items():  # robot 2's key, and robot 1's own
                     pub.put(encode(Command(robot_id=rid, tick=tick, alpha_mps2=2.0, beta_radps2=6.0)))
-                    sent += 1
+                    poses[rid].put(encode(Pose(robot_id=rid, tick=tick + 1, t_s=0.0, x_m=50.0,
+                                               y_m=50.0, theta_rad=0.0, v_mps=0.0,
+                                               omega_radps=0.0)))
+                    sent += 2
             time.sleep(0.005)
     run.communicate(timeout=60)
     assert run.returncode == 0 and sent > 1000
     s = load_summary(out)
     assert s["closed"] is True
-    assert not any("/cmd/" in k for k in s["rejected_messages"])    # never reached the world
+    assert not any("/cmd/" in k or "/pose/" in k for k in s["rejected_messages"])  # never got in
     with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
             open(os.path.join(out, "trajectory.csv"), "rb") as b:
         assert a.read() == b.read()                                 # never applied
