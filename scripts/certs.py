@@ -106,6 +106,6 @@ def make_certs(directory: str, world_host: str, robot_ids) -> list[str]:
 def main(directory: str, world_host: str, robot_ids) -> int:
     files = make_certs(directory, world_host, robot_ids)
     print(f"certs: {directory}: {', '.join(files)}")
-    print(f"  world host: ca.pem, world.pem, world.key   -> zswarm world ... --listen tls/0.0.0.0:7447 --tls DIR")
-    print(f"  robot host: ca.pem, robot-<id>.pem/.key     -> zswarm agent ... --connect tls/{world_host}:7447 --tls DIR")
+    print(f"  world host: ca.pem, world.pem, world.key   -> zswarm world ... --listen tls/0.0.0.0:7447 --tls {directory}")
+    print(f"  robot host: ca.pem, robot-<id>.pem/.key     -> zswarm agent ... --connect tls/{world_host}:7447 --tls {directory}")
     return 0

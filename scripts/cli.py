@@ -276,8 +276,10 @@ def print_summary(s: dict, run_dir: str) -> None:
         line = f"shape error: final {s['shape_error_final_m']:.4f} m"
         mirror = s.get("mirror_shape_error_final_m")
         if mirror is not None and mirror + 0.05 < s["shape_error_final_m"]:
-            line += (f" (mirror image: the slots' reflection fits within {mirror:.4f} m; "
-                     "formation.reflection = \"forbid\" rules it out)")
+            line += f" (mirror image: the slots' reflection fits within {mirror:.4f} m; "
+            line += ("distances alone allow it, formation.reflection = \"allow\")"
+                     if s.get("reflection") == "allow" else "formation.reflection = \"forbid\" "
+                     "did not rule it out)")
         lines.append(line)
     if s.get("min_obstacle_clearance_m") is not None:
         lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "

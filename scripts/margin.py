@@ -15,7 +15,6 @@ largest of every follower's |l - l_d| and |phi - phi_d|).
 """
 from __future__ import annotations
 
-import json
 import os
 import re
 import sys

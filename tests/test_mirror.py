@@ -85,3 +85,15 @@ def test_triangles_every_robot_holds_and_the_paper_keeps_distances_only():
         assert (c, a, area, scale) in formation.triangles(sc, b)
         assert (a, b, area, scale) in formation.triangles(sc, c)
         assert formation.signed_area(slots[b], slots[c], slots[a]) == pytest.approx(area)
+
+
+def test_the_cli_says_mirror_image_for_the_papers_triangle(paper_potential_run):
+    """The paper's law (reflection "allow") brings its triangle home as the mirror image of
+    our slot order: every edge exact, and the summary says so instead of hiding it."""
+    proc, out = paper_potential_run
+    from conftest import load_summary
+    s = load_summary(out)
+    assert s["formation_error_final_m"] < 0.01 and s["reflection"] == "allow"
+    assert s["mirror_shape_error_final_m"] < 0.01 < 3.0 < s["shape_error_final_m"]
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("shape error:"))
+    assert "mirror image" in line and 'distances alone allow it, formation.reflection = "allow"' in line

@@ -186,6 +186,7 @@ class WorldCore:
                                      zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
             "final_states": self.final_states(),
             "motion": self.motion.summary(),
+            "reflection": self.config.team["formation"].get("reflection", "forbid"),
         }
         if self.leader_follower and self.live:
             form = self.formation_now["formation"]
