@@ -91,6 +91,9 @@ def build_parser() -> Parser:
     check.add_argument("scenario")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     check.add_argument("--seed", type=int)
+    cmp = sub.add_parser("compare", help="runs side by side: compare.rrd and compare.json")
+    cmp.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    cmp.add_argument("--out", required=True)
     mg = sub.add_parser("margin", help="the largest value of one key at which runs still pass "
                                        "a criterion (bisection per seed, lockstep)")
     mg.add_argument("scenario")
@@ -166,6 +169,12 @@ def main(argv=None) -> int:
             from zswarm.protocol.scenario_keys import json_schema, reference
             print(json_schema() if args.json_schema else reference(), end="")
             return 0
+        if args.cmd == "compare":
+            from zswarm import compare
+            try:
+                return compare.main(args.runs, args.out)
+            except compare.CompareError as exc:
+                raise UsageError(str(exc)) from None
         if args.cmd == "margin":
             from zswarm import margin
             try:
