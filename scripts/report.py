@@ -1,11 +1,17 @@
 """`zswarm report RUN_DIR`: paper-style figures from a run's files, into RUN_DIR/figures/.
 
-- trajectories.png: paths, obstacles, target and formation snapshots (paper Figs. 5, 7, 8)
-- orientation_error.png: e_i against ticks while |F_i| is above the dead band (Fig. 6)
+- trajectories.png: paths, obstacles, target, formation snapshots at round times (labelled),
+  robot discs to scale with their headings, start and end marks, collision and lost-robot
+  markers (paper Figs. 5, 7, 8)
+- orientation_error.png: e_i against time while |F_i| is above the dead band (Fig. 6),
+  unwrapped (a turn through +-pi is not a vertical line)
+- lphi_error.png (leader-follower laws): |l - l_d| and |phi - phi_d| of every follower
 - formation_error.png: each desired edge's |r_ij| - d_ij against time
 - lyapunov.png (potential law only: eq. 12 is law 11's Lyapunov function, not the
   leader-follower laws'): W of eq. (12) recomputed exactly from the trajectory (each pair once,
   target and obstacle potentials added), with its largest rise between ticks
+
+Each figure is written as PNG and as SVG (vector, text kept as text, for papers).
 """
 from __future__ import annotations
 
@@ -21,6 +27,17 @@ from zswarm.protocol import scenario as scn
 from zswarm.world.record import read_trajectory
 
 FIG_DPI = 120
+SNAPSHOT_STEPS_S = (1, 2, 5, 10, 15, 20, 30, 60, 120, 300, 600)
+
+
+def snapshot_times(duration_s: float, most: int = 7) -> list[float]:
+    """Round times for formation snapshots: the smallest round step that gives at most
+    ``most`` of them over [0, duration_s], the start and end included."""
+    step = next((s for s in SNAPSHOT_STEPS_S if duration_s / s <= most - 1), SNAPSHOT_STEPS_S[-1])
+    times = [k * step for k in range(int(duration_s // step) + 1)]
+    if duration_s - times[-1] > 0.25 * step:
+        times.append(duration_s)
+    return times
 FIG_SIZE_IN = (8.0, 6.0)
 
 
@@ -70,6 +87,51 @@ def lyapunov(sc, traj, diag) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ticks), np.array(w)
 
 
+def _unwrapped(angle_rad: np.ndarray) -> np.ndarray:
+    """An angle series without its +-pi jumps (np.unwrap over the values it has)."""
+    out = np.array(angle_rad, dtype=float)
+    ok = ~np.isnan(out)
+    if ok.any():
+        out[ok] = np.unwrap(out[ok])
+    return out
+
+
+def _summary(run_dir: str) -> dict:
+    try:
+        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
+            return json.load(fh)
+    except (OSError, ValueError):
+        return {}
+
+
+def lphi_figure(plt, sc, ser, save, colors) -> None:
+    """|l - l_d| and |phi - phi_d| of every follower against time (leader-follower laws)."""
+    from zswarm.protocol import geometry
+    d_m = sc["gains"]["lphi_d_m"]
+    fig, (ax_l, ax_p) = plt.subplots(2, 1, figsize=FIG_SIZE_IN, sharex=True)
+    for k, f in enumerate(sc["formation"]["followers"]):
+        lead, fol = ser.get(f["leader"]), ser.get(f["id"])
+        if lead is None or fol is None:
+            continue
+        n = min(len(lead["x_m"]), len(fol["x_m"]))
+        lp = np.array([geometry.l_phi(lead["x_m"][t], lead["y_m"][t], lead["theta_rad"][t], fol["x_m"][t],
+                                      fol["y_m"][t], fol["theta_rad"][t], d_m) for t in range(n)])
+        phi_err = np.abs(np.array([geometry.wrap_rad(p - f["phi_rad"]) for p in lp[:, 1]]))
+        c = colors[(k + 1) % len(colors)]
+        ax_l.plot(fol["t_s"][:n], np.abs(lp[:, 0] - f["l_m"]), color=c, lw=1.2,
+                  label=f"Robot{f['id']} behind Robot{f['leader']}")
+        ax_p.plot(fol["t_s"][:n], phi_err, color=c, lw=1.2)
+    ax_l.set_ylabel("|l - l_d| (m)")
+    ax_p.set_ylabel("|phi - phi_d| (rad)")
+    ax_p.set_xlabel("time (s)")
+    ax_l.set_title("leader-follower errors of every follower")
+    for ax in (ax_l, ax_p):
+        ax.grid(True, alpha=0.3)
+    ax_l.legend(fontsize=8)
+    fig.tight_layout()
+    save(fig, "lphi_error.png")
+
+
 def write_figures(run_dir: str) -> dict:
     import matplotlib
     matplotlib.use("Agg")
@@ -83,13 +145,16 @@ def write_figures(run_dir: str) -> dict:
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     written = {}
 
+    matplotlib.rcParams["svg.fonttype"] = "none"      # SVG text stays text
+
     def save(fig, name):
-        path = os.path.join(out_dir, name)
-        tmp = path + ".tmp.png"
-        fig.savefig(tmp, dpi=FIG_DPI)
+        for suffix in (".png", ".svg"):
+            path = os.path.join(out_dir, name[:-4] + suffix)
+            tmp = path + ".tmp" + suffix
+            fig.savefig(tmp, dpi=FIG_DPI)
+            os.replace(tmp, path)
         plt.close(fig)
-        os.replace(tmp, path)
-        written[name] = path
+        written[name] = os.path.join(out_dir, name)
 
     # trajectories
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
@@ -107,16 +172,46 @@ def write_figures(run_dir: str) -> dict:
     n_ticks = min(len(s["x_m"]) for s in ser.values())
     ids = list(ser)
     edges = formation.edges(sc)
-    for snap in np.linspace(0, n_ticks - 1, 6).astype(int):
+    radius = sc["robot"]["radius_m"]
+    times = snapshot_times((n_ticks - 1) * dt)
+    for t in times:
+        snap = min(n_ticks - 1, int(round(t / dt)))
         for i, j, _ in edges:
-            ax.plot([ser[i]["x_m"][snap], ser[j]["x_m"][snap]], [ser[i]["y_m"][snap], ser[j]["y_m"][snap]],
-                    color="0.2", lw=0.8, alpha=0.6)
+            if i in ser and j in ser:
+                ax.plot([ser[i]["x_m"][snap], ser[j]["x_m"][snap]],
+                        [ser[i]["y_m"][snap], ser[j]["y_m"][snap]], color="0.2", lw=0.8, alpha=0.6)
         for k, rid in enumerate(ids):
-            ax.plot(ser[rid]["x_m"][snap], ser[rid]["y_m"][snap], "o", color=colors[k % len(colors)], ms=4)
+            x, y, th = ser[rid]["x_m"][snap], ser[rid]["y_m"][snap], ser[rid]["theta_rad"][snap]
+            ax.add_patch(plt.Circle((x, y), radius, color=colors[k % len(colors)], alpha=0.55, lw=0))
+            ax.annotate("", xy=(x + 2.5 * radius * np.cos(th), y + 2.5 * radius * np.sin(th)), xytext=(x, y),
+                        arrowprops=dict(arrowstyle="-|>", color=colors[k % len(colors)], lw=0.8))
+        cx = np.mean([ser[r]["x_m"][snap] for r in ids])
+        cy = np.mean([ser[r]["y_m"][snap] for r in ids])
+        ax.annotate(f"t = {t:.4g} s", (cx, cy), xytext=(0, -14), textcoords="offset points",
+                    ha="center", fontsize=7, color="0.25")
+    for k, rid in enumerate(ids):                      # start: open square, end: filled circle
+        ax.plot(ser[rid]["x_m"][0], ser[rid]["y_m"][0], "s", mfc="none", color=colors[k % len(colors)],
+                ms=7, label="start" if k == 0 else None)
+        ax.plot(ser[rid]["x_m"][-1], ser[rid]["y_m"][-1], "o", color=colors[k % len(colors)], ms=6,
+                label="end" if k == 0 else None)
+    summary = _summary(run_dir)
+    marked = False
+    for c in summary.get("collisions", []):
+        snap = min(n_ticks - 1, int(c["tick"]))
+        for rid in c["robots"]:
+            if rid in ser:
+                ax.plot(ser[rid]["x_m"][snap], ser[rid]["y_m"][snap], "x", color="red", ms=11, mew=2.5,
+                        label=None if marked else "collision")
+                marked = True
+    for k, lost in enumerate(summary.get("lost_robots", [])):
+        rid, snap = lost.get("robot"), min(n_ticks - 1, int(lost.get("tick", 0)))
+        if rid in ser:
+            ax.plot(ser[rid]["x_m"][snap], ser[rid]["y_m"][snap], "X", color="black", ms=11,
+                    label="robot lost" if k == 0 else None)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"{sc['name']}: trajectories, formation every {(n_ticks - 1) * dt / 5:.1f} s")
+    ax.set_title(f"{sc['name']}: trajectories; formation at round times, discs to scale")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
@@ -126,15 +221,18 @@ def write_figures(run_dir: str) -> dict:
     if dser:
         fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
         for k, (rid, d) in enumerate(dser.items()):
-            e = np.where(d["active"] > 0, d["e_rad"], np.nan)
-            ax.plot(d["tick"], e, color=colors[k % len(colors)], lw=1.2, label=f"Robot{rid}")
-        ax.set_xlabel("iterations (ticks)")
+            e = np.where(d["active"] > 0, _unwrapped(d["e_rad"]), np.nan)
+            ax.plot(d["tick"] * dt, e, color=colors[k % len(colors)], lw=1.2, label=f"Robot{rid}")
+        ax.set_xlabel("time (s)")
         ax.set_ylabel("orientation error e_i (rad)")
         ax.set_title("orientation error while |F_i| is above the dead band")
         ax.grid(True, alpha=0.3)
         ax.legend()
         fig.tight_layout()
         save(fig, "orientation_error.png")
+
+    if formation.leader_follower_law(sc["formation"]):
+        lphi_figure(plt, sc, ser, save, colors)
 
     # formation error
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)

@@ -87,6 +87,12 @@ def test_report_writes_the_figures(paper_leader_follower_run):
         assert os.path.getsize(path) > 10_000, name
         assert png_size(path) == (960, 720), name
     assert not os.path.exists(os.path.join(out, "figures", "lyapunov.png"))
+    assert png_size(os.path.join(out, "figures", "lphi_error.png")) == (960, 720)
+    svg = open(os.path.join(out, "figures", "trajectories.svg"), encoding="utf-8").read()
+    for label in ("t = 0 s", "t = 10 s", "t = 20 s", "start", "end"):     # round, labelled
+        assert f">{label}<" in svg, label
+    orient = open(os.path.join(out, "figures", "orientation_error.svg"), encoding="utf-8").read()
+    assert ">time (s)<" in orient
     again = zswarm("report", out)
     assert again.returncode == 0 and "trajectories.png" in again.stdout
     assert "Lyapunov W: not drawn (eq. (12) is law (11)'s Lyapunov function, not the combined" \
@@ -101,3 +107,17 @@ def test_the_potential_law_gets_its_lyapunov_figure_and_series(paper_potential_r
     assert os.path.getsize(path) > 10_000 and png_size(path) == (960, 720)
     rows, _, _ = read_rrd(os.path.join(out, "replay.rrd"))
     assert rows["/series/lyapunov"] == load_summary(out)["ticks"]
+
+
+def test_snapshot_times_are_round():
+    from zswarm.report import snapshot_times
+    assert snapshot_times(37.95) == [0, 10, 20, 30, 37.95]
+    assert snapshot_times(12.0) == [0, 2, 4, 6, 8, 10, 12]
+    assert snapshot_times(600.0) == [0, 120, 240, 360, 480, 600]
+
+
+def test_the_collision_is_marked_where_it_happened(paper_lphi_only_run):
+    _, out = paper_lphi_only_run
+    assert load_summary(out)["collisions"]
+    svg = open(os.path.join(out, "figures", "trajectories.svg"), encoding="utf-8").read()
+    assert ">collision<" in svg
