@@ -1,30 +1,19 @@
-"""The world process: the Zenoh hub of a run, the lockstep clock, physics and the recording.
-
-    python -m zswarm.world.process --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
-        --out RUN --run-id ID
-
-Exit status: 0 the run completed (arrived or timed out), 1 it failed (robots never
-joined, every robot lost), 130 interrupted (SIGINT/SIGTERM); the files are whole in
-every case.
-"""
+"""The world process's shell: the Zenoh hub of a run, its clock, physics and the recording.
+Started as ``python -m zswarm.world.process ...`` (arguments and session set-up in
+zswarm.world.entry)."""
 from __future__ import annotations
 
-import argparse
 import collections
-import gc
 import os
 import queue
-import signal
 import sys
 import time
 
 import zenoh
 
-from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import world_config
 from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import Command, Event, ProtocolError, Report, Status, encode
-from zswarm.protocol.session import hub_config
 from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
@@ -352,65 +341,7 @@ class WorldShell:
 EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="zswarm.world.process", description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", required=True)
-    ap.add_argument("--listen", action="append", required=True)
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--run-id", required=True)
-    ap.add_argument("--no-replay", action="store_true")
-    ap.add_argument("--zenoh-config")
-    ap.add_argument("--credentials", help="credentials bundle: a closed run")
-    ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
-    args = ap.parse_args(argv)
-    from zswarm.protocol import lifetime
-    lifetime.die_with_parent()   # a launcher killed outright: the world ends its files and goes
-    import setproctitle          # ps and top name it, as they name the robots and recorder
-    setproctitle.setproctitle(f"zswarm world run {args.run_id} (zswarm.world.process "
-                              f"{' '.join(sys.argv[1:] if argv is None else argv)})")
-    dictionary = None
-    try:
-        sc = scn.load(args.scenario)
-        keys = Keys(args.run_id)
-        conf = hub_config(args.listen, args.zenoh_config)
-        if args.credentials:
-            from zswarm.protocol import security
-            bundle = security.read_bundle(args.credentials)
-            dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc))
-        if args.tls:
-            from zswarm.protocol import security
-            security.tls_hub(conf, args.tls, args.listen)
-    except (scn.ScenarioError, ValueError) as exc:
-        print(f"world: error: {exc}", file=sys.stderr)
-        return 2
-    clock_for(world_config(sc)).prepare()
-    try:
-        shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
-                           closed=bool(args.credentials))
-    except RuntimeError as exc:
-        print(f"world: error: {exc}", file=sys.stderr)
-        return 1
-
-    def on_signal(signum, frame):
-        shell.stop_requested = True
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
-    with zenoh.open(conf) as session:
-        subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
-                session.declare_subscriber(keys.report_all, shell.on_report),
-                session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
-                                                        history=True)]
-        token = session.liveliness().declare_token(keys.alive_world)
-        print(f"[world] listening on {' '.join(args.listen)}, run {keys.run_id}", flush=True)
-        gc.freeze()             # start-up's objects are never walked by a full collection
-        status = shell.run(session)
-        token.undeclare()
-        for s in subs:
-            s.undeclare()
-    if dictionary:
-        os.unlink(dictionary)
-    return EXIT[status]
-
-
 if __name__ == "__main__":
+    # the entry point lives in zswarm.world.entry (this module stays the world's shell)
+    from zswarm.world.entry import main
     sys.exit(main())
