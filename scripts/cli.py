@@ -97,8 +97,10 @@ def build_parser() -> Parser:
     mg = sub.add_parser("margin", help="the largest value of one key at which runs still pass "
                                        "a criterion (bisection per seed, lockstep)")
     mg.add_argument("scenario")
-    mg.add_argument("--vary", required=True, metavar="KEY", help="a dotted key, e.g. network.delay_ms")
-    mg.add_argument("--range", required=True, metavar="LO:HI")
+    mg.add_argument("--vary", required=True, action="append", metavar="KEY",
+                    help="a dotted key, e.g. network.delay_ms; twice: the boundary curve")
+    mg.add_argument("--range", required=True, action="append", metavar="LO:HI")
+    mg.add_argument("--scan2", type=int, default=5, help="values of the second key (default 5)")
     mg.add_argument("--seeds", type=int, default=1)
     mg.add_argument("--require", default=None, metavar="CHECKS",
                     help="arrived, no-collision, formation-error<=X, shape-error<=X, lphi-error<=X "
@@ -180,7 +182,7 @@ def main(argv=None) -> int:
             try:
                 return margin.main(args.scenario, args.vary, args.range, args.out, seeds=args.seeds,
                                    require=args.require or margin.DEFAULT_CRITERION,
-                                   resolution=args.resolution, scan=args.scan,
+                                   resolution=args.resolution, scan=args.scan, scan2=args.scan2,
                                    overrides=args.overrides, parallel=args.parallel)
             except margin.MarginError as exc:
                 raise UsageError(str(exc)) from None

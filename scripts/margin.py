@@ -93,10 +93,11 @@ class Search:
     """The probes of one margin search: run (or reuse) a run per (seed, value)."""
 
     def __init__(self, scenario: str, key: str, overrides: list[str], criterion, out_dir: str,
-                 *, integer: bool) -> None:
+                 *, integer: bool, bar=None, tag: str = "") -> None:
         self.scenario, self.key, self.overrides = scenario, key, overrides
         self.criterion, self.out_dir, self.integer = criterion, out_dir, integer
         self.runs_dir = os.path.join(out_dir, "runs")
+        self.bar, self.tag = bar, tag
         os.makedirs(self.runs_dir, exist_ok=True)
 
     def value(self, v: float):
@@ -104,13 +105,15 @@ class Search:
 
     def probe(self, seed: int, v) -> dict:
         from zswarm.sweeps import _done, run_one
-        name = f"seed{seed}-{self.key}={v}"
+        name = f"seed{seed}-{self.tag}{self.key}={v}"
         run_dir = os.path.join(self.runs_dir, name)
         s = _done(run_dir)
         if s is None:
             job = {"name": name, "seed": seed, "overrides": self.overrides + [f"{self.key}={v}"]}
             s = run_one({"base": self.scenario}, job, self.runs_dir)
         ok, values = passes(s, self.criterion)
+        if self.bar is not None:
+            self.bar.update(1)
         return {"value": v, "passed": ok, "status": s.get("status"), "metrics": values}
 
 
@@ -143,48 +146,90 @@ def search_seed(search: Search, seed: int, lo: float, hi: float, scan: int, reso
     return out
 
 
-def main(scenario: str, key: str, range_text: str, out_dir: str, *, seeds: int = 1,
+def _estimate(lo: float, hi: float, scan: int, resolution: float) -> int:
+    """Probes one seed's search takes, about (for the progress bar's time left)."""
+    import math
+    return scan + max(0, math.ceil(math.log2(max(1.0, (hi - lo) / (scan - 1) / resolution))))
+
+
+def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, seeds: int = 1,
          require: str = DEFAULT_CRITERION, resolution: float | None = None, scan: int = 5,
-         overrides: list[str] = (), parallel: int = 2) -> int:
+         scan2: int = 5, overrides: list[str] = (), parallel: int = 2) -> int:
+    """One key: its margin per seed. Two keys: the boundary curve, a margin of the first
+    key for each of ``scan2`` values of the second."""
+    from tqdm import tqdm
     from zswarm import stats
+    if len(keys) != len(ranges) or len(keys) not in (1, 2):
+        raise MarginError("give --vary KEY --range LO:HI once, or twice for a boundary curve")
     criterion = parse_criterion(require)
-    lo, hi = parse_range(range_text)
-    if scan < 2:
-        raise MarginError("--scan: at least 2 values")
+    key, (lo, hi) = keys[0], parse_range(ranges[0])
+    if scan < 2 or scan2 < 2:
+        raise MarginError("--scan, --scan2: at least 2 values")
     base = scn.load(scenario, list(overrides))           # a bad key: one line, nothing run
     for v in (lo, hi):
         scn.load(scenario, list(overrides) + [f"{key}={v}"])
+    outer = [(None, [])]
+    if len(keys) == 2:
+        key2, (lo2, hi2) = keys[1], parse_range(ranges[1])
+        for v in (lo2, hi2):
+            scn.load(scenario, list(overrides) + [f"{key2}={v}"])
+        int2 = _is_int_key(base, key2)
+        values2 = sorted({(int(round(x)) if int2 else round(x, 9))
+                          for x in (lo2 + (hi2 - lo2) * k / (scan2 - 1) for k in range(scan2))})
+        outer = [(v2, [f"{key2}={v2}"]) for v2 in values2]
     integer = _is_int_key(base, key)
     resolution = resolution if resolution is not None else (hi - lo) / 64
     out_dir = os.path.abspath(out_dir)
-    search = Search(os.path.abspath(scenario), key, list(overrides), criterion, out_dir,
-                    integer=integer)
-    results = []
-    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
-        for seed in range(1, seeds + 1):
-            print(f"margin: seed {seed}: scanning {key} over [{lo:g}, {hi:g}]", file=sys.stderr, flush=True)
-            results.append(search_seed(search, seed, lo, hi, scan, resolution, pool))
-    margins = [r["margin"] for r in results if r["margin"] is not None]
-    mean, low, high = stats.mean_interval([float(m) for m in margins])
-    doc = {"key": key, "range": [lo, hi], "criterion": [n if b is None else f"{n}<={b:g}" for n, b in criterion],
-           "seeds": results, "mean": mean, "interval": None if low is None else [low, high]}
-    from zswarm.world.record import write_atomic, write_json_atomic
-    write_json_atomic(os.path.join(out_dir, "margin.json"), doc)
-    lines = ["seed,value,passed,status," + ",".join(n for n, _ in criterion)]
-    for r in results:
-        for p in r["probes"]:
-            lines.append(f"{r['seed']},{p['value']},{int(p['passed'])},{p['status']},"
-                         + ",".join("" if p["metrics"][n] is None else repr(p["metrics"][n])
-                                    for n, _ in criterion))
-    write_atomic(os.path.join(out_dir, "margin.csv"), "\n".join(lines) + "\n")
-    plot(out_dir, doc)
-    for r in results:
-        note = " (passes and failures alternate in the scan)" if r["alternates"] else ""
-        print(f"seed {r['seed']}: margin {r['margin']}, first failure {r['first_failure']}{note}")
-    if mean is not None:
-        print(f"{key}: margin mean {mean:.4g}" + (f", 95 % interval [{low:.4g}, {high:.4g}]" if low is not None else ""))
+    total = len(outer) * seeds * _estimate(lo, hi, scan, resolution)
+    boundary = []
+    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool, \
+            tqdm(total=total, unit="run", file=sys.stderr, desc="margin") as bar:
+        for v2, extra in outer:
+            search = Search(os.path.abspath(scenario), key, list(overrides) + extra, criterion,
+                            out_dir, integer=integer, bar=bar,
+                            tag="" if v2 is None else f"{keys[1]}={v2}-")
+            results = [search_seed(search, seed, lo, hi, scan, resolution, pool)
+                       for seed in range(1, seeds + 1)]
+            margins = [float(r["margin"]) for r in results if r["margin"] is not None]
+            mean, low, high = stats.mean_interval(margins)
+            boundary.append({"value": v2, "seeds": results, "mean": mean,
+                             "interval": None if low is None else [low, high]})
+    doc = {"key": key, "range": [lo, hi],
+           "criterion": [n if b is None else f"{n}<={b:g}" for n, b in criterion]}
+    if len(keys) == 1:
+        doc.update(seeds=boundary[0]["seeds"], mean=boundary[0]["mean"], interval=boundary[0]["interval"])
+    else:
+        doc.update(key2=keys[1], boundary=boundary)
+    _write(out_dir, doc, criterion, boundary, keys)
+    for b in boundary:
+        where = "" if b["value"] is None else f"{keys[1]} = {b['value']}: "
+        for r in b["seeds"]:
+            note = " (passes and failures alternate in the scan)" if r["alternates"] else ""
+            print(f"{where}seed {r['seed']}: margin {r['margin']}, first failure {r['first_failure']}{note}")
+        if b["mean"] is not None:
+            print(f"{where}{key}: margin mean {b['mean']:.4g}" + (
+                f", 95 % interval [{b['interval'][0]:.4g}, {b['interval'][1]:.4g}]" if b["interval"] else ""))
     print(f"files: {out_dir} (margin.json, margin.csv, margin.png, runs/)")
     return 0
+
+
+def _write(out_dir: str, doc: dict, criterion, boundary: list[dict], keys: list[str]) -> None:
+    from zswarm.world.record import write_atomic, write_json_atomic
+    write_json_atomic(os.path.join(out_dir, "margin.json"), doc)
+    head = ([keys[1]] if len(keys) == 2 else []) + ["seed", "value", "passed", "status"]
+    lines = [",".join(head + [n for n, _ in criterion])]
+    for b in boundary:
+        for r in b["seeds"]:
+            for p in r["probes"]:
+                lines.append(",".join(([str(b["value"])] if len(keys) == 2 else [])
+                                      + [str(r["seed"]), str(p["value"]), str(int(p["passed"])), p["status"]]
+                                      + ["" if p["metrics"][n] is None else repr(p["metrics"][n])
+                                         for n, _ in criterion]))
+    write_atomic(os.path.join(out_dir, "margin.csv"), "\n".join(lines) + "\n")
+    if len(keys) == 1:
+        plot(out_dir, doc)
+    else:
+        plot_boundary(out_dir, doc)
 
 
 def _is_int_key(sc: dict, key: str) -> bool:
@@ -218,6 +263,34 @@ def plot(out_dir: str, doc: dict) -> str:
                          "dashed: each seed's margin (the largest passing value)", fontsize=9)
     axes[0, 0].legend(fontsize=8)
     axes[-1, 0].set_xlabel(_label(doc["key"]))
+    fig.tight_layout()
+    path = os.path.join(out_dir, "margin.png")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_boundary(out_dir: str, doc: dict) -> str:
+    """The boundary curve: the first key's margin against the second key, per seed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from zswarm.sweeps import _label
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    xs = [b["value"] for b in doc["boundary"]]
+    n_seeds = max(len(b["seeds"]) for b in doc["boundary"])
+    for k in range(n_seeds):
+        ys = [b["seeds"][k]["margin"] if k < len(b["seeds"]) and b["seeds"][k]["margin"] is not None
+              else float("nan") for b in doc["boundary"]]
+        ax.plot(xs, ys, marker="o", ms=4, lw=1, label=f"seed {k + 1}")
+    ax.plot(xs, [b["mean"] if b["mean"] is not None else float("nan") for b in doc["boundary"]],
+            color="k", lw=2, label="mean")
+    ax.set_xlabel(_label(doc["key2"]))
+    ax.set_ylabel(f"margin of {_label(doc['key'])}")
+    ax.set_title(f"boundary: the largest passing {doc['key']} for each {doc['key2']}\n"
+                 f"criterion {', '.join(doc['criterion'])}", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     path = os.path.join(out_dir, "margin.png")
     fig.savefig(path, dpi=110)

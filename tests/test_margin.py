@@ -45,3 +45,23 @@ def test_bad_criterion_and_range_are_refused_in_one_line(tmp_path):
     assert rng.returncode == 2 and "expected LO < HI" in rng.stderr
     key = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0:1.5", "--out", str(tmp_path / "z"))
     assert key.returncode == 2 and "network.loss: expected a value in [0, 1]" in key.stderr
+
+
+def test_two_keys_give_the_boundary_curve(tmp_path):
+    out = str(tmp_path / "b")
+    proc = zswarm("margin", PAPER, "--vary", "network.delay_ms", "--range", "0:2500",
+                  "--vary", "network.loss", "--range", "0:0.5", "--scan", "2", "--scan2", "2",
+                  "--resolution", "1250", "--out", out)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.load(open(os.path.join(out, "margin.json")))
+    assert doc["key"] == "network.delay_ms" and doc["key2"] == "network.loss"
+    assert [b["value"] for b in doc["boundary"]] == [0.0, 0.5]
+    for b in doc["boundary"]:
+        (seed,) = b["seeds"]
+        by_value = {p["value"]: p for p in seed["probes"]}
+        assert by_value[0.0]["passed"] and not by_value[2500.0]["passed"]
+        assert seed["margin"] in (0.0, 1250.0) and b["mean"] == seed["margin"]
+    header = open(os.path.join(out, "margin.csv")).readline().strip()
+    assert header.startswith("network.loss,seed,value,passed,status")
+    assert os.path.getsize(os.path.join(out, "margin.png")) > 5000
+    assert "network.loss = 0.5: seed 1: margin" in proc.stdout
