@@ -102,16 +102,20 @@ def _rule(rid, msgs, keys, flow):
     return {"id": rid, "permission": "allow", "flows": [flow], "messages": msgs, "key_exprs": keys}
 
 
-def _subject(user: str, zids: dict) -> dict:
+def _subject(user: str, zids: dict, certificates: bool = False) -> dict:
     """A user's ACL subject: its username and, when the bundle has one, its session id
-    (both must match: the password alone, in another session, gets nothing)."""
+    (both must match: the password alone, in another session, gets nothing); with mutual
+    TLS also its certificate's common name (``zswarm certs`` names robot i's ``robot<i>``)."""
     subject = {"id": user, "usernames": [user]}
     if user in zids:
         subject["zids"] = [zids[user]]
+    if certificates and user != "launcher":
+        subject["cert_common_names"] = [user]
     return subject
 
 
-def access_policy(keys: Keys, robot_ids, zids: dict | None = None) -> dict:
+def access_policy(keys: Keys, robot_ids, zids: dict | None = None, *,
+                  certificates: bool = False) -> dict:
     """The router's access_control section: default deny, then what each may do."""
     zids = zids or {}
     rules, subjects, policies = [], [], []
@@ -126,7 +130,7 @@ def access_policy(keys: Keys, robot_ids, zids: dict | None = None) -> dict:
                   "ingress"),
             _rule(f"{u}-token", ["liveliness_token"], [keys.alive_robot(r)], "ingress"),
         ]
-        subjects.append(_subject(u, zids))
+        subjects.append(_subject(u, zids, certificates))
         policies.append({"rules": ["out", f"{u}-put", f"{u}-sub", f"{u}-live", f"{u}-token"],
                          "subjects": [u]})
     rules += [_rule("launcher-sub", ["declare_subscriber"], [keys.status, keys.events], "ingress"),
@@ -140,7 +144,7 @@ def access_policy(keys: Keys, robot_ids, zids: dict | None = None) -> dict:
             "policies": policies}
 
 
-def secure_hub(conf, bundle: dict, robot_ids) -> str:
+def secure_hub(conf, bundle: dict, robot_ids, *, certificates: bool = False) -> str:
     """Add authentication and the access policy to the world's config. Returns the path of
     the password dictionary it wrote (a private temporary file; the caller removes it)."""
     fd, path = tempfile.mkstemp(prefix="zswarm-users-", suffix=".txt")
@@ -148,8 +152,8 @@ def secure_hub(conf, bundle: dict, robot_ids) -> str:
         for user, pw in bundle["users"].items():
             fh.write(f"{user}:{pw}\n")
     conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(path))
-    conf.insert_json5("access_control", json.dumps(access_policy(Keys(bundle["run_id"]), robot_ids,
-                                                                 bundle.get("zids"))))
+    conf.insert_json5("access_control", json.dumps(access_policy(
+        Keys(bundle["run_id"]), robot_ids, bundle.get("zids"), certificates=certificates)))
     return path
 
 

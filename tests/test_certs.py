@@ -63,3 +63,39 @@ def test_tls_needs_tls_endpoints_and_the_files(tmp_path):
     empty = run_cli("agent", PAPER, "--robot", "1", "--connect", "tls/localhost:7447",
                     "--tls", str(tmp_path))
     assert empty.returncode == 2 and "missing ca.pem" in empty.stderr and "zswarm certs" in empty.stderr
+
+
+def test_a_robot_with_another_robots_certificate_gets_nothing(tmp_path):
+    """With mutual TLS the access policy also binds robot i to its certificate's name:
+    robot 1's own credentials under robot 2's certificate may publish nothing, so robot 1
+    never joins (the world says so) while robots 2 and 3 did."""
+    import shutil
+    certs = tmp_path / "certs"
+    assert run_cli("certs", str(certs), "--world-host", "localhost", "--robots", "1,2,3").returncode == 0
+    swapped = tmp_path / "swapped"
+    swapped.mkdir()
+    shutil.copy(certs / "ca.pem", swapped / "ca.pem")
+    for ext in ("pem", "key"):                         # robot 2's pair in robot 1's place
+        shutil.copy(certs / f"robot-2.{ext}", swapped / f"robot-1.{ext}")
+    port = free_tcp_endpoint().rsplit(":", 1)[1]
+    endpoint = f"tls/localhost:{port}"
+    out = tmp_path / "w"
+    fast = ["--set", "runtime.ready_timeout_s=6"]
+    world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
+                              "--run-id", "cn", "--tls", str(certs), "--no-replay", *fast], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / "credentials").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    creds = out / "credentials"
+    others = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "2,3", "--connect", endpoint,
+                               "--run-id", "cn", "--credentials", str(creds), "--tls", str(certs), *fast],
+                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    one = run_cli("agent", PAPER, "--robot", "1", "--connect", endpoint, "--run-id", "cn",
+                  "--credentials", str(creds / "robot-1.json"), "--tls", str(swapped), *fast)
+    _, w_err = world.communicate(timeout=120)
+    others.communicate(timeout=120)
+    assert world.returncode == 1, w_err[-2000:]
+    reason = load_summary(str(out))["reason"]
+    assert "robots [1] never joined" in reason, reason
+    assert one.returncode != 0

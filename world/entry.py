@@ -50,7 +50,8 @@ def main(argv=None) -> int:
         if args.credentials:
             from zswarm.protocol import security
             bundle = security.read_bundle(args.credentials)
-            dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc))
+            dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc),
+                                             certificates=bool(args.tls))
         if args.tls:
             from zswarm.protocol import security
             security.tls_hub(conf, args.tls, args.listen)
