@@ -221,12 +221,11 @@ def main(argv=None) -> int:
         shell = AgentShell(config, keys)
         conf = client_config(args.connect, lease_ms=config.runtime.robot_lease_ms,
                              path=args.zenoh_config)
+        from zswarm.protocol import security
         if args.credentials:
-            from zswarm.protocol import security
             security.secure_client(conf, security.read_bundle(args.credentials),
                                    security.robot_user(args.robot))
         if args.tls:
-            from zswarm.protocol import security
             security.tls_client(conf, args.tls, args.connect, args.robot)
     except (scn.ScenarioError, LawError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)

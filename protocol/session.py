@@ -145,7 +145,8 @@ def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped, refused_af
     and retries for ever, so it runs on a helper thread and this (main) thread keeps
     running Python signal handlers. Returns the session, or None once ``stopped()`` is
     true first (the helper thread is then still connecting: the caller leaves with
-    ``os._exit``, having nothing to clean up). Raises Refused when an endpoint has accepted
+    ``os._exit``, having nothing to clean up); ``stopped`` may also raise, to give up
+    with its own error. Raises Refused when an endpoint has accepted
     TCP connections for ``refused_after_s`` and still no session opened: the router
     refuses this client (credentials, TLS certificates, or another run)."""
     import threading

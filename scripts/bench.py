@@ -29,6 +29,8 @@ import tempfile
 import threading
 import time
 
+from zswarm.world import procstat
+
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCEN = os.path.join(HERE, "scenarios")
 CLK = os.sysconf("SC_CLK_TCK")
@@ -94,28 +96,6 @@ def udp_rtt_us(count: int) -> float:
     return statistics.median(rtts)
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.append(int(entry))
-            except (OSError, ValueError, IndexError):
-                pass
-    return out
-
-
-def _descendants(pid: int) -> list[int]:
-    out, todo = [], [pid]
-    while todo:
-        kids = _children(todo.pop())
-        out += kids
-        todo += kids
-    return out
-
-
 def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) -> None:
     """CPU time (cheap) and, when asked, PSS: smaps_rollup walks the page tables, a cost
     the benchmark must not put on the run it measures too often."""
@@ -156,10 +136,10 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
     direct: set[int] = set()
     rounds = 0
     while proc.poll() is None:
-        direct.update(_children(proc.pid))
+        direct.update(procstat.children(proc.pid))
         if time.monotonic() - t0 > timeout_s:
             proc.terminate()
-        for pid in _descendants(proc.pid):
+        for pid in procstat.descendants(proc.pid):
             _sample(pid, pss, cpu, cmds, with_pss=rounds % 4 == 0 or pid not in pss)   # ~1 s
         rounds += 1
         time.sleep(0.25)

@@ -15,7 +15,7 @@ from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config, world_config
 from zswarm.world import record
 from zswarm.world.core import WorldCore, event_text
-from zswarm.world.reports import ReportsByTick
+from zswarm.world.reports import ReportsByTick, drop_ratio
 
 
 class InProcess:
@@ -101,9 +101,7 @@ def write_run(sc: dict, run_dir: str) -> dict:
                "ticks_per_wall_s": world.tick / wall if wall else None,
                "events": events,
                "lost_robots": [], "links": ref.reports.links_summary()}
-    sent = sum(v["sent"] for v in summary["links"].values())
-    summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
-                             if sent else 0.0)
+    summary["drop_ratio"] = drop_ratio(summary["links"])
     summary["versions"] = record.versions()
     record.write_json_atomic(os.path.join(run_dir, "summary.json"), summary)
     return summary

@@ -14,7 +14,8 @@ import sys
 import tempfile
 import time
 
-from zswarm.bench import HERE, SCEN, _children
+from zswarm.bench import HERE, SCEN
+from zswarm.world import procstat
 
 LONG = ["--set", "target.position_m=[400,300]", "--set", "max_time_s=600", "--no-figures",
         "--no-replay", "--quiet"]
@@ -44,7 +45,7 @@ def _started(base: str, name: str):
 
 
 def _pid(launcher: int, needle: str) -> int:
-    for pid in _children(launcher):
+    for pid in procstat.children(launcher):
         with open(f"/proc/{pid}/cmdline", "rb") as fh:
             if needle in fh.read().replace(b"\0", b" ").decode() + " ":
                 return pid
@@ -55,14 +56,6 @@ def _robot_pid(out: str, rid: int) -> int:
     import re
     with open(os.path.join(out, "logs", f"robot-{rid}.log")) as fh:
         return int(re.search(r"pid (\d+) ready", fh.read()).group(1))
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def _lost_after(out: str, launcher: subprocess.Popen, t0: float, robot: int, timeout_s: float,
@@ -107,7 +100,7 @@ def measure() -> dict:
     robots = [_robot_pid(run, r) for r in (1, 2, 3)]
     t0 = time.monotonic()
     os.kill(world, signal.SIGKILL)
-    while any(_alive(r) for r in robots) and time.monotonic() - t0 < 30:
+    while any(procstat.alive(r) for r in robots) and time.monotonic() - t0 < 30:
         time.sleep(0.002)
     out["world_loss_robots_gone_s"] = time.monotonic() - t0
     p.wait(60)

@@ -15,7 +15,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 import uuid
 
@@ -24,7 +23,7 @@ import zenoh
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import ProtocolError, Status, decode
-from zswarm.protocol.session import client_config, free_tcp_endpoint
+from zswarm.protocol.session import client_config, free_tcp_endpoint, open_client
 from zswarm.forkserver import ForkServer
 from zswarm.world.record import trim_partial_row, write_atomic, write_json_atomic
 
@@ -147,16 +146,13 @@ class Launch:
 
     def open_session(self, timeout_s: float):
         """Connect to the world's hub, giving up if the world dies or takes too long."""
-        box: list = []
         conf = client_config([self.endpoint], path=self.zenoh_config)
         if self.bundle:
             from zswarm.protocol import security
             security.secure_client(conf, self.bundle, "launcher")
-        th = threading.Thread(target=lambda: box.append(zenoh.open(conf)), daemon=True)
-        th.start()
         deadline = time.monotonic() + timeout_s
-        while th.is_alive():
-            th.join(0.05)
+
+        def given_up() -> bool:            # raises: the world died, too slow, or Ctrl-C
             code = self.procs["world"].poll()
             if code is not None:
                 raise RuntimeError(f"world exited with code {code} before it was ready: "
@@ -165,7 +161,8 @@ class Launch:
                 raise RuntimeError(f"could not connect to the world at {self.endpoint} within {timeout_s:g} s")
             if self.interrupted:
                 raise KeyboardInterrupt
-        return box[0]
+            return False
+        return open_client(conf, [self.endpoint], stopped=given_up)
 
     def wait(self, session) -> int:
         want = {"world"} | {f"robot-{r}" for r in scn.robot_ids(self.sc)}

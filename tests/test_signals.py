@@ -10,30 +10,16 @@ import pytest
 
 from conftest import ROOT, SCENARIOS
 from zswarm.protocol.session import free_tcp_endpoint
+from zswarm.world import procstat
+from zswarm.world.procstat import alive
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 CLI = [sys.executable, "-m", "zswarm.cli"]
 
 
 def children_of(pid: int) -> set[int]:
-    out = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.add(int(entry))
-            except (OSError, IndexError, ValueError):
-                pass
-    return out | {g for c in set(out) for g in children_of(c)}
-
-
-def alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+    """Every process under pid, children and theirs."""
+    return set(procstat.descendants(pid))
 
 
 def wait_for(predicate, timeout_s: float) -> bool:

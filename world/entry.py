@@ -47,13 +47,12 @@ def main(argv=None) -> int:
         sc = scn.load(args.scenario)
         keys = Keys(args.run_id)
         conf = hub_config(args.listen, args.zenoh_config)
+        from zswarm.protocol import security
         if args.credentials:
-            from zswarm.protocol import security
             bundle = security.read_bundle(args.credentials)
             dictionary = security.secure_hub(conf, bundle, scn.robot_ids(sc),
                                              certificates=bool(args.tls))
         if args.tls:
-            from zswarm.protocol import security
             security.tls_hub(conf, args.tls, args.listen)
     except (scn.ScenarioError, ValueError) as exc:
         print(f"world: error: {exc}", file=sys.stderr)

@@ -1,5 +1,5 @@
-"""What this host's kernel says of a process: CPU seconds and resident memory (Linux
-/proc; 0 where it cannot be read)."""
+"""What this host's kernel says of a process: CPU seconds and resident memory, its
+children, whether it still runs (Linux /proc; 0, empty or false where it cannot be read)."""
 from __future__ import annotations
 
 import os
@@ -23,3 +23,36 @@ def rss_mb(pid: int | str = "self") -> float:
             return int(fh.read().split()[1]) * _PAGE_MB
     except (OSError, ValueError, IndexError):
         return 0.0
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid``."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        out.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process under ``pid`` (robots are children of the launcher's fork server)."""
+    out, todo = [], [pid]
+    while todo:
+        kids = children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, exited but not reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -115,6 +115,12 @@ class ReportsByTick:
         return out
 
 
+def drop_ratio(links: dict) -> float:
+    """summary.json's ``drop_ratio``: poses dropped over poses sent, every link of ``links``."""
+    sent = sum(v["sent"] for v in links.values())
+    return sum(v["dropped"] for v in links.values()) / sent if sent else 0.0
+
+
 def _none(v: float):
     return None if v < 0 or math.isnan(v) else v
 

@@ -7,6 +7,7 @@ import socket
 import time
 
 from zswarm.world import record
+from zswarm.world.reports import drop_ratio
 
 
 def summary_of(shell, status: str) -> dict:
@@ -27,9 +28,7 @@ def summary_of(shell, status: str) -> dict:
     if timing is not None:
         summary["realtime"] = timing
     summary["links"] = shell.reports.links_summary()
-    sent = sum(v["sent"] for v in summary["links"].values())
-    summary["drop_ratio"] = (sum(v["dropped"] for v in summary["links"].values()) / sent
-                             if sent else 0.0)
+    summary["drop_ratio"] = drop_ratio(summary["links"])
     summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
     summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
                                        len(shell.core.ids)))
