@@ -18,11 +18,12 @@ ARGS = ["--set", "max_time_s=150", "--set", "target.position_m=[80, 70]", "--no-
         "--quiet"]
 
 
-def rogue_config(endpoint, user=None, password=None, zid=None):
+def rogue_config(endpoint, user=None, password=None, zid=None, timeout_ms=1500):
+    """A client that gives up after ``timeout_ms`` (a refused one fails within it)."""
     conf = client_config([endpoint])
     if zid:
         conf.insert_json5("id", json.dumps(zid))
-    conf.insert_json5("connect/timeout_ms", "1500")
+    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
     conf.insert_json5("connect/exit_on_failure", "true")
     if user:
         conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
@@ -49,7 +50,9 @@ def test_rogue_cannot_command_robot_2(tmp_path):
         zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"],
                                 bundle["zids"]["robot1"]))
     sent = 0
-    with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"])) as rogue:
+    # the session that is let in (and can do nothing): time to connect on a loaded machine
+    with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"],
+                                 timeout_ms=15000)) as rogue:
         pubs = {rid: rogue.declare_publisher(keys.cmd(rid)) for rid in (1, 2)}
         poses = {rid: rogue.declare_publisher(keys.pose(rid)) for rid in (1, 2)}
         deadline = time.monotonic() + 60
