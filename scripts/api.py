@@ -98,7 +98,8 @@ def open_run(path: str) -> Run:
 
 def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[str] = (),
         seed: int | None = None, in_process: bool = False, replay: bool = True,
-        overwrite: bool = False, quiet: bool = True, closed: bool = True) -> Run:
+        overwrite: bool = False, quiet: bool = True, closed: bool = True,
+        view_url: str | None = None) -> Run:
     """Run a scenario (a table from ``load_scenario``, or a file path with ``overrides`` and
     ``seed``) and return its ``Run``.
 
@@ -108,6 +109,8 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
     lockstep run, for quick studies. ``out`` defaults to a new temporary directory;
     an ``out`` that holds files is refused unless ``overwrite``. ``quiet`` (default) prints
     nothing; ``quiet=False`` shows the progress line and readiness as ``zswarm run`` does.
+    ``view_url`` (a rerun viewer's or gRPC server's, e.g. "rerun+http://HOST:9876/proxy")
+    streams the run there live as well; the files are the same either way.
     A run that failed still returns its ``Run``: see ``run.status`` and
     ``run.summary["reason"]``."""
     from zswarm import rundir
@@ -115,6 +118,11 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
     if not isinstance(scenario, str) and (overrides or seed is not None):
         raise ValueError("overrides and seed go with a scenario file; a loaded scenario has them")
     sc = scn.validate(dict(sc))
+    if view_url is not None:
+        from zswarm.world.live import check_url
+        view_url = check_url(view_url)         # ValueError before anything is made
+        if in_process or not replay:
+            raise ValueError("view_url goes with a real run that writes its replay")
     if out is None:
         out = tempfile.mkdtemp(prefix=f"zswarm-{sc['name']}-")
     try:
@@ -127,7 +135,7 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
     else:
         from zswarm import launcher
         launcher.run(sc, run_dir, replay=replay, quiet=quiet, silent=quiet,
-                     command="zswarm.run(...)", closed=closed)
+                     command="zswarm.run(...)", closed=closed, view_url=view_url)
     return open_run(run_dir)
 
 

@@ -19,6 +19,15 @@ class UsageError(Exception):
     pass
 
 
+def figure_formats(text: str) -> tuple:
+    """--format's value: "png,pdf,svg" (argparse's type: one line on a bad name)."""
+    from zswarm.report import parse_formats
+    try:
+        return parse_formats(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 class Parser(argparse.ArgumentParser):
     def error(self, message):   # one line, exit 2, no usage dump
         raise UsageError(message)
@@ -45,6 +54,13 @@ def build_parser() -> Parser:
     run.add_argument("--seed", type=int, help="override the scenario seed")
     run.add_argument("--no-replay", action="store_true", help="do not write replay.rrd")
     run.add_argument("--no-figures", action="store_true", help="do not write figures/")
+    run.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
+                     help="figure formats (comma-separated; default png,svg)")
+    run.add_argument("--view", action="store_true",
+                     help="spawn a rerun viewer and stream the run to it live (replay.rrd is written too)")
+    run.add_argument("--view-url", metavar="URL",
+                     help="stream live to a rerun viewer or gRPC server already running, "
+                          "e.g. rerun+http://HOST:9876/proxy")
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.add_argument("--open", action="store_true",
                      help="no per-run credentials and access policy (anyone on the router may publish)")
@@ -125,6 +141,8 @@ def build_parser() -> Parser:
     sub.add_parser("detect", help="measure fault detection times (robot killed, hung; world killed)")
     rep = sub.add_parser("report", help="write paper-style figures into RUN_DIR/figures")
     rep.add_argument("run_dir")
+    rep.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
+                     help="figure formats (comma-separated; default png,svg)")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
     play.add_argument("run_dir")
     play.add_argument("--check", action="store_true",
@@ -200,7 +218,7 @@ def main(argv=None) -> int:
             return detect.main()
         if args.cmd == "report":
             from zswarm import report
-            return report.main(args.run_dir)
+            return report.main(args.run_dir, args.format)
         if args.cmd == "replay":
             from zswarm import replay
             return replay.main(args.run_dir, check=args.check)
@@ -233,9 +251,30 @@ def load_checked(args) -> dict:
     return sc
 
 
+def view_url_of(args) -> str | None:
+    """--view-url checked, or --view's own viewer started: the live view's URL (None: no
+    live view). Before the run directory exists: a failure leaves nothing behind."""
+    if not (args.view or args.view_url):
+        return None
+    if args.no_replay:
+        raise UsageError("--view and --view-url need the replay (drop --no-replay)")
+    if args.view and args.view_url:
+        raise UsageError("--view starts a viewer of its own; --view-url names one: give one of them")
+    from zswarm.world import live
+    try:
+        if args.view_url:
+            return live.check_url(args.view_url)
+        url, _ = live.spawn_viewer()
+    except (ValueError, RuntimeError) as exc:
+        raise UsageError(str(exc)) from None
+    print(f"live view: {url}", file=sys.stderr)
+    return url
+
+
 def cmd_run(args, argv) -> int:
     from zswarm import launcher, rundir
     sc = load_checked(args)
+    view_url = view_url_of(args)
     try:
         run_dir = rundir.prepare(args.out, args.overwrite)
     except rundir.RunDirError as exc:
@@ -250,11 +289,11 @@ def cmd_run(args, argv) -> int:
             raise UsageError(str(exc)) from None
     code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
                                  command=command, closed=not args.open,
-                                 zenoh_config=args.zenoh_config)
+                                 zenoh_config=args.zenoh_config, view_url=view_url)
     if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
         from zswarm import report
         try:
-            report.write_figures(run_dir)
+            report.write_figures(run_dir, args.format)
         except Exception as exc:      # figures are a convenience: the run's files are whole
             print(f"zswarm: warning: figures not written: {exc}", file=sys.stderr)
     print_summary(summary, run_dir)

@@ -35,9 +35,10 @@ ONE_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 class Launch:
     def __init__(self, sc: dict, run_dir: str, *, replay: bool = True, quiet: bool = False,
                  command: str = "", closed: bool = True, zenoh_config: str | None = None,
-                 silent: bool = False) -> None:
+                 silent: bool = False, view_url: str | None = None) -> None:
         self.sc, self.run_dir, self.replay, self.quiet = sc, run_dir, replay, quiet
         self.silent = silent
+        self.view_url = view_url
         self.run_id = f"{sc['name'][:40]}-{uuid.uuid4().hex[:8]}".replace(".", "-")
         self.keys = Keys("".join(c if c.isalnum() or c in "_-" else "-" for c in self.run_id))
         self.endpoint = free_tcp_endpoint()
@@ -130,6 +131,8 @@ class Launch:
                       "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
+        if self.view_url:
+            world_args += ["--view-url", self.view_url]
         self.spawn("world", world_args)
         self.server = ForkServer(self.child_env())   # imports while the world starts
 
@@ -310,11 +313,12 @@ class Progress:
 
 
 def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=True,
-        zenoh_config=None, silent=False) -> tuple[int, dict]:
-    """Run a scenario; returns (exit status, summary)."""
+        zenoh_config=None, silent=False, view_url=None) -> tuple[int, dict]:
+    """Run a scenario; returns (exit status, summary). ``view_url``: also stream it live to
+    the rerun viewer there (it needs the replay)."""
     write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
     launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command, closed=closed,
-                    zenoh_config=zenoh_config, silent=silent)
+                    zenoh_config=zenoh_config, silent=silent, view_url=view_url)
 
     def on_signal(signum, frame):
         launch.interrupted = True

@@ -132,7 +132,23 @@ def lphi_figure(plt, sc, ser, save, colors) -> None:
     save(fig, "lphi_error.png")
 
 
-def write_figures(run_dir: str) -> dict:
+FORMATS = ("png", "pdf", "svg")       # vector formats keep their text as text
+DEFAULT_FORMATS = ("png", "svg")
+
+
+def parse_formats(text: str) -> tuple[str, ...]:
+    """"png,pdf,svg" as a tuple; ValueError naming a format we do not write."""
+    asked = tuple(dict.fromkeys(f.strip().lower().lstrip(".") for f in text.split(",") if f.strip()))
+    wrong = [f for f in asked if f not in FORMATS]
+    if wrong or not asked:
+        raise ValueError(f"unknown figure format {wrong[0]!r} (known: {', '.join(FORMATS)})"
+                         if wrong else f"no figure format given (known: {', '.join(FORMATS)})")
+    return asked
+
+
+def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
+    """Every figure of the run in each of ``formats`` (FORMATS); ``figures`` in the
+    result names them by their PNG name."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -146,9 +162,10 @@ def write_figures(run_dir: str) -> dict:
     written = {}
 
     matplotlib.rcParams["svg.fonttype"] = "none"      # SVG text stays text
+    matplotlib.rcParams["pdf.fonttype"] = 42          # PDF text stays text (TrueType)
 
     def save(fig, name):
-        for suffix in (".png", ".svg"):
+        for suffix in ("." + f for f in formats):
             path = os.path.join(out_dir, name[:-4] + suffix)
             tmp = path + ".tmp" + suffix
             fig.savefig(tmp, dpi=FIG_DPI)
@@ -255,9 +272,10 @@ def write_figures(run_dir: str) -> dict:
         findings = {"figures": sorted(written), "lyapunov": None,
                     "lyapunov_why_not": "eq. (12) is law (11)'s Lyapunov function, not the "
                                         f"{sc['formation']['law']} law's"}
-        stale = os.path.join(out_dir, "lyapunov.png")
-        if os.path.exists(stale):
-            os.unlink(stale)
+        for f in FORMATS:
+            stale = os.path.join(out_dir, "lyapunov." + f)
+            if os.path.exists(stale):
+                os.unlink(stale)
         with open(os.path.join(out_dir, "report.json"), "w", encoding="utf-8") as fh:
             json.dump(findings, fh, indent=2)
         return findings
@@ -281,14 +299,15 @@ def write_figures(run_dir: str) -> dict:
     return findings
 
 
-def main(run_dir: str) -> int:
+def main(run_dir: str, formats=DEFAULT_FORMATS) -> int:
     for name in ("scenario.toml", "trajectory.csv"):
         if not os.path.exists(os.path.join(run_dir, name)):
             print(f"zswarm: error: {run_dir} is not a run directory (no {name})", file=sys.stderr)
             return 2
-    found = write_figures(run_dir)
+    found = write_figures(run_dir, formats)
     for name in found["figures"]:
-        print(os.path.join(run_dir, "figures", name))
+        for f in formats:
+            print(os.path.join(run_dir, "figures", name[:-4] + "." + f))
     if found.get("lyapunov", True) is None:
         print(f"Lyapunov W: not drawn ({found['lyapunov_why_not']})")
         return 0

@@ -33,6 +33,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True)
     ap.add_argument("--run-id", required=True)
     ap.add_argument("--no-replay", action="store_true")
+    ap.add_argument("--view-url", help="also stream the run live to a rerun viewer there")
     ap.add_argument("--zenoh-config")
     ap.add_argument("--credentials", help="credentials bundle: a closed run")
     ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
@@ -60,7 +61,7 @@ def main(argv=None) -> int:
     clock_for(world_config(sc)).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
-                           closed=bool(args.credentials))
+                           closed=bool(args.credentials), view_url=args.view_url)
     except RuntimeError as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 1

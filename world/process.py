@@ -27,7 +27,7 @@ class Stop(Exception):
 
 class WorldShell:
     def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
-                 closed: bool = False) -> None:
+                 closed: bool = False, view_url: str | None = None) -> None:
         """``sc``, the validated scenario, is parsed here into the world's slice
         (``self.config``); only the recorder's process is handed the whole of it."""
         self.config = config = world_config(sc)
@@ -51,7 +51,8 @@ class WorldShell:
         self.replay = None
         if replay:
             from zswarm.world.recorder import Recorder
-            self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id)
+            self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
+                                   view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
 
     # --- callbacks: decode, check, store; nothing else -------------------------------

@@ -140,7 +140,9 @@ def merged(batches: list[tuple]) -> tuple:
 class Recorder:
     """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``."""
 
-    def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0) -> None:
+    def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
+                 view_url: str | None = None) -> None:
+        """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live)."""
         self.recording_id = recording_id
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         self.buffer = TickBuffer([r["id"] for r in sc["robots"]])
@@ -163,16 +165,23 @@ class Recorder:
         # pipe holds, and the tick loop must not wait for the recorder to read it
         self.outbox: queue.SimpleQueue = queue.SimpleQueue()
         self.sender = threading.Thread(target=self._sender, name="recorder-sender", daemon=True)
+        self.live = None
+        if view_url:            # a process of its own; each batch goes to it as it goes out
+            from zswarm.world.live import LiveFeed
+            self.live = LiveFeed(sc, view_url, recording_id)
         self.sender.start()
 
     def _sender(self) -> None:
         robots = len(self.buffer.ids)
         while True:
             kind, item = self.outbox.get()
+            packed = TickBuffer.pack(item, robots) if kind == "batch" else item
             try:
-                self.conn.send((kind, TickBuffer.pack(item, robots) if kind == "batch" else item))
+                self.conn.send((kind, packed))
             except (BrokenPipeError, OSError):
                 pass                                  # a dead recorder never stops the run
+            if self.live is not None and kind != "close":
+                self.live.send(kind, packed)          # never waits on the viewer
             if kind == "close":
                 return
 
@@ -210,3 +219,5 @@ class Recorder:
             self.proc.kill()
             self.proc.join(5)
         self.conn.close()
+        if self.live is not None:
+            self.live.close()

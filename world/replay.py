@@ -66,7 +66,10 @@ def blueprint(ids=(), *, with_w: bool = True) -> rrb.Blueprint:
 
 
 class Replay:
-    def __init__(self, sc: dict, path: str, recording_id: str) -> None:
+    """The recording written to ``path`` or, given ``url``, streamed to a rerun viewer
+    there (the live view, zswarm.world.live): the same entities either way."""
+
+    def __init__(self, sc: dict, path: str | None, recording_id: str, *, url: str | None = None) -> None:
         self.sc = sc
         self.recording_id = recording_id
         # no time-based batching: chunk boundaries then depend only on the ticks, so equal
@@ -75,7 +78,10 @@ class Replay:
                                       batcher_config=rr.ChunkBatcherConfig.NEVER())
         self.ids = [r["id"] for r in sc["robots"]]
         self.with_w = not formation.leader_follower_law(sc["formation"])
-        self.rec.save(path, default_blueprint=blueprint(self.ids, with_w=self.with_w))
+        if url is not None:
+            self.rec.connect_grpc(url, default_blueprint=blueprint(self.ids, with_w=self.with_w))
+        else:
+            self.rec.save(path, default_blueprint=blueprint(self.ids, with_w=self.with_w))
         self.radius = sc["robot"]["radius_m"]
         self.edges = formation.edges(sc)
         index = {rid: k for k, rid in enumerate(self.ids)}
@@ -133,8 +139,9 @@ class Replay:
             rr.TimeColumn("tick", sequence=self._ticks[rows]),
             rr.TimeColumn("sim_time", duration=self._times[rows])], columns=columns)
 
-    def write(self, batch: tuple) -> None:
-        """One batch of ticks (``zswarm.world.recorder.TickBuffer.take``) into the file, then flush it."""
+    def write(self, batch: tuple, *, flush: bool = True) -> None:
+        """One batch of ticks (``zswarm.world.recorder.TickBuffer.take``) into the file,
+        then flush it (``flush``; a live stream does not wait on its viewer)."""
         ticks, times, st, dg, links = batch       # st: ticks x robots x 5, dg: x 6
         if len(ticks):
             self._ticks = np.asarray(ticks, dtype=np.int64)
@@ -177,7 +184,8 @@ class Replay:
                 self._send("/series/lyapunov", some, rr.Scalars.columns(scalars=lyap[some]))
             self._trails(ticks, times, st)
         self._links(links)
-        self.rec.flush(timeout_sec=10.0)
+        if flush:
+            self.rec.flush(timeout_sec=10.0)
 
     def _links(self, links: dict) -> None:
         """{"j->i": rows x (tick, t_s, age_ms, dropped)}: one row per LINK_SERIES_EVERY

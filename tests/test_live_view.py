@@ -1,0 +1,153 @@
+"""The live view (--view-url) against a real rerun gRPC server started here (the binary
+that ships with rerun-sdk, headless: `rerun --port P --save FILE` writes what it receives),
+and the figure formats."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.conftest import ROOT, SCENARIOS, zswarm
+from tests.test_interrupt import wait_for_ticks
+from zswarm.replay import contents
+from zswarm.world.live import check_url
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(path):
+    """A rerun gRPC server that saves every message it receives to ``path``; its URL."""
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--port", str(port), "--save", str(path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ, RUST_LOG="off"))
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return proc, f"rerun+http://127.0.0.1:{port}/proxy"
+        assert proc.poll() is None, "the rerun server exited at start"
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("the rerun server never listened")
+
+
+def stop_server(proc):
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(5)
+
+
+def same_bytes(a, b, name="trajectory.csv"):
+    with open(os.path.join(a, name), "rb") as fa, open(os.path.join(b, name), "rb") as fb:
+        return fa.read() == fb.read()
+
+
+def ticked(info):
+    return {e: v["rows"] for e, v in info["entities"].items() if v["rows"]}
+
+
+def test_the_server_gets_every_entity_of_the_run_and_the_run_is_the_same(paper_potential_run, tmp_path):
+    _, reference = paper_potential_run
+    server, url = start_server(tmp_path / "live.rrd")
+    try:
+        out = str(tmp_path / "viewed")
+        proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out,
+                      "--view-url", url, "--no-figures", "--quiet")
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        stop_server(server)
+    assert same_bytes(out, reference)
+    live, file = contents(str(tmp_path / "live.rrd")), contents(os.path.join(out, "replay.rrd"))
+    assert ticked(live) == ticked(file) == ticked(contents(os.path.join(reference, "replay.rrd")))
+    assert ticked(live)["/map/robots/1"] > 700            # every tick of the run
+    assert live["events"] == file["events"] and any("arrival" in t for _, t in live["events"])
+    assert live["recording_ids"] == file["recording_ids"]
+
+
+def test_a_viewer_that_goes_away_mid_run_changes_nothing(paper_leader_follower_run, tmp_path):
+    _, reference = paper_leader_follower_run
+    live = tmp_path / "live.rrd"
+    server, url = start_server(live)
+    out = str(tmp_path / "viewed")
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
+                            os.path.join(SCENARIOS, "paper_leader_follower.toml"), "--out", out,
+                            "--view-url", url, "--no-figures", "--quiet"],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for_ticks(out, 300)                       # of 1106
+        stop_server(server)                            # the viewer is closed mid-run
+        _, err = run.communicate(timeout=300)
+    finally:
+        if run.poll() is None:
+            run.kill()
+        if server.poll() is None:
+            server.kill()
+    assert run.returncode == 0, err
+    assert same_bytes(out, reference)
+    got = ticked(contents(str(live))).get("/map/robots/1", 0)
+    total = ticked(contents(os.path.join(out, "replay.rrd")))["/map/robots/1"]
+    assert total == 1106 and 0 < got < total          # the file has all; the viewer had some
+
+
+def test_an_absent_viewer_costs_the_run_nothing(paper_lphi_only_run, tmp_path):
+    _, reference = paper_lphi_only_run
+    out = str(tmp_path / "viewed")
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_lphi_only.toml"), "--out", out,
+                  "--view-url", f"127.0.0.1:{free_port()}", "--no-figures", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert same_bytes(out, reference) and same_bytes(out, reference, "diagnostics.csv")
+    assert "Traceback" not in proc.stderr
+
+
+def test_view_urls_are_checked_and_completed():
+    assert check_url("9876") == "rerun+http://127.0.0.1:9876/proxy"
+    assert check_url("lab-pc:9000") == "rerun+http://lab-pc:9000/proxy"
+    assert check_url("rerun+https://h:1/proxy") == "rerun+https://h:1/proxy"
+    for bad in ("http://h:1/proxy", "rerun+http://h:1/other", "rerun+http:///proxy"):
+        with pytest.raises(ValueError, match="not a rerun viewer URL"):
+            check_url(bad)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--view-url", "http://x:1/"], "not a rerun viewer URL"),
+    (["--view-url", "9876", "--no-replay"], "need the replay"),
+    (["--format", "png,jpg"], "unknown figure format 'jpg' (known: png, pdf, svg)"),
+])
+def test_bad_view_and_format_options_are_one_line_and_leave_no_run(tmp_path, args, message):
+    out = tmp_path / "never"
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", str(out), *args)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], proc.stderr
+    assert not out.exists()
+
+
+def test_view_without_a_display_says_so_in_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out",
+                  str(tmp_path / "never"), "--view", env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "no display here for a viewer" in proc.stderr
+    assert not (tmp_path / "never").exists()
+
+
+def test_report_writes_vector_figures_with_text_kept(paper_potential_run):
+    _, out = paper_potential_run
+    proc = zswarm("report", out, "--format", "pdf")
+    assert proc.returncode == 0, proc.stderr
+    pdf = os.path.join(out, "figures", "trajectories.pdf")
+    assert pdf in proc.stdout.split("\n")
+    with open(pdf, "rb") as fh:
+        data = fh.read()
+    assert data.startswith(b"%PDF") and b"/FontFile2" in data     # TrueType: text stays text
