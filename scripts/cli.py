@@ -73,6 +73,8 @@ def build_parser() -> Parser:
     world.add_argument("--out", required=True)
     world.add_argument("--overwrite", action="store_true")
     world.add_argument("--no-replay", action="store_true")
+    world.add_argument("--view", action="store_true", help="spawn a rerun viewer and stream to it live")
+    world.add_argument("--view-url", metavar="URL", help="stream live to a rerun viewer already running")
     world.add_argument("--open", action="store_true",
                        help="no credentials and access policy (anyone on the router may publish)")
     agent = sub.add_parser("agent", help="run one robot process that connects to a world")

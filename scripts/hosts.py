@@ -25,8 +25,9 @@ def default_run_id(sc: dict, given: str | None) -> str:
 
 def cmd_world(args, command: str) -> int:
     from zswarm import launcher, rundir
-    from zswarm.cli import UsageError, print_summary
+    from zswarm.cli import UsageError, print_summary, view_url_of
     sc = scn.load(args.scenario, args.overrides, args.seed)
+    view_url = view_url_of(args)
     from zswarm.protocol import security
     try:
         conf = hub_config(args.listen, args.zenoh_config)   # refuse a bad config up front
@@ -59,6 +60,8 @@ def cmd_world(args, command: str) -> int:
         cmd += ["--tls", os.path.abspath(args.tls)]
     if args.no_replay:
         cmd.append("--no-replay")
+    if view_url:
+        cmd += ["--view-url", view_url]
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_COMMAND=command)
     with open(os.path.join(run_dir, "logs", "world.log"), "wb") as log:
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
