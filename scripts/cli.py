@@ -132,6 +132,12 @@ def build_parser() -> Parser:
     sw.add_argument("sweep_file")
     sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
     sw.add_argument("--parallel", type=int, help="runs at once (default from the sweep file)")
+    for p in (mg, sw):
+        p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run each run as a task on this Dask distributed scheduler's workers")
+        p.add_argument("--collect", action="store_true",
+                       help="with --scheduler: workers send each finished run back as an archive "
+                            "(no shared filesystem needed)")
     bench = sub.add_parser("bench", help="measure what the framework costs (prints a table)")
     bench.add_argument("--quick", action="store_true", help="a short run: fewer N, fewer ticks")
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
@@ -197,20 +203,23 @@ def main(argv=None) -> int:
                 return compare.main(args.runs, args.out)
             except compare.CompareError as exc:
                 raise UsageError(str(exc)) from None
+        from zswarm.engine import EngineError
         if args.cmd == "margin":
             from zswarm import margin
             try:
                 return margin.main(args.scenario, args.vary, args.range, args.out, seeds=args.seeds,
                                    require=args.require or margin.DEFAULT_CRITERION,
                                    resolution=args.resolution, scan=args.scan, scan2=args.scan2,
-                                   overrides=args.overrides, parallel=args.parallel)
-            except margin.MarginError as exc:
+                                   overrides=args.overrides, parallel=args.parallel,
+                                   scheduler=args.scheduler, collect=args.collect)
+            except (margin.MarginError, EngineError) as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "sweep":
             from zswarm import sweeps
             try:
-                return sweeps.main(args.sweep_file, args.out, args.parallel)
-            except sweeps.SweepError as exc:
+                return sweeps.main(args.sweep_file, args.out, args.parallel,
+                                   scheduler=args.scheduler, collect=args.collect)
+            except (sweeps.SweepError, EngineError) as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "bench":
             from zswarm import bench

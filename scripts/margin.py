@@ -15,6 +15,7 @@ largest of every follower's |l - l_d| and |phi - phi_d|).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import sys
@@ -93,24 +94,24 @@ class Search:
     """The probes of one margin search: run (or reuse) a run per (seed, value)."""
 
     def __init__(self, scenario: str, key: str, overrides: list[str], criterion, out_dir: str,
-                 *, integer: bool, bar=None, tag: str = "") -> None:
+                 *, integer: bool, engine, bar=None, tag: str = "") -> None:
         self.scenario, self.key, self.overrides = scenario, key, overrides
         self.criterion, self.out_dir, self.integer = criterion, out_dir, integer
         self.runs_dir = os.path.join(out_dir, "runs")
-        self.bar, self.tag = bar, tag
+        self.bar, self.tag, self.engine = bar, tag, engine
         os.makedirs(self.runs_dir, exist_ok=True)
 
     def value(self, v: float):
         return int(round(v)) if self.integer else round(v, 9)
 
     def probe(self, seed: int, v) -> dict:
-        from zswarm.sweeps import _done, run_one
+        from zswarm.sweeps import _done
         name = f"seed{seed}-{self.tag}{self.key}={v}"
         run_dir = os.path.join(self.runs_dir, name)
         s = _done(run_dir)
         if s is None:
             job = {"name": name, "seed": seed, "overrides": self.overrides + [f"{self.key}={v}"]}
-            s = run_one({"base": self.scenario}, job, self.runs_dir)
+            s = self.engine.run(self.scenario, job, self.runs_dir)
         ok, values = passes(s, self.criterion)
         if self.bar is not None:
             self.bar.update(1)
@@ -146,6 +147,14 @@ def search_seed(search: Search, seed: int, lo: float, hi: float, scan: int, reso
     return out
 
 
+@contextlib.contextmanager
+def engine_closed(engine):
+    try:
+        yield engine
+    finally:
+        engine.close()
+
+
 def _estimate(lo: float, hi: float, scan: int, resolution: float) -> int:
     """Probes one seed's search takes, about (for the progress bar's time left)."""
     import math
@@ -154,9 +163,11 @@ def _estimate(lo: float, hi: float, scan: int, resolution: float) -> int:
 
 def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, seeds: int = 1,
          require: str = DEFAULT_CRITERION, resolution: float | None = None, scan: int = 5,
-         scan2: int = 5, overrides: list[str] = (), parallel: int = 2) -> int:
+         scan2: int = 5, overrides: list[str] = (), parallel: int = 2,
+         scheduler: str | None = None, collect: bool = False) -> int:
     """One key: its margin per seed. Two keys: the boundary curve, a margin of the first
-    key for each of ``scan2`` values of the second."""
+    key for each of ``scan2`` values of the second. ``scheduler``: each probe is a task on
+    the Dask cluster there (zswarm.engine), as many at once as it has threads."""
     from tqdm import tqdm
     from zswarm import stats
     if len(keys) != len(ranges) or len(keys) not in (1, 2):
@@ -182,11 +193,13 @@ def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
     out_dir = os.path.abspath(out_dir)
     total = len(outer) * seeds * _estimate(lo, hi, scan, resolution)
     boundary = []
-    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool, \
+    from zswarm.engine import engine_for
+    engine = engine_for(scheduler, slots=parallel, collect=collect)
+    with engine_closed(engine), ThreadPoolExecutor(max_workers=engine.slots) as pool, \
             tqdm(total=total, unit="run", file=sys.stderr, desc="margin") as bar:
         for v2, extra in outer:
             search = Search(os.path.abspath(scenario), key, list(overrides) + extra, criterion,
-                            out_dir, integer=integer, bar=bar,
+                            out_dir, integer=integer, engine=engine, bar=bar,
                             tag="" if v2 is None else f"{keys[1]}={v2}-")
             results = [search_seed(search, seed, lo, hi, scan, resolution, pool)
                        for seed in range(1, seeds + 1)]

@@ -23,9 +23,7 @@ import itertools
 import json
 import os
 import shutil
-import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor, as_completed
 
 from zswarm.protocol import scenario as scn
 
@@ -115,24 +113,6 @@ def _done(run_dir: str):
     """The summary of a run a resumed sweep keeps (it completed), else None."""
     s = _summary(run_dir)
     return s if s and s["status"] != "failed" else None
-
-
-def run_one(sw: dict, job: dict, runs_dir: str) -> dict:
-    run_dir = os.path.join(runs_dir, job["name"])
-    cmd = [sys.executable, "-m", "zswarm.cli", "run", sw["base"], "--out", run_dir, "--overwrite",
-           "--seed", str(job["seed"]), "--no-figures", "--quiet"]
-    for o in job["overrides"]:
-        cmd += ["--set", o]
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    proc = subprocess.run(cmd, cwd=here, capture_output=True, text=True)
-    s = _summary(run_dir)
-    if s is None:
-        reason = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
-        s = {"status": "failed", "reason": reason}
-        os.makedirs(run_dir, exist_ok=True)
-        from zswarm.world.record import write_json_atomic
-        write_json_atomic(os.path.join(run_dir, "summary.json"), s)
-    return s
 
 
 def row_of(job: dict, s: dict) -> dict:
@@ -229,8 +209,12 @@ def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
     return paths
 
 
-def main(sweep_path: str, out_dir: str, parallel: int | None = None) -> int:
+def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
+         scheduler: str | None = None, collect: bool = False) -> int:
+    """``scheduler``: run each run as a task on the Dask cluster there (zswarm.engine);
+    ``collect``: its workers send the finished runs back instead of writing them here."""
     from tqdm import tqdm
+    from zswarm.engine import engine_for
     sw = load_sweep(sweep_path)
     out_dir = os.path.abspath(out_dir)
     runs_dir = os.path.join(out_dir, "runs")
@@ -244,27 +228,28 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None) -> int:
     print(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run"
           + (f" ({again} failed or unfinished before: run again)" if again else ""), file=sys.stderr)
     results = {n: s for n, s in done.items() if s is not None}
-    workers = parallel or sw["parallel"]
+    engine = engine_for(scheduler, slots=parallel or sw["parallel"], collect=collect)
     failed = 0
-    with ThreadPoolExecutor(max_workers=workers) as pool, \
-            tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not todo) as bar:
-        futures = {pool.submit(run_one, sw, j, runs_dir): j for j in todo}
-        try:
-            for fut in as_completed(futures):
-                j = futures[fut]
-                results[j["name"]] = s = fut.result()
-                # results.csv grows as runs finish: an interrupted sweep shows what it has
-                write_csv(os.path.join(out_dir, "results.csv"),
-                          [row_of(k, results[k["name"]]) for k in jobs if k["name"] in results])
-                if s.get("status") == "failed":
-                    failed += 1
-                    tqdm.write(f"run {j['name']} failed: {s.get('reason')}", file=sys.stderr)
-                bar.update(1)
-        except KeyboardInterrupt:
-            for f in futures:
-                f.cancel()
-            print("sweep: interrupted; run the same command again to resume", file=sys.stderr)
-            return 130
+    try:
+        with tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not todo) as bar:
+            futures = {engine.submit(sw["base"], j, runs_dir): j for j in todo}
+            try:
+                for fut in engine.as_completed(futures):
+                    j = futures[fut]
+                    results[j["name"]] = s = engine.outcome(fut, j, runs_dir)
+                    # results.csv grows as runs finish: an interrupted sweep shows what it has
+                    write_csv(os.path.join(out_dir, "results.csv"),
+                              [row_of(k, results[k["name"]]) for k in jobs if k["name"] in results])
+                    if s.get("status") == "failed":
+                        failed += 1
+                        tqdm.write(f"run {j['name']} failed: {s.get('reason')}", file=sys.stderr)
+                    bar.update(1)
+            except KeyboardInterrupt:
+                engine.cancel(futures)
+                print("sweep: interrupted; run the same command again to resume", file=sys.stderr)
+                return 130
+    finally:
+        engine.close()
     rows = [row_of(j, results[j["name"]]) for j in jobs]
     write_csv(os.path.join(out_dir, "results.csv"), rows)
     keys = list(sw["grid"])
