@@ -61,7 +61,9 @@ def run_into(base: str, job: dict, run_dir: str) -> dict:
     proc = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True)
     s = _summary(run_dir)
     if s is None:
-        return failed(run_dir, (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1])
+        reason = "interrupted" if proc.returncode == 130 else \
+            (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+        return failed(run_dir, reason)
     return s
 
 

@@ -2,13 +2,18 @@
 through real runs, resumed without running again; bad input refused in one line."""
 import json
 import os
+import signal
+import subprocess
+import sys
+import time
 
-from conftest import SCENARIOS, zswarm
+from conftest import ROOT, SCENARIOS, load_summary, zswarm
+from zswarm import margin
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 
 
-def test_delay_margin_by_scan_and_bisection_then_resumed(tmp_path):
+def test_delay_margin_by_scan_and_bisection_then_resumed_and_interrupted(tmp_path):
     out = str(tmp_path / "m")
     args = ["margin", PAPER, "--vary", "network.delay_ms", "--range", "0:3000", "--scan", "3",
             "--resolution", "500", "--out", out]
@@ -34,6 +39,31 @@ def test_delay_margin_by_scan_and_bisection_then_resumed(tmp_path):
     assert again.returncode == 0
     assert json.load(open(os.path.join(out, "margin.json")))["seeds"][0]["margin"] == seed["margin"]
     assert stamps == {r: os.path.getmtime(os.path.join(out, "runs", r, "summary.json")) for r in runs}
+
+    # a run at 0.9 x the margin passes the criterion (the first failure's probe failed it)
+    below = str(tmp_path / "below")
+    assert zswarm("run", PAPER, "--out", below, "--no-figures", "--quiet",
+                  "--set", f"network.delay_ms={0.9 * seed['margin']}").returncode == 0
+    assert margin.passes(load_summary(below), margin.parse_criterion(margin.DEFAULT_CRITERION))[0]
+
+    # Ctrl-C part-way (the whole process group, as a terminal sends it), then the same
+    # command: the same margin.json as the search that was never interrupted
+    cut = str(tmp_path / "cut")
+    cut_args = [a if a != out else cut for a in args]
+    search = subprocess.Popen([sys.executable, "-m", "zswarm.cli", *cut_args], cwd=ROOT,
+                              start_new_session=True, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(
+            os.path.exists(os.path.join(cut, "runs", r, "summary.json"))
+            for r in (os.listdir(os.path.join(cut, "runs")) if os.path.isdir(os.path.join(cut, "runs")) else [])):
+        time.sleep(0.1)
+    os.killpg(search.pid, signal.SIGINT)
+    search.communicate(timeout=120)
+    assert search.returncode == 130 and not os.path.exists(os.path.join(cut, "margin.json"))
+    resumed = zswarm(*cut_args)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert json.load(open(os.path.join(cut, "margin.json"))) == json.load(open(os.path.join(out, "margin.json")))
 
 
 def test_bad_criterion_and_range_are_refused_in_one_line(tmp_path):
