@@ -116,6 +116,27 @@ def obstacle_gap(r, obstacles, robot_radius_m) -> float:
     return best
 
 
+def sight_weight(ax: float, ay: float, bx: float, by: float, obstacles, robot_radius_m: float,
+                 occlusion_m: float) -> float:
+    """How much of an edge a..b is kept when obstacles stand in its line of sight: 1 while
+    the segment clears every obstacle's surface (inflated by a robot's radius) by
+    ``occlusion_m`` or more, falling smoothly (3s^2 - 2s^3 of the clearance's share s) to
+    0 where it cuts an obstacle. Symmetric in a and b: both ends weaken an edge alike."""
+    w = 1.0
+    ex, ey = bx - ax, by - ay
+    ee = ex * ex + ey * ey
+    for o in obstacles:
+        cx, cy = o.center_m
+        t = 0.0 if ee < 1e-18 else min(1.0, max(0.0, ((cx - ax) * ex + (cy - ay) * ey) / ee))
+        px, py = ax + t * ex - cx, ay + t * ey - cy
+        s = (math.sqrt(px * px + py * py) - o.radius_m - robot_radius_m) / occlusion_m
+        if s <= 0.0:
+            return 0.0
+        if s < 1.0:
+            w *= s * s * (3.0 - 2.0 * s)
+    return w
+
+
 def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
                 formation=True, use_target=True, near=None, centroid_of=None, triangles=()):
     """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
@@ -129,6 +150,7 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     """
     ox, oy = float(own[0]), float(own[1])
     fx = fy = 0.0
+    occ = gains.occlusion_m if obstacles else 0.0
     if formation:
         k = gains.pair_k
         for j, d in desired.items():
@@ -139,6 +161,8 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
             dist = math.hypot(dx, dy)
             if dist > 1e-9:
                 m = k * math.asinh(dist - d) / dist
+                if occ > 0.0:
+                    m *= sight_weight(ox, oy, r[0], r[1], obstacles, robot_radius_m, occ)
                 fx += m * dx
                 fy += m * dy
         ka = gains.area_k
@@ -148,6 +172,9 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
                 continue
             area = 0.5 * ((rj[0] - ox) * (rk[1] - oy) - (rk[0] - ox) * (rj[1] - oy))
             m = -ka * math.tanh((area - a_star) / scale) * 0.5
+            if occ > 0.0:                      # a triangle split by an obstacle lets go too
+                m *= (sight_weight(ox, oy, rj[0], rj[1], obstacles, robot_radius_m, occ)
+                      * sight_weight(ox, oy, rk[0], rk[1], obstacles, robot_radius_m, occ))
             fx += m * (rj[1] - rk[1])          # grad_own A = (y_j - y_k, x_k - x_j) / 2
             fy += m * (rk[0] - rj[0])
     ks = gains.safety_k
@@ -176,7 +203,7 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
         m = -gains.target_k / math.sqrt(dx * dx + dy * dy + soft * soft)
         fx += m * dx
         fy += m * dy
-    ko, reach = gains.obstacle_k, gains.obstacle_influence_m
+    ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
     for o in obstacles:
         c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
@@ -187,6 +214,14 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
             m = ko * u * u / dist
             fx += m * dx
             fy += m * dy
+            if swirl > 0.0:
+                # around the obstacle on the side this robot is on, seen from the obstacle
+                # toward the target (on the line itself: the left); behind it, the same
+                # turn brings it back toward the line
+                tx, ty = target[0] - c[0], target[1] - c[1]
+                side = swirl * m if tx * dy - ty * dx >= 0.0 else -swirl * m
+                fx += side * dy
+                fy -= side * dx
     return np.array([fx, fy])
 
 

@@ -33,6 +33,8 @@ class Gains:
     target_soft_m: float
     obstacle_k: float
     obstacle_influence_m: float
+    obstacle_swirl: float
+    occlusion_m: float
     safety_k: float
     safety_distance_m: float
     force_dead_band: float

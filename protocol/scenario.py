@@ -98,6 +98,8 @@ SCHEMA = {
         "target_soft_m": F("float", 2.0, positive),
         "obstacle_k": F("float", 4.0, non_negative),
         "obstacle_influence_m": F("float", 1.5, positive),
+        "obstacle_swirl": F("float", 0.0, non_negative),
+        "occlusion_m": F("float", 0.0, non_negative),
         "safety_k": F("float", 0.0, non_negative),
         "safety_distance_m": F("float", 1.0, positive),
         "force_dead_band": F("float", 0.05, positive),

@@ -53,6 +53,10 @@ MEANINGS = {
     "formation.followers.N.l_m": "desired distance l from its leader to its reference point (> lphi_d_m)",
     "formation.followers.N.phi_rad": "desired bearing phi at the leader, counter-clockwise from its heading",
     "gains.pair_k": "K_ij of the pair potential (eq. 6)",
+    "gains.obstacle_swirl": "share of an obstacle's push turned along its surface, toward the side of "
+                            "the obstacle-target line the robot is on (0: off; not a gradient)",
+    "gains.occlusion_m": "an edge whose line of sight passes within this gap of an obstacle's "
+                         "surface is weakened, to nothing where it cuts the obstacle (0: off)",
     "gains.area_k": "K_a of the triangles' area term (formation.reflection = \"forbid\")",
     "gains.k1": "k1 of law (11): speed damping",
     "gains.k2": "k2 of law (11): heading-error stiffness",

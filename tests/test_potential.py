@@ -83,3 +83,35 @@ def test_total_force_is_minus_gradient_of_total_potential():
             return pot.potential_energy(pos, edges, target=target, obstacles=obstacles,
                                         gains=GAINS, robot_radius_m=0.2)
         assert np.allclose(f, -num_grad(energy, positions[rid]), atol=1e-5)
+
+
+DISC = Obstacle(center_m=(0.0, 0.0), radius_m=1.0)
+
+
+def test_an_edge_is_let_go_where_an_obstacle_cuts_its_line_of_sight():
+    w = lambda a, b: pot.sight_weight(*a, *b, (DISC,), 0.2, 1.0)
+    assert w((-3.0, 0.0), (3.0, 0.0)) == 0.0                 # straight through the disc
+    assert w((-3.0, 3.0), (3.0, 3.0)) == 1.0                 # clear by 1.8 m > 1.0 m
+    part = w((-3.0, 1.7), (3.0, 1.7))                        # clear by 0.5 m: in between
+    assert 0.0 < part < 1.0 and part == pytest.approx(0.5)   # smoothstep(0.5)
+    assert w((3.0, 1.7), (-3.0, 1.7)) == part                # both ends weaken it alike
+    assert w((-3.5, 0.5), (-2.5, 0.5)) == 1.0                # before the disc, not across it
+    many = [w((-3.0, y), (3.0, y)) for y in np.linspace(1.2, 2.2, 21)]
+    assert all(a <= b for a, b in zip(many, many[1:]))       # no jump as the edge clears
+
+
+def test_the_swirl_turns_a_robot_around_the_obstacle_on_its_own_side():
+    gains = with_defaults(Gains, obstacle_swirl=1.0, target_k=0.0)
+    straight = with_defaults(Gains, target_k=0.0)
+    target = (10.0, 0.0)
+
+    def force(x, y, g=gains):
+        return pot.total_force((x, y), {}, {}, target=target, obstacles=(DISC,), gains=g,
+                               robot_radius_m=0.2)
+    assert force(-1.8, 0.3)[1] > 0 and force(-1.8, -0.3)[1] < 0   # in front: left goes left
+    assert force(-1.8, 0.0)[1] > 0                                 # on the line: the left
+    assert force(1.8, 0.3)[1] < 0 and force(1.8, -0.3)[1] > 0     # behind: back to the line
+    push, turned = force(-1.8, 0.3, straight), force(-1.8, 0.3)
+    assert np.dot(turned - push, push) == pytest.approx(0.0, abs=1e-12)   # along the surface
+    assert np.linalg.norm(turned - push) == pytest.approx(np.linalg.norm(push))
+    assert np.array_equal(force(-5.0, 0.3), np.zeros(2))                 # outside: nothing
