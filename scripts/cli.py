@@ -165,6 +165,9 @@ def main(argv=None) -> int:
     except UsageError as exc:
         print(f"zswarm: error: {exc}", file=sys.stderr)
         return EXIT_INVALID
+    except KeyboardInterrupt:               # Ctrl-C while still starting: nothing begun
+        print("zswarm: interrupted", file=sys.stderr)
+        return 130
     try:
         if args.cmd == "run":
             return cmd_run(args, argv)
@@ -365,5 +368,9 @@ def print_summary(s: dict, run_dir: str) -> None:
 if __name__ == "__main__":
     # `python -m zswarm.cli` runs this file as __main__; the modules it calls raise
     # zswarm.cli's own UsageError, so the run goes through that module, not this copy
-    from zswarm.cli import main as cli_main
+    try:
+        from zswarm.cli import main as cli_main
+    except KeyboardInterrupt:               # Ctrl-C while its modules still load
+        print("zswarm: interrupted", file=sys.stderr)
+        sys.exit(130)
     sys.exit(cli_main())

@@ -66,9 +66,14 @@ def cmd_world(args, command: str) -> int:
     with open(os.path.join(run_dir, "logs", "world.log"), "wb") as log:
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                 start_new_session=True)
-        code = _wait(proc)
-    summary = launcher.read_summary(run_dir)
+        code, interrupted = _wait(proc)
+    # interrupted while it still started (a loaded machine): no summary of its own
+    summary = launcher.read_summary(run_dir, "interrupted before the world had started"
+                                    if interrupted else None)
     summary.setdefault("processes", {}).setdefault("world", {})["exit_code"] = code
+    if interrupted and summary.get("status") == "failed" and not os.path.exists(
+            os.path.join(run_dir, "summary.json")):
+        summary["status"], code = "interrupted", 130
     from zswarm.world.record import write_json_atomic
     write_json_atomic(os.path.join(run_dir, "summary.json"), summary)
     print_summary(summary, run_dir)
@@ -78,13 +83,17 @@ def cmd_world(args, command: str) -> int:
     return code
 
 
-def _wait(proc: subprocess.Popen) -> int:
+def _wait(proc: subprocess.Popen) -> tuple[int, bool]:
+    """(the process's exit code, whether Ctrl-C or SIGTERM was passed on to it)."""
+    passed = []
+
     def forward(signum, frame):
+        passed.append(signum)
         if proc.poll() is None:
             proc.send_signal(signal.SIGTERM)
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return proc.wait()
+        return proc.wait(), bool(passed)
     finally:
         for s, h in old.items():
             signal.signal(s, h)

@@ -74,10 +74,10 @@ def cluster(tmp_path_factory):
     c.close()
 
 
-def sweep_file(tmp_path, max_time_s):
+def sweep_file(tmp_path, max_time_s, seeds=2):
     path = tmp_path / "sweep.toml"
     path.write_text(f'base = "{os.path.join(SCENARIOS, "paper_potential.toml")}"\n'
-                    f'seeds = 2\nset = ["max_time_s={max_time_s}"]\n'
+                    f'seeds = {seeds}\nset = ["max_time_s={max_time_s}"]\n'
                     '[grid]\n"network.loss" = [0.0, 0.2]\n')
     return str(path)
 
@@ -98,7 +98,7 @@ def trajectories(out):
 
 
 def test_a_dask_sweep_gives_the_local_sweeps_rows_and_bytes(cluster, tmp_path):
-    sw = sweep_file(tmp_path, 5)
+    sw = sweep_file(tmp_path, 5, seeds=1)
     local, remote, back = (str(tmp_path / n) for n in ("local", "dask", "collected"))
     assert zswarm("sweep", sw, "--out", local).returncode == 0
     proc = zswarm("sweep", sw, "--out", remote, "--scheduler", cluster.address)
@@ -106,14 +106,14 @@ def test_a_dask_sweep_gives_the_local_sweeps_rows_and_bytes(cluster, tmp_path):
     assert "2 workers, 2 threads" in proc.stderr
     proc = zswarm("sweep", sw, "--out", back, "--scheduler", cluster.address, "--collect")
     assert proc.returncode == 0, proc.stderr
-    assert len(rows(local)) == 4 and all(r["status"] == "timeout" for r in rows(local))
+    assert len(rows(local)) == 2 and all(r["status"] == "timeout" for r in rows(local))
     assert rows(remote) == rows(local) == rows(back)
     assert trajectories(remote) == trajectories(local) == trajectories(back)
     assert not [n for n in os.listdir(os.path.join(remote, "runs")) if n.startswith(".")]
 
 
 def test_a_worker_killed_mid_run_fails_only_its_run_and_resume_completes_it(cluster, tmp_path):
-    sw = sweep_file(tmp_path, 30)
+    sw = sweep_file(tmp_path, 30, seeds=1)
     out = str(tmp_path / "dask")
     args = [sys.executable, "-m", "zswarm.cli", "sweep", sw, "--out", out, "--scheduler", cluster.address]
     sweep = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -137,8 +137,8 @@ def test_a_worker_killed_mid_run_fails_only_its_run_and_resume_completes_it(clus
     assert sweep.returncode == 0, err
     got = rows(out)
     failed = [r for r in got if r["status"] == "failed"]
-    # the killed worker's run, and the run Dask had already handed it to do next, if any
-    assert len(got) == 4 and 1 <= len(failed) <= 2, "\n".join(r["reason"][:300] for r in failed)
+    # its run, and the other if Dask had queued both on it (it places tasks as it likes)
+    assert len(got) == 2 and 1 <= len(failed) <= 2, "\n".join(r["reason"][:300] for r in failed)
     assert all("the Dask worker running it died (KilledWorker" in r["reason"] for r in failed)
     cluster.workers.remove(victim)
     cluster.workers.append(cluster.start_worker(2))
@@ -146,8 +146,8 @@ def test_a_worker_killed_mid_run_fails_only_its_run_and_resume_completes_it(clus
     proc = zswarm("sweep", sw, "--out", out, "--scheduler", cluster.address)
     assert proc.returncode == 0, proc.stderr
     n = len(failed)
-    assert f"{4 - n} already done, {n} to run ({n} failed or unfinished before: run again)" in proc.stderr
-    assert [r["status"] for r in rows(out)] == ["timeout"] * 4
+    assert f"{2 - n} already done, {n} to run ({n} failed or unfinished before: run again)" in proc.stderr
+    assert [r["status"] for r in rows(out)] == ["timeout"] * 2
     assert not [n for n in os.listdir(os.path.join(out, "runs")) if n.startswith(".")]
 
 

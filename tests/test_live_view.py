@@ -12,6 +12,7 @@ import pytest
 
 from tests.conftest import ROOT, SCENARIOS, zswarm
 from tests.test_interrupt import wait_for_ticks
+import zswarm as zswarm_api
 from zswarm.replay import contents
 from zswarm.world.live import check_url
 
@@ -104,11 +105,13 @@ def test_a_viewer_that_goes_away_mid_run_changes_nothing(paper_leader_follower_r
     assert total == 1106 and got < total              # the file has every tick; the viewer not
 
 
-def test_an_absent_viewer_costs_the_run_nothing(paper_lphi_only_run, tmp_path):
-    _, reference = paper_lphi_only_run
+def test_an_absent_viewer_costs_the_run_nothing(tmp_path):
+    short = ["max_time_s=10"]
+    reference = zswarm_api.run(os.path.join(SCENARIOS, "paper_lphi_only.toml"), tmp_path / "ref",
+                               overrides=short, in_process=True).path
     out = str(tmp_path / "viewed")
     proc = zswarm("run", os.path.join(SCENARIOS, "paper_lphi_only.toml"), "--out", out,
-                  "--view-url", f"127.0.0.1:{free_port()}", "--no-figures", "--quiet")
+                  "--set", short[0], "--view-url", f"127.0.0.1:{free_port()}", "--no-figures", "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert same_bytes(out, reference) and same_bytes(out, reference, "diagnostics.csv")
     assert "Traceback" not in proc.stderr

@@ -2,6 +2,7 @@
 through real runs, resumed without running again; bad input refused in one line."""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -47,18 +48,23 @@ def test_delay_margin_by_scan_and_bisection_then_resumed_and_interrupted(tmp_pat
     assert margin.passes(load_summary(below), margin.parse_criterion(margin.DEFAULT_CRITERION))[0]
 
     # Ctrl-C part-way (the whole process group, as a terminal sends it), then the same
-    # command: the same margin.json as the search that was never interrupted
+    # command: the same margin.json as the search that was never interrupted. To keep the
+    # test short the interrupted search starts from the finished coarse scan (as a resumed
+    # one would) and is interrupted in its first bisection probe.
     cut = str(tmp_path / "cut")
     cut_args = [a if a != out else cut for a in args]
+    scan = [r for r in runs if float(r.rsplit("=", 1)[1]) in (0.0, 1500.0, 3000.0)]
+    for r in scan:
+        shutil.copytree(os.path.join(out, "runs", r), os.path.join(cut, "runs", r))
     search = subprocess.Popen([sys.executable, "-m", "zswarm.cli", *cut_args], cwd=ROOT,
                               start_new_session=True, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not any(
-            os.path.exists(os.path.join(cut, "runs", r, "summary.json"))
-            for r in (os.listdir(os.path.join(cut, "runs")) if os.path.isdir(os.path.join(cut, "runs")) else [])):
-        time.sleep(0.1)
-    os.killpg(search.pid, signal.SIGINT)
+            os.path.exists(os.path.join(cut, "runs", r, "trajectory.csv"))
+            for r in os.listdir(os.path.join(cut, "runs")) if r not in scan):
+        time.sleep(0.05)
+    os.killpg(search.pid, signal.SIGINT)                 # a bisection probe is running
     search.communicate(timeout=120)
     assert search.returncode == 130 and not os.path.exists(os.path.join(cut, "margin.json"))
     resumed = zswarm(*cut_args)
