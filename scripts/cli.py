@@ -352,10 +352,15 @@ def print_summary(s: dict, run_dir: str) -> None:
     if motion:
         paths = list(motion["path_length_m"].values())
         backs = {r: n for r, n in motion["reversals"].items() if n}
+        if len(backs) > 4:            # a large swarm: one line, the details in summary.json
+            worst = min(backs, key=lambda r: motion["min_speed_mps"][r])
+            said = (f"{len(backs)} of {len(motion['reversals'])} robots, {sum(backs.values())} "
+                    f"episodes, down to {motion['min_speed_mps'][worst]:.2f} m/s (robot {worst})")
+        else:
+            said = ", ".join(f"robot {r} {n}x (to {motion['min_speed_mps'][r]:.2f} m/s)"
+                             for r, n in backs.items()) if backs else "none"
         lines.append(f"motion: path {min(paths):.1f}-{max(paths):.1f} m, max jerk "
-                     f"{max(motion['max_jerk_mps3'].values()):.1f} m/s^3, reversals: "
-                     + (", ".join(f"robot {r} {n}x (to {motion['min_speed_mps'][r]:.2f} m/s)"
-                                  for r, n in backs.items()) if backs else "none"))
+                     f"{max(motion['max_jerk_mps3'].values()):.1f} m/s^3, reversals: " + said)
     for rid, e in (s.get("lphi_error_final") or {}).items():
         lines.append(f"  follower {rid}: |l - l_d| = {e['l_error_m']:.3f} m, "
                      f"|phi - phi_d| = {e['phi_error_rad']:.3f} rad")
