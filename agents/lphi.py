@@ -65,7 +65,7 @@ def lphi_control(l, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float,
 
 def inner_loop(v_des, w_des, v, w, gains, limits) -> tuple[float, float]:
     """Accelerations that track (v_des, w_des), the targets clipped to the speed limits."""
-    v_des = max(-limits.max_speed_mps, min(limits.max_speed_mps, v_des))
+    v_des = max(max(-limits.max_speed_mps, gains.lphi_min_speed_mps), min(limits.max_speed_mps, v_des))
     w_des = max(-limits.max_omega_radps, min(limits.max_omega_radps, w_des))
     return gains.lphi_inner_k_v * (v_des - v), gains.lphi_inner_k_omega * (w_des - w)
 
@@ -166,7 +166,11 @@ def combined_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
     if w <= 0.0:
         return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)
-    return Decision((1 - w) * a_l + w * p.alpha_mps2, (1 - w) * b_l + w * p.beta_radps2, p.force,
+    alpha = (1 - w) * a_l + w * p.alpha_mps2
+    floor = setup.gains.lphi_min_speed_mps
+    if floor > -setup.limits.max_speed_mps:     # the blend must not drive it below the floor
+        alpha = max(alpha, (floor - obs.own.v_mps) / obs.dt_s)
+    return Decision(alpha, (1 - w) * b_l + w * p.beta_radps2, p.force,
                     p.phi_rad, p.phi_dot_radps, p.e_rad, p.active, "blend", w)
 
 

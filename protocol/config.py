@@ -43,6 +43,7 @@ class Gains:
     lphi_a1: float
     lphi_a2: float
     lphi_d_m: float
+    lphi_min_speed_mps: float
     lphi_inner_k_v: float
     lphi_inner_k_omega: float
     blend_weight: float

@@ -38,6 +38,10 @@ def non_negative(x):
     return None if x >= 0 else "a value >= 0"
 
 
+def non_positive(x):
+    return None if x <= 0 else "a value <= 0"
+
+
 def unit_interval(x):
     return None if 0 <= x <= 1 else "a value in [0, 1]"
 
@@ -108,6 +112,7 @@ SCHEMA = {
         "lphi_a1": F("float", 1.0, positive),
         "lphi_a2": F("float", 1.0, positive),
         "lphi_d_m": F("float", 0.3, positive),
+        "lphi_min_speed_mps": F("float", 0.0, non_positive),
         "lphi_inner_k_v": F("float", 4.0, positive),
         "lphi_inner_k_omega": F("float", 8.0, positive),
         "blend_weight": F("float", 0.8, unit_interval),

@@ -15,7 +15,8 @@ import json
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.scenario_meanings import MEANINGS, unit_of
 
-_BOUNDS = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.unit_interval: "in [0, 1]"}
+_BOUNDS = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.non_positive: "<= 0",
+           scn.unit_interval: "in [0, 1]"}
 _KINDS = {"vec2": "[x, y] (numbers)", "tables": "array of tables", "table": "table",
           "float": "number", "int": "integer", "bool": "boolean", "str": "string",
           "any": "any TOML value"}
@@ -90,7 +91,7 @@ def _json_of(spec: scn.F, key: str) -> dict:
         out = {"enum": list(spec.choices)}
     else:
         out = dict(_JSON_TYPES[spec.kind])
-    bound = {scn.positive: {"exclusiveMinimum": 0}, scn.non_negative: {"minimum": 0},
+    bound = {scn.positive: {"exclusiveMinimum": 0}, scn.non_negative: {"minimum": 0}, scn.non_positive: {"maximum": 0},
              scn.unit_interval: {"minimum": 0, "maximum": 1}}.get(spec.check, {})
     if spec.kind == "vec2" and bound:
         out["items"] = {**out["items"], **bound}

@@ -57,6 +57,8 @@ MEANINGS = {
                             "the obstacle-target line the robot is on (0: off; not a gradient)",
     "gains.occlusion_m": "an edge whose line of sight passes within this gap of an obstacle's "
                          "surface is weakened, to nothing where it cuts the obstacle (0: off)",
+    "gains.lphi_min_speed_mps": "the slowest a follower is driven (0: it never reverses; "
+                                "-robot.max_speed_mps or below: the paper's law, reversing allowed)",
     "gains.area_k": "K_a of the triangles' area term (formation.reflection = \"forbid\")",
     "gains.k1": "k1 of law (11): speed damping",
     "gains.k2": "k2 of law (11): heading-error stiffness",

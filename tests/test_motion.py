@@ -4,7 +4,7 @@ import csv
 import math
 import os
 
-from conftest import load_summary
+from conftest import SCENARIOS, load_summary
 
 
 def rows_by_robot(out):
@@ -42,3 +42,21 @@ def test_leader_follower_reversals_are_counted(paper_leader_follower_run):
         assert motion["reversals"][rid] == episodes, rid
     assert motion["reversals"]["1"] == 0 and motion["reversals"]["2"] >= 1   # followers back up
     assert "motion: path" in proc.stdout and "reversals: robot 2" in proc.stdout
+
+
+def test_followers_that_never_reverse_keep_the_formation_and_clear_the_obstacle(
+        paper_leader_follower_run, tmp_path):
+    """zswarm's default floor (gains.lphi_min_speed_mps = 0; the paper file sets -1.5):
+    the same combination with no episode of v < 0, still collision-free and exact."""
+    import zswarm
+    paper = load_summary(paper_leader_follower_run[1])
+    run = zswarm.run(os.path.join(SCENARIOS, "paper_leader_follower.toml"), tmp_path / "floor",
+                     overrides=["gains.lphi_min_speed_mps=0"], in_process=True)
+    s = run.summary
+    assert paper["motion"]["reversals"]["2"] >= 1                      # the paper's law backs up
+    assert all(n == 0 for n in s["motion"]["reversals"].values())
+    assert min(s["motion"]["min_speed_mps"].values()) >= 0.0
+    assert s["arrived"] and s["collisions"] == []
+    assert s["min_obstacle_clearance_m"] >= paper["min_obstacle_clearance_m"]
+    assert s["formation_error_final_m"] < 0.02
+    assert all(e["l_error_m"] < 0.01 and e["phi_error_rad"] < 0.01 for e in s["lphi_error_final"].values())
