@@ -18,7 +18,11 @@ import numpy as np
 
 METRICS = ("status", "arrived", "arrival_time_s", "ticks", "collisions", "min_pair_distance_m",
            "min_obstacle_clearance_m", "formation_error_final_m", "formation_error_rms_m",
-           "shape_error_final_m", "orientation_error_final_rad", "drop_ratio")
+           "shape_error_final_m", "orientation_error_final_rad", "drop_ratio",
+           # motion quality over every robot (summary.json motion)
+           "reversals", "min_speed_mps", "max_jerk_mps3", "path_length_max_m")
+MOTION = {"reversals": ("reversals", sum), "min_speed_mps": ("min_speed_mps", min),
+          "max_jerk_mps3": ("max_jerk_mps3", max), "path_length_max_m": ("path_length_m", max)}
 
 
 class CompareError(ValueError):
@@ -51,6 +55,10 @@ def first_divergent_tick(a: list[bytes], b: list[bytes]) -> int | None:
 
 
 def _value(s: dict, key: str):
+    if key in MOTION:
+        field, fold = MOTION[key]
+        per_robot = (s.get("motion") or {}).get(field)
+        return fold(per_robot.values()) if per_robot else None
     v = s.get(key)
     return len(v) if key == "collisions" and isinstance(v, list) else v
 

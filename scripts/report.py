@@ -146,6 +146,31 @@ def parse_formats(text: str) -> tuple[str, ...]:
     return asked
 
 
+def speed_figure(plt, motion: dict, ser, save, colors) -> None:
+    """Each robot's speed against time, the reversals (v < 0) shaded, with the summary's
+    motion figures (path length, reversals, largest jerk) in the legend."""
+    fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
+    many = len(ser) > 10
+    for k, (rid, r) in enumerate(ser.items()):
+        t, v = r["t_s"], r["v_mps"]
+        key = str(rid)
+        label = None if many else f"Robot{rid}" + (
+            f": {motion['path_length_m'][key]:.1f} m, {motion['reversals'][key]} reversals, "
+            f"jerk <= {motion['max_jerk_mps3'][key]:.1f} m/s^3" if motion else "")
+        ax.plot(t, v, color=colors[k % len(colors)], lw=0.8 if many else 1.2, label=label)
+        ax.fill_between(t, v, 0.0, where=v < 0, color=colors[k % len(colors)], alpha=0.3)
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("speed v (m/s)")
+    ax.set_title("speed; below zero: reversals" + (
+        f" ({sum(motion['reversals'].values())} episodes in all)" if motion else ""))
+    ax.grid(True, alpha=0.3)
+    if not many:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    save(fig, "speed.png")
+
+
 def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     """Every figure of the run in each of ``formats`` (FORMATS); ``figures`` in the
     result names them by their PNG name."""
@@ -250,6 +275,8 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
 
     if formation.leader_follower_law(sc["formation"]):
         lphi_figure(plt, sc, ser, save, colors)
+
+    speed_figure(plt, _summary(run_dir).get("motion"), ser, save, colors)
 
     # formation error
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)

@@ -4,6 +4,7 @@ import json
 import os
 from collections import Counter
 
+import pytest
 import rerun as rr
 
 from conftest import SCENARIOS, load_summary, zswarm
@@ -28,6 +29,12 @@ def test_compare_a_clean_and_a_lossy_run(paper_potential_run, tmp_path):
     assert drop["values"]["paper_potential"] == 0.0
     assert drop["difference"]["lossy"] == load_summary(lossy)["drop_ratio"] > 0.1
     assert f"first divergent tick: {first}" in proc.stdout
+    motion = load_summary(lossy)["motion"]
+    assert doc["metrics"]["reversals"]["values"]["lossy"] == sum(motion["reversals"].values())
+    assert doc["metrics"]["max_jerk_mps3"]["values"]["lossy"] == max(motion["max_jerk_mps3"].values())
+    assert doc["metrics"]["path_length_max_m"]["difference"]["lossy"] == pytest.approx(
+        max(motion["path_length_m"].values())
+        - max(load_summary(clean)["motion"]["path_length_m"].values()))
     rows = Counter()
     for chunk in rr.chunk.RrdReader(os.path.join(out, "compare.rrd")).stream():
         rows[chunk.entity_path] += chunk.num_rows

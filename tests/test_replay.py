@@ -93,6 +93,11 @@ def test_report_writes_the_figures(paper_leader_follower_run):
         assert f">{label}<" in svg, label
     orient = open(os.path.join(out, "figures", "orientation_error.svg"), encoding="utf-8").read()
     assert ">time (s)<" in orient
+    motion = load_summary(out)["motion"]            # the speed figure names the reversals
+    speed = open(os.path.join(out, "figures", "speed.svg"), encoding="utf-8").read()
+    total = sum(motion["reversals"].values())
+    assert total >= 2 and f"({total} episodes in all)" in speed
+    assert f"{motion['reversals']['2']} reversals" in speed
     again = zswarm("report", out)
     assert again.returncode == 0 and "trajectories.png" in again.stdout
     assert "Lyapunov W: not drawn (eq. (12) is law (11)'s Lyapunov function, not the combined" \
