@@ -97,3 +97,15 @@ def test_the_cli_says_mirror_image_for_the_papers_triangle(paper_potential_run):
     assert s["mirror_shape_error_final_m"] < 0.01 < 3.0 < s["shape_error_final_m"]
     line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("shape error:"))
     assert "mirror image" in line and 'distances alone allow it, formation.reflection = "allow"' in line
+
+
+def test_through_real_processes_too(runs, tmp_path):
+    """Seed 1 (a mirror image on distances alone) through a world and five robot processes:
+    the slots themselves, and the in-process reference's numbers."""
+    import zswarm
+    run = zswarm.run(scattered(1, "forbid"), tmp_path / "real")
+    s, ref = run.summary, runs[1, "forbid"]
+    assert run.status == "arrived" and s["shape_error_final_m"] <= 0.2
+    assert s["mirror_shape_error_final_m"] > 3.0
+    for key in ("arrival_time_s", "shape_error_final_m", "formation_error_final_m"):
+        assert s[key] == ref[key], key
