@@ -147,14 +147,6 @@ def search_seed(search: Search, seed: int, lo: float, hi: float, scan: int, reso
     return out
 
 
-@contextlib.contextmanager
-def engine_closed(engine):
-    try:
-        yield engine
-    finally:
-        engine.close()
-
-
 def _estimate(lo: float, hi: float, scan: int, resolution: float) -> int:
     """Probes one seed's search takes, about (for the progress bar's time left)."""
     import math
@@ -195,7 +187,7 @@ def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
     boundary = []
     from zswarm.engine import engine_for
     engine = engine_for(scheduler, slots=parallel, collect=collect)
-    with engine_closed(engine), ThreadPoolExecutor(max_workers=engine.slots) as pool, \
+    with contextlib.closing(engine), ThreadPoolExecutor(max_workers=engine.slots) as pool, \
             tqdm(total=total, unit="run", file=sys.stderr, desc="margin") as bar:
         for v2, extra in outer:
             search = Search(os.path.abspath(scenario), key, list(overrides) + extra, criterion,

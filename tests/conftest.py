@@ -15,6 +15,14 @@ def zswarm(*args, timeout=600, **kw):
                           capture_output=True, text=True, timeout=timeout, **kw)
 
 
+def free_port():
+    """A TCP port free on loopback now (for a server a test starts)."""
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def load_summary(run_dir):
     with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
         return json.load(fh)

@@ -3,14 +3,13 @@ workers (separate processes), each run a task that launches its swarm on its wor
 import csv
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
 
-from tests.conftest import ROOT, SCENARIOS, zswarm
+from tests.conftest import ROOT, SCENARIOS, free_port, zswarm
 from zswarm.world import procstat
 
 distributed = pytest.importorskip("distributed")
@@ -22,12 +21,6 @@ def cmdline(pid):
             return fh.read().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return ""
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Cluster:

@@ -10,17 +10,11 @@ import time
 
 import pytest
 
-from tests.conftest import ROOT, SCENARIOS, zswarm
+from tests.conftest import ROOT, SCENARIOS, free_port, zswarm
 from tests.test_interrupt import wait_for_ticks
 import zswarm as zswarm_api
 from zswarm.replay import contents
 from zswarm.world.live import check_url
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_server(path):
