@@ -10,7 +10,11 @@ import os
 import shlex
 import sys
 
-from zswarm.protocol import scenario as scn
+try:
+    from zswarm.protocol import scenario as scn     # numpy: the slow part of start-up
+except KeyboardInterrupt:                           # Ctrl-C while it loads: nothing begun
+    print("zswarm: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 EXIT_INVALID = 2
 

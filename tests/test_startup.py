@@ -11,11 +11,11 @@ def test_robot_that_never_comes_up_is_named_and_nothing_is_left(tmp_path):
     out = tmp_path / "never"
     t0 = time.monotonic()
     proc = zswarm("run", PAPER, "--out", str(out), "--set", 'formation.law="tests.laws.never_ready:law"',
-                  "--set", "runtime.ready_timeout_s=3", "--no-figures", timeout=120)
+                  "--set", "runtime.ready_timeout_s=10", "--no-figures", timeout=120)
     assert time.monotonic() - t0 < 60
     assert proc.returncode == 1
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("zswarm: error:")]
-    assert len(errors) == 1 and "robot-1" in errors[0] and "3 s" in errors[0], proc.stderr
+    assert len(errors) == 1 and "robot-1" in errors[0] and "10 s" in errors[0], proc.stderr
     s = load_summary(str(out))
     assert s["status"] == "failed"
     for p in s["processes"].values():
