@@ -222,6 +222,7 @@ class Launch:
                 proc.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 pass
+        self.wait_for_recorder()
         for sig_name in ("SIGTERM", "SIGKILL"):
             left = [p for p in self.procs.values() if p.poll() is None]
             for p in left:
@@ -236,6 +237,20 @@ class Launch:
                     pass
         if self.server is not None:
             self.server.close()
+
+    RECORDER_GRACE_S = 20.0
+
+    def wait_for_recorder(self) -> None:
+        """A world that died leaves its recorder (in the world's process group) finishing
+        replay.rrd with what it was sent: the run ends when it has (a world that ended well
+        closed it already)."""
+        world = self.procs.get("world")
+        if world is None or world.poll() is None:
+            return
+        from zswarm.world import procstat
+        deadline = time.monotonic() + self.RECORDER_GRACE_S
+        while procstat.group_members(world.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
 
     def finish_summary(self, failure: str | None) -> dict:
         path = os.path.join(self.run_dir, "summary.json")

@@ -12,13 +12,15 @@ from conftest import ROOT, SCENARIOS, load_summary, zswarm
 from zswarm import margin
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
-SHORT = "max_time_s=60"     # the runs that fail stop at 60 s (the paper's run arrives at 38 s)
+# the paper's formation on half its route: it arrives at 21.5 s, the runs that fail stop at
+# 30 s (the delay margin lies between 750 and 1125 ms)
+SHORT = ["--set", "max_time_s=30", "--set", "target.position_m=[12.0, 10.0]"]
 
 
 def test_delay_margin_by_scan_and_bisection_then_resumed_and_interrupted(tmp_path):
     out = str(tmp_path / "m")
     args = ["margin", PAPER, "--vary", "network.delay_ms", "--range", "0:3000", "--scan", "3",
-            "--resolution", "500", "--set", SHORT, "--out", out]
+            "--resolution", "500", *SHORT, "--out", out]
     first = zswarm(*args)
     assert first.returncode == 0, first.stderr[-2000:]
     doc = json.load(open(os.path.join(out, "margin.json")))
@@ -44,7 +46,7 @@ def test_delay_margin_by_scan_and_bisection_then_resumed_and_interrupted(tmp_pat
 
     # a run at 0.9 x the margin passes the criterion (the first failure's probe failed it)
     below = str(tmp_path / "below")
-    assert zswarm("run", PAPER, "--out", below, "--no-figures", "--quiet", "--set", SHORT,
+    assert zswarm("run", PAPER, "--out", below, "--no-figures", "--quiet", *SHORT,
                   "--set", f"network.delay_ms={0.9 * seed['margin']}").returncode == 0
     assert margin.passes(load_summary(below), margin.parse_criterion(margin.DEFAULT_CRITERION))[0]
 
@@ -88,7 +90,7 @@ def test_two_keys_give_the_boundary_curve(tmp_path):
     out = str(tmp_path / "b")
     proc = zswarm("margin", PAPER, "--vary", "network.delay_ms", "--range", "0:2500",
                   "--vary", "network.loss", "--range", "0:0.5", "--scan", "2", "--scan2", "2",
-                  "--resolution", "1250", "--set", SHORT, "--out", out)
+                  "--resolution", "1250", *SHORT, "--out", out)
     assert proc.returncode == 0, proc.stderr[-2000:]
     doc = json.load(open(os.path.join(out, "margin.json")))
     assert doc["key"] == "network.delay_ms" and doc["key2"] == "network.loss"

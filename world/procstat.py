@@ -56,3 +56,18 @@ def alive(pid: int) -> bool:
             return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def group_members(pgid: int) -> list[int]:
+    """The live processes (not zombies) of process group ``pgid``."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    f = fh.read().rsplit(")", 1)[1].split()
+                if int(f[2]) == pgid and f[0] != "Z":
+                    out.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                pass
+    return out

@@ -4,7 +4,8 @@
 The world keeps each tick's arrays in a ``TickBuffer`` and sends them down a pipe every
 ``flush_every_ticks`` ticks, with the events in between, in order: the file is then a
 function of the ticks and events only (equal runs give equal files). The recorder is
-started with ``spawn`` before the world opens its Zenoh session (never fork after one).
+started with ``spawn`` before the world opens its Zenoh session (never fork after one),
+and its start-up overlaps the session's and the robots'.
 If the world dies, the pipe closes and the recorder still finishes the file with what it
 was sent.
 """
@@ -74,19 +75,36 @@ class TickBuffer:
                 {k: np.concatenate(v) for k, v in sorted(by_key.items())})
 
 
-def _record(sc: dict, path: str, recording_id: str, conn) -> None:
+def _record(sc: dict, path: str, recording_id: str, conn, early: bool) -> None:
+    """The recorder process. ``early`` (lockstep): "ready" as soon as the file can be
+    created, then rerun's start-up (about 2 s of CPU) at low priority while the run goes;
+    otherwise (realtime, where CPU taken from the robots makes their commands late) "ready"
+    after it."""
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
-    os.nice(10)                                     # it yields the CPU to the control loop
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
+    if early:
+        try:
+            open(path, "wb").close()
+        except OSError as exc:                        # told to the world in one line
+            conn.send(f"{type(exc).__name__}: {exc}")
+            return
+        conn.send("ready")
+        os.nice(10)                                   # it yields the CPU to the control loop
     from zswarm.world.replay import Replay
     try:
         rep = Replay(sc, path, recording_id)
-    except Exception as exc:                          # told to the world in one line
-        conn.send(f"{type(exc).__name__}: {exc}")
+    except Exception as exc:
+        if early:                                     # the world runs on: say it, leave no file
+            print(f"[recorder] replay.rrd not written: {type(exc).__name__}: {exc}", flush=True)
+            os.unlink(path)
+        else:
+            conn.send(f"{type(exc).__name__}: {exc}")
         return
-    conn.send("ready")
+    if not early:
+        conn.send("ready")
+        os.nice(10)
     events: list[dict] = []
     batches: list[tuple] = []
 
@@ -141,26 +159,25 @@ class Recorder:
     """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``."""
 
     def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
-                 view_url: str | None = None) -> None:
-        """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live)."""
+                 view_url: str | None = None, early: bool = True) -> None:
+        """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live);
+        ``early``: ready once the file is made, rerun starting up as the run goes (lockstep)."""
         self.recording_id = recording_id
+        self.path = path
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         self.buffer = TickBuffer([r["id"] for r in sc["robots"]])
         self.events: list[dict] = []            # sent with the batch of their tick
         ctx = multiprocessing.get_context("spawn")
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child),
+        self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child, early),
                                 name="zswarm-recorder", daemon=True)
         self.proc.start()
         child.close()
-        try:
-            answer = self.conn.recv() if self.conn.poll(ready_timeout_s) else "no answer"
-        except (EOFError, OSError):
-            answer = "it exited"
-        if answer != "ready":
-            self.proc.kill()
-            raise RuntimeError(f"the replay recorder could not write {path}: {answer}")
-
+        # its start-up overlaps the robots' start: the world opens its session meanwhile and
+        # asks ``wait_ready`` before it declares itself
+        self.ready_timeout_s = ready_timeout_s
+        self.answer: str | None = None
+        self.answered = threading.Event()
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
         self.outbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -171,13 +188,31 @@ class Recorder:
             self.live = LiveFeed(sc, view_url, recording_id)
         self.sender.start()
 
+    def _hear_ready(self) -> bool:
+        try:
+            self.answer = (self.conn.recv() if self.conn.poll(self.ready_timeout_s)
+                           else "no answer")
+        except (EOFError, OSError):
+            self.answer = "it exited"
+        self.answered.set()
+        return self.answer == "ready"
+
+    def wait_ready(self) -> None:
+        """Return once the recorder has its file open; RuntimeError (one line) if it cannot."""
+        self.answered.wait()
+        if self.answer != "ready":
+            self.proc.kill()
+            raise RuntimeError(f"the replay recorder could not write {self.path}: {self.answer}")
+
     def _sender(self) -> None:
         robots = len(self.buffer.ids)
+        ready = self._hear_ready()
         while True:
             kind, item = self.outbox.get()
             packed = TickBuffer.pack(item, robots) if kind == "batch" else item
             try:
-                self.conn.send((kind, packed))
+                if ready:
+                    self.conn.send((kind, packed))
             except (BrokenPipeError, OSError):
                 pass                                  # a dead recorder never stops the run
             if self.live is not None and kind != "close":
