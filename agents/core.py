@@ -13,6 +13,7 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 """
 from __future__ import annotations
 
+import itertools
 import math
 
 import msgspec
@@ -51,6 +52,7 @@ class AgentCore:
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
         self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
         self.links = links_into(config)
+        self.reordering = {j for j, f in config.link_faults.items() if f.reorder}
         # a pose waits in the inbox for its emulated delay: room for that many ticks of
         # poses and more (a pose dropped here for room would be waited for for ever)
         tick_ms = config.dt_s * 1000.0
@@ -127,21 +129,39 @@ class AgentCore:
         usable = pose.tick + 1 if usable_from_tick is None else usable_from_tick
         box = self.inbox.setdefault(pose.robot_id, {})
         if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):   # bounded: the newest
-            del box[min(box)]
+            del box[next(iter(box))]
+        newest = next(reversed(box), -1)
         box[pose.tick] = (usable, Kin.of(pose), pose.stamp_ns)
+        if pose.tick < newest:          # came out of order: the box stays in tick order
+            held = sorted(box.items())
+            box.clear()
+            box.update(held)
         return True
 
     def _promote(self, bound: int) -> None:
-        """Make usable every stored pose whose usable time (tick, or ns in realtime) has come."""
+        """Make usable every stored pose whose usable time (tick, or ns in realtime) has come.
+        A box holds its poses in tick order (``offer``); on a FIFO link their usable times
+        rise with the tick too, so the usable ones are the first few (a long delay holds
+        many poses back: they are not walked every tick)."""
         for j, box in self.inbox.items():
-            ready = [t for t, entry in box.items() if entry[0] <= bound]
-            if ready:
-                best = max(ready)
-                if best > self.known[j].tick:
-                    self.known[j] = box[best][1]
-                    self.stamp_ns[j] = box[best][2]
-                for t in [t for t in box if t <= best]:
-                    del box[t]
+            if not box:
+                continue
+            best = None
+            if j in self.reordering:
+                ready = [t for t, entry in box.items() if entry[0] <= bound]
+                best = max(ready) if ready else None
+            else:
+                for t, entry in box.items():
+                    if entry[0] > bound:
+                        break
+                    best = t
+            if best is None:
+                continue
+            if best > self.known[j].tick:
+                self.known[j] = box[best][1]
+                self.stamp_ns[j] = box[best][2]
+            for t in [t for t in itertools.takewhile(lambda t: t <= best, box)]:
+                del box[t]
 
     def expected_tick(self, j: int, tick: int) -> int:
         """The tick of the pose from j that must be in hand to decide ``tick``: tick - 1,
