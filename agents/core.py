@@ -13,7 +13,6 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 """
 from __future__ import annotations
 
-import itertools
 import math
 
 import msgspec
@@ -160,7 +159,10 @@ class AgentCore:
             if best > self.known[j].tick:
                 self.known[j] = box[best][1]
                 self.stamp_ns[j] = box[best][2]
-            for t in [t for t in itertools.takewhile(lambda t: t <= best, box)]:
+            while box:                        # the poses up to it: the box's first ones
+                t = next(iter(box))
+                if t > best:
+                    break
                 del box[t]
 
     def expected_tick(self, j: int, tick: int) -> int:

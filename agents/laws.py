@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
 from zswarm.agents.control import HeadingMemory, law11
 from zswarm.protocol import formation
@@ -46,6 +47,8 @@ class Setup:
     n_robots: int = 0
     follower: Follower | None = None             # its l-phi slot (leader-follower laws)
     triangles: tuple = ()                        # ((j, k, A*, S), ...): area terms (no mirror)
+    # {ids known: (slot xs, slot ys, their mean x, mean y)}: centroid_estimate's fixed part
+    frames: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
@@ -75,13 +78,16 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
     mx, my = sum(xs) / n, sum(ys) / n
     if n >= setup.n_robots:
         return mx, my
-    slots = setup.slots
-    ids = [setup.robot_id, *others]
-    if not all(i in slots for i in ids):
-        return mx, my
-    qx = [slots[i][0] for i in ids]
-    qy = [slots[i][1] for i in ids]
-    qmx, qmy = sum(qx) / n, sum(qy) / n
+    ids = (setup.robot_id, *others)
+    frame = setup.frames.get(ids)
+    if frame is None:
+        slots = setup.slots
+        if not all(i in slots for i in ids):
+            return mx, my
+        qx = [slots[i][0] for i in ids]
+        qy = [slots[i][1] for i in ids]
+        frame = setup.frames[ids] = (qx, qy, sum(qx) / n, sum(qy) / n)
+    qx, qy, qmx, qmy = frame
     cross = dot = 0.0
     for px, py, sx, sy in zip(xs, ys, qx, qy):
         px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
@@ -107,7 +113,8 @@ class Decision:
     lyapunov_share: float = 0.0
 
 
-def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: float) -> float:
+def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: float,
+                   centroid: tuple | None = None) -> float:
     """This robot's share of W (eq. 12): half of each pair potential it is in, the target
     potential at its centroid estimate, its obstacle potentials, and its own
     k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
@@ -129,7 +136,7 @@ def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: 
         for kin in nb.values():
             share += 0.5 * pot.safety_potential(own, kin.xy, g.safety_k, g.safety_distance_m)
     if g.target_k > 0:
-        cx, cy = centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
+        cx, cy = centroid or centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
         dx, dy = cx - setup.target[0], cy - setup.target[1]
         soft = g.target_soft_m
         share += g.target_k * (math.sqrt(dx * dx + dy * dy + soft * soft) - soft)
@@ -155,35 +162,27 @@ def dead_reckon(k: Kin, age_s: float) -> Kin:
     return k if age_s <= 0 else advance(k, age_s)
 
 
-def force_and_rate(obs: Observation, setup: Setup, *, formation_on=True, target_on=True):
+def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict | None = None):
     """(F, F') at this robot: F' is the directional derivative of F along the current
-    velocities of this robot and its neighbours (central difference, h = dt / 10)."""
-    own, nb = obs.own, obs.neighbours
-    vx, vy = own.velocity
-    moving = [(j, k.x_m, k.y_m) + k.velocity for j, k in nb.items()]
-
-    def centroid_of(o, oth):
-        return centroid_estimate(setup, o, oth)
-
-    def at(h):
-        others = {j: (x + kx * h, y + ky * h) for j, x, y, kx, ky in moving}
-        return pot.total_force((own.x_m + vx * h, own.y_m + vy * h), others, setup.desired,
-                               target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
-                               robot_radius_m=setup.robot_radius_m, formation=formation_on,
-                               use_target=target_on, near=setup.near, centroid_of=centroid_of,
-                               triangles=setup.triangles if formation_on else ())
-    h = obs.dt_s / 10.0
-    return at(0.0), (at(h) - at(-h)) / (2.0 * h)
+    velocities of this robot and its neighbours, by the chain rule
+    (zswarm.agents.force_rate). ``centroids``: gets the centroid estimate ("centroid"),
+    the one W's share uses."""
+    own = obs.own
+    others = {j: (k.x_m, k.y_m) for j, k in obs.neighbours.items()}
+    vel = {j: k.velocity for j, k in obs.neighbours.items()}
+    return force_rate.force_and_rate(setup, own.xy, own.velocity, others, vel, found=centroids)
 
 
 def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_dot, mode: str,
-                   weight: float = 1.0, *, with_lyapunov: bool = False) -> Decision:
-    """Law (11) on a force F (and its rate F'), as a Decision with its diagnostics."""
+                   weight: float = 1.0, *, with_lyapunov: bool = False,
+                   centroid: tuple | None = None) -> Decision:
+    """Law (11) on a force F (and its rate F'), as a Decision with its diagnostics
+    (``centroid``: the estimate W's share takes, if already found)."""
     heading = memory.setdefault("heading", HeadingMemory())
     out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
                 force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
                 memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps)
-    w = lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps) if with_lyapunov else 0.0
+    w = lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps, centroid) if with_lyapunov else 0.0
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
                     mode, weight, w)
@@ -191,8 +190,10 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_do
 
 def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     """Potential-function formation control with law (11)."""
-    force, force_dot = force_and_rate(obs, setup)
-    return law11_decision(obs, setup, memory, force, force_dot, "potential", with_lyapunov=True)
+    centroids: dict = {}
+    force, force_dot = force_and_rate(obs, setup, centroids=centroids)
+    return law11_decision(obs, setup, memory, force, force_dot, "potential", with_lyapunov=True,
+                          centroid=centroids.get("centroid"))
 
 
 REGISTRY = {"potential": potential_law}
