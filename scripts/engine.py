@@ -151,6 +151,27 @@ def _answering(url: str | None) -> str | None:
         return None
 
 
+def _refused(address: str) -> str | None:
+    """Why a ``tcp://HOST:PORT`` scheduler address refuses a connection now (None: it
+    takes one, or the address is of another kind, which Dask then tries itself)."""
+    import socket
+    from urllib.parse import urlsplit
+    try:
+        where = urlsplit(address)
+        host, port = where.hostname, where.port
+    except ValueError:
+        return None
+    if where.scheme != "tcp" or not host or not port:
+        return None
+    try:
+        socket.create_connection((host, port), timeout=5.0).close()
+    except ConnectionRefusedError:
+        return "connection refused (is a scheduler listening there?)"
+    except OSError:
+        return None                       # unresolved, unreachable for now: Dask retries
+    return None
+
+
 class DaskEngine:
     """An existing Dask distributed scheduler's cluster; ``slots`` is its threads."""
     name = "dask"
@@ -161,6 +182,9 @@ class DaskEngine:
         except ImportError:
             raise EngineError("--scheduler needs Dask distributed: pip install 'zswarm[cluster]'") from None
         self.distributed = distributed
+        refused = _refused(address)
+        if refused:            # at once, where Dask would retry for timeout_s
+            raise EngineError(f"could not reach the Dask scheduler at {address}: {refused}")
         try:
             self.client = distributed.Client(address, timeout=f"{timeout_s}s",
                                              set_as_default=False)
