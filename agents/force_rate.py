@@ -67,14 +67,9 @@ def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, floa
     dmx, dmy = sum(vxs) / n, sum(vys) / n
     if n >= setup.n_robots:
         return mx, my, dmx, dmy
-    frame = setup.frames.get(ids)
+    frame = setup.frame(ids)
     if frame is None:
-        slots = setup.slots
-        if not all(i in slots for i in ids):
-            return mx, my, dmx, dmy
-        qx = [slots[i][0] for i in ids]
-        qy = [slots[i][1] for i in ids]
-        frame = setup.frames[ids] = (qx, qy, sum(qx) / n, sum(qy) / n)
+        return mx, my, dmx, dmy
     qx, qy, qmx, qmy = frame
     cross = dot = dcross = ddot = 0.0
     for px, py, vx, vy, sx, sy in zip(xs, ys, vxs, vys, qx, qy):

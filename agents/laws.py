@@ -50,6 +50,18 @@ class Setup:
     # {ids known: (slot xs, slot ys, their mean x, mean y)}: centroid_estimate's fixed part
     frames: dict = field(default_factory=dict, repr=False, compare=False)
 
+    def frame(self, ids: tuple):
+        """(slot xs, slot ys, their mean x, mean y) of the robots ``ids`` (this robot
+        first), kept; None if one of them has no slot."""
+        found = self.frames.get(ids)
+        if found is None:
+            if not all(i in self.slots for i in ids):
+                return None
+            qx = [self.slots[i][0] for i in ids]
+            qy = [self.slots[i][1] for i in ids]
+            found = self.frames[ids] = (qx, qy, sum(qx) / len(ids), sum(qy) / len(ids))
+        return found
+
     @classmethod
     def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
         """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
@@ -78,15 +90,9 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
     mx, my = sum(xs) / n, sum(ys) / n
     if n >= setup.n_robots:
         return mx, my
-    ids = (setup.robot_id, *others)
-    frame = setup.frames.get(ids)
+    frame = setup.frame((setup.robot_id, *others))
     if frame is None:
-        slots = setup.slots
-        if not all(i in slots for i in ids):
-            return mx, my
-        qx = [slots[i][0] for i in ids]
-        qy = [slots[i][1] for i in ids]
-        frame = setup.frames[ids] = (qx, qy, sum(qx) / n, sum(qy) / n)
+        return mx, my
     qx, qy, qmx, qmy = frame
     cross = dot = 0.0
     for px, py, sx, sy in zip(xs, ys, qx, qy):

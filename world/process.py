@@ -52,7 +52,7 @@ class WorldShell:
         if replay:
             from zswarm.world.recorder import Recorder
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
-                                   view_url=view_url, early=not self.clock.realtime)
+                                   view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
 
     # --- callbacks: decode, check, store; nothing else -------------------------------

@@ -75,36 +75,22 @@ class TickBuffer:
                 {k: np.concatenate(v) for k, v in sorted(by_key.items())})
 
 
-def _record(sc: dict, path: str, recording_id: str, conn, early: bool) -> None:
-    """The recorder process. ``early`` (lockstep): "ready" as soon as the file can be
-    created, then rerun's start-up (about 2 s of CPU) at low priority while the run goes;
-    otherwise (realtime, where CPU taken from the robots makes their commands late) "ready"
-    after it."""
+def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
-    if early:
-        try:
-            open(path, "wb").close()
-        except OSError as exc:                        # told to the world in one line
-            conn.send(f"{type(exc).__name__}: {exc}")
-            return
-        conn.send("ready")
-        os.nice(10)                                   # it yields the CPU to the control loop
     from zswarm.world.replay import Replay
     try:
         rep = Replay(sc, path, recording_id)
-    except Exception as exc:
-        if early:                                     # the world runs on: say it, leave no file
-            print(f"[recorder] replay.rrd not written: {type(exc).__name__}: {exc}", flush=True)
-            os.unlink(path)
-        else:
-            conn.send(f"{type(exc).__name__}: {exc}")
+    except Exception as exc:                          # told to the world in one line
+        conn.send(f"{type(exc).__name__}: {exc}")
         return
-    if not early:
-        conn.send("ready")
-        os.nice(10)
+    conn.send("ready")
+    # from now on it yields the CPU to the control loop (not before: until it is ready the
+    # world waits for it; and it is never still starting while the run goes, where its
+    # start-up, about 2 s of CPU, made the first ticks of a run a third slower)
+    os.nice(10)
     events: list[dict] = []
     batches: list[tuple] = []
 
@@ -159,9 +145,8 @@ class Recorder:
     """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``."""
 
     def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
-                 view_url: str | None = None, early: bool = True) -> None:
-        """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live);
-        ``early``: ready once the file is made, rerun starting up as the run goes (lockstep)."""
+                 view_url: str | None = None) -> None:
+        """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live)."""
         self.recording_id = recording_id
         self.path = path
         self.flush_every = sc["runtime"]["flush_every_ticks"]
@@ -169,7 +154,7 @@ class Recorder:
         self.events: list[dict] = []            # sent with the batch of their tick
         ctx = multiprocessing.get_context("spawn")
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child, early),
+        self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child),
                                 name="zswarm-recorder", daemon=True)
         self.proc.start()
         child.close()
