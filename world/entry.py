@@ -71,15 +71,6 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     with zenoh.open(conf) as session:
-        try:        # it has started up beside the session (and the robots connecting)
-            if shell.replay:
-                shell.replay.wait_ready()
-        except RuntimeError as exc:
-            shell.replay.close()
-            if dictionary:
-                os.unlink(dictionary)
-            print(f"world: error: {exc}", file=sys.stderr)
-            return 1
         subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
                 session.declare_subscriber(keys.report_all, shell.on_report),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,

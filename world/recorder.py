@@ -4,8 +4,7 @@
 The world keeps each tick's arrays in a ``TickBuffer`` and sends them down a pipe every
 ``flush_every_ticks`` ticks, with the events in between, in order: the file is then a
 function of the ticks and events only (equal runs give equal files). The recorder is
-started with ``spawn`` before the world opens its Zenoh session (never fork after one),
-and its start-up overlaps the session's and the robots'.
+started with ``spawn`` before the world opens its Zenoh session (never fork after one).
 If the world dies, the pipe closes and the recorder still finishes the file with what it
 was sent.
 """
@@ -78,6 +77,7 @@ class TickBuffer:
 def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
         signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
+    os.nice(10)                                     # it yields the CPU to the control loop
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
     from zswarm.world.replay import Replay
@@ -87,10 +87,6 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
         conn.send(f"{type(exc).__name__}: {exc}")
         return
     conn.send("ready")
-    # from now on it yields the CPU to the control loop (not before: until it is ready the
-    # world waits for it; and it is never still starting while the run goes, where its
-    # start-up, about 2 s of CPU, made the first ticks of a run a third slower)
-    os.nice(10)
     events: list[dict] = []
     batches: list[tuple] = []
 
@@ -148,7 +144,6 @@ class Recorder:
                  view_url: str | None = None) -> None:
         """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live)."""
         self.recording_id = recording_id
-        self.path = path
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         self.buffer = TickBuffer([r["id"] for r in sc["robots"]])
         self.events: list[dict] = []            # sent with the batch of their tick
@@ -158,11 +153,14 @@ class Recorder:
                                 name="zswarm-recorder", daemon=True)
         self.proc.start()
         child.close()
-        # its start-up overlaps the robots' start: the world opens its session meanwhile and
-        # asks ``wait_ready`` before it declares itself
-        self.ready_timeout_s = ready_timeout_s
-        self.answer: str | None = None
-        self.answered = threading.Event()
+        try:
+            answer = self.conn.recv() if self.conn.poll(ready_timeout_s) else "no answer"
+        except (EOFError, OSError):
+            answer = "it exited"
+        if answer != "ready":
+            self.proc.kill()
+            raise RuntimeError(f"the replay recorder could not write {path}: {answer}")
+
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
         self.outbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -173,31 +171,13 @@ class Recorder:
             self.live = LiveFeed(sc, view_url, recording_id)
         self.sender.start()
 
-    def _hear_ready(self) -> bool:
-        try:
-            self.answer = (self.conn.recv() if self.conn.poll(self.ready_timeout_s)
-                           else "no answer")
-        except (EOFError, OSError):
-            self.answer = "it exited"
-        self.answered.set()
-        return self.answer == "ready"
-
-    def wait_ready(self) -> None:
-        """Return once the recorder has its file open; RuntimeError (one line) if it cannot."""
-        self.answered.wait()
-        if self.answer != "ready":
-            self.proc.kill()
-            raise RuntimeError(f"the replay recorder could not write {self.path}: {self.answer}")
-
     def _sender(self) -> None:
         robots = len(self.buffer.ids)
-        ready = self._hear_ready()
         while True:
             kind, item = self.outbox.get()
             packed = TickBuffer.pack(item, robots) if kind == "batch" else item
             try:
-                if ready:
-                    self.conn.send((kind, packed))
+                self.conn.send((kind, packed))
             except (BrokenPipeError, OSError):
                 pass                                  # a dead recorder never stops the run
             if self.live is not None and kind != "close":
