@@ -8,13 +8,16 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+import signal
 import sys
 
-try:
-    from zswarm.protocol import scenario as scn     # numpy: the slow part of start-up
-except KeyboardInterrupt:                           # Ctrl-C while it loads: nothing begun
-    print("zswarm: interrupted", file=sys.stderr)
-    sys.exit(130)
+# Ctrl-C while the modules load (numpy, the slow part of start-up) is noted, not raised:
+# a KeyboardInterrupt raised inside an extension module's own start-up can leave the
+# interpreter to end by SIGINT (-2) even after it is caught, where nothing has begun
+_EARLY_INTERRUPTS: list = []
+signal.signal(signal.SIGINT, lambda signum, frame: _EARLY_INTERRUPTS.append(signum))
+
+from zswarm.protocol import scenario as scn  # noqa: E402
 
 EXIT_INVALID = 2
 
@@ -162,8 +165,29 @@ def build_parser() -> Parser:
     return ap
 
 
+def interrupted_while_loading() -> bool:
+    """Whether Ctrl-C came while the modules loaded; from now on it raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    return bool(_EARLY_INTERRUPTS)
+
+
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """The command; ``argv`` None: as a program (the console script, ``python -m``)."""
+    code = _main(sys.argv[1:] if argv is None else argv)
+    if code == 130 and argv is None:
+        # interrupted, every file already whole: end now, with 130. (A KeyboardInterrupt
+        # that passed through an extension module's own Python, such as zenoh's import,
+        # makes the interpreter end by SIGINT, -2, even though it was caught.)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    return code
+
+
+def _main(argv: list) -> int:
+    if interrupted_while_loading():
+        print("zswarm: interrupted", file=sys.stderr)
+        return 130
     try:
         args = build_parser().parse_args(argv)
     except UsageError as exc:
@@ -377,9 +401,7 @@ def print_summary(s: dict, run_dir: str) -> None:
 if __name__ == "__main__":
     # `python -m zswarm.cli` runs this file as __main__; the modules it calls raise
     # zswarm.cli's own UsageError, so the run goes through that module, not this copy
-    try:
-        from zswarm.cli import main as cli_main
-    except KeyboardInterrupt:               # Ctrl-C while its modules still load
-        print("zswarm: interrupted", file=sys.stderr)
-        sys.exit(130)
-    sys.exit(cli_main())
+    from zswarm import cli
+    if _EARLY_INTERRUPTS:                   # noted by this copy, before the module's own
+        cli._EARLY_INTERRUPTS += _EARLY_INTERRUPTS
+    sys.exit(cli.main())
