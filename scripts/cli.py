@@ -176,7 +176,7 @@ def main(argv=None) -> int:
     code = _main(sys.argv[1:] if argv is None else argv)
     if code == 130 and argv is None:
         # interrupted, every file already whole: end now, with 130. (A KeyboardInterrupt
-        # that passed through an extension module's own Python, such as zenoh's import,
+        # that passed out of code an extension module ran (probably zenoh's import)
         # makes the interpreter end by SIGINT, -2, even though it was caught.)
         sys.stdout.flush()
         sys.stderr.flush()
