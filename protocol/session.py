@@ -103,12 +103,16 @@ def check_config(conf: zenoh.Config, role: str) -> None:
         raise SessionConfigError("zenoh config: a client needs connect endpoints (--connect)")
 
 
-def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
-    """A ``tcp/host:port`` endpoint on a port that was free a moment ago."""
+def free_port(host: str = "127.0.0.1") -> int:
+    """A TCP port on ``host`` that was free a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((host, 0))
-        port = sock.getsockname()[1]
-    return f"tcp/{host}:{port}"
+        return sock.getsockname()[1]
+
+
+def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
+    """A ``tcp/host:port`` endpoint on a port that was free a moment ago."""
+    return f"tcp/{host}:{free_port(host)}"
 
 
 def hub_config(listen: list[str], path: str | None = None) -> zenoh.Config:

@@ -185,18 +185,10 @@ def main(argv=None) -> int:
 
 
 def _main(argv: list) -> int:
-    if interrupted_while_loading():
-        print("zswarm: interrupted", file=sys.stderr)
-        return 130
     try:
+        if interrupted_while_loading():     # Ctrl-C while still starting: nothing begun
+            raise KeyboardInterrupt
         args = build_parser().parse_args(argv)
-    except UsageError as exc:
-        print(f"zswarm: error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-    except KeyboardInterrupt:               # Ctrl-C while still starting: nothing begun
-        print("zswarm: interrupted", file=sys.stderr)
-        return 130
-    try:
         if args.cmd == "run":
             return cmd_run(args, argv)
         if args.cmd == "world":

@@ -17,10 +17,8 @@ def zswarm(*args, timeout=600, **kw):
 
 def free_port():
     """A TCP port free on loopback now (for a server a test starts)."""
-    import socket
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    from zswarm.protocol.session import free_port as free
+    return free()
 
 
 def load_summary(run_dir):

@@ -25,18 +25,20 @@ def rss_mb(pid: int | str = "self") -> float:
         return 0.0
 
 
-def children(pid: int) -> list[int]:
-    """The processes whose parent is ``pid``."""
-    out = []
+def _stats():
+    """(pid, the fields of /proc/PID/stat after the command name) of every process."""
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
                 with open(f"/proc/{entry}/stat") as fh:
-                    if int(fh.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        out.append(int(entry))
-            except (OSError, ValueError, IndexError):
+                    yield int(entry), fh.read().rsplit(")", 1)[1].split()
+            except (OSError, IndexError):
                 pass
-    return out
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid``."""
+    return [p for p, f in _stats() if int(f[1]) == pid]
 
 
 def descendants(pid: int) -> list[int]:
@@ -60,14 +62,4 @@ def alive(pid: int) -> bool:
 
 def group_members(pgid: int) -> list[int]:
     """The live processes (not zombies) of process group ``pgid``."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as fh:
-                    f = fh.read().rsplit(")", 1)[1].split()
-                if int(f[2]) == pgid and f[0] != "Z":
-                    out.append(int(entry))
-            except (OSError, ValueError, IndexError):
-                pass
-    return out
+    return [p for p, f in _stats() if int(f[2]) == pgid and f[0] != "Z"]
