@@ -202,8 +202,9 @@ def soak(ticks: int) -> dict:
     m = s["memory"]
 
     def growth(series):
-        """Least-squares slope per 1000 ticks over the samples from tick 2000 on (after
-        the recorder's first write of 1000 ticks, its one step up)."""
+        """Least-squares slope per 1000 ticks of the RSS peaks of each 1000 ticks
+        (zswarm.world.meter), from the window that ends at tick 2000 on: each of those holds
+        one of the recorder's writes of 1000 ticks, the first of which is its one step up."""
         pts = [(t, v) for t, v in zip(m["ticks"], series) if t >= 2000]
         if len(pts) < 2:
             return None

@@ -1,5 +1,6 @@
 """What the world measures of its own run, apart from the physics: CPU over the tick loop
-(world and recorder; the robots report theirs), memory every MEMORY_EVERY_TICKS ticks,
+(world and recorder; the robots report theirs), memory (sampled every MEMORY_SAMPLE_TICKS
+ticks, the peak of each MEMORY_EVERY_TICKS kept),
 and with ``runtime.trace`` the tick's timestamps (zswarm.world.trace). summary.json gets
 ``cpu``, ``memory`` and ``trace`` from here; they are wall-clock figures, never compared
 between runs."""
@@ -13,6 +14,12 @@ from zswarm.world import procstat
 from zswarm.world.trace import TickTrace
 
 MEMORY_EVERY_TICKS = 1000
+# RSS is sampled ten times as often as it is kept: the recorder's memory rises and falls
+# within its write cycle (it holds 1000 ticks, then writes them), so a sample taken once
+# per 1000 ticks caught a random phase of it and a slope fitted to such samples moved by
+# several MB per 1000 ticks between equal runs. The peak of each window is the envelope
+# a long run needs. Two reads of /proc per 100 ticks.
+MEMORY_SAMPLE_TICKS = 100
 
 
 class Meter:
@@ -21,7 +28,10 @@ class Meter:
         self.recorder_pid: int | None = None
         self.cpu: dict[str, float] = {}
         self._cpu_start: dict[str, float] | None = None
+        # {"ticks": [t, ...], "world_rss_mb": [peak over the ticks up to t since the last
+        # entry, ...], "recorder_rss_mb": [...]}: one entry per MEMORY_EVERY_TICKS (bounded)
         self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
+        self._peak = (0.0, 0.0)                  # (world, recorder) since the last entry
 
     def _cpu_now(self) -> dict[str, float]:
         return {"world_s": time.process_time(),
@@ -35,7 +45,7 @@ class Meter:
             now = self._cpu_now()
             self.cpu = {k: now[k] - self._cpu_start[k] for k in now}
             if not self.memory["ticks"] or self.memory["ticks"][-1] != ticks_stepped:
-                self._sample_memory(ticks_stepped)
+                self._sample_memory(ticks_stepped, keep=True)
 
     def stamp(self, tick: int, name: str) -> None:
         if self.trace:
@@ -44,14 +54,21 @@ class Meter:
     def tick_done(self, tick: int, ticks_stepped: int) -> None:
         if self.trace:
             self.trace.world_tick_done(tick)
-        if ticks_stepped % MEMORY_EVERY_TICKS == 0:
+        if ticks_stepped % MEMORY_SAMPLE_TICKS == 0:
             self._sample_memory(ticks_stepped)
 
-    def _sample_memory(self, ticks_stepped: int) -> None:
-        m = self.memory
-        m["ticks"].append(ticks_stepped)
-        m["world_rss_mb"].append(procstat.rss_mb())
-        m["recorder_rss_mb"].append(procstat.rss_mb(self.recorder_pid) if self.recorder_pid else 0.0)
+    def _sample_memory(self, ticks_stepped: int, *, keep: bool = False) -> None:
+        """Sample both RSS into the window's peak; at a window's end (or ``keep``) the
+        peak becomes the memory series' entry for ``ticks_stepped``."""
+        world = procstat.rss_mb()
+        recorder = procstat.rss_mb(self.recorder_pid) if self.recorder_pid else 0.0
+        self._peak = (max(self._peak[0], world), max(self._peak[1], recorder))
+        if keep or ticks_stepped % MEMORY_EVERY_TICKS == 0:
+            m = self.memory
+            m["ticks"].append(ticks_stepped)
+            m["world_rss_mb"].append(self._peak[0])
+            m["recorder_rss_mb"].append(self._peak[1])
+            self._peak = (0.0, 0.0)
 
     def publish(self, tick: int, states, pubs) -> None:
         """Put each state; traced, with the time of each put."""

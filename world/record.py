@@ -8,6 +8,8 @@ import json
 import os
 import tempfile
 
+import numpy as np
+
 TRAJECTORY_COLUMNS = ("tick", "t_s", "robot_id", "x_m", "y_m", "theta_rad", "v_mps",
                       "omega_radps", "alpha", "beta")
 
@@ -82,11 +84,11 @@ class TrajectoryWriter:
             self.flush()
 
     def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
-        lines = self.pending
-        for k, rid in enumerate(ids):
-            x, y, th, v, w = state[k]
-            lines.append(f"{tick},{t_s!r},{rid},{float(x)!r},{float(y)!r},{float(th)!r},"
-                         f"{float(v)!r},{float(w)!r},{float(alpha[k])!r},{float(beta[k])!r}\n")
+        head = f"{tick},{t_s!r},"
+        # Python floats in one call per array (their repr is the float64's, unchanged)
+        rows, alpha, beta = (np.asarray(arr, dtype=float).tolist() for arr in (state, alpha, beta))
+        self.pending.extend(f"{head}{rid},{x!r},{y!r},{th!r},{v!r},{w!r},{a!r},{b!r}\n"
+                            for rid, (x, y, th, v, w), a, b in zip(ids, rows, alpha, beta))
         self._tick_done()
 
     def close(self) -> None:
