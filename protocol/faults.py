@@ -62,6 +62,7 @@ class Link:
     _bad: list = field(default_factory=list)
     _usable: list = field(default_factory=list)
     _fifo_floor: int = 0
+    _lost: dict = field(default_factory=dict)
 
     def _u(self, seq: int, stream: int) -> float:
         return uniform(self.seed, self.src, self.dst, seq, stream)
@@ -90,9 +91,23 @@ class Link:
                     return True
         return False
 
+    LOST_CACHE = 4096          # decisions kept (a pure function of seq: kept, not recomputed)
+
     def lost(self, seq: int) -> bool:
+        """Whether the pose of tick seq is lost. Asked several times for each pose (as it
+        arrives, for the FIFO floor, and each tick for the pose the robot must hold), so the
+        newest decisions are kept: the draws were most of a lossy run's robot CPU."""
         if seq < 0:
             return False
+        cache = self._lost
+        hit = cache.get(seq)
+        if hit is None:
+            hit = cache[seq] = self._decide_lost(seq)
+            if len(cache) > self.LOST_CACHE:
+                del cache[next(iter(cache))]
+        return hit
+
+    def _decide_lost(self, seq: int) -> bool:
         if self.cut(seq):
             return True
         p = self.params
