@@ -92,18 +92,18 @@ class AgentShell:
     def on_pose(self, sample, sender: int | None = None) -> None:
         """A pose sample (``sender``: the robot whose key it came on, when known)."""
         arrival_ns = time.time_ns()
-        try:
-            msg = self.keys.decode_robot_message(str(sample.key_expr), sample.payload.to_bytes(),
-                                                 Pose, robot_id=sender)
+        try:           # the key is read only where it names the sender (a wildcard's sample)
+            msg = self.keys.decode_robot_message("" if sender is not None else str(sample.key_expr),
+                                                 sample.payload.to_bytes(), Pose, robot_id=sender)
         except ProtocolError as exc:
             self.reject(str(sample.key_expr), str(exc))
             return
-        key = self.keys.pose(msg.robot_id)
         try:
             with self.lock:
                 self.take_pose(msg, arrival_ns)
         except Exception as exc:       # never let a bad sample kill the receiving thread
-            print(f"[robot {self.robot_id}] pose from {key} not taken: {exc}", flush=True)
+            print(f"[robot {self.robot_id}] pose from {self.keys.pose(msg.robot_id)} not taken: "
+                  f"{exc}", flush=True)
 
     def on_alive(self, sample) -> None:
         key = str(sample.key_expr)
@@ -130,31 +130,31 @@ class AgentShell:
                 self.live.discard(rid)
 
     def accept_state(self, msg: RobotState) -> RobotState | None:
-        key = self.keys.state(self.robot_id)
         floor = max(self.last_tick, self.pending_tick)
         if msg.tick <= floor:
-            self.reject(key, f"stale tick {msg.tick}")
+            self.reject(self.keys.state(self.robot_id), f"stale tick {msg.tick}")
             return None
         problem = self.clock.state_problem(msg.tick, self.last_tick, floor)
         if problem:
-            self.reject(key, problem)
+            self.reject(self.keys.state(self.robot_id), problem)
             return None
         return msg
 
     def take_pose(self, msg: Pose, arrival_ns: int) -> None:
         """A neighbour's pose, validated before it is stored (under ``self.lock``)."""
-        key = self.keys.pose(msg.robot_id)
         now = max(self.last_tick, self.pending_tick) + 1
         horizon = now + self.clock.POSE_HORIZON_TICKS
         held = self.core.known.get(msg.robot_id)
         if held is None:
-            self.reject(key, f"robot {msg.robot_id} is not a neighbour")
+            why = f"robot {msg.robot_id} is not a neighbour"
         elif not 0 <= msg.tick <= horizon:
-            self.reject(key, f"pose tick {msg.tick} outside [0, {horizon}]")
+            why = f"pose tick {msg.tick} outside [0, {horizon}]"
         elif msg.tick <= held.tick or msg.tick in self.core.inbox.get(msg.robot_id, {}):
-            self.reject(key, f"stale or repeated pose tick {msg.tick}")
+            why = f"stale or repeated pose tick {msg.tick}"
         else:
             self.core.receive(msg, arrival_ns)
+            return
+        self.reject(self.keys.pose(msg.robot_id), why)
 
     def reject(self, key: str, why: str) -> None:
         with self.lock:

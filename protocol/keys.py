@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import re
 
+from zswarm.protocol.messages import ProtocolError, decode
+
 ROOT = "zswarm"
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 
@@ -36,6 +38,7 @@ class Keys:
             raise ValueError(f"run id must match [A-Za-z0-9_-]{{1,64}}, got {run_id!r}")
         self.run_id = run_id
         self.base = f"{ROOT}/{run_id}"
+        self._ids: dict[str, int] = {}         # robot_id_of's answers (a key a message)
 
     # data
     def state(self, robot_id: int) -> str:
@@ -95,7 +98,6 @@ class Keys:
         """Decode a per-robot message and check that it names the robot of its key
         (``robot_id``: that robot, when the subscriber already knows it). Raises
         zswarm.protocol.messages.ProtocolError for anything else."""
-        from zswarm.protocol.messages import ProtocolError, decode
         try:
             rid = self.robot_id_of(key) if robot_id is None else robot_id
         except KeyError_ as exc:
@@ -105,9 +107,18 @@ class Keys:
             raise ProtocolError(f"{cls.KIND}: robot_id {msg.robot_id} on the key of robot {rid}")
         return msg
 
+    ID_CACHE = 4096        # keys remembered (a flood of made-up keys cannot grow it further)
+
     def robot_id_of(self, key: str) -> int:
         """The robot id in the last chunk of a per-robot key (state/pose/cmd/alive/robot)."""
-        head, _, last = str(key).rpartition("/")
+        key = str(key)
+        rid = self._ids.get(key)
+        if rid is not None:
+            return rid
+        head, _, last = key.rpartition("/")
         if not head.startswith(self.base + "/") or not last.isdigit() or len(last) > 9:
             raise KeyError_(f"not a per-robot key of run {self.run_id}: {key!r}")
-        return int(last)
+        rid = int(last)
+        if len(self._ids) < self.ID_CACHE:
+            self._ids[key] = rid
+        return rid

@@ -47,11 +47,10 @@ class Lockstep:
 
     def take(self, msg: Command, cmds: dict | None) -> None:
         sh = self.shell
-        key = sh.keys.cmd(msg.robot_id)
         if cmds is None or msg.tick != sh.core.tick:
-            sh.reject(key, f"command for tick {msg.tick} at tick {sh.core.tick}")
+            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}")
         elif msg.robot_id in cmds:
-            sh.reject(key, f"second command for tick {msg.tick}")
+            sh.reject(sh.keys.cmd(msg.robot_id), f"second command for tick {msg.tick}")
         else:
             cmds[msg.robot_id] = msg
 

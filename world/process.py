@@ -113,7 +113,6 @@ class WorldShell:
         elif kind == "cmd":
             msg: Command = item[1]
             rid = msg.robot_id
-            key = self.keys.cmd(rid)
             if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
                 why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
                        f"world's is {self.core.fingerprint}): start every process with the same "
@@ -126,11 +125,11 @@ class WorldShell:
                 fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
                 if rid in self.lost and "fingerprint" not in self.lost[rid]["reason"]:
                     self.lost[rid]["reason"] += f" (a command on its key carried another scenario's fingerprint, {fp})"
-                self.reject(key, why)
+                self.reject(self.keys.cmd(rid), why)
             elif rid not in self.core.ids:
-                self.reject(key, f"no robot {rid} in this run")
+                self.reject(self.keys.cmd(rid), f"no robot {rid} in this run")
             elif rid in self.lost:
-                self.reject(key, f"command from lost robot {rid}")
+                self.reject(self.keys.cmd(rid), f"command from lost robot {rid}")
             else:
                 self.clock.take(msg, cmds)
 
