@@ -67,8 +67,7 @@ class Clock:
                 time.sleep(0.005)
                 return None
         else:
-            with sh.blocking():
-                sample = self.state_sub.recv()
+            sample = sh.blocking_recv(self.state_sub)
         sh.state_ns = time.monotonic_ns()
         return self.state_of(sample)
 

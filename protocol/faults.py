@@ -50,6 +50,38 @@ def uniform(seed: int, src: int, dst: int, seq: int, stream: int) -> float:
     return (h >> 11) * (1.0 / (1 << 53))
 
 
+HISTORY_TICKS = 8192      # per link, the newest 8192 to 16384 ticks of its sequential state
+
+
+class History:
+    """A list filled in sequence-number order that keeps only its newest entries: from
+    ``2 * HISTORY_TICKS`` entries on, the oldest ``HISTORY_TICKS`` are dropped (a long run's
+    link state stays bounded). ``start``: the sequence number of the first entry kept."""
+
+    __slots__ = ("items", "start")
+
+    def __init__(self) -> None:
+        self.items: list = []
+        self.start = 0
+
+    @property
+    def end(self) -> int:
+        """The next sequence number to fill."""
+        return self.start + len(self.items)
+
+    def last(self, default):
+        return self.items[-1] if self.items else default
+
+    def append(self, value) -> None:
+        self.items.append(value)
+        if len(self.items) >= 2 * HISTORY_TICKS:
+            del self.items[:HISTORY_TICKS]
+            self.start += HISTORY_TICKS
+
+    def __getitem__(self, seq: int):
+        return self.items[seq - self.start]
+
+
 @dataclass
 class Link:
     """Fault decisions of one directed link src -> dst."""
@@ -59,8 +91,8 @@ class Link:
     params: LinkFaults
     dt_s: float
     partitions: tuple[Partition, ...] = ()
-    _bad: list = field(default_factory=list)
-    _usable: list = field(default_factory=list)
+    _bad: History = field(default_factory=History)
+    _usable: History = field(default_factory=History)
     _fifo_floor: int = 0
     _lost: dict = field(default_factory=dict)
 
@@ -75,12 +107,12 @@ class Link:
     def bad_state(self, seq: int) -> bool:
         """Gilbert-Elliott state for sequence number seq (the chain starts good at 0)."""
         p, r = self.params.ge_p, self.params.ge_r
-        while len(self._bad) <= seq:
-            t = len(self._bad)
-            prev = self._bad[-1] if self._bad else False
-            u = self._u(t, STREAM_GE)
-            self._bad.append((u >= r) if prev else (u < p))
-        return self._bad[seq]
+        bad = self._bad
+        while bad.end <= seq:
+            prev = bad.last(False)
+            u = self._u(bad.end, STREAM_GE)
+            bad.append((u >= r) if prev else (u < p))
+        return bad[seq]
 
     def cut(self, seq: int) -> bool:
         t_s = seq * self.dt_s
@@ -108,6 +140,8 @@ class Link:
         return hit
 
     def _decide_lost(self, seq: int) -> bool:
+        if seq < self._bad.start or seq < self._usable.start:
+            return True          # older than the link's history: only a replayed pose
         if self.cut(seq):
             return True
         p = self.params
@@ -134,15 +168,18 @@ class Link:
         FIFO: never before the last pose sent before it that was not lost."""
         if seq < 0:
             return 0
-        while len(self._usable) <= seq:          # filled in order: no recursion
-            t = len(self._usable)
+        usable = self._usable
+        if seq < usable.start:                   # older than the history (a replayed pose)
+            return seq + 1 + self.delay_ticks(seq)
+        while usable.end <= seq:                 # filled in order: no recursion
+            t = usable.end
             own = t + 1 + self.delay_ticks(t)
             if not self.params.reorder:
                 own = max(own, self._fifo_floor)
                 if not self.lost(t):
                     self._fifo_floor = own
-            self._usable.append(own)
-        return self._usable[seq]
+            usable.append(own)
+        return usable[seq]
 
     def duplicated(self, seq: int) -> bool:
         dup = self.params.duplicate
@@ -161,10 +198,12 @@ class Link:
             out += [rad * math.cos(2 * math.pi * u2), rad * math.sin(2 * math.pi * u2)]
         return sp * out[0], sp * out[1], sh * out[2]
 
-    def expected_tick(self, tick: int, horizon: int = 100_000) -> int:
+    def expected_tick(self, tick: int, horizon: int | None = None) -> int:
         """The newest pose tick the receiver must hold to decide ``tick`` (lockstep): the
-        largest seq <= tick - 1 not lost and usable by ``tick``; -1 when there is none
-        (then the scenario start stands in)."""
+        largest seq <= tick - 1 not lost and usable by ``tick``, looked for over the last
+        ``horizon`` ticks (default: half the link's history); -1 when there is none (then
+        the pose it holds, or the scenario start, stands in)."""
+        horizon = HISTORY_TICKS // 2 if horizon is None else horizon
         seq = tick - 1
         stop = max(-1, tick - 1 - horizon)
         while seq > stop:

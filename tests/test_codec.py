@@ -126,3 +126,15 @@ def test_keys_are_built_and_parsed_in_one_place():
         k.robot_id_of("zswarm/run-1/cmd/x")
     with pytest.raises(ValueError):
         Keys("bad/run")
+
+
+def test_kin_of_takes_each_field_by_name():
+    """Kin.of builds its tuple directly (the hot path): each field still holds the
+    message's field of the same name, for a pose and for a state."""
+    from zswarm.protocol.kinematics import Kin
+    for msg in SAMPLES[:2]:
+        k = Kin.of(msg)
+        assert k == Kin(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
+                        omega_radps=msg.omega_radps, tick=msg.tick)
+        assert (k.x_m, k.theta_rad, k.omega_radps, k.tick) == (msg.x_m, msg.theta_rad,
+                                                                msg.omega_radps, msg.tick)

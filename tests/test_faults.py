@@ -98,3 +98,31 @@ def test_percentile():
     assert percentile([], 50) is None
     assert percentile([1.0, 2.0, 3.0, 4.0], 50) == 2.5
     assert percentile(list(range(101)), 99) == 99
+
+
+def test_long_link_keeps_bounded_history_with_the_same_decisions(monkeypatch):
+    """A link's sequential state (FIFO floor, Gilbert-Elliott chain, loss decisions) keeps
+    only its newest ticks, so a long run's robots stay flat; decided in order, as a robot
+    asks (each pose as it arrives, then the pose it must hold for the tick), the answers
+    equal those of a link that forgets nothing."""
+    from zswarm.protocol import faults
+    kw = dict(loss=0.1, delay_ms=60.0, jitter_ms=80.0, ge_p=0.05, ge_r=0.3, ge_loss_bad=0.8)
+
+    def walk(history, ticks):
+        monkeypatch.setattr(faults, "HISTORY_TICKS", history)
+        monkeypatch.setattr(faults.Link, "LOST_CACHE", 2 * history)
+        lk = link(**kw)
+        out = []
+        for tick in range(ticks):
+            seq = tick - 1
+            if seq >= 0:
+                out.append((lk.lost(seq), lk.usable_from(seq), lk.bad_state(seq)))
+            out.append(lk.expected_tick(tick))
+        return out, lk
+
+    ticks = 3000
+    short, lk = walk(64, ticks)
+    whole, _ = walk(10 * ticks, ticks)
+    assert short == whole
+    assert len(lk._usable.items) < 128 and len(lk._bad.items) < 128 and len(lk._lost) <= 128
+    assert lk._usable.start > ticks - 200          # it did forget
