@@ -67,7 +67,8 @@ class Clock:
                 time.sleep(0.005)
                 return None
         else:
-            sample = sh.blocking_recv(self.state_sub)
+            with sh.blocking():
+                sample = self.state_sub.recv()
         sh.state_ns = time.monotonic_ns()
         return self.state_of(sample)
 

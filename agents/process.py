@@ -10,6 +10,7 @@ died), on SIGTERM/SIGINT, or if the world never shows up within the ready timeou
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import os
 import queue
@@ -64,13 +65,13 @@ class AgentShell:
         self.main_ident = threading.get_ident()
 
     # --- waking the main thread ------------------------------------------------------
-    def blocking_recv(self, sub):
-        """``sub.recv()``, during which a stop request or the world's loss raises Shutdown
-        (a plain try: a context manager's generator cost 4 % of the robot's GIL time)."""
+    @contextlib.contextmanager
+    def blocking(self):
+        """Around a blocking receive: a stop request or the world's loss raises there."""
         self._blocking = True
         try:
             self.check_stop()
-            return sub.recv()
+            yield
         finally:
             self._blocking = False
 

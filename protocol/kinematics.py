@@ -12,7 +12,6 @@ import math
 from typing import NamedTuple
 
 STATE_FIELDS = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps")
-_new = tuple.__new__
 
 
 class Kin(NamedTuple):
@@ -34,10 +33,9 @@ class Kin(NamedTuple):
 
     @classmethod
     def of(cls, msg) -> "Kin":
-        """From a RobotState or Pose message (or anything with the same field names).
-        Every pose and state of a tick comes through here: the tuple is made directly, its
-        items in the order of the fields above (the keyword constructor cost 3x as much)."""
-        return _new(cls, (msg.x_m, msg.y_m, msg.theta_rad, msg.v_mps, msg.omega_radps, msg.tick))
+        """From a RobotState or Pose message (or anything with the same field names)."""
+        return cls(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
+                   omega_radps=msg.omega_radps, tick=msg.tick)
 
     @classmethod
     def of_row(cls, row, tick: int = 0) -> "Kin":

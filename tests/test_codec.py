@@ -129,8 +129,8 @@ def test_keys_are_built_and_parsed_in_one_place():
 
 
 def test_kin_of_takes_each_field_by_name():
-    """Kin.of builds its tuple directly (the hot path): each field still holds the
-    message's field of the same name, for a pose and for a state."""
+    """Each field of Kin.of holds the message's field of the same name, for a pose and
+    for a state."""
     from zswarm.protocol.kinematics import Kin
     for msg in SAMPLES[:2]:
         k = Kin.of(msg)
