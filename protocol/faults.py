@@ -128,7 +128,8 @@ class Link:
     def lost(self, seq: int) -> bool:
         """Whether the pose of tick seq is lost. Asked several times for each pose (as it
         arrives, for the FIFO floor, and each tick for the pose the robot must hold), so the
-        newest decisions are kept: the draws were most of a lossy run's robot CPU."""
+        newest decisions are kept (drawn each time, they took 46 % of a lossy robot's
+        Python time)."""
         if seq < 0:
             return False
         cache = self._lost

@@ -38,7 +38,7 @@ class Keys:
             raise ValueError(f"run id must match [A-Za-z0-9_-]{{1,64}}, got {run_id!r}")
         self.run_id = run_id
         self.base = f"{ROOT}/{run_id}"
-        self._ids: dict[str, int] = {}         # robot_id_of's answers (a key a message)
+        self._ids: dict[str, int] = {}         # robot_id_of's answers: each key parsed once
 
     # data
     def state(self, robot_id: int) -> str:
