@@ -75,8 +75,8 @@ class Clock:
     def state_of(self, sample) -> RobotState | None:
         """A state sample decoded and checked (None: rejected, and counted)."""
         sh = self.shell
-        try:                           # the key names this robot: not read per state
-            msg = sh.keys.decode_robot_message("", sample.payload.to_bytes(), RobotState,
+        try:
+            msg = sh.keys.decode_robot_message(sample.payload.to_bytes(), RobotState,
                                                robot_id=sh.robot_id)
         except ProtocolError as exc:
             sh.reject(str(sample.key_expr), str(exc))

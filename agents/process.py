@@ -93,8 +93,9 @@ class AgentShell:
         """A pose sample (``sender``: the robot whose key it came on, when known)."""
         arrival_ns = time.time_ns()
         try:           # the key is read only where it names the sender (a wildcard's sample)
-            msg = self.keys.decode_robot_message("" if sender is not None else str(sample.key_expr),
-                                                 sample.payload.to_bytes(), Pose, robot_id=sender)
+            msg = self.keys.decode_robot_message(
+                sample.payload.to_bytes(), Pose, robot_id=sender,
+                key=str(sample.key_expr) if sender is None else None)
         except ProtocolError as exc:
             self.reject(str(sample.key_expr), str(exc))
             return

@@ -94,10 +94,12 @@ class Keys:
         return f"{self.base}/alive/**"
 
     # parsing
-    def decode_robot_message(self, key: str, payload: bytes, cls, robot_id: int | None = None):
-        """Decode a per-robot message and check that it names the robot of its key
-        (``robot_id``: that robot, when the subscriber already knows it). Raises
-        zswarm.protocol.messages.ProtocolError for anything else."""
+    def decode_robot_message(self, payload: bytes, cls, *, key: str | None = None,
+                             robot_id: int | None = None):
+        """Decode a per-robot message and check that it names its robot: the one of ``key``
+        (the key it came on), or ``robot_id`` when the subscriber already knows it (its
+        key is then not read). Raises zswarm.protocol.messages.ProtocolError for anything
+        else."""
         try:
             rid = self.robot_id_of(key) if robot_id is None else robot_id
         except KeyError_ as exc:

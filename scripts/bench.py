@@ -33,7 +33,6 @@ from zswarm.world import procstat
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCEN = os.path.join(HERE, "scenarios")
-CLK = os.sysconf("SC_CLK_TCK")
 
 
 def _spawn_peer(*args) -> subprocess.Popen:
@@ -105,9 +104,9 @@ def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) ->
                 for line in fh:
                     if line.startswith("Pss:"):
                         pss[pid] = max(pss.get(pid, 0.0), int(line.split()[1]) / 1024.0)
-        with open(f"/proc/{pid}/stat") as fh:
-            f = fh.read().rsplit(")", 1)[1].split()
-        cpu[pid] = (int(f[11]) + int(f[12])) / CLK
+        cpu_now = procstat.cpu_s(pid)        # 0.0 once it is gone: its last reading stays
+        if cpu_now:
+            cpu[pid] = cpu_now
         if pid not in cmd:
             with open(f"/proc/{pid}/cmdline", "rb") as fh:
                 cmd[pid] = fh.read().replace(b"\0", b" ").decode(errors="replace")

@@ -60,7 +60,7 @@ class WorldShell:
         """A robot's message checked against its key, or None (a "bad" item is queued)."""
         key = str(sample.key_expr)
         try:
-            return self.keys.decode_robot_message(key, sample.payload.to_bytes(), cls)
+            return self.keys.decode_robot_message(sample.payload.to_bytes(), cls, key=key)
         except ProtocolError as exc:
             self.inbox.put(("bad", key, str(exc)))
             return None
