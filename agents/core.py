@@ -17,6 +17,7 @@ import math
 
 import msgspec
 
+from zswarm.agents import barrier
 from zswarm.agents.laws import Kin, Observation, Setup, dead_reckon, resolve
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
@@ -57,6 +58,8 @@ class AgentCore:
         tick_ms = config.dt_s * 1000.0
         self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
                           for j, f in config.link_faults.items()}
+        self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
+        self.safety = config.safety
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
                                every_ticks=config.runtime.flush_every_ticks)
 
@@ -73,6 +76,12 @@ class AgentCore:
         near, nxy = state.near, state.near_xy_m
         self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
                            for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
+        motion = state.near_motion
+        self.sensed = {j: barrier.Other(x_m=nxy[2 * k], y_m=nxy[2 * k + 1],
+                                        theta_rad=motion[3 * k], v_mps=motion[3 * k + 1],
+                                        omega_radps=motion[3 * k + 2])
+                       for k, j in enumerate(near[:min(len(nxy) // 2, len(motion) // 3)])
+                       if j != self.robot_id and j not in lost}
         if lost:
             xy = state.lost_xy_m
             radius = self.config.limits.radius_m
@@ -187,10 +196,33 @@ class AgentCore:
                           own=Kin.of(state), neighbours=neighbours)
         d = self.law(obs, self.setup, self.memory)
         order = [j for j in self.watch if j in neighbours]
-        self.book.decided(state.tick, d, order, [self.age_ms(j, state, now_ns) for j in order],
-                          [self.transit_ms.get(j, 0.0) for j in order])
-        return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=float(d.alpha_mps2),
-                       beta_radps2=float(d.beta_radps2), scenario_fp=self.fingerprint)
+        ages = [self.age_ms(j, state, now_ns) for j in order]
+        alpha, beta = float(d.alpha_mps2), float(d.beta_radps2)
+        filtered = None
+        if self.safety.on:
+            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages)))
+            alpha, beta = filtered.alpha_mps2, filtered.beta_radps2
+        self.book.decided(state.tick, d, order, ages,
+                          [self.transit_ms.get(j, 0.0) for j in order], filtered=filtered)
+        return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=alpha,
+                       beta_radps2=beta, scenario_fp=self.fingerprint)
+
+    def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict,
+                 ages_ms: dict) -> "barrier.Filtered":
+        """The law's command through the safety filter (zswarm.agents.barrier): every robot
+        the range sensor sees now (age 0), every other neighbour it holds a pose of (its
+        dead-reckoned pose, the distance widened by the speed bound x the pose's age), and
+        every obstacle it knows (the lost robots' discs among them)."""
+        others = list(self.sensed.values())
+        for j, k in neighbours.items():
+            if j not in self.sensed:
+                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,
+                                            v_mps=k.v_mps, omega_radps=k.omega_radps,
+                                            age_s=ages_ms.get(j, 0.0) / 1000.0))
+        own = (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps)
+        return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
+                                    safety=self.safety, limits=self.config.limits,
+                                    dt_s=self.dt_s)
 
     @staticmethod
     def now(state: RobotState, now_ns: int) -> int:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from zswarm.protocol.faults import percentile_of_counts
-from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, Report
+from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER, Report
 
 MAX_ROWS = 100        # decided ticks per report (the message's size cap)
 
@@ -37,6 +37,7 @@ class ReportBook:
         self.block: dict[int, list] = {}      # {j: [age sum, n]} of the current series block
         self.series: list[float] = []
         self.trace: list[int] = []            # runtime.trace: TRACE_COLUMNS per tick
+        self.filter_rows: list[float] = []    # (code, smallest h) per tick, filter on
 
     # --- what happened to a pose as it arrived ---------------------------------------
     def received(self, j: int, seq: int, *, delivered: bool, duplicated: bool,
@@ -65,14 +66,17 @@ class ReportBook:
 
     # --- one decided tick ----------------------------------------------------------------
     def decided(self, tick: int, d, links: list[int], ages_ms: list[float],
-                transit_ms: list[float]) -> None:
-        """The law's Decision ``d`` of ``tick`` and the age (and transit) of each link's pose."""
+                transit_ms: list[float], filtered=None) -> None:
+        """The law's Decision ``d`` of ``tick``, the age (and transit) of each link's pose
+        and what the safety filter did (``zswarm.agents.barrier.Filtered``, None: off)."""
         self._fold(None if self.realtime else tick)
         mode = self.modes.setdefault(str(d.mode), len(self.modes))
         self.ticks.append(tick)
         self.rows.append((float(d.force[0]), float(d.force[1]), float(d.phi_rad),
                           float(d.phi_dot_radps), float(d.e_rad), 1.0 if d.active else 0.0,
                           float(d.weight), float(d.lyapunov_share), float(mode)))
+        if filtered is not None:
+            self.filter_rows += (float(filtered.code), min(filtered.barrier_min_mps, NO_BARRIER))
         for j, age, tr in zip(links, ages_ms, transit_ms):
             key = round(age, 2) if self.realtime else age
             hist = self.ages[j]
@@ -122,8 +126,9 @@ class ReportBook:
             link_transit_ms_p99=tuple(_pct(self.transit[j], 99) for j in links),
             link_series=np.array(self.series, dtype="<f8").tobytes(),
             rejected_keys=tuple(keys), rejected_counts=tuple(rejected[k] for k in keys),
-            cpu_s=float(cpu_s), trace=np.array(self.trace, dtype="<i8").tobytes())
-        self.ticks, self.rows, self.series, self.trace = [], [], [], []
+            cpu_s=float(cpu_s), trace=np.array(self.trace, dtype="<i8").tobytes(),
+            filter_rows=np.array(self.filter_rows, dtype="<f8").tobytes())
+        self.ticks, self.rows, self.series, self.trace, self.filter_rows = [], [], [], [], []
         return rep
 
 

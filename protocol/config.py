@@ -62,6 +62,20 @@ class Limits:
 
 
 @dataclass(**FROZEN)
+class Safety:
+    """``[safety]``: the barrier filter on every law's command (zswarm.agents.barrier)."""
+    filter: str                     # "barrier" | "off"
+    gamma_per_s: float
+    margin_m: float
+    point_m: float
+    brake_share: float
+
+    @property
+    def on(self) -> bool:
+        return self.filter == "barrier"
+
+
+@dataclass(**FROZEN)
 class Obstacle:
     """One ``[[obstacles]]`` disc."""
     center_m: tuple[float, float]
@@ -75,6 +89,7 @@ class Arrival:
     formation_tolerance_m: float
     lphi_l_tolerance_m: float
     lphi_phi_tolerance_rad: float
+    stall_s: float
 
 
 @dataclass(**FROZEN)
@@ -146,6 +161,7 @@ class RobotConfig:
     law: str                            # ours by name, or package.module:function
     gains: Gains
     limits: Limits
+    safety: Safety
     target_m: tuple[float, float]
     obstacles: tuple[Obstacle, ...]
     watch: tuple[int, ...]              # whose poses it takes
@@ -198,7 +214,8 @@ def record(cls, table: Mapping):
     return cls(**{f.name: table[f.name] for f in fields(cls)})
 
 
-TABLE_OF = {Gains: "gains", Limits: "robot", Arrival: "arrival", Runtime: "runtime"}
+TABLE_OF = {Gains: "gains", Limits: "robot", Arrival: "arrival", Runtime: "runtime",
+            Safety: "safety"}
 
 
 def with_defaults(cls, **values):
@@ -250,7 +267,8 @@ def partitions_of(sc: Mapping) -> tuple[Partition, ...]:
 def team_of(sc: Mapping) -> Mapping:
     """The formation's geometry, all zswarm.protocol.formation needs to rebuild a graph."""
     return MappingProxyType({"robots": sc["robots"], "formation": sc["formation"],
-                             "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]}})
+                             "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]},
+                             "target": {"position_m": sc["target"]["position_m"]}})
 
 
 def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
@@ -267,6 +285,7 @@ def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
     return RobotConfig(
         robot_id=robot_id, fingerprint=scn.fingerprint(sc), dt_s=sc["dt_s"], clock=sc["clock"],
         law=sc["formation"]["law"], gains=gains_of(sc), limits=limits_of(sc),
+        safety=record(Safety, sc["safety"]),
         target_m=(float(sc["target"]["position_m"][0]), float(sc["target"]["position_m"][1])),
         obstacles=obstacles_of(sc), watch=watch, starts=MappingProxyType(starts),
         seed=sc["seed"],

@@ -58,7 +58,56 @@ def slots(sc: dict) -> dict[int, tuple[float, float]]:
     if leader_follower_shape(form):
         return lphi_slots(sc)
     pts = shape_points(form["shape"], len(robots), form["side_m"], form.get("columns"))
-    return {r["id"]: pts[k] for k, r in enumerate(robots)}
+    order = assignment(sc)
+    return {r["id"]: pts[order[r["id"]]] for r in robots}
+
+
+def assigns_optimally(form: dict) -> bool:
+    """Slots by assignment (``formation.assign = "optimal"``): a named shape under a
+    potential law; leader-follower and pinned (``offsets``) slots keep their ids."""
+    return (form.get("assign", "ids") == "optimal" and form["shape"] != "offsets"
+            and not leader_follower_shape(form))
+
+
+def assignment(sc: dict) -> dict[int, int]:
+    """{robot id: slot index} of the shape's slots (``shape_points`` order). With
+    ``formation.assign = "optimal"``: the slots placed at the starts' centroid, their
+    frame's +x facing the target, and each robot given the slot of the assignment that
+    minimises the sum of squared start-to-slot distances (CAPT, Turpin, Michael & Kumar
+    2014: with it, straight paths from the starts to the slots do not cross), by
+    scipy's linear_sum_assignment on costs rounded to 1e-9 m^2, so every process finds
+    the same one from the scenario alone. Otherwise the k-th robot takes slot k."""
+    form = sc["formation"]
+    robots = sc["robots"]
+    if not assigns_optimally(form) or len(robots) < 2:
+        return {r["id"]: k for k, r in enumerate(robots)}
+    starts = tuple((float(r["start_m"][0]), float(r["start_m"][1])) for r in robots)
+    target = sc.get("target", {}).get("position_m")
+    key = (form["shape"], len(robots), float(form["side_m"]), form.get("columns"), starts,
+           None if target is None else (float(target[0]), float(target[1])))
+    order = _assign(*key)
+    return {r["id"]: order[k] for k, r in enumerate(robots)}
+
+
+@lru_cache(maxsize=64)
+def _assign(shape, n, side, columns, starts, target) -> tuple:
+    from scipy.optimize import linear_sum_assignment
+    pts = np.array(shape_points(shape, n, side, columns), dtype=float)
+    p = np.array(starts, dtype=float)
+    centre = p.mean(axis=0)
+    if target is None or math.dist(target, centre) < 1e-9:
+        heading = 0.0
+    else:
+        heading = math.atan2(target[1] - centre[1], target[0] - centre[0])
+    c, s = math.cos(heading), math.sin(heading)
+    q = pts - pts.mean(axis=0)
+    placed = centre + q @ np.array([[c, s], [-s, c]])
+    cost = np.round(((p[:, None, :] - placed[None, :, :]) ** 2).sum(axis=2), 9)
+    rows, cols = linear_sum_assignment(cost)
+    out = [0] * n
+    for r, k in zip(rows.tolist(), cols.tolist()):
+        out[r] = k
+    return tuple(out)
 
 
 def shape_points(shape: str, n: int, spacing: float, columns: int | None = None) -> list:

@@ -20,7 +20,9 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     lost_xy_m list[float] their positions, x and y interleaved [m]; near list[int] and
     near_xy_m list[float] the other robots within the robot's sensing radius and where
     they are (its range sensor, simulated by the world: how a robot learns who is near
-    without subscribing to everyone).
+    without subscribing to everyone); near_motion list[float] (default empty) their
+    theta_rad, v_mps and omega_radps, three per robot of ``near`` in its order (what the
+    safety filter needs of a sensed robot: where it is going).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
     same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
     epoch; 0 when not stamped).
@@ -55,7 +57,10 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     rejected so far, per key (at most 32 keys); cpu_s float [s] the robot process's CPU
     time since it took its first state; trace bytes (int64, rows of TRACE_COLUMNS: tick,
     then CLOCK_MONOTONIC ns when the robot had the state, its law began, ended, and it put
-    the command; only with ``runtime.trace``).
+    the command; only with ``runtime.trace``); filter_rows bytes (float64, two per decided
+    tick, default empty: the safety filter's code, 0 unchanged, 1 changed, 2 infeasible
+    (braked), and the smallest barrier value h [m/s] of that tick, or a value of 1e300
+    or more when no constraint was near).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.
@@ -75,6 +80,7 @@ MAX_REPORT_BYTES = 131072
 DIAG_COLUMNS = ("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad", "active", "weight",
                 "lyapunov_share", "mode")
 LINK_SERIES_EVERY = 10
+NO_BARRIER = 1e300      # a filter row's smallest barrier value when no constraint was near
 TRACE_COLUMNS = ("tick", "state_ns", "law_start_ns", "law_end_ns", "cmd_put_ns")
 
 
@@ -91,6 +97,7 @@ S = Annotated[str, msgspec.Meta(max_length=1024)]
 Ints = Annotated[tuple[I, ...], msgspec.Meta(max_length=256)]
 Floats = Annotated[tuple[F, ...], msgspec.Meta(max_length=256)]
 Strs = Annotated[tuple[Annotated[str, msgspec.Meta(max_length=200)], ...], msgspec.Meta(max_length=256)]
+NearFloats = Annotated[tuple[F, ...], msgspec.Meta(max_length=768)]
 Bin = Annotated[bytes, msgspec.Meta(max_length=MAX_REPORT_BYTES)]
 
 
@@ -116,6 +123,7 @@ class RobotState(_Kinematic, tag="state", kw_only=True):
     lost_xy_m: Floats = ()
     near: Ints = ()
     near_xy_m: Floats = ()
+    near_motion: NearFloats = ()
     scenario_fp: S = ""
     final: bool = False
 
@@ -157,12 +165,19 @@ class Report(_Record, tag="report", kw_only=True):
     rejected_counts: Ints = ()
     cpu_s: F = 0.0
     trace: Bin = b""
+    filter_rows: Bin = b""
 
     def diag_rows(self):
         """(ticks int64 array, rows x 9 float64 array in DIAG_COLUMNS order)."""
         import numpy as np
         ticks = np.frombuffer(self.diag_ticks, dtype="<i8")
         return ticks, np.frombuffer(self.diag, dtype="<f8").reshape(len(ticks), len(DIAG_COLUMNS))
+
+    def filter_array(self):
+        """rows x (code, smallest barrier value) float64 array, one row per diag tick
+        (empty when the robot sent none)."""
+        import numpy as np
+        return np.frombuffer(self.filter_rows, dtype="<f8").reshape(-1, 2)
 
     def series_rows(self):
         """rows x (tick, sender, mean age ms, dropped so far) float64 array."""
@@ -202,14 +217,16 @@ _DECODERS = {cls: msgspec.msgpack.Decoder(cls) for cls in MESSAGE_TYPES}
 def _report_columns(msg: Report) -> None:
     """A report's byte columns: whole 8-byte numbers, rows that fit, finite floats."""
     import numpy as np
-    for name in ("diag_ticks", "diag", "link_series", "trace"):
+    for name in ("diag_ticks", "diag", "link_series", "trace", "filter_rows"):
         if len(getattr(msg, name)) % 8:
             raise ProtocolError(f"report.{name}: expected bytes of 8-byte numbers")
     n = len(msg.diag_ticks) // 8
     if len(msg.diag) != 8 * n * len(DIAG_COLUMNS) or len(msg.link_series) % 32 or \
             len(msg.trace) % (8 * len(TRACE_COLUMNS)):
         raise ProtocolError("report.diag: columns of the wrong length")
-    for name in ("diag", "link_series"):
+    if msg.filter_rows and len(msg.filter_rows) != 16 * n:
+        raise ProtocolError("report.filter_rows: expected two numbers per decided tick")
+    for name in ("diag", "link_series", "filter_rows"):
         if not np.isfinite(np.frombuffer(getattr(msg, name), dtype="<f8")).all():
             raise ProtocolError(f"report.{name}: expected finite float64 values")
 

@@ -91,6 +91,7 @@ SCHEMA = {
         "leader": F("int", None, positive),
         "followers": F("tables", [], sub=FOLLOWER),
         "reflection": F("enum", "forbid", choices=("forbid", "allow")),
+        "assign": F("enum", "optimal", choices=("optimal", "ids")),
     }),
     "gains": F("table", {}, sub={
         "pair_k": F("float", 1.0, positive),
@@ -123,6 +124,14 @@ SCHEMA = {
         "formation_tolerance_m": F("float", 0.05, positive),
         "lphi_l_tolerance_m": F("float", 0.1, positive),
         "lphi_phi_tolerance_rad": F("float", 0.1, positive),
+        "stall_s": F("float", 30.0, non_negative),
+    }),
+    "safety": F("table", {}, sub={
+        "filter": F("enum", "barrier", choices=("barrier", "off")),
+        "gamma_per_s": F("float", 4.0, positive),
+        "margin_m": F("float", 0.1, non_negative),
+        "point_m": F("float", 0.2, positive),
+        "brake_share": F("float", 0.5, unit_interval),
     }),
     "network": F("table", {}, sub={
         **{k: spec for k, spec in (

@@ -26,7 +26,8 @@ class InProcess:
 
     def run(self, *, on_tick=None, on_released=None) -> float:
         """Step to the end; ``on_tick(world, states, commands, a, b, events)`` after each
-        step, ``on_released(tick, rows)`` for each tick whose diagnostics are complete.
+        step, ``on_released(tick, rows, events)`` for each tick whose diagnostics are complete
+        (with the events they bring).
         Returns the wall time of the loop in seconds."""
         world, agents = self.world, self.agents
         start = time.perf_counter()
@@ -55,9 +56,9 @@ class InProcess:
             return
         ticks, _ = self.reports.release(upto)
         for t, rows in ticks:
-            self.world.observe_diagnostics(rows)
+            events = self.world.observe_diagnostics(rows, t)
             if on_released:
-                on_released(t, rows)
+                on_released(t, rows, events)
 
 
 def run(sc: dict, *, on_tick=None) -> tuple[WorldCore, float]:
@@ -77,16 +78,20 @@ def write_run(sc: dict, run_dir: str) -> dict:
     diag = record.DiagnosticsWriter(os.path.join(run_dir, "diagnostics.csv"), flush)
     events = []
 
-    def on_tick(world, states, commands, a, b, evs):
-        rows = [(s.x_m, s.y_m, s.theta_rad, s.v_mps, s.omega_radps) for s in states]
-        traj.write_tick(states[0].tick, states[0].t_s, world.ids, rows, a, b)
+    def add(evs):
         for ev in evs:
             kind, robots, text, obstacle = event_text(ev)
             events.append({"kind": kind, "t_s": ev["t_s"], "tick": ev["tick"], "robots": robots,
                            "obstacle": obstacle, "text": text})
 
-    def on_released(tick, rows):
+    def on_tick(world, states, commands, a, b, evs):
+        rows = [(s.x_m, s.y_m, s.theta_rad, s.v_mps, s.omega_radps) for s in states]
+        traj.write_tick(states[0].tick, states[0].t_s, world.ids, rows, a, b)
+        add(evs)
+
+    def on_released(tick, rows, evs):
         diag.write_rows(tick, ref.world.ids, rows, ref.reports.mode_of)
+        add(evs)
     try:
         wall = ref.run(on_tick=on_tick, on_released=on_released)
     finally:
@@ -94,7 +99,7 @@ def write_run(sc: dict, run_dir: str) -> dict:
         diag.close()
     record.write_parquet(os.path.join(run_dir, "trajectory.csv"))
     world = ref.world
-    summary = {"status": "arrived" if world.arrived else "timeout", "reason": "",
+    summary = {"status": world.status, "reason": world.progress.reason,
                "scenario": sc["name"], "run_id": None, "clock": "lockstep", "seed": sc["seed"],
                "law": sc["formation"]["law"], "in_process": True, **world.metrics(),
                "wall_time_s": wall, "loop_wall_s": wall,

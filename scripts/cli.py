@@ -135,6 +135,16 @@ def build_parser() -> Parser:
     mg.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     mg.add_argument("--parallel", type=int, default=2)
     mg.add_argument("--out", required=True)
+    fam = sub.add_parser("family", help="a success rate over random formations nobody tuned "
+                                        "(in process; table and JSON)")
+    fam.add_argument("--members", type=int, default=48)
+    fam.add_argument("--seed", type=int, default=1)
+    fam.add_argument("--n", default="5,10,20,50", metavar="N,N,...",
+                     help="robot counts the members cycle through (default 5,10,20,50)")
+    fam.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="applied to every member")
+    fam.add_argument("--jobs", type=int, default=2, help="members at once (default 2)")
+    fam.add_argument("--json", dest="json_path", metavar="FILE")
     sw = sub.add_parser("sweep", help="run a grid of overrides x seeds; results table and plots")
     sw.add_argument("sweep_file")
     sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
@@ -225,6 +235,15 @@ def _main(argv: list) -> int:
             try:
                 return compare.main(args.runs, args.out)
             except compare.CompareError as exc:
+                raise UsageError(str(exc)) from None
+        if args.cmd == "family":
+            from zswarm import family
+            try:
+                family.main(members=args.members, seed=args.seed, overrides=args.overrides,
+                            jobs=args.jobs, json_path=args.json_path,
+                            sizes=family.parse_sizes(args.n))
+                return 0
+            except family.FamilyError as exc:
                 raise UsageError(str(exc)) from None
         from zswarm.engine import EngineError
         if args.cmd == "margin":

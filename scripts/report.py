@@ -236,6 +236,17 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
                 ms=7, label="start" if k == 0 else None)
         ax.plot(ser[rid]["x_m"][-1], ser[rid]["y_m"][-1], "o", color=colors[k % len(colors)], ms=6,
                 label="end" if k == 0 else None)
+    marked = False                                     # where the safety filter acted
+    for k, rid in enumerate(ids):
+        d = dser.get(rid)
+        if d is None or "filter" not in d:
+            continue
+        acted = d["tick"][np.nan_to_num(d["filter"]) >= 1].astype(int)
+        acted = acted[acted < n_ticks]
+        if len(acted):
+            ax.plot(ser[rid]["x_m"][acted], ser[rid]["y_m"][acted], ".", color="darkorange",
+                    ms=2.5, alpha=0.7, label=None if marked else "safety filter acted")
+            marked = True
     summary = _summary(run_dir)
     marked = False
     for c in summary.get("collisions", []):

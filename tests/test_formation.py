@@ -49,3 +49,48 @@ def test_lost_robot_leaves_the_rest_in_their_slots():
     assert all(5 not in (i, j) for i, j, _ in formation.edges(r))
     old = formation.slots(sc)
     assert all(formation.slots(r)[i] == pytest.approx(old[i]) for i in formation.slots(r))
+
+
+def _scattered(n, seed):
+    rng = np.random.default_rng(seed)
+    robots = [{"id": k + 1, "start_m": [float(x), float(y)], "heading_rad": 0.0}
+              for k, (x, y) in enumerate(rng.uniform(-6, 6, size=(n, 2)))]
+    return {"robots": robots, "target": {"position_m": [40.0, 5.0]},
+            "formation": {"shape": "wedge", "side_m": 1.5, "law": "potential", "assign": "optimal"}}
+
+
+def test_optimal_assignment_is_the_cheapest_and_ignores_list_order():
+    """CAPT: the slots at the starts' centroid facing the target; the assignment minimises
+    the sum of squared start-to-slot distances (no permutation of a small case does better),
+    and permuting the robots in the file permutes nothing: each robot keeps its slot."""
+    import itertools
+    sc = _scattered(6, 3)
+    got = formation.assignment(sc)
+    assert sorted(got.values()) == list(range(6))
+    pts = np.array(formation.shape_points("wedge", 6, 1.5))
+    starts = np.array([r["start_m"] for r in sc["robots"]])
+    centre = starts.mean(axis=0)
+    heading = math.atan2(5.0 - centre[1], 40.0 - centre[0])
+    c, s = math.cos(heading), math.sin(heading)
+    placed = centre + (pts - pts.mean(axis=0)) @ np.array([[c, s], [-s, c]])
+
+    def cost(order):
+        return sum(float(np.sum((starts[k] - placed[order[k]]) ** 2)) for k in range(6))
+    best = min(cost(p) for p in itertools.permutations(range(6)))
+    assert cost([got[r["id"]] for r in sc["robots"]]) == pytest.approx(best)
+    shuffled = dict(sc, robots=list(reversed(sc["robots"])))
+    assert formation.assignment(shuffled) == got
+    # ids swapped between two starts: their slots swap with them
+    swapped = [dict(r) for r in sc["robots"]]
+    swapped[0]["id"], swapped[1]["id"] = swapped[1]["id"], swapped[0]["id"]
+    again = formation.assignment(dict(sc, robots=swapped))
+    assert again[1] == got[2] and again[2] == got[1]
+    assert {k: v for k, v in again.items() if k > 2} == {k: v for k, v in got.items() if k > 2}
+
+
+def test_ids_assignment_and_pinned_slots_keep_the_file_order():
+    sc = _scattered(5, 1)
+    sc["formation"]["assign"] = "ids"
+    assert formation.assignment(sc) == {r["id"]: k for k, r in enumerate(sc["robots"])}
+    lf = scn.load(f"{SCENARIOS}/paper_leader_follower.toml", ["formation.assign=optimal"])
+    assert formation.assignment(lf) == {1: 0, 2: 1, 3: 2}

@@ -14,6 +14,7 @@ from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command, RobotState
 from zswarm.world import checks, physics, reports
 from zswarm.world.motion import Motion
+from zswarm.world.progress import FilterBook, Progress
 
 
 def event_text(ev: dict) -> tuple[str, list, str, int | None]:
@@ -23,6 +24,12 @@ def event_text(ev: dict) -> tuple[str, list, str, int | None]:
         what = (f"robots {ev['robots'][0]} and {ev['robots'][1]}" if kind == "robot-robot"
                 else f"robot {ev['robots'][0]} hit obstacle {ev['obstacle']}")
         return "collision", list(ev["robots"]), f"{kind}: {what}", ev["obstacle"]
+    if ev["kind"] == "filter-infeasible":
+        return ev["kind"], list(ev["robots"]), (
+            f"robot {ev['robots'][0]} at t={ev['t_s']:.2f} s: no command keeps every safety "
+            "barrier; it brakes at its limits"), None
+    if ev["kind"] == "stalled":
+        return ev["kind"], list(ev["robots"]), ev["text"], None
     return ev["kind"], list(ev["robots"]), f"{ev['kind']} at t={ev['t_s']:.2f} s", None
 
 
@@ -45,6 +52,9 @@ class WorldCore:
         self.motion = Motion(self.ids, self.dt_s)
         self.arrived = False
         self.arrival_tick: int | None = None
+        self.progress = Progress(config.arrival.stall_s, self.dt_s)
+        self.stalled = False
+        self.filters = FilterBook(self.ids)
         self.monitor.observe(0, 0.0, self.state)
 
     @property
@@ -70,15 +80,16 @@ class WorldCore:
         for k, rid in enumerate(self.ids):
             if rid not in self.live:
                 continue
-            near, near_xy = (), ()
+            near, near_xy, near_motion = (), (), ()
             if sensed is not None:
                 idx = np.flatnonzero(sensed[k])[:100].tolist()
                 near = tuple(self.ids[m] for m in idx)
                 near_xy = tuple(v for m in idx for v in rows[m][:2])
+                near_motion = tuple(v for m in idx for v in rows[m][2:5])
             x, y, th, v, w = rows[k]
             out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,
                                   v_mps=v, omega_radps=w, lost=lost, lost_xy_m=lost_xy, near=near,
-                                  near_xy_m=near_xy, scenario_fp=self.fingerprint, final=final))
+                                  near_xy_m=near_xy, near_motion=near_motion, scenario_fp=self.fingerprint, final=final))
         return out
 
     def lose(self, rid: int) -> list[dict]:
@@ -123,11 +134,19 @@ class WorldCore:
             self.arrival_tick = self.tick
             events.append({"kind": "arrival", "t_s": self.t_s, "tick": self.tick,
                            "robots": [], "obstacle": None})
+        elif not self.arrived and self.live and self.progress.observe(
+                self.tick, self.distance_to_target_m(), self.monitor.last_formation_error_m,
+                {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live}):
+            self.stalled = True
+            events.append({"kind": "stalled", "t_s": self.t_s, "tick": self.tick, "robots": [],
+                           "obstacle": None, "text": self.progress.reason})
         return a, b, events
 
-    def observe_diagnostics(self, rows: dict) -> None:
-        """One tick's reported diagnostics ({robot: DIAG_COLUMNS row}), in tick order."""
+    def observe_diagnostics(self, rows: dict, tick: int = 0) -> list[dict]:
+        """One tick's reported diagnostics ({robot: DIAG_COLUMNS row}), in tick order; the
+        events they bring (filter-infeasible)."""
         self.monitor.observe_orientation(reports.active_errors(rows))
+        return self.filters.observe(tick, tick * self.dt_s, rows)
 
     def check_arrival(self) -> bool:
         arr = self.config.arrival
@@ -148,7 +167,12 @@ class WorldCore:
 
     @property
     def finished(self) -> bool:
-        return self.arrived or self.tick >= self.max_ticks
+        return self.arrived or self.stalled or self.tick >= self.max_ticks
+
+    @property
+    def status(self) -> str:
+        """The run's outcome so far: arrived, stalled or timeout."""
+        return "arrived" if self.arrived else "stalled" if self.stalled else "timeout"
 
     def distance_to_target_m(self) -> float:
         if self.leader_follower:
@@ -187,6 +211,10 @@ class WorldCore:
             "final_states": self.final_states(),
             "motion": self.motion.summary(),
             "reflection": self.config.team["formation"].get("reflection", "forbid"),
+            # robot id -> slot index of the formation's shape (formation.assign)
+            "slots": {str(r): k for r, k in formation.assignment(self.config.team).items()},
+            "safety_filter": self.filters.summary(),
+            "stall_reason": self.progress.reason,
         }
         if self.leader_follower and self.live:
             form = self.formation_now["formation"]

@@ -154,8 +154,9 @@ class WorldShell:
         for ev in caused:
             self.event(ev["kind"], ev["robots"], ev["text"])
 
-    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False) -> None:
-        ev = {"kind": kind, "t_s": self.core.t_s, "tick": self.core.tick,
+    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False, at=None) -> None:
+        tick, t_s = at or (self.core.tick, self.core.t_s)
+        ev = {"kind": kind, "t_s": t_s, "tick": tick,
               "robots": list(robots), "obstacle": obstacle, "text": text}
         self.events.append(ev)
         if self.replay:
@@ -261,7 +262,9 @@ class WorldShell:
                     pub_status.put(encode(Status(
                         state="running", tick=self.core.tick, t_s=self.core.t_s,
                         distance_to_target_m=self.core.distance_to_target_m())))
-            status = "arrived" if self.core.arrived else "timeout"
+            status = self.core.status
+            if self.core.stalled:
+                self.reason = self.core.progress.reason
             self.final_reports(pubs)
         except Stop:
             status = "interrupted"
@@ -308,7 +311,8 @@ class WorldShell:
                 self.replay.log_links(rid, rows, self.core.dt_s)
         for t, rows in ticks:
             diag.write_rows(t, self.core.ids, rows, self.reports.mode_of)
-            self.core.observe_diagnostics(rows)
+            for ev in self.core.observe_diagnostics(rows, t):
+                self.record_core_event(ev)
             tick, t_s, state = self.pending_ticks.popleft()
             if self.replay:
                 self.replay.log_tick(tick, t_s, state, diag_array(self.core.ids, rows))
@@ -331,14 +335,14 @@ class WorldShell:
 
     def record_core_event(self, ev: dict) -> None:
         kind, robots, text, obstacle = event_text(ev)
-        self.event(kind, robots, text, obstacle)
+        self.event(kind, robots, text, obstacle, at=(ev["tick"], ev["t_s"]))
 
     def write_summary(self, status: str) -> None:
         from zswarm.world.summary import summary_of
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
 
 
-EXIT = {"arrived": 0, "timeout": 0, "interrupted": 130, "failed": 1}
+EXIT = {"arrived": 0, "timeout": 0, "stalled": 0, "interrupted": 130, "failed": 1}
 
 
 if __name__ == "__main__":

@@ -5,10 +5,14 @@ Nothing here reads a wall clock into the trajectory: two equal runs give equal b
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 
 import numpy as np
+
+from zswarm.protocol.messages import NO_BARRIER
+from zswarm.world.reports import filter_of
 
 TRAJECTORY_COLUMNS = ("tick", "t_s", "robot_id", "x_m", "y_m", "theta_rad", "v_mps",
                       "omega_radps", "alpha", "beta")
@@ -126,7 +130,7 @@ def trim_partial_row(path: str) -> int:
 
 
 DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi_dot_radps",
-                       "e_rad", "active", "mode", "weight")
+                       "e_rad", "active", "mode", "weight", "filter", "barrier_min_mps")
 
 
 class DiagnosticsWriter(TrajectoryWriter):
@@ -142,8 +146,11 @@ class DiagnosticsWriter(TrajectoryWriter):
             r = rows.get(rid)
             if r is not None:
                 fx, fy, phi, phi_dot, e, active, weight = map(float, r[:7])
+                filt = filter_of(r)
+                tail = ("," if filt is None else
+                        f"{filt[0]},{filt[1]!r}" if filt[1] < NO_BARRIER else f"{filt[0]},")
                 lines.append(f"{tick},{rid},{fx!r},{fy!r},{phi!r},{phi_dot!r},{e!r},"
-                             f"{int(active)},{mode_of(rid, r)},{weight!r}\n")
+                             f"{int(active)},{mode_of(rid, r)},{weight!r},{tail}\n")
         self.pending.extend(lines)
         self._tick_done()
 
@@ -176,7 +183,8 @@ def read_trajectory(path: str) -> list[dict]:
     import csv
     with open(path, encoding="utf-8") as fh:
         return [{k: (int(v) if k in ("tick", "robot_id", "active") else v if k == "mode"
-                     else float(v)) for k, v in row.items()} for row in csv.DictReader(fh)]
+                     else float(v) if v != "" else math.nan) for k, v in row.items()}
+                for row in csv.DictReader(fh)]
 
 
 def versions() -> dict:

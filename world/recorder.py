@@ -18,6 +18,8 @@ import threading
 
 import numpy as np
 
+from zswarm.world.reports import DIAG_ARRAY_COLUMNS
+
 
 class TickBuffer:
     """What the world keeps of each tick for the replay: arrays only (cheap on the tick
@@ -62,7 +64,7 @@ class TickBuffer:
 
     @staticmethod
     def pack(raw: tuple, robots: int) -> tuple:
-        """(ticks, times_s, states ticks x robots x 5, diagnostics ticks x robots x 6,
+        """(ticks, times_s, states ticks x robots x 5, diagnostics ticks x robots x 8,
         {"j->i": rows x (tick, t_s, age_ms, dropped)}): a few arrays, cheap to pickle."""
         ticks, times, states, diags, links = raw
         by_key: dict[str, list] = {}
@@ -70,7 +72,7 @@ class TickBuffer:
             by_key.setdefault(key, []).append(rows)
         return (np.array(ticks, dtype=np.int64), np.array(times, dtype=np.float64),
                 np.stack(states) if states else np.empty((0, robots, 5)),
-                np.stack(diags) if diags else np.empty((0, robots, 6)),
+                np.stack(diags) if diags else np.empty((0, robots, DIAG_ARRAY_COLUMNS)),
                 {k: np.concatenate(v) for k, v in sorted(by_key.items())})
 
 

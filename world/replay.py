@@ -18,6 +18,10 @@ Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
   the robots' shares of W, eq. 12; the potential law's runs only), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
   line per incoming link j -> i of robot i (named "j->i"), the mean age of the pose robot i
   used from robot j and the drops on that link so far, every LINK_SERIES_EVERY ticks
+- ``/series/barrier/<id>`` the smallest safety barrier value h of robot i's filter at each
+  tick a constraint was near, ``/series/filter/<id>`` what its filter did (0 kept the
+  law's command, 1 changed it, 2 found none safe and braked); ``/formation/slots`` (static)
+  the slot each robot took (formation.assign)
 
 Per-tick data is buffered by the world and sent in columns every ``flush_every_ticks``
 ticks, then the file is flushed: never on a wall-clock timer, so equal runs give equal
@@ -102,6 +106,11 @@ class Replay:
         self.rec.log("/map/target", rr.Points2D([self.sc["target"]["position_m"]], radii=[0.3],
                                                 colors=[(220, 20, 60)], labels=["target"]),
                      static=True)
+        from zswarm.protocol import formation
+        slots = formation.assignment(self.sc)
+        self.rec.log("/formation/slots", rr.TextDocument(
+            "robot -> slot (formation.assign = " + self.sc["formation"].get("assign", "ids") + ")\n"
+            + "\n".join(f"{rid} -> {k}" for rid, k in sorted(slots.items()))), static=True)
         if self.edges:
             self.rec.log("/series/edge_error", rr.SeriesLines(names=[f"{i}-{j}" for i, j, _ in self.edges]),
                          static=True)
@@ -166,6 +175,13 @@ class Replay:
                 active = has & ~np.isnan(dg[:, k, 3])
                 self._send(f"/series/orientation_error/{rid}", active,
                            rr.Scalars.columns(scalars=dg[active, k, 3]))
+                if dg.shape[2] > 7:                   # the safety filter's two columns
+                    code = dg[:, k, 6]
+                    on = has & ~np.isnan(code)
+                    self._send(f"/series/filter/{rid}", on, rr.Scalars.columns(scalars=code[on]))
+                    near = on & (dg[:, k, 7] < 1e299)
+                    self._send(f"/series/barrier/{rid}", near,
+                               rr.Scalars.columns(scalars=dg[near, k, 7]))
             if self.edges:
                 a = st[:, self._edge_i, :2]           # ticks x edges x 2
                 b = st[:, self._edge_j, :2]

@@ -14,7 +14,10 @@ import numpy as np
 
 from zswarm.protocol.messages import DIAG_COLUMNS, Report
 
-_COL = {name: k for k, name in enumerate(DIAG_COLUMNS)}
+FILTER_COLUMNS = ("filter", "barrier_min_mps")   # after DIAG_COLUMNS when the filter is on
+DIAG_ARRAY_COLUMNS = 8                          # the replay's columns (diag_array)
+
+_COL = {name: k for k, name in enumerate(DIAG_COLUMNS + FILTER_COLUMNS)}
 
 
 class ReportsByTick:
@@ -38,6 +41,9 @@ class ReportsByTick:
         if rid not in self.index or rid in self.final:
             return
         ticks, rows = rep.diag_rows()
+        filters = rep.filter_array()
+        if len(filters) == len(rows) and len(rows):     # the safety filter's two columns
+            rows = np.concatenate([rows, filters], axis=1)
         box = self.rows[rid]
         for t, row in zip(ticks.tolist(), rows):
             if t >= self.released:
@@ -127,17 +133,28 @@ def _none(v: float):
 
 def diag_array(ids: list[int], rows: dict) -> np.ndarray:
     """The replay's per-tick diagnostics: robots x (force_x, force_y, phi, e or NaN when
-    inactive, lyapunov share, 1.0 when the robot reported this tick)."""
-    out = np.full((len(ids), 6), np.nan)
+    inactive, lyapunov share, 1.0 when the robot reported this tick, the safety filter's
+    code and smallest barrier value, NaN when it was off)."""
+    out = np.full((len(ids), DIAG_ARRAY_COLUMNS), np.nan)
     for k, rid in enumerate(ids):
         row = rows.get(rid)
         if row is not None:
-            out[k] = (row[_COL["force_x"]], row[_COL["force_y"]], row[_COL["phi_rad"]],
-                      row[_COL["e_rad"]] if row[_COL["active"]] else np.nan,
-                      row[_COL["lyapunov_share"]], 1.0)
+            out[k, :6] = (row[_COL["force_x"]], row[_COL["force_y"]], row[_COL["phi_rad"]],
+                          row[_COL["e_rad"]] if row[_COL["active"]] else np.nan,
+                          row[_COL["lyapunov_share"]], 1.0)
+            filt = filter_of(row)
+            if filt is not None:
+                out[k, 6:] = filt
     return out
 
 
 def active_errors(rows: dict) -> list[float]:
     """|F_i| above the dead band: the orientation errors of that tick."""
     return [float(r[_COL["e_rad"]]) for r in rows.values() if r[_COL["active"]]]
+
+
+def filter_of(row):
+    """(code, smallest barrier value) of a released row, or None when the filter was off."""
+    if len(row) < len(DIAG_COLUMNS) + len(FILTER_COLUMNS):
+        return None
+    return int(row[_COL["filter"]]), float(row[_COL["barrier_min_mps"]])
