@@ -48,6 +48,9 @@ class Setup:
     triangles: tuple = ()                        # ((j, k, A*, S), ...): area terms (no mirror)
     # {ids known: (slot xs, slot ys, their mean x, mean y)}: centroid_estimate's fixed part
     frames: dict = field(default_factory=dict, repr=False, compare=False)
+    # the formation frame's fixed heading (formation.assign = "optimal": from the starts'
+    # centroid to the target), None: the patch's own alignment
+    frame_heading_rad: float | None = None
 
     def frame(self, ids: tuple):
         """(slot xs, slot ys, their mean x, mean y) of the robots ``ids`` (this robot
@@ -65,6 +68,7 @@ class Setup:
     def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
         """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
         after a loss, ``zswarm.protocol.formation.reformed`` of it)."""
+        heading = formation.frame_heading(config.team)
         team = config.team if team is None else team
         slots = formation.slots(team)
         return cls(robot_id=config.robot_id, desired=formation.neighbours(team, config.robot_id),
@@ -75,20 +79,32 @@ class Setup:
                                   sum(p[1] for p in slots.values()) / max(1, len(slots))),
                    n_robots=len(slots),
                    follower=follower_of(team["formation"], config.robot_id),
-                   triangles=formation.triangles(team, config.robot_id))
+                   triangles=formation.triangles(team, config.robot_id),
+                   frame_heading_rad=heading)
 
 
 def centroid_estimate(setup: Setup, own_xy, others: dict):
     """The formation centroid as this robot estimates it from the poses it holds. Knowing
-    every robot: their centroid. Knowing a patch (a sparse graph): the patch is aligned to
-    its slots (best rotation, 2-D Kabsch) and the whole formation's slot centroid is
-    carried over, so that in formation every robot estimates the same point."""
+    every robot: their centroid. Knowing a patch (a sparse graph) under a fixed slot frame
+    (``formation.assign = "optimal"``: the frame faces the target from the starts): its own
+    position less its slot's offset from the slot centroid, turned into that frame (the
+    same point for every robot in formation; while out of shape each robot is pulled
+    toward its own slot at the target, never by a neighbour's bent patch). Otherwise the
+    patch is aligned to its slots (best rotation, 2-D Kabsch) and the whole formation's
+    slot centroid is carried over, which a bent patch (a curved line) misplaces."""
     xs = [float(own_xy[0])] + [float(p[0]) for p in others.values()]
     ys = [float(own_xy[1])] + [float(p[1]) for p in others.values()]
     n = len(xs)
     mx, my = sum(xs) / n, sum(ys) / n
     if n >= setup.n_robots:
         return mx, my
+    if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
+        # the formation frame's heading is fixed: the robot's own slot says where the
+        # centroid is (the same point for every robot while the formation is in shape)
+        qx, qy = setup.slots[setup.robot_id]
+        fx, fy = setup.slot_centroid[0] - qx, setup.slot_centroid[1] - qy
+        c, s = math.cos(setup.frame_heading_rad), math.sin(setup.frame_heading_rad)
+        return float(own_xy[0]) + c * fx - s * fy, float(own_xy[1]) + s * fx + c * fy
     frame = setup.frame((setup.robot_id, *others))
     if frame is None:
         return mx, my

@@ -89,16 +89,32 @@ def assignment(sc: dict) -> dict[int, int]:
     return {r["id"]: order[k] for k, r in enumerate(robots)}
 
 
+def frame_heading(sc: dict) -> float | None:
+    """The heading of the slots' frame (+x) in the world under ``assign = "optimal"``:
+    from the starts' centroid toward the target (None: no fixed frame, ``assign = "ids"``,
+    pinned or leader-follower slots)."""
+    form = sc["formation"]
+    if not assigns_optimally(form) or len(sc["robots"]) < 2:
+        return None
+    starts = tuple((float(r["start_m"][0]), float(r["start_m"][1])) for r in sc["robots"])
+    return _heading(starts, tuple(float(v) for v in sc["target"]["position_m"]))
+
+
+def _heading(starts: tuple, target: tuple | None) -> float:
+    cx = sum(p[0] for p in starts) / len(starts)
+    cy = sum(p[1] for p in starts) / len(starts)
+    if target is None or math.hypot(target[0] - cx, target[1] - cy) < 1e-9:
+        return 0.0
+    return math.atan2(target[1] - cy, target[0] - cx)
+
+
 @lru_cache(maxsize=64)
 def _assign(shape, n, side, columns, starts, target) -> tuple:
     from scipy.optimize import linear_sum_assignment
     pts = np.array(shape_points(shape, n, side, columns), dtype=float)
     p = np.array(starts, dtype=float)
     centre = p.mean(axis=0)
-    if target is None or math.dist(target, centre) < 1e-9:
-        heading = 0.0
-    else:
-        heading = math.atan2(target[1] - centre[1], target[0] - centre[0])
+    heading = _heading(starts, target)
     c, s = math.cos(heading), math.sin(heading)
     q = pts - pts.mean(axis=0)
     placed = centre + q @ np.array([[c, s], [-s, c]])
@@ -232,9 +248,12 @@ def area_triangles(sc: dict) -> tuple:
     """The triangles whose signed areas tell the shape from its mirror image (Anderson et
     al. 2017), as (a, b, c, A*, S): A* the signed area of (a, b, c) at the slots, S the area
     scale (the side squared). Triangles of the desired-distance graph, smallest perimeter
-    first, each taken while every robot in it has fewer than TRIANGLES_PER_ROBOT: every
+    first, each taken while every robot in it has fewer than TRIANGLES_PER_ROBOT, then the
+    smallest one of each robot left without (one whose others have room, if any): every
     robot is held against folding over by one or two small triangles, not stiffened by all
-    of them. Nearly collinear ones (|A*| < 5 % of S), whose mirror image is themselves, are
+    of them. Collinear ones (A* = 0: three slots on a line) are kept: their mirror image is
+    themselves, but they hold a line straight (a bent line has an area); nearly collinear
+    ones (0 < |A*| < 5 % of S), too weak to tell a mirror image and too stiff to bend, are
     left out. Empty with ``formation.reflection = "allow"`` and for leader-follower shapes.
     Every process computes the same set from the same formation."""
     form = sc["formation"]
@@ -251,17 +270,28 @@ def area_triangles(sc: dict) -> tuple:
             for c in nb[a][x + 1:]:
                 if a < b and (b, c) in linked:
                     area = signed_area(slot[a], slot[b], slot[c])
-                    if abs(area) >= 0.05 * scale:
+                    if abs(area) >= 0.05 * scale or abs(area) < 1e-9 * scale:
                         perimeter = (math.dist(slot[a], slot[b]) + math.dist(slot[b], slot[c])
                                      + math.dist(slot[a], slot[c]))
                         found.append((perimeter, a, b, c, area))
     count = dict.fromkeys(ids, 0)
     out = []
-    for _, a, b, c, area in sorted(found):
+    found.sort()
+    for _, a, b, c, area in found:
         if max(count[a], count[b], count[c]) < TRIANGLES_PER_ROBOT:
             out.append((a, b, c, area, scale))
             for r in (a, b, c):
                 count[r] += 1
+    for r in ids:          # a robot the greedy pass left out gets its smallest triangle
+        if count[r]:
+            continue
+        mine = [t for t in found if r in t[1:4]]
+        if not mine:
+            continue
+        _, a, b, c, area = min(mine, key=lambda t: (max(count[x] for x in t[1:4]) >= TRIANGLES_PER_ROBOT, t))
+        out.append((a, b, c, area, scale))
+        for x in (a, b, c):
+            count[x] += 1
     return tuple(out)
 
 

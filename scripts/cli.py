@@ -1,6 +1,6 @@
 """The `zswarm` command.
 
-Exit status: 0 the run completed (arrived or timed out) and its files are whole; 1 the run
+Exit status: 0 the run completed (arrived, stalled or timed out) and its files are whole; 1 the run
 failed; 2 invalid input (scenario, flags); 130 interrupted, files still whole.
 """
 from __future__ import annotations
@@ -360,6 +360,8 @@ def print_summary(s: dict, run_dir: str) -> None:
     lines = [f"status: {status}"]
     if s.get("arrived"):
         lines[0] += f" (arrived at t = {s['arrival_time_s']:.2f} s)"
+    elif status == "stalled" and s.get("reason"):
+        lines[0] += f" ({s['reason']})"
     if "ticks" in s:
         lines.append(f"ticks: {s['ticks']}  sim time: {s.get('sim_time_s', 0):.2f} s  "
                      f"wall time: {s.get('wall_time_s', 0):.2f} s")
@@ -384,6 +386,12 @@ def print_summary(s: dict, run_dir: str) -> None:
                      if s.get("reflection") == "allow" else "formation.reflection = \"forbid\" "
                      "did not rule it out)")
         lines.append(line)
+    filt = s.get("safety_filter")
+    if filt:
+        changed = sum(v["active_share"] for v in filt.values()) / len(filt)
+        infeasible = sum(v["infeasible_ticks"] for v in filt.values())
+        lines.append(f"safety filter: changed {100 * changed:.1f} % of commands, "
+                     f"{infeasible} infeasible ticks (braked)")
     if s.get("min_obstacle_clearance_m") is not None:
         lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "
                      f"min pair distance: {s.get('min_pair_distance_m') or 0:.3f} m")

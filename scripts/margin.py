@@ -68,7 +68,7 @@ def metric(s: dict, name: str) -> float | None:
 
 def passes(s: dict, criterion) -> tuple[bool, dict]:
     values = {name: metric(s, name) for name, _ in criterion}
-    ok = s.get("status") in ("arrived", "timeout")
+    ok = s.get("status") in ("arrived", "timeout", "stalled")
     for name, bound in criterion:
         v = values[name]
         if name == "arrived":

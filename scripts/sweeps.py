@@ -106,7 +106,7 @@ def _summary(run_dir: str):
             s = json.load(fh)
     except (OSError, ValueError):
         return None
-    return s if s.get("status") in ("arrived", "timeout", "failed") else None
+    return s if s.get("status") in ("arrived", "timeout", "stalled", "failed") else None
 
 
 def _done(run_dir: str):

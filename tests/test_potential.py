@@ -7,7 +7,8 @@ from zswarm.agents import potential as pot
 from zswarm.protocol.config import Gains, Obstacle, with_defaults
 
 GAINS = with_defaults(Gains, pair_k=1.3, safety_k=0.7, safety_distance_m=1.0, target_k=1.0,
-                      target_soft_m=2.0, obstacle_k=4.0, obstacle_influence_m=1.5)
+                      target_soft_m=2.0, obstacle_k=4.0, obstacle_influence_m=1.5,
+                      obstacle_swirl=0.0, occlusion_m=0.0)   # the two parts that are no gradient
 
 
 @pytest.mark.parametrize("k", [0.5, 1.0, 2.0, 7.5])
@@ -102,7 +103,7 @@ def test_an_edge_is_let_go_where_an_obstacle_cuts_its_line_of_sight():
 
 def test_the_swirl_turns_a_robot_around_the_obstacle_on_its_own_side():
     gains = with_defaults(Gains, obstacle_swirl=1.0, target_k=0.0)
-    straight = with_defaults(Gains, target_k=0.0)
+    straight = with_defaults(Gains, target_k=0.0, obstacle_swirl=0.0)
     target = (10.0, 0.0)
 
     def force(x, y, g=gains):

@@ -81,6 +81,7 @@ def test_world_hands_on_ticks_in_order_once_every_robot_reported():
     t, rows = ticks[2]
     assert set(rows) == {1, 2} and rows[1][0] == 3.0 and world.mode_of(2, rows[2]) == "potential"
     d = diag_array([1, 2], rows)
-    assert d.shape == (2, 6) and d[0, 5] == 1.0 and np.isnan(d[0, 3])   # tick 2 + 1: inactive
+    assert d.shape == (2, 8) and d[0, 5] == 1.0 and np.isnan(d[0, 3])   # tick 2 + 1: inactive
+    assert np.isnan(d[:, 6:]).all()                          # no filter rows: the filter was off
     assert active_errors(rows) == [0.04]
     assert set(world.links_summary()) == {"2->1", "1->2"}

@@ -1,0 +1,61 @@
+"""Formations nobody tuned: `zswarm family` end to end, and a scattered 12-robot formation
+around an obstacle through real processes."""
+import json
+import os
+
+import pytest
+
+from tests.conftest import SCENARIOS, load_summary, zswarm
+from zswarm import family
+
+
+def test_members_are_a_pure_function_of_seed_and_index():
+    a, b = family.member(5, 3), family.member(5, 3)
+    assert a == b and family.member(5, 4) != a
+    ids = [r["id"] for r in a["robots"]]
+    assert sorted(ids) == list(range(1, len(ids) + 1)) and ids != sorted(ids)   # shuffled
+    assert len(a["robots"]) == family.SIZES[3 % len(family.SIZES)]
+    assert 0 <= len(a["obstacles"]) <= 3
+
+
+@pytest.mark.slow
+def test_family_of_four_small_formations(tmp_path):
+    out = tmp_path / "family.json"
+    proc = zswarm("family", "--members", "4", "--seed", "3", "--n", "5", "--jobs", "2",
+                  "--json", str(out), timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    assert doc["members"] == 4 and len(doc["runs"]) == 4 and set(doc["by_n"]) == {"5"}
+    assert doc["contacts_total"] == 0
+    assert doc["success_rate"] == sum(r["success"] for r in doc["runs"]) / 4
+    assert doc["success_rate"] >= 0.75
+    assert 0.0 < doc["filter_active_share"] < 1.0
+    assert "success" in proc.stdout and "all" in proc.stdout
+
+
+def test_family_bad_set_is_one_line(tmp_path):
+    proc = zswarm("family", "--members", "2", "--set", "safety.filter=maybe")
+    assert proc.returncode == 2 and "safety.filter" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_scattered_12_around_an_obstacle_through_real_processes(tmp_path):
+    """Default settings (slots by assignment, the safety filter): arrives, no contact, and
+    the thirteen processes give the in-process run's bytes (so each robot computed the
+    same slots)."""
+    scenario = os.path.join(SCENARIOS, "scattered_12.toml")
+    real, ref = str(tmp_path / "real"), str(tmp_path / "ref")
+    proc = zswarm("run", scenario, "--out", real, "--no-replay")
+    assert proc.returncode == 0, proc.stderr
+    import zswarm as api
+    api.run(api.load_scenario(scenario), ref, in_process=True)
+    s = load_summary(real)
+    assert s["status"] == "arrived" and s["collisions"] == []
+    assert s["min_obstacle_clearance_m"] > 0 and s["min_pair_distance_m"] > 0.4
+    assert sorted(s["slots"].values()) == list(range(12))
+    assert s["slots"] == load_summary(ref)["slots"]
+    assert s["safety_filter"] and all(0 <= v["active_share"] < 1 for v in s["safety_filter"].values())
+    for name in ("trajectory.csv", "diagnostics.csv"):
+        with open(os.path.join(real, name), "rb") as a, open(os.path.join(ref, name), "rb") as b:
+            assert a.read() == b.read(), name
