@@ -85,9 +85,9 @@ class AgentCore:
         if lost:
             xy = state.lost_xy_m
             radius = self.config.limits.radius_m
-            self.setup.obstacles = self.config.obstacles + tuple(
+            self.setup.set_obstacles(self.config.obstacles + tuple(
                 Obstacle(center_m=(xy[2 * k], xy[2 * k + 1]), radius_m=radius)
-                for k in range(min(len(state.lost), len(xy) // 2)))
+                for k in range(min(len(state.lost), len(xy) // 2))))
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         """Age of the pose held from j, in simulated time (the scenario stand-in counts

@@ -51,6 +51,15 @@ class Setup:
     # the formation frame's fixed heading (formation.assign = "optimal": from the starts'
     # centroid to the target), None: the patch's own alignment
     frame_heading_rad: float | None = None
+    swirl_about: tuple = ()                      # potential.swirl_centres of the obstacles
+    passage_m: float = 0.0                       # the narrowest gap a robot passes through
+
+    def set_obstacles(self, obstacles: tuple) -> None:
+        """The obstacles it knows (the scenario's, then lost robots' discs too) and the
+        centres their swirl turns about."""
+        if obstacles != self.obstacles or len(self.swirl_about) != len(obstacles):
+            self.obstacles = obstacles
+            self.swirl_about = pot.swirl_centres(obstacles, self.passage_m)
 
     def frame(self, ids: tuple):
         """(slot xs, slot ys, their mean x, mean y) of the robots ``ids`` (this robot
@@ -71,7 +80,10 @@ class Setup:
         heading = formation.frame_heading(config.team)
         team = config.team if team is None else team
         slots = formation.slots(team)
-        return cls(robot_id=config.robot_id, desired=formation.neighbours(team, config.robot_id),
+        # the filter keeps r + d + margin off a surface; the law alone, a robot's radius
+        keep = config.limits.radius_m + (config.safety.point_m + config.safety.margin_m
+                                         if config.safety.on else 0.0)
+        setup = cls(robot_id=config.robot_id, desired=formation.neighbours(team, config.robot_id),
                    gains=config.gains, target=config.target_m, obstacles=config.obstacles,
                    robot_radius_m=config.limits.radius_m, limits=config.limits,
                    params=config.params, slots=slots,
@@ -80,7 +92,9 @@ class Setup:
                    n_robots=len(slots),
                    follower=follower_of(team["formation"], config.robot_id),
                    triangles=formation.triangles(team, config.robot_id),
-                   frame_heading_rad=heading)
+                   frame_heading_rad=heading, passage_m=2.0 * keep)
+        setup.set_obstacles(config.obstacles)
+        return setup
 
 
 def centroid_estimate(setup: Setup, own_xy, others: dict):
@@ -202,7 +216,8 @@ def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict | None = N
         return pot.total_force((own.x_m + vx * h, own.y_m + vy * h), others, setup.desired,
                                target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
                                robot_radius_m=setup.robot_radius_m, near=setup.near,
-                               centroid_of=centroid_of, triangles=setup.triangles)
+                               centroid_of=centroid_of, triangles=setup.triangles,
+                               swirl_about=setup.swirl_about)
     h = obs.dt_s / 10.0
     return at(0.0), (at(h) - at(-h)) / (2.0 * h)
 

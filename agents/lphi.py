@@ -90,7 +90,8 @@ def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
 
     def field(own, _others):
         return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
-                               gains=replace(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m)
+                               gains=replace(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m,
+                               swirl_about=setup.swirl_about)
     force, force_dot = _rate(field, obs, obs.dt_s / 10.0)
     return law11_decision(obs, setup, memory, force, force_dot, "leader")
 

@@ -137,14 +137,46 @@ def sight_weight(ax: float, ay: float, bx: float, by: float, obstacles, robot_ra
     return w
 
 
+def swirl_centres(obstacles, passage_m: float) -> tuple:
+    """The point each obstacle's swirl turns about (``total_force``): its own centre, or
+    for obstacles whose surfaces are closer than ``passage_m`` (a robot cannot pass
+    between them), the mean centre of their cluster. Without it a robot in the pocket
+    between two such discs is turned toward the other by each, and holds still there."""
+    n = len(obstacles)
+    parent = list(range(n))
+
+    def root(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+    for a in range(n):
+        for b in range(a + 1, n):
+            oa, ob = obstacles[a], obstacles[b]
+            if math.dist(oa.center_m, ob.center_m) - oa.radius_m - ob.radius_m < passage_m:
+                parent[root(b)] = root(a)
+    members: dict = {}
+    for a in range(n):
+        members.setdefault(root(a), []).append(a)
+    out = [None] * n
+    for group in members.values():
+        cx = sum(obstacles[a].center_m[0] for a in group) / len(group)
+        cy = sum(obstacles[a].center_m[1] for a in group) / len(group)
+        for a in group:
+            out[a] = (cx, cy)
+    return tuple(out)
+
+
 def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
-                formation=True, use_target=True, near=None, centroid_of=None, triangles=()):
+                formation=True, use_target=True, near=None, centroid_of=None, triangles=(),
+                swirl_about=()):
     """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
 
     others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
     formation neighbours among them; near: {id: (x, y)} of other robots its range sensor
     sees (safety repulsion only); triangles: ((j, k, A*), ...) the area terms of the
-    triangles (own, j, k). The target pulls at ``centroid_of(own, others)``, by
+    triangles (own, j, k); swirl_about: ``swirl_centres`` of the obstacles (default: each
+    its own centre). The target pulls at ``centroid_of(own, others)``, by
     default the centroid of own + others. Plain floats: this runs several times per tick
     per robot, where numpy's per-call cost on 2-vectors dominates.
     """
@@ -204,7 +236,7 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
         fx += m * dx
         fy += m * dy
     ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
-    for o in obstacles:
+    for k, o in enumerate(obstacles):
         c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
         dist = math.hypot(dx, dy)
@@ -218,8 +250,11 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
                 # around the obstacle on the side this robot is on, seen from the obstacle
                 # toward the target (on the line itself: the left); behind it, the same
                 # turn brings it back toward the line
-                tx, ty = target[0] - c[0], target[1] - c[1]
-                side = swirl * m if tx * dy - ty * dx >= 0.0 else -swirl * m
+                # (of a cluster of obstacles too close to pass between: its centre, so
+                # that every disc of it turns the robot the same way round)
+                sx, sy = swirl_about[k] if swirl_about else c
+                tx, ty = target[0] - sx, target[1] - sy
+                side = swirl * m if tx * (oy - sy) - ty * (ox - sx) >= 0.0 else -swirl * m
                 fx += side * dy
                 fy -= side * dx
     return np.array([fx, fy])

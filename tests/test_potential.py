@@ -116,3 +116,21 @@ def test_the_swirl_turns_a_robot_around_the_obstacle_on_its_own_side():
     assert np.dot(turned - push, push) == pytest.approx(0.0, abs=1e-12)   # along the surface
     assert np.linalg.norm(turned - push) == pytest.approx(np.linalg.norm(push))
     assert np.array_equal(force(-5.0, 0.3), np.zeros(2))                 # outside: nothing
+
+
+def test_obstacles_too_close_to_pass_between_swirl_the_same_way_round():
+    """Two discs 0.3 m apart (no robot passes between them): each disc's own swirl turns a
+    robot in the pocket in front of the gap toward the other disc, which holds it in the
+    pocket's middle. Turned about their cluster's centre, both send it the same
+    way round."""
+    pair = (Obstacle(center_m=(5.0, 1.65), radius_m=1.5), Obstacle(center_m=(5.0, -1.65), radius_m=1.5))
+    gains = with_defaults(Gains, obstacle_swirl=1.0, target_k=0.0, obstacle_influence_m=2.0)
+    about = pot.swirl_centres(pair, passage_m=1.0)
+    assert about == ((5.0, 0.0), (5.0, 0.0))
+    assert pot.swirl_centres(pair, passage_m=0.2) == ((5.0, 1.65), (5.0, -1.65))   # passable
+
+    def force(y, swirl_about=()):
+        return pot.total_force((3.2, y), {}, {}, target=(20.0, 0.0), obstacles=pair, gains=gains,
+                               robot_radius_m=0.2, swirl_about=swirl_about)
+    assert force(0.3)[1] < -0.5 and force(-0.3)[1] > 0.5          # each disc's own: held in the middle
+    assert force(0.3, about)[1] > 0.5 and force(-0.3, about)[1] < -0.5   # the cluster's: out round its side
