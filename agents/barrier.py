@@ -85,8 +85,8 @@ def barrier_row(dp, dv, reach_m: float, brake_total: float, gamma_per_s: float):
 
 
 def constraints(own, others, obstacles, *, safety: Safety, limits: Limits):
-    """Rows (G, g, h): ``G @ (alpha, beta) <= g`` for each robot and obstacle near enough
-    to matter, and the barrier value h of each."""
+    """Rows (G, g, h): ``G @ (alpha, beta) <= g``, one for each other robot and each
+    obstacle, and the barrier value h of each."""
     x, y, th, v, w = own
     d = safety.point_m
     p, pdot = point_ahead(x, y, th, v, w, d)

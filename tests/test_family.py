@@ -41,12 +41,12 @@ def test_family_bad_set_is_one_line(tmp_path):
 
 @pytest.mark.slow
 def test_scattered_12_around_an_obstacle_through_real_processes(tmp_path):
-    """Default settings (slots by assignment, the safety filter): arrives, no contact, and
-    the thirteen processes give the in-process run's bytes (so each robot computed the
-    same slots)."""
+    """Default settings (slots by assignment, the safety filter): arrives, no contact, the
+    thirteen processes give the in-process run's bytes (so each robot computed the same
+    slots), and the replay holds the filter's series."""
     scenario = os.path.join(SCENARIOS, "scattered_12.toml")
     real, ref = str(tmp_path / "real"), str(tmp_path / "ref")
-    proc = zswarm("run", scenario, "--out", real, "--no-replay")
+    proc = zswarm("run", scenario, "--out", real)
     assert proc.returncode == 0, proc.stderr
     import zswarm as api
     api.run(api.load_scenario(scenario), ref, in_process=True)
@@ -56,6 +56,10 @@ def test_scattered_12_around_an_obstacle_through_real_processes(tmp_path):
     assert sorted(s["slots"].values()) == list(range(12))
     assert s["slots"] == load_summary(ref)["slots"]
     assert s["safety_filter"] and all(0 <= v["active_share"] < 1 for v in s["safety_filter"].values())
+    from tests.test_replay import read_rrd
+    rows, _, _ = read_rrd(os.path.join(real, "replay.rrd"))
+    for rid in s["slots"]:                     # the filter's series, each robot every tick
+        assert rows[f"/series/filter/{rid}"] == s["ticks"] and rows[f"/series/barrier/{rid}"] > 0
     for name in ("trajectory.csv", "diagnostics.csv"):
         with open(os.path.join(real, name), "rb") as a, open(os.path.join(ref, name), "rb") as b:
             assert a.read() == b.read(), name

@@ -137,7 +137,8 @@ class Replay:
         self.rec.set_time("tick", sequence=ev["tick"])
         self.rec.set_time("sim_time", duration=ev["t_s"])
         level = {"collision": "ERROR", "robot-lost": "WARN", "rejected": "WARN",
-                 "late-command": "WARN"}.get(ev["kind"], "INFO")
+                 "late-command": "WARN", "filter-infeasible": "WARN",
+                 "stalled": "WARN"}.get(ev["kind"], "INFO")
         self.rec.log("/events", rr.TextLog(f"{ev['kind']}: {ev['text']}", level=level))
 
     def _send(self, entity: str, rows, columns) -> None:
