@@ -92,7 +92,8 @@ def run_member(args) -> dict:
     shares = [v["active_share"] for v in m["safety_filter"].values()]
     return {"index": index, "name": sc["name"], "n": len(sc["robots"]),
             "shape": sc["formation"]["shape"], "obstacles": len(sc["obstacles"]),
-            "status": world.status, "arrived": m["arrived"], "contacts": len(m["collisions"]),
+            "status": world.status, "ticks": m["ticks"], "arrived": m["arrived"],
+            "contacts": len(m["collisions"]),
             "success": bool(m["arrived"] and not m["collisions"]),
             "arrival_s": m["arrival_time_s"], "min_pair_distance_m": m["min_pair_distance_m"],
             "min_obstacle_clearance_m": m["min_obstacle_clearance_m"],
