@@ -137,14 +137,15 @@ def build_parser() -> Parser:
     mg.add_argument("--out", required=True)
     fam = sub.add_parser("family", help="a success rate over random formations nobody tuned "
                                         "(in process; table and JSON)")
-    fam.add_argument("--members", type=int, default=48)
-    fam.add_argument("--seed", type=int, default=1)
+    fam.add_argument("--members", type=int, default=48, help="formations to draw (default 48)")
+    fam.add_argument("--seed", type=int, default=1, help="the draw: equal seeds, equal members")
     fam.add_argument("--n", default="5,10,20,50", metavar="N,N,...",
                      help="robot counts the members cycle through (default 5,10,20,50)")
     fam.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="applied to every member")
     fam.add_argument("--jobs", type=int, default=2, help="members at once (default 2)")
-    fam.add_argument("--json", dest="json_path", metavar="FILE")
+    fam.add_argument("--json", dest="json_path", metavar="FILE",
+                     help="also write the figures and every member's row")
     sw = sub.add_parser("sweep", help="run a grid of overrides x seeds; results table and plots")
     sw.add_argument("sweep_file")
     sw.add_argument("--out", required=True, help="sweep directory (re-run to resume)")
