@@ -8,15 +8,15 @@ import zswarm
 
 def test_progress_ends_a_run_that_stops_getting_anywhere_and_names_who_holds_still():
     p = Progress(stall_s=2.0, dt_s=0.1)
-    moving = {1: (0.0, 0.0), 2: (5.0, 0.0)}
+    def at(x2):
+        return lambda: {1: (0.0, 0.0), 2: (x2, 0.0)}
     for tick in range(10):                              # getting closer: progress
-        assert not p.observe(tick, 10.0 - tick, 1.0, moving)
+        assert not p.observe(tick, 10.0 - tick, 1.0, at(5.0))
     for tick in range(10, 29):                          # 1.9 s without: not yet
-        moving = {1: (0.0, 0.0), 2: (5.0 + 0.1 * tick, 0.0)}
-        assert not p.observe(tick, 1.0, 1.0, moving)
-    assert p.observe(29, 1.0, 1.0, {1: (0.0, 0.0), 2: (8.0, 0.0)})
+        assert not p.observe(tick, 1.0, 1.0, at(5.0 + 0.1 * tick))
+    assert p.observe(29, 1.0, 1.0, at(8.0))
     assert "robot 1 holds still" in p.reason and "since tick 9" in p.reason
-    assert not Progress(stall_s=0.0, dt_s=0.1).observe(10**6, 1.0, 1.0, moving)   # 0: never
+    assert not Progress(stall_s=0.0, dt_s=0.1).observe(10**6, 1.0, 1.0, at(5.0))   # 0: never
 
 
 def test_a_formation_held_in_front_of_an_obstacle_ends_stalled(tmp_path):

@@ -89,7 +89,8 @@ class WorldCore:
             x, y, th, v, w = rows[k]
             out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,
                                   v_mps=v, omega_radps=w, lost=lost, lost_xy_m=lost_xy, near=near,
-                                  near_xy_m=near_xy, near_motion=near_motion, scenario_fp=self.fingerprint, final=final))
+                                  near_xy_m=near_xy, near_motion=near_motion,
+                                  scenario_fp=self.fingerprint, final=final))
         return out
 
     def lose(self, rid: int) -> list[dict]:
@@ -136,11 +137,16 @@ class WorldCore:
                            "robots": [], "obstacle": None})
         elif not self.arrived and self.live and self.progress.observe(
                 self.tick, self.distance_to_target_m(), self.monitor.last_formation_error_m,
-                {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live}):
+                self.live_positions):
             self.stalled = True
             events.append({"kind": "stalled", "t_s": self.t_s, "tick": self.tick, "robots": [],
                            "obstacle": None, "text": self.progress.reason})
         return a, b, events
+
+    def live_positions(self) -> dict:
+        """{robot: (x_m, y_m)} of the live robots now."""
+        rows = self.state[:, :2].tolist()
+        return {rid: tuple(rows[k]) for k, rid in enumerate(self.ids) if rid in self.live}
 
     def observe_diagnostics(self, rows: dict, tick: int = 0) -> list[dict]:
         """One tick's reported diagnostics ({robot: DIAG_COLUMNS row}), in tick order; the

@@ -24,8 +24,9 @@ class Progress:
         self.positions: dict[int, tuple] = {}
         self.reason = ""
 
-    def observe(self, tick: int, distance_m: float, formation_m: float, positions: dict) -> bool:
-        """True when the run has just stalled (``reason`` says how)."""
+    def observe(self, tick: int, distance_m: float, formation_m: float, positions) -> bool:
+        """True when the run has just stalled (``reason`` says how). ``positions()``:
+        {robot: (x, y)} now, asked for only on a tick that makes progress or stalls."""
         if not self.window_ticks:
             return False
         moved = False
@@ -34,11 +35,11 @@ class Progress:
         if formation_m < self.best_formation_m - FORMATION_STEP_M:
             self.best_formation_m, moved = formation_m, True
         if moved or not self.positions:
-            self.since_tick, self.positions = tick, dict(positions)
+            self.since_tick, self.positions = tick, positions()
             return False
         if tick - self.since_tick < self.window_ticks:
             return False
-        still = sorted(r for r, p in positions.items()
+        still = sorted(r for r, p in positions().items()
                        if r in self.positions and math.dist(p, self.positions[r]) < STILL_M)
         who = ("every robot moves, none gets closer" if not still else
                f"robot {still[0]} holds still (moved < {STILL_M} m)" if len(still) == 1 else
