@@ -67,6 +67,9 @@ def member(seed: int, index: int, sizes=SIZES) -> dict:
         if min(math.dist((ox, oy), p) for p in starts) < radius + 2.0:
             continue
         obstacles.append({"center_m": [round(ox, 3), round(oy, 3)], "radius_m": round(radius, 3)})
+    # the law, gains, filter and assignment are the scenario defaults: nothing tuned; the
+    # arrival test is the swarm scenarios' (speed 0.03 m/s, edges within 0.1 m), a user's
+    # criterion rather than a gain
     form = {"law": "potential", "shape": shape, "side_m": side}
     if shape == "grid":
         form["columns"] = rng.choice((max(2, round(math.sqrt(n))), max(2, n // 4)))
