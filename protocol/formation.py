@@ -253,8 +253,8 @@ def area_triangles(sc: dict) -> tuple:
     robot is held against folding over by one or two small triangles, not stiffened by all
     of them. Collinear ones (A* = 0: three slots on a line) are kept: their mirror image is
     themselves, but they hold a line straight (a bent line has an area); nearly collinear
-    ones (0 < |A*| < 5 % of S), too weak to tell a mirror image and too stiff to bend, are
-    left out. Empty with ``formation.reflection = "allow"`` and for leader-follower shapes.
+    ones (0 < |A*| < 5 % of S), whose mirror image is nearly themselves (a term that tells
+    almost nothing apart), are left out. Empty with ``formation.reflection = "allow"`` and for leader-follower shapes.
     Every process computes the same set from the same formation."""
     form = sc["formation"]
     if form.get("reflection", "forbid") == "allow" or leader_follower_shape(form):
@@ -288,7 +288,9 @@ def area_triangles(sc: dict) -> tuple:
         mine = [t for t in found if r in t[1:4]]
         if not mine:
             continue
-        _, a, b, c, area = min(mine, key=lambda t: (max(count[x] for x in t[1:4]) >= TRIANGLES_PER_ROBOT, t))
+        def full(t):
+            return max(count[x] for x in t[1:4]) >= TRIANGLES_PER_ROBOT
+        _, a, b, c, area = min(mine, key=lambda t: (full(t), t))
         out.append((a, b, c, area, scale))
         for x in (a, b, c):
             count[x] += 1
