@@ -138,3 +138,21 @@ def test_kin_of_takes_each_field_by_name():
                         omega_radps=msg.omega_radps, tick=msg.tick)
         assert (k.x_m, k.theta_rad, k.omega_radps, k.tick) == (msg.x_m, msg.theta_rad,
                                                                 msg.omega_radps, msg.tick)
+
+
+def test_filter_rows_two_per_decided_tick_or_none():
+    base = dict(robot_id=2, tick=1, diag_ticks=np.arange(2, dtype="<i8").tobytes(),
+                diag=np.zeros(18, dtype="<f8").tobytes())
+    ok = decode(encode(Report(**base, filter_rows=np.array([1.0, 0.3, 0.0, 1e300]).tobytes())), Report)
+    assert ok.filter_array().tolist() == [[1.0, 0.3], [0.0, 1e300]]
+    assert decode(encode(Report(**base)), Report).filter_array().shape == (0, 2)   # filter off
+    bad = msgpack.packb({"v": 1, "k": "report", "robot_id": 2, "tick": 1,
+                         "diag_ticks": base["diag_ticks"], "diag": base["diag"],
+                         "filter_rows": np.zeros(3, dtype="<f8").tobytes()})
+    with pytest.raises(ProtocolError, match="filter_rows"):
+        decode(bad, Report)
+    nan = msgpack.packb({"v": 1, "k": "report", "robot_id": 2, "tick": 1,
+                         "diag_ticks": base["diag_ticks"], "diag": base["diag"],
+                         "filter_rows": np.array([0.0, np.nan, 0.0, 1.0]).tobytes()})
+    with pytest.raises(ProtocolError, match="filter_rows"):
+        decode(nan, Report)
