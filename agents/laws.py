@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
+from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
 from zswarm.agents.control import HeadingMemory, law11
 from zswarm.protocol import formation
@@ -199,27 +200,14 @@ def dead_reckon(k: Kin, age_s: float) -> Kin:
 
 def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict | None = None):
     """(F, F') at this robot: F' is the directional derivative of F along the current
-    velocities of this robot and its neighbours (central difference, h = dt / 10).
-    ``centroids``: gets the centroid estimate at h = 0 ("centroid"), the one W's share uses."""
+    velocities of this robot and its neighbours, by the chain rule in the same pass as F
+    (zswarm.agents.force_rate). ``centroids``: gets the centroid estimate ("centroid"),
+    the one W's share uses."""
     own, nb = obs.own, obs.neighbours
-    vx, vy = own.velocity
-    moving = [(j, k.x_m, k.y_m) + k.velocity for j, k in nb.items()]
-    found = {} if centroids is None else centroids
-
-    def centroid_of(o, oth):
-        c = centroid_estimate(setup, o, oth)
-        found.setdefault("centroid", c)        # at(0.0) is the first evaluation
-        return c
-
-    def at(h):
-        others = {j: (x + kx * h, y + ky * h) for j, x, y, kx, ky in moving}
-        return pot.total_force((own.x_m + vx * h, own.y_m + vy * h), others, setup.desired,
-                               target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
-                               robot_radius_m=setup.robot_radius_m, near=setup.near,
-                               centroid_of=centroid_of, triangles=setup.triangles,
-                               swirl_about=setup.swirl_about)
-    h = obs.dt_s / 10.0
-    return at(0.0), (at(h) - at(-h)) / (2.0 * h)
+    others = {j: (k.x_m, k.y_m) for j, k in nb.items()}
+    vel = {j: k.velocity for j, k in nb.items()}
+    return force_rate.force_and_rate(setup, (own.x_m, own.y_m), own.velocity, others, vel,
+                                     found=centroids)
 
 
 def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_dot, mode: str,

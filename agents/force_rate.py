@@ -1,0 +1,227 @@
+"""F_i and its rate F_i' in one pass: the resultant force of ``zswarm.agents.potential``
+(``total_force``) and its directional derivative along the current velocities of the
+robot and of every robot it knows, by the chain rule, term by term. Pure maths, plain
+floats.
+
+Law (11) needs F' for phi' = (F x F') / |F|^2. A central difference takes three
+evaluations of the whole field (and of the centroid estimate); this takes one, with the
+derivative of each term beside it. Where a term has a kink (a repulsion's edge, an
+occlusion's clamp) the derivative is the one-sided one of the side the robot is on; the
+central difference blurred it over h. ``tests/test_force_rate.py`` checks both against a
+fine central difference of ``total_force`` on random configurations.
+
+Robots the range sensor sees (``near``) and obstacles are taken as still: their
+velocities are not known to the robot.
+"""
+from __future__ import annotations
+
+import math
+
+
+def sight_weight_and_rate(ax, ay, bx, by, vax, vay, vbx, vby, obstacles, robot_radius_m,
+                          occlusion_m) -> tuple[float, float]:
+    """``zswarm.agents.potential.sight_weight`` of the edge a..b and its rate as a moves at
+    (vax, vay) and b at (vbx, vby)."""
+    w, dw = 1.0, 0.0
+    ex, ey = bx - ax, by - ay
+    dex, dey = vbx - vax, vby - vay
+    ee = ex * ex + ey * ey
+    dee = 2.0 * (ex * dex + ey * dey)
+    for o in obstacles:
+        cx, cy = o.center_m
+        if ee < 1e-18:
+            t, dt = 0.0, 0.0
+        else:
+            num = (cx - ax) * ex + (cy - ay) * ey
+            dnum = -vax * ex - vay * ey + (cx - ax) * dex + (cy - ay) * dey
+            t = num / ee
+            if t <= 0.0 or t >= 1.0:
+                t, dt = min(1.0, max(0.0, t)), 0.0
+            else:
+                dt = (dnum * ee - num * dee) / (ee * ee)
+        px, py = ax + t * ex - cx, ay + t * ey - cy
+        dpx, dpy = vax + dt * ex + t * dex, vay + dt * ey + t * dey
+        norm = math.sqrt(px * px + py * py)
+        s = (norm - o.radius_m - robot_radius_m) / occlusion_m
+        if s <= 0.0:
+            return 0.0, 0.0
+        if s < 1.0:
+            ds = (px * dpx + py * dpy) / (norm * occlusion_m)
+            g = s * s * (3.0 - 2.0 * s)
+            dg = 6.0 * s * (1.0 - s) * ds
+            w, dw = w * g, dw * g + w * dg
+    return w, dw
+
+
+def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, float, float]:
+    """``zswarm.agents.laws.centroid_estimate`` (to the bit) and its rate (cx, cy, dcx, dcy):
+    the mean of the positions known; under a fixed slot frame the robot's own position less
+    its slot's turned offset (its rate: the robot's own velocity); or with a patch of the
+    formation the slot-aligned estimate (2-D Kabsch), whose rotation turns at
+    d(atan2(cross, dot))."""
+    xs = [float(own[0])] + [float(p[0]) for p in others.values()]
+    ys = [float(own[1])] + [float(p[1]) for p in others.values()]
+    n = len(xs)
+    mx, my = sum(xs) / n, sum(ys) / n
+    vxs = [vown[0]] + [vel[j][0] for j in others]
+    vys = [vown[1]] + [vel[j][1] for j in others]
+    dmx, dmy = sum(vxs) / n, sum(vys) / n
+    if n >= setup.n_robots:
+        return mx, my, dmx, dmy
+    if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
+        qx, qy = setup.slots[setup.robot_id]
+        fx, fy = setup.slot_centroid[0] - qx, setup.slot_centroid[1] - qy
+        c, s = math.cos(setup.frame_heading_rad), math.sin(setup.frame_heading_rad)
+        return (float(own[0]) + c * fx - s * fy, float(own[1]) + s * fx + c * fy,
+                float(vown[0]), float(vown[1]))
+    frame = setup.frame((setup.robot_id, *others))
+    if frame is None:
+        return mx, my, dmx, dmy
+    qx, qy, qmx, qmy = frame
+    cross = dot = dcross = ddot = 0.0
+    for px, py, vx, vy, sx, sy in zip(xs, ys, vxs, vys, qx, qy):
+        px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
+        vx, vy = vx - dmx, vy - dmy
+        cross += sx * py - sy * px
+        dot += sx * px + sy * py
+        dcross += sx * vy - sy * vx
+        ddot += sx * vx + sy * vy
+    angle = math.atan2(cross, dot)
+    r2 = cross * cross + dot * dot
+    dangle = (dot * dcross - cross * ddot) / r2 if r2 > 0.0 else 0.0
+    c, s = math.cos(angle), math.sin(angle)
+    fx, fy = setup.slot_centroid[0] - qmx, setup.slot_centroid[1] - qmy
+    return (mx + c * fx - s * fy, my + s * fx + c * fy,
+            dmx + dangle * (-s * fx - c * fy), dmy + dangle * (c * fx - s * fy))
+
+
+def _repulsion(k, reach, gap, dist, ddist):
+    """(m, m') of a cubic repulsion ``k u^2 / dist`` with u = (reach - gap) / reach."""
+    u = (reach - gap) / reach
+    du = -ddist / reach
+    m = k * u * u / dist
+    return m, k * (2.0 * u * du / dist - u * u * ddist / (dist * dist))
+
+
+def force_and_rate(setup, own, vown, others, vel, *, formation=True, use_target=True,
+                   found: dict | None = None):
+    """(F, F') at the robot at ``own`` moving at ``vown``: others {id: (x, y)} the robots
+    it knows, vel {id: (vx, vy)} their velocities; the terms and the conventions of
+    ``zswarm.agents.potential.total_force`` with this robot's ``setup`` (its desired
+    distances, triangles, gains, target, obstacles and the robots its sensor sees). F is
+    total_force's to the bit. ``found`` gets the centroid estimate ("centroid")."""
+    gains, obstacles, r_robot = setup.gains, setup.obstacles, setup.robot_radius_m
+    ox, oy = float(own[0]), float(own[1])
+    vox, voy = vown
+    fx = fy = dfx = dfy = 0.0
+    occ = gains.occlusion_m if obstacles else 0.0
+    seen: dict = {}
+
+    def sight(j):
+        """The sight weight and its rate of the edge to j (an edge and the triangles on it
+        ask for the same one: taken once)."""
+        got = seen.get(j)
+        if got is None:
+            r, v = others[j], vel[j]
+            got = seen[j] = sight_weight_and_rate(ox, oy, r[0], r[1], vox, voy, v[0], v[1],
+                                                  obstacles, r_robot, occ)
+        return got
+    if formation:
+        k = gains.pair_k
+        for j, d in setup.desired.items():
+            r = others.get(j)
+            if r is None:
+                continue
+            dx, dy = r[0] - ox, r[1] - oy
+            wx, wy = vel[j][0] - vox, vel[j][1] - voy
+            dist = math.hypot(dx, dy)
+            if dist > 1e-9:
+                q = dist - d
+                a = math.asinh(q)
+                ddist = (dx * wx + dy * wy) / dist
+                m = k * a / dist
+                dm = k / dist * ddist * (1.0 / math.sqrt(1.0 + q * q) - a / dist)
+                if occ > 0.0:
+                    sw, dsw = sight(j)
+                    m, dm = m * sw, dm * sw + m * dsw
+                fx += m * dx
+                fy += m * dy
+                dfx += dm * dx + m * wx
+                dfy += dm * dy + m * wy
+        ka = gains.area_k
+        for j, kk, a_star, scale in setup.triangles if ka > 0 else ():
+            rj, rk = others.get(j), others.get(kk)
+            if rj is None or rk is None:
+                continue
+            vj, vk = vel[j], vel[kk]
+            ajx, ajy, akx, aky = rj[0] - ox, rj[1] - oy, rk[0] - ox, rk[1] - oy
+            wjx, wjy, wkx, wky = vj[0] - vox, vj[1] - voy, vk[0] - vox, vk[1] - voy
+            area = 0.5 * (ajx * aky - akx * ajy)
+            darea = 0.5 * (wjx * aky + ajx * wky - wkx * ajy - akx * wjy)
+            th = math.tanh((area - a_star) / scale)
+            m = -ka * th * 0.5
+            dm = -ka * 0.5 * (1.0 - th * th) * darea / scale
+            if occ > 0.0:
+                sj, dsj = sight(j)
+                sk, dsk = sight(kk)
+                m, dm = m * (sj * sk), dm * (sj * sk) + m * (dsj * sk + sj * dsk)
+            gx, gy = rj[1] - rk[1], rk[0] - rj[0]            # grad_own A, times 2
+            dgx, dgy = vj[1] - vk[1], vk[0] - vj[0]
+            fx += m * gx
+            fy += m * gy
+            dfx += dm * gx + m * dgx
+            dfy += dm * gy + m * dgy
+    ks = gains.safety_k
+    if ks > 0:
+        reach = gains.safety_distance_m
+        pts = [(r, vel[j]) for j, r in others.items()]
+        if setup.near:
+            pts += [(r, (0.0, 0.0)) for j, r in setup.near.items() if j not in others]
+        for r, v in pts:
+            dx, dy = ox - r[0], oy - r[1]
+            dist = math.hypot(dx, dy)
+            if 1e-9 < dist < reach:
+                wx, wy = vox - v[0], voy - v[1]
+                m, dm = _repulsion(ks, reach, dist, dist, (dx * wx + dy * wy) / dist)
+                fx += m * dx
+                fy += m * dy
+                dfx += dm * dx + m * wx
+                dfy += dm * dy + m * wy
+    if use_target and gains.target_k > 0:
+        cx, cy, dcx, dcy = centroid_and_rate(setup, (ox, oy), vown, others, vel)
+        if found is not None:
+            found["centroid"] = (cx, cy)
+        dx, dy = cx - setup.target[0], cy - setup.target[1]
+        soft = gains.target_soft_m
+        n2 = dx * dx + dy * dy + soft * soft
+        n = math.sqrt(n2)
+        m = -gains.target_k / n
+        dm = gains.target_k * (dx * dcx + dy * dcy) / (n2 * n)
+        fx += m * dx
+        fy += m * dy
+        dfx += dm * dx + m * dcx
+        dfy += dm * dy + m * dcy
+    ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
+    target = setup.target
+    swirl_about = setup.swirl_about
+    for k, o in enumerate(obstacles):
+        c = o.center_m
+        dx, dy = ox - c[0], oy - c[1]
+        dist = math.hypot(dx, dy)
+        gap = dist - o.radius_m - r_robot
+        if gap < reach and dist > 1e-9:
+            m, dm = _repulsion(ko, reach, gap, dist, (dx * vox + dy * voy) / dist)
+            fx += m * dx
+            fy += m * dy
+            dfx += dm * dx + m * vox
+            dfy += dm * dy + m * voy
+            if swirl > 0.0:          # as in total_force: around it on this robot's side
+                sx, sy = swirl_about[k] if swirl_about else c
+                tx, ty = target[0] - sx, target[1] - sy
+                sign = swirl if tx * (oy - sy) - ty * (ox - sx) >= 0.0 else -swirl
+                side, dside = sign * m, sign * dm
+                fx += side * dy
+                fy -= side * dx
+                dfx += dside * dy + side * voy
+                dfy -= dside * dx + side * vox
+    return (fx, fy), (dfx, dfy)

@@ -1,0 +1,104 @@
+"""F and F' in one pass (zswarm.agents.force_rate): F is total_force's to the bit, and F'
+is total_force's rate along the robots' velocities, as a fine central difference gives it,
+for every term: pairs, areas, safety (with a robot only the range sensor sees), the
+target at the centroid a robot estimates (the mean of all, its own slot's under a fixed
+slot frame, the slot-aligned patch by Kabsch), obstacles with their swirl (about a
+cluster's centre where two are too close to pass between), and edges an obstacle
+occludes."""
+import math
+import random
+
+import pytest
+
+from conftest import SCENARIOS
+from zswarm.agents import potential as pot
+from zswarm.agents.laws import Kin, Observation, Setup, centroid_estimate, force_and_rate
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.config import robot_config
+
+
+def central_difference(obs: Observation, setup: Setup, h: float):
+    """total_force along the velocities, differenced at +-h (what the law did before)."""
+    own = obs.own
+    vx, vy = own.velocity
+
+    def at(s):
+        others = {j: (k.x_m + k.velocity[0] * s, k.y_m + k.velocity[1] * s)
+                  for j, k in obs.neighbours.items()}
+        return pot.total_force((own.x_m + vx * s, own.y_m + vy * s), others, setup.desired,
+                               target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
+                               robot_radius_m=setup.robot_radius_m, near=setup.near,
+                               centroid_of=lambda o, oth: centroid_estimate(setup, o, oth),
+                               triangles=setup.triangles, swirl_about=setup.swirl_about)
+    return at(0.0), (at(h) - at(-h)) / (2 * h)
+
+
+def jittered(setup: Setup, sc: dict, rnd: random.Random, spread_m: float) -> Observation:
+    """The robot and the robots it knows near their slots' layout around a point of the
+    route, moved at random, with random headings and speeds."""
+    starts = {r["id"]: r["start_m"] for r in sc["robots"]}
+    base = (rnd.uniform(2, 20), rnd.uniform(0, 12))
+    first = starts[setup.robot_id]
+
+    def kin(rid):
+        sx, sy = starts[rid]
+        return Kin(x_m=base[0] + sx - first[0] + rnd.gauss(0, spread_m),
+                   y_m=base[1] + sy - first[1] + rnd.gauss(0, spread_m),
+                   theta_rad=rnd.uniform(-math.pi, math.pi), v_mps=rnd.uniform(-0.5, 1.5),
+                   omega_radps=0.0)
+    return Observation(robot_id=setup.robot_id, tick=0, t_s=0.0, dt_s=0.05,
+                       own=kin(setup.robot_id), neighbours={j: kin(j) for j in setup.desired})
+
+
+CLUSTER = ("obstacles=[{center_m=[7.0,9.0],radius_m=1.0},{center_m=[9.3,9.0],radius_m=1.0},"
+           "{center_m=[12.0,5.0],radius_m=1.5}]")
+CASES = [("paper_potential.toml", [], 1), ("swarm_30_obstacle.toml", [], 12),
+         ("swarm_30_obstacle.toml", [], 1),
+         ("swarm_30_obstacle.toml", ['formation.assign="ids"'], 12),
+         ("paper_potential.toml", ['formation.reflection="forbid"', "gains.obstacle_swirl=1.0",
+                                   "gains.occlusion_m=1.0", CLUSTER], 3),
+         ("paper_potential.toml", ['formation.reflection="forbid"', "gains.safety_k=1.0",
+                                   "gains.safety_distance_m=3.5", "gains.obstacle_swirl=0.5",
+                                   "gains.occlusion_m=1.0",
+                                   "obstacles=[{center_m=[7.0,9.0],radius_m=1.0},"
+                                   "{center_m=[12.0,6.0],radius_m=1.5}]"], 2)]
+
+
+@pytest.mark.parametrize("name,sets,rid", CASES)
+def test_the_rate_is_the_fields_derivative_along_the_velocities(name, sets, rid):
+    sc = scn.load(f"{SCENARIOS}/{name}", sets)
+    setup = Setup.of(robot_config(sc, rid))
+    rnd = random.Random(rid)
+    checked = 0
+    for _ in range(60):
+        obs = jittered(setup, sc, rnd, spread_m=0.8)
+        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        found = {}
+        force, rate = force_and_rate(obs, setup, centroids=found)
+        f0, expected = central_difference(obs, setup, 1e-6)
+        assert force == (f0[0], f0[1])                     # bit for bit
+        if found:
+            own = obs.own.xy
+            assert found["centroid"] == centroid_estimate(setup, own, {j: k.xy for j, k in obs.neighbours.items()})
+        scale = max(1.0, math.hypot(*expected))
+        assert math.hypot(rate[0] - expected[0], rate[1] - expected[1]) < 1e-4 * scale, (rate, expected)
+        checked += 1
+    assert checked == 60
+
+
+def test_the_terms_are_all_exercised():
+    """The configurations of the cases above reach each term: the occluded edges, the
+    patch's centroid by its own slot and by Kabsch, the sensed robot, the swirl about a
+    cluster's centre (else the test proves little)."""
+    sc = scn.load(f"{SCENARIOS}/{CASES[5][0]}", CASES[5][1])
+    setup = Setup.of(robot_config(sc, 2))
+    assert setup.triangles and setup.gains.occlusion_m > 0 and setup.gains.obstacle_swirl > 0
+    big = scn.load(f"{SCENARIOS}/swarm_30_obstacle.toml")
+    patch = Setup.of(robot_config(big, 12))
+    assert len(patch.desired) + 1 < patch.n_robots             # a patch
+    assert patch.frame_heading_rad is not None                 # centroid by its own slot
+    kabsch = Setup.of(robot_config(scn.load(f"{SCENARIOS}/{CASES[3][0]}", CASES[3][1]), 12))
+    assert kabsch.frame_heading_rad is None                    # by the patch's alignment
+    assert patch.gains.occlusion_m > 0
+    cl = Setup.of(robot_config(scn.load(f"{SCENARIOS}/{CASES[4][0]}", CASES[4][1]), 3))
+    assert cl.swirl_about[0] == cl.swirl_about[1] != cl.obstacles[0].center_m   # a cluster
