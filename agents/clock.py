@@ -11,7 +11,8 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
   router forwarded it before the world had that command, and the world sends state k only
   after every command of tick k-1, on the same link): the poses wait in FIFO channels and
   are drained at the tick, with no wake-up of their own. Should one still be missing (it
-  never is in a healthy run), the robot polls for it.
+  never is in a healthy run), the robot blocks on that neighbour's channel (no polling);
+  a robot's liveliness changing breaks the wait (``AgentShell.on_alive``).
 - ``Realtime``: poses are taken as they arrive, on Zenoh's receiving thread (their arrival
   time is what the emulated delay counts from), and the robot answers at once with what is
   usable.
@@ -27,6 +28,10 @@ from zswarm.protocol.config import RobotConfig
 from zswarm.protocol.messages import ProtocolError, RobotState, encode
 
 BLOCK = zenoh.CongestionControl.BLOCK
+
+
+class Woken(Exception):
+    """A wait for a neighbour's pose was broken: a robot's liveliness changed."""
 
 
 class Publishers(NamedTuple):
@@ -132,6 +137,7 @@ class Lockstep(Clock):
         subs = super().subscribe(session)
         self.pose_subs = [(j, session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256)))
                           for j in sh.core.watch]
+        self.pose_sub_of = dict(self.pose_subs)
         return subs + [sub for _, sub in self.pose_subs]
 
     def drain_poses(self) -> None:
@@ -148,12 +154,27 @@ class Lockstep(Clock):
         core.note_state(state)
         pubs.pose.put(encode(core.pose_of(state)))
         self.drain_poses()
-        while core.missing(state.tick, sh.live):      # not in a healthy run (see above)
-            sh.check_stop()
-            time.sleep(0.0002)
-            self.drain_poses()
-            sh.drain_inbox()
+        if core.missing(state.tick, sh.live):          # not in a healthy run (see above)
+            self.wait_for_poses(state.tick)
         self.answer(state, pubs)
+
+    def wait_for_poses(self, tick: int) -> None:
+        """Block on a missing neighbour's channel until every pose tick ``tick`` needs is
+        in, or its sender is gone. The wait is marked before the liveliness changes are
+        read, so a change that comes after the read breaks the receive (Woken)."""
+        sh, core = self.shell, self.shell.core
+        while True:
+            try:
+                with sh.blocking("pose"):
+                    sh.drain_inbox()
+                    missing = core.missing(tick, sh.live)
+                    if not missing:
+                        return
+                    sample = self.pose_sub_of[missing[0]].recv()
+            except Woken:
+                continue
+            sh.on_pose(sample, missing[0])
+            self.drain_poses()
 
 
 class Realtime(Clock):

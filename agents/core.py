@@ -18,7 +18,7 @@ import math
 import msgspec
 
 from zswarm.agents import barrier
-from zswarm.agents.laws import Kin, Observation, Setup, dead_reckon, resolve
+from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon, resolve
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
 from zswarm.protocol.config import Obstacle, RobotConfig
@@ -59,13 +59,19 @@ class AgentCore:
         self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
                           for j, f in config.link_faults.items()}
         self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
+        self._noted: RobotState | None = None        # the state note_state last took in
         self.safety = config.safety
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
                                every_ticks=config.runtime.flush_every_ticks)
 
     def note_state(self, state: RobotState) -> None:
         """Take in the world's word on lost robots: they leave the formation (the rest close
-        it, zswarm.protocol.formation.reformed) and become obstacles of the robot's radius."""
+        it, zswarm.protocol.formation.reformed) and become obstacles of the robot's radius;
+        and the robots the range sensor sees. Once per state (the shell notes it before it
+        waits for poses, the decision asks again)."""
+        if state is self._noted:
+            return
+        self._noted = state
         lost = set(state.lost)
         if lost != self.lost:
             self.lost = lost
@@ -198,6 +204,9 @@ class AgentCore:
         order = [j for j in self.watch if j in neighbours]
         ages = [self.age_ms(j, state, now_ns) for j in order]
         alpha, beta = float(d.alpha_mps2), float(d.beta_radps2)
+        if not (math.isfinite(alpha) and math.isfinite(beta)):
+            raise LawError(f"formation.law {self.config.law!r} returned a non-finite command "
+                           f"(alpha {alpha}, beta {beta}) at tick {state.tick}")
         filtered = None
         if self.safety.on:
             filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages)))

@@ -21,7 +21,7 @@ import time
 
 import zenoh
 
-from zswarm.agents.clock import BLOCK, Publishers, clock_for
+from zswarm.agents.clock import BLOCK, Publishers, Woken, clock_for
 from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
 from zswarm.protocol import scenario as scn
@@ -37,6 +37,7 @@ class Shutdown(Exception):
 
 class ScenarioMismatch(Exception):
     """The world runs another scenario than this robot."""
+
 
 
 class AgentShell:
@@ -59,27 +60,30 @@ class AgentShell:
         self.lock = threading.RLock()
         self.cpu0_s: float | None = None       # process CPU time at the first state
         self.pub_report = None
-        self._blocking = False
+        self._blocking: str | None = None      # what the main thread waits on: "state", "pose"
         self.tracing = config.runtime.trace
         self.state_ns = 0                      # when the main thread had the current state
         self.main_ident = threading.get_ident()
 
     # --- waking the main thread ------------------------------------------------------
     @contextlib.contextmanager
-    def blocking(self):
-        """Around a blocking receive: a stop request or the world's loss raises there."""
-        self._blocking = True
+    def blocking(self, on: str = "state"):
+        """Around a blocking receive: a stop request or the world's loss raises Shutdown
+        there; waiting on a pose (``on="pose"``), a robot's liveliness change raises Woken."""
+        self._blocking = on
         try:
             self.check_stop()
             yield
         finally:
-            self._blocking = False
+            self._blocking = None
 
     def on_signal(self, signum, frame) -> None:
         if signum != WAKE:
             self.stop = True
-        if self._blocking:
+        if self._blocking and (self.stop or self.world_gone):
             raise Shutdown()
+        if self._blocking == "pose":
+            raise Woken()
 
     def wake(self) -> None:
         signal.pthread_kill(self.main_ident, WAKE)
@@ -119,7 +123,9 @@ class AgentShell:
         try:
             self.inbox.put((self.keys.robot_id_of(key), up))
         except KeyError_:
-            pass
+            return
+        if self._blocking == "pose":      # it may be the neighbour the main thread waits for
+            self.wake()
 
     def drain_inbox(self) -> None:
         while True:
@@ -275,6 +281,9 @@ def main(argv=None) -> int:
         except ScenarioMismatch as exc:
             print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
             code = 2
+        except LawError as exc:          # a user's law gave what no robot can act on
+            print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
+            code = 1
         token.undeclare()
         for s in subs:
             s.undeclare()

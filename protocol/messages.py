@@ -248,13 +248,12 @@ def _error(cls, exc: Exception) -> ProtocolError:
 
 
 def encode(msg) -> bytes:
-    """Pack a message record; it is checked on the way out as on the way in."""
-    cls = type(msg)
-    if cls not in _DECODERS:
-        raise ProtocolError(f"not a message record: {cls.__name__}")
-    data = _ENCODER.encode(msg)
-    decode(data, cls)
-    return data
+    """Pack a message record. Our own output is not decoded again on the way out (the
+    receiver checks everything it takes; tests round-trip every record type); what can go
+    wrong in it, a law's non-finite command, is checked where it is made."""
+    if type(msg) not in _DECODERS:
+        raise ProtocolError(f"not a message record: {type(msg).__name__}")
+    return _ENCODER.encode(msg)
 
 
 def decode(data: bytes, cls):

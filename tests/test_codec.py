@@ -156,3 +156,25 @@ def test_filter_rows_two_per_decided_tick_or_none():
                          "filter_rows": np.array([0.0, np.nan, 0.0, 1.0]).tobytes()})
     with pytest.raises(ProtocolError, match="filter_rows"):
         decode(nan, Report)
+
+
+def test_a_non_finite_command_is_refused_where_the_law_makes_it():
+    """encode does not decode our own output again: a law's NaN is caught in the robot's
+    core, with its law, tick and values named (the world would otherwise reject it)."""
+    from conftest import SCENARIOS
+    from zswarm.agents.core import AgentCore
+    from zswarm.agents.laws import LawError
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.config import robot_config, world_config
+    from zswarm.world.core import WorldCore
+    sc = scn.load(f"{SCENARIOS}/paper_potential.toml",
+                  ['formation.law="tests.laws.explodes:law"', "params.nan=true"])
+    world = WorldCore(world_config(sc))
+    agent = AgentCore(robot_config(sc, 1))
+    for tick in range(5):
+        state = world.states()[0]
+        assert math.isfinite(agent.decide(state).alpha_mps2)
+        world.step({s.robot_id: AgentCore(robot_config(sc, s.robot_id)).decide(s)
+                    for s in world.states()})
+    with pytest.raises(LawError, match=r"non-finite command \(alpha nan.*at tick 5"):
+        agent.decide(world.states()[0])

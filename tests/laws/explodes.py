@@ -1,8 +1,14 @@
-"""A user law that raises at tick 5 when its scenario sets params.explode: a run that fails."""
+"""A user law that raises at tick 5 when its scenario sets params.explode, or returns a NaN
+command from tick 5 on with params.nan: a run that fails."""
+import dataclasses
+
 from zswarm.agents.laws import potential_law
 
 
 def law(obs, setup, memory):
     if setup.params.get("explode") and obs.tick >= 5:
         raise RuntimeError("this law explodes at tick 5")
-    return potential_law(obs, setup, memory)
+    d = potential_law(obs, setup, memory)
+    if setup.params.get("nan") and obs.tick >= 5:
+        d = dataclasses.replace(d, alpha_mps2=float("nan"))
+    return d
