@@ -16,6 +16,7 @@ import time
 
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command
+from zswarm.world.intake import LostCause
 
 
 class Lockstep:
@@ -42,7 +43,7 @@ class Lockstep:
                 last_progress = time.monotonic()
             elif time.monotonic() - last_progress > liveness_s:
                 for rid in sorted(sh.core.live - set(cmds)):
-                    sh.mark_lost(rid, f"no command for {liveness_s:g} s")
+                    sh.mark_lost(rid, f"no command for {liveness_s:g} s", cause=LostCause.SILENT)
         return cmds
 
     def take(self, msg: Command, cmds: dict | None) -> None:

@@ -8,6 +8,7 @@ import os
 import queue
 import sys
 import time
+from dataclasses import replace
 
 import zenoh
 
@@ -17,6 +18,7 @@ from zswarm.protocol.messages import Command, Event, ProtocolError, Report, Stat
 from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
+from zswarm.world.intake import Alive, Bad, Lost, LostCause
 from zswarm.world.reports import ReportsByTick, diag_array
 from zswarm.world.meter import Meter
 
@@ -40,7 +42,7 @@ class WorldShell:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
-        self.lost: dict[int, dict] = {}
+        self.lost: dict[int, Lost] = {}
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
         self.stop_requested = False
@@ -55,14 +57,14 @@ class WorldShell:
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
 
-    # --- callbacks: decode, check, store; nothing else -------------------------------
+    # --- callbacks: decode, check, queue a typed record; nothing else ------------------
     def _robot_message(self, sample, cls):
-        """A robot's message checked against its key, or None (a "bad" item is queued)."""
+        """A robot's message checked against its key, or None (a ``Bad`` is queued)."""
         key = str(sample.key_expr)
         try:
             return self.keys.decode_robot_message(sample.payload.to_bytes(), cls, key=key)
         except ProtocolError as exc:
-            self.inbox.put(("bad", key, str(exc)))
+            self.inbox.put(Bad(key=key, why=str(exc)))
             return None
 
     def on_cmd(self, sample) -> None:
@@ -70,68 +72,73 @@ class WorldShell:
         if msg is not None:
             if self.meter.trace:
                 self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
-            self.inbox.put(("cmd", msg))
+            self.inbox.put(msg)
 
     def on_report(self, sample) -> None:
         msg = self._robot_message(sample, Report)
         if msg is not None:
-            self.inbox.put(("report", msg))
+            self.inbox.put(msg)
 
     def on_alive(self, sample) -> None:
         try:
             rid = self.keys.robot_id_of(str(sample.key_expr))
         except KeyError_:
             return
-        self.inbox.put(("alive", rid, sample.kind == zenoh.SampleKind.PUT))
+        self.inbox.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
 
-    # --- main-thread handling ----------------------------------------------------------
+    # --- main-thread handling: one dispatch on the record's type -----------------------
     def handle(self, item, cmds: dict | None) -> None:
-        kind = item[0]
-        if kind == "bad":
-            self.reject(item[1], item[2])
-        elif kind == "alive":
-            rid, up = item[1], item[2]
-            if rid not in self.core.ids:
-                return
-            if up:
-                if rid in self.lost:
-                    self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
-                                                   "not re-admitted in this run")
-                else:
-                    self.alive.add(rid)
-                    self.ever_alive.add(rid)
-            elif rid in self.alive:
-                self.alive.discard(rid)
-                if self.started:              # before the start a robot may still come back
-                    self.mark_lost(rid, "liveliness token gone")
-        elif kind == "report":
-            rep: Report = item[1]
-            if rep.robot_id in self.core.ids and rep.robot_id not in self.lost:
-                self.reports.take(rep)
-                if self.meter.trace and rep.trace:
-                    self.meter.trace.robot_rows(rep.robot_id, rep.trace_rows())
-        elif kind == "cmd":
-            msg: Command = item[1]
-            rid = msg.robot_id
-            if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
-                why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
-                       f"world's is {self.core.fingerprint}): start every process with the same "
-                       "scenario file, --set and --seed")
-                # authenticated: that robot, for sure. Its token may have gone before its
-                # command was handled (two callback threads): a command for the tick it was
-                # lost at or later answers a state it had before, so it still counts
-                if self.closed and (rid not in self.lost or msg.tick >= self.lost[rid]["tick"]):
-                    raise RuntimeError(why)
-                fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
-                if rid in self.lost and "fingerprint" not in self.lost[rid]["reason"]:
-                    self.lost[rid]["reason"] += f" (a command on its key carried another scenario's fingerprint, {fp})"
-                self.reject(self.keys.cmd(rid), why)
-            elif rid not in self.core.ids:
-                self.reject(self.keys.cmd(rid), f"no robot {rid} in this run")
-            elif rid in self.lost:
-                self.reject(self.keys.cmd(rid), f"command from lost robot {rid}")
+        match item:
+            case Command():
+                self.take_command(item, cmds)
+            case Report():
+                if item.robot_id in self.core.ids and item.robot_id not in self.lost:
+                    self.reports.take(item)
+                    if self.meter.trace and item.trace:
+                        self.meter.trace.robot_rows(item.robot_id, item.trace_rows())
+            case Alive():
+                self.take_alive(item)
+            case Bad():
+                self.reject(item.key, item.why)
+
+    def take_alive(self, item: Alive) -> None:
+        rid = item.robot_id
+        if rid not in self.core.ids:
+            return
+        if item.up:
+            if rid in self.lost:
+                self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
+                                               "not re-admitted in this run")
             else:
-                self.clock.take(msg, cmds)
+                self.alive.add(rid)
+                self.ever_alive.add(rid)
+        elif rid in self.alive:
+            self.alive.discard(rid)
+            if self.started:              # before the start a robot may still come back
+                self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
+
+    def take_command(self, msg: Command, cmds: dict | None) -> None:
+        rid = msg.robot_id
+        if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
+            why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
+                   f"world's is {self.core.fingerprint}): start every process with the same "
+                   "scenario file, --set and --seed")
+            # authenticated: that robot, for sure. Its token may have gone before its
+            # command was handled (two callback threads): a command for the tick it was
+            # lost at or later answers a state it had before, so it still counts
+            lost = self.lost.get(rid)
+            if self.closed and (lost is None or msg.tick >= lost.tick):
+                raise RuntimeError(why)
+            fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
+            if lost is not None and lost.other_fingerprint is None:
+                self.lost[rid] = replace(lost, other_fingerprint=fp)
+            self.reject(self.keys.cmd(rid), why)
+        elif rid not in self.core.ids:
+            self.reject(self.keys.cmd(rid), f"no robot {rid} in this run")
+        elif rid in self.lost:
+            self.reject(self.keys.cmd(rid), f"command from lost robot {rid}")
+        else:
+            self.clock.take(msg, cmds)
 
     def reject(self, key: str, why: str) -> None:
         first = key not in self.rejected
@@ -139,18 +146,18 @@ class WorldShell:
         if first:
             self.event("rejected", [], f"{key}: {why}", quiet=True)
 
-    def mark_lost(self, rid: int, why: str) -> None:
+    def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None:
         if rid in self.lost:
             return
-        if rid in self.other_scenario:
-            why += f" (a command on its key carried another scenario's fingerprint, {self.other_scenario[rid]})"
         caused = self.core.lose(rid)
-        info = {"robot": rid, "t_s": self.core.t_s, "tick": self.core.tick, "reason": why,
-                "detected_unix_s": time.time()}
-        self.lost[rid] = info
-        self.event("robot-lost", [rid], f"robot {rid} lost: {why}; it brakes to rest and is an "
-                                        "obstacle now; the rest close the formation; it is not "
-                                        "re-admitted in this run (its commands are rejected)")
+        self.lost[rid] = lost = Lost(robot=rid, t_s=self.core.t_s, tick=self.core.tick,
+                                     cause=cause, why=why,
+                                     other_fingerprint=self.other_scenario.get(rid),
+                                     detected_unix_s=time.time())
+        self.event("robot-lost", [rid], f"robot {rid} lost: {lost.reason}; it brakes to rest "
+                                        "and is an obstacle now; the rest close the formation; "
+                                        "it is not re-admitted in this run (its commands are "
+                                        "rejected)")
         for ev in caused:
             self.event(ev["kind"], ev["robots"], ev["text"])
 

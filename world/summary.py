@@ -21,7 +21,7 @@ def summary_of(shell, status: str) -> dict:
     summary["ticks_per_wall_s"] = (shell.core.tick / summary["loop_wall_s"]
                                    if summary["loop_wall_s"] else None)
     summary["events"] = shell.events
-    summary["lost_robots"] = list(shell.lost.values())
+    summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
                                       "exit_code": None}}
     timing = shell.clock.summary()
