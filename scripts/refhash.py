@@ -62,7 +62,9 @@ def moved(before: str, after: str) -> str:
     n = min(len(a), len(b))
     d = np.hypot(a["x_m"][:n].to_numpy() - b["x_m"][:n].to_numpy(),
                  a["y_m"][:n].to_numpy() - b["y_m"][:n].to_numpy())
-    same = "same bytes" if len(a) == len(b) and d.max() == 0 else f"max {d.max():.2e} m"
+    cols = [c for c in a.columns if c in b.columns]
+    same = (len(a) == len(b) and (a[cols].to_numpy() == b[cols].to_numpy()).all())
+    same = "same values" if same else f"max {d.max():.2e} m"
     return f"{same}, ticks {a['tick'].max()} -> {b['tick'].max()}"
 
 

@@ -86,3 +86,47 @@ def test_atomic_files_get_the_mode_of_an_ordinary_write(tmp_path):
         os.umask(old)
     assert (tmp_path / "s.json").stat().st_mode & 0o777 == 0o644
     assert (tmp_path / "private.json").stat().st_mode & 0o777 == 0o600
+
+
+def test_columns_turn_into_text_that_reads_back_to_the_same_doubles(tmp_path):
+    """Rows are kept as binary columns and written by pyarrow's CSV writer: every float64
+    (subnormal, huge, negative zero, random bits) reads back exactly; diagnostics' empty
+    filter cells stay empty."""
+    import csv
+    import struct
+
+    from zswarm.protocol.messages import NO_BARRIER
+    from zswarm.world.record import DiagnosticsWriter
+    rng = np.random.default_rng(7)
+    special = [5e-324, -1e300, -0.0, 0.1, 1e-5, 123456.789, 2.0 ** 60]
+    bits = rng.integers(-2 ** 63, 2 ** 63 - 1, size=400, dtype=np.int64)
+    finite = [x for x in (struct.unpack("<d", struct.pack("<q", int(b)))[0] for b in bits)
+              if np.isfinite(x)]
+    values = np.array((special + finite)[:7 * 30], dtype=float).reshape(30, 7)
+    path = str(tmp_path / "t.csv")
+    w = TrajectoryWriter(path, flush_every=4)
+    ids = (4, 9, 11)
+    for k in range(10):
+        block = values[3 * k:3 * k + 3]
+        w.write_tick(k, k * 0.05, ids, block[:, :5], block[:, 5], block[:, 6])
+    w.close()
+    with open(path, encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 30 and [int(r["robot_id"]) for r in rows[:3]] == [4, 9, 11]
+    got = np.array([[float(r[c]) for c in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps",
+                                             "alpha", "beta")] for r in rows])
+    assert got.tobytes() == values.tobytes()             # bit for bit, -0.0 included
+    assert [float(r["t_s"]) for r in rows[::3]] == [k * 0.05 for k in range(10)]
+
+    diag = DiagnosticsWriter(str(tmp_path / "d.csv"), flush_every=1)
+    head = (0.5, -0.25, 1.0, 0.0, 0.1)             # force, phi, phi', e; then active, weight,
+    rows = {1: head + (1.0, 0.75, 2.5, 0.0, 1.0, 0.3),          # W's share, mode; filter, h
+            2: head + (0.0, 0.75, 2.5, 0.0, 0.0, NO_BARRIER),   # no constraint near
+            3: head + (0.0, 0.75, 2.5, 0.0)}                    # no filter
+    diag.write_rows(7, (1, 2, 3), rows, lambda rid, r: "potential")
+    diag.close()
+    with open(tmp_path / "d.csv", encoding="utf-8") as fh:
+        lines = fh.read().splitlines()
+    assert lines[1:] == ["7,1,0.5,-0.25,1,0,0.1,1,potential,0.75,1,0.3",
+                         "7,2,0.5,-0.25,1,0,0.1,0,potential,0.75,0,",
+                         "7,3,0.5,-0.25,1,0,0.1,0,potential,0.75,,"]

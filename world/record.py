@@ -4,6 +4,7 @@ Nothing here reads a wall clock into the trajectory: two equal runs give equal b
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -55,45 +56,41 @@ def write_json_atomic(path: str, data: dict) -> None:
     write_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
-class TrajectoryWriter:
-    """One row per tick per robot; written to disk every ``flush_every`` ticks.
+class CsvFile:
+    """A CSV file written in whole lines: each flush is one ``os.write`` of whole rows, so a
+    world killed at any moment leaves a file that ends at a row boundary (Python's own file
+    buffer would cut a row in half when it fills up). ``trim_partial_row`` mends a file cut
+    inside a write all the same. Rows are kept as binary columns and turned into text by
+    pyarrow's CSV writer at the flush (shortest round-trip floats, no reprs on the tick)."""
 
-    Rows are kept in our own buffer and reach the file only as whole lines, in one
-    ``os.write`` per flush: a world killed at any moment leaves a file that ends at a row
-    boundary (Python's own file buffer would cut a row in half when it fills up).
-    ``trim_partial_row`` mends a file cut inside a write all the same.
-    """
-
-    COLUMNS = TRAJECTORY_COLUMNS
+    COLUMNS: tuple = ()
 
     def __init__(self, path: str, flush_every: int) -> None:
         self.path = path
         self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        self.pending: list[str] = [",".join(self.COLUMNS) + "\n"]
         self.flush_every = flush_every
         self.rows = 0
-        self.flush()
+        self._write((",".join(self.COLUMNS) + "\n").encode("utf-8"))
 
-    def flush(self) -> None:
-        if self.pending and self.fd is not None:
-            data = "".join(self.pending).encode("utf-8")
-            self.pending.clear()
-            view = memoryview(data)
-            while view:
-                view = view[os.write(self.fd, view):]
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(self.fd, view):]
+
+    def _write_table(self, columns: dict) -> None:
+        import pyarrow as pa
+        from pyarrow import csv as pacsv
+        buf = io.BytesIO()
+        pacsv.write_csv(pa.table(columns), buf, _CSV_OPTIONS())
+        self._write(buf.getvalue())
 
     def _tick_done(self) -> None:
         self.rows += 1
         if self.rows % self.flush_every == 0:
             self.flush()
 
-    def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
-        head = f"{tick},{t_s!r},"
-        # Python floats in one call per array (their repr is the float64's, unchanged)
-        rows, alpha, beta = (np.asarray(arr, dtype=float).tolist() for arr in (state, alpha, beta))
-        self.pending.extend(f"{head}{rid},{x!r},{y!r},{th!r},{v!r},{w!r},{a!r},{b!r}\n"
-                            for rid, (x, y, th, v, w), a, b in zip(ids, rows, alpha, beta))
-        self._tick_done()
+    def flush(self) -> None:
+        raise NotImplementedError
 
     def close(self) -> None:
         if self.fd is not None:
@@ -101,6 +98,46 @@ class TrajectoryWriter:
             os.fsync(self.fd)
             os.close(self.fd)
             self.fd = None
+
+
+def _CSV_OPTIONS():
+    from pyarrow import csv as pacsv
+    return pacsv.WriteOptions(include_header=False, quoting_style="none")
+
+
+class TrajectoryWriter(CsvFile):
+    """One row per tick per robot: each tick's arrays are kept as they are (copied) and
+    written every ``flush_every`` ticks."""
+
+    COLUMNS = TRAJECTORY_COLUMNS
+
+    def __init__(self, path: str, flush_every: int) -> None:
+        super().__init__(path, flush_every)
+        self.ticks: list = []         # (tick, t_s, ids array, state (N, 5), alpha, beta)
+        self._ids: tuple = ()
+        self._ids_array = np.zeros(0, dtype=np.int64)
+
+    def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
+        if ids is not self._ids:
+            self._ids, self._ids_array = ids, np.asarray(ids, dtype=np.int64)
+        self.ticks.append((tick, t_s, self._ids_array, np.array(state, dtype=float),
+                           np.array(alpha, dtype=float), np.array(beta, dtype=float)))
+        self._tick_done()
+
+    def flush(self) -> None:
+        if not self.ticks or self.fd is None:
+            return
+        held, self.ticks = self.ticks, []
+        counts = [len(t[2]) for t in held]
+        state = np.concatenate([t[3] for t in held]).reshape(-1, 5)
+        cols = {"tick": np.repeat(np.array([t[0] for t in held], dtype=np.int64), counts),
+                "t_s": np.repeat(np.array([t[1] for t in held], dtype=float), counts),
+                "robot_id": np.concatenate([t[2] for t in held])}
+        for k, name in enumerate(self.COLUMNS[3:8]):
+            cols[name] = state[:, k]
+        cols["alpha"] = np.concatenate([t[4] for t in held])
+        cols["beta"] = np.concatenate([t[5] for t in held])
+        self._write_table(cols)
 
 
 def trim_partial_row(path: str) -> int:
@@ -133,26 +170,46 @@ DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi
                        "e_rad", "active", "mode", "weight", "filter", "barrier_min_mps")
 
 
-class DiagnosticsWriter(TrajectoryWriter):
-    """What each robot's law reported for each tick it decided, one row per tick per robot."""
+class DiagnosticsWriter(CsvFile):
+    """What each robot's law reported for each tick it decided, one row per tick per robot
+    (its filter's columns empty when it has none, its barrier's when no constraint)."""
 
     COLUMNS = DIAGNOSTICS_COLUMNS
+
+    def __init__(self, path: str, flush_every: int) -> None:
+        super().__init__(path, flush_every)
+        self.values: dict[str, list] = {c: [] for c in self.COLUMNS}
 
     def write_rows(self, tick: int, ids, rows: dict, mode_of) -> None:
         """One tick: ``rows`` {robot: DIAG_COLUMNS values} of the robots that reported it,
         ``mode_of(robot, row)`` the name of its mode."""
-        lines = []
+        v = self.values
         for rid in ids:
             r = rows.get(rid)
-            if r is not None:
-                fx, fy, phi, phi_dot, e, active, weight = map(float, r[:7])
-                filt = filter_of(r)
-                tail = ("," if filt is None else
-                        f"{filt[0]},{filt[1]!r}" if filt[1] < NO_BARRIER else f"{filt[0]},")
-                lines.append(f"{tick},{rid},{fx!r},{fy!r},{phi!r},{phi_dot!r},{e!r},"
-                             f"{int(active)},{mode_of(rid, r)},{weight!r},{tail}\n")
-        self.pending.extend(lines)
+            if r is None:
+                continue
+            v["tick"].append(tick)
+            v["robot_id"].append(rid)
+            for name, x in zip(("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad"), r[:5]):
+                v[name].append(float(x))
+            v["active"].append(int(r[5]))
+            v["mode"].append(mode_of(rid, r))
+            v["weight"].append(float(r[6]))
+            filt = filter_of(r)
+            v["filter"].append(None if filt is None else int(filt[0]))
+            v["barrier_min_mps"].append(None if filt is None or filt[1] >= NO_BARRIER
+                                        else float(filt[1]))
         self._tick_done()
+
+    def flush(self) -> None:
+        if not self.values["tick"] or self.fd is None:
+            return
+        import pyarrow as pa
+        held, self.values = self.values, {c: [] for c in self.COLUMNS}
+        types = {"tick": pa.int64(), "robot_id": pa.int64(), "active": pa.int64(),
+                 "mode": pa.string(), "filter": pa.int64()}
+        self._write_table({c: pa.array(held[c], type=types.get(c, pa.float64()))
+                           for c in self.COLUMNS})
 
 
 def write_parquet(csv_path: str) -> str:
