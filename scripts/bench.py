@@ -10,7 +10,9 @@ ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 H
 max_n_at_50hz and ready_s_n100; beside each lockstep figure the plain loop of the same
 message pattern (zswarm.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
 cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder included, over
-N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n. Full runs
+N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n; both sides in
+the steady state, after 20 ticks (the plain loop's warm-up; the run's summary ``steady``
+from the end of its first report flush, runtime.flush_every_ticks = 20 here). Full runs
 only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (4,000 ticks of swarm_30
 with loss and delay: memory growth of the world and the recorder, replay bytes per
 robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
@@ -172,6 +174,9 @@ def plain(n: int, ticks: int) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+PLAIN_WARM_TICKS = 20          # zswarm.bench_plain's --warm default
+
+
 def scenario_for(n: int) -> str:
     return os.path.join(SCEN, "paper_potential.toml" if n == 3 else f"swarm_{n}.toml")
 
@@ -251,10 +256,15 @@ def measure(quick: bool) -> dict:
     by_n, plain_ms, cpu, plain_cpu = {}, {}, {}, {}
     for n in ns:
         # a far target: every run lasts its ticks (no arrival), like the plain loop's
-        s = run(scenario_for(n), [f"max_time_s={ticks[n] * 0.05}", "target.position_m=[1000,1000]"],
-                replay=True)
-        by_n[str(n)] = 1000.0 * s["loop_wall_s"] / s["ticks"]
-        cpu[str(n)] = s["cpu"]["ms_per_robot_tick"]
+        # measured from the end of the first report flush (tick 20), as the plain loop
+        # leaves out its 20 warm-up ticks: start-up, imports and first solves behind
+        s = run(scenario_for(n), [f"max_time_s={ticks[n] * 0.05}", "target.position_m=[1000,1000]",
+                                  f"runtime.flush_every_ticks={PLAIN_WARM_TICKS}"], replay=True)
+        steady = s.get("steady")
+        if steady is None:
+            raise RuntimeError(f"bench run of N={n} has no steady-state window ({s['ticks']} ticks)")
+        by_n[str(n)] = steady["tick_ms"]
+        cpu[str(n)] = steady["cpu_ms_per_robot_tick"]
         p = plain(n, ticks[n])
         plain_ms[str(n)], plain_cpu[str(n)] = p["tick_ms"], p["cpu_ms_per_robot_tick"]
         if n == 100:

@@ -35,6 +35,18 @@ def test_one_process_per_robot_all_exited_cleanly(paper_potential_run):
         assert not os.path.exists(f"/proc/{p['pid']}") or _zombie(p["pid"])
 
 
+def test_the_steady_state_window_starts_after_the_first_report_flush(paper_potential_run):
+    """summary.steady (what zswarm bench compares with its plain loop): from the tick after
+    every robot's first report to the end, its CPU a part of the whole run's."""
+    _, out = paper_potential_run
+    s = load_summary(out)
+    steady, flush = s["steady"], 100            # runtime.flush_every_ticks' default
+    assert steady["from_tick"] == flush and steady["ticks"] == s["ticks"] - flush
+    assert 0 < steady["tick_ms"] and 0 < steady["cpu_ms_per_robot_tick"]
+    window_cpu = steady["cpu_ms_per_robot_tick"] * steady["ticks"] * 3
+    assert window_cpu < s["cpu"]["ms_per_robot_tick"] * s["ticks"] * 3
+
+
 def _zombie(pid):
     try:
         with open(f"/proc/{pid}/stat") as fh:

@@ -32,6 +32,11 @@ class Meter:
         # entry, ...], "recorder_rss_mb": [...]}: one entry per MEMORY_EVERY_TICKS (bounded)
         self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
         self._peak = (0.0, 0.0)                  # (world, recorder) since the last entry
+        # the steady state: from the end of the first report flush (start-up, imports and
+        # the first solves behind), as the plain loop leaves out its warm-up ticks
+        self.steady_from = config.runtime.flush_every_ticks
+        self._steady: tuple[float, dict[str, float]] | None = None   # (wall, cpu) there
+        self._ended: tuple[float, int] | None = None                 # (wall, ticks) at the end
 
     def _cpu_now(self) -> dict[str, float]:
         return {"world_s": time.process_time(),
@@ -41,6 +46,7 @@ class Meter:
         self._cpu_start = self._cpu_now()
 
     def loop_ended(self, ticks_stepped: int) -> None:
+        self._ended = (time.monotonic(), ticks_stepped)
         if self._cpu_start is not None:
             now = self._cpu_now()
             self.cpu = {k: now[k] - self._cpu_start[k] for k in now}
@@ -52,6 +58,8 @@ class Meter:
             self.trace.stamp(tick, name, time.monotonic_ns())
 
     def tick_done(self, tick: int, ticks_stepped: int) -> None:
+        if ticks_stepped == self.steady_from:
+            self._steady = (time.monotonic(), self._cpu_now())
         if self.trace:
             self.trace.world_tick_done(tick)
         if ticks_stepped % MEMORY_SAMPLE_TICKS == 0:
@@ -93,3 +101,17 @@ class Meter:
         if self.trace:
             out["trace"] = self.trace.summary()
         return out
+
+    def steady(self, robots_cpu_s: float | None, n_robots: int) -> dict | None:
+        """Tick time and CPU per robot-tick from ``steady_from`` to the end (None when the
+        run ended before it, or a robot's reports do not cover it)."""
+        if self._steady is None or self._ended is None or robots_cpu_s is None:
+            return None
+        wall0, cpu0 = self._steady
+        ticks = self._ended[1] - self.steady_from
+        if ticks <= 0:
+            return None
+        own = sum(self.cpu[k] + self._cpu_start[k] - cpu0[k] for k in cpu0)
+        return {"from_tick": self.steady_from, "ticks": ticks,
+                "tick_ms": 1000.0 * (self._ended[0] - wall0) / ticks,
+                "cpu_ms_per_robot_tick": 1000.0 * (own + robots_cpu_s) / (ticks * n_robots)}

@@ -33,7 +33,16 @@ class ReportsByTick:
         self.links: dict[str, dict] = {}
         self.rejected_at_robots: dict[str, int] = {}
         self.cpu_s: dict[int, float] = {}
+        self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
+
+    def steady_cpu_s(self, from_tick: int) -> float | None:
+        """The robots' CPU after their report of tick ``from_tick - 1`` (the first, at the
+        end of the first flush) to their last; None unless every robot's first report is
+        that one."""
+        if not self.first_cpu or any(t != from_tick - 1 for t, _ in self.first_cpu.values()):
+            return None
+        return sum(self.cpu_s[rid] - c for rid, (_, c) in self.first_cpu.items())
 
     def take(self, rep: Report) -> None:
         """One report (already decoded and checked to come from its robot's key)."""
@@ -56,6 +65,7 @@ class ReportsByTick:
         if rep.final:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
+        self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))
         for key, n in zip(rep.rejected_keys, rep.rejected_counts):
             self.rejected_at_robots[f"{key} (at robot {rid})"] = n
         n = len(rep.link_from)

@@ -32,6 +32,8 @@ def summary_of(shell, status: str) -> dict:
     summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
     summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
                                        len(shell.core.ids)))
+    summary["steady"] = shell.meter.steady(
+        shell.reports.steady_cpu_s(shell.meter.steady_from), len(shell.core.ids))
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     summary["versions"] = record.versions()
     return summary
