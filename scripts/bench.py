@@ -13,8 +13,8 @@ cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder inclu
 N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n; both sides in
 the steady state, after 20 ticks (the plain loop's warm-up; the run's summary ``steady``
 from the end of its first report flush, runtime.flush_every_ticks = 20 here). Full runs
-only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (4,000 ticks of swarm_30
-with loss and delay: memory growth of the world and the recorder, replay bytes per
+only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (12,000 ticks of swarm_30 with loss and delay:
+memory growth of the world and the recorder fitted from tick 4,000 on, replay bytes per
 robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
 """
 from __future__ import annotations
@@ -33,8 +33,9 @@ import time
 
 from zswarm.world import procstat
 
+from zswarm.scenarios import HERE as SCEN     # shipped in the wheel: no repository needed
+
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCEN = os.path.join(HERE, "scenarios")
 
 
 def _spawn_peer(*args) -> subprocess.Popen:
@@ -198,6 +199,10 @@ def realtime_row(s: dict) -> dict:
             "pss_mb_per_robot": b["pss_mb_per_robot"]}
 
 
+SOAK_TICKS = 12000
+SOAK_STEADY_FROM = 4000
+
+
 def soak(ticks: int) -> dict:
     """A long swarm_30 lockstep run with loss and delay: growth of the world's and the
     recorder's memory and the replay's size."""
@@ -207,9 +212,11 @@ def soak(ticks: int) -> dict:
 
     def growth(series):
         """Least-squares slope per 1000 ticks of the RSS peaks of each 1000 ticks
-        (zswarm.world.meter), from the window that ends at tick 2000 on: each of those holds
-        one of the recorder's writes of 1000 ticks, the first of which is its one step up."""
-        pts = [(t, v) for t, v in zip(m["ticks"], series) if t >= 2000]
+        (zswarm.world.meter) in the steady state: from tick SOAK_STEADY_FROM on (the
+        recorder's first writes and the allocators' first growth are behind by then; a
+        4,000-tick soak read its start-up: +4.3 MB per 1,000 ticks against +0.36 after
+        tick 5,000 of a 20,000-tick run)."""
+        pts = [(t, v) for t, v in zip(m["ticks"], series) if t >= SOAK_STEADY_FROM]
         if len(pts) < 2:
             return None
         mt = statistics.mean(t for t, _ in pts)
@@ -294,7 +301,7 @@ def measure(quick: bool) -> dict:
     if not quick:
         s = run(scenario_for(100), ['clock="realtime"', "dt_s=0.1", "max_time_s=10.0"], replay=True)
         fig["realtime_10hz_n100"] = realtime_row(s)
-        fig["soak_n30"] = soak(4000)
+        fig["soak_n30"] = soak(SOAK_TICKS)
     holds = [int(n) for n, r in rt.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
              and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
     fig["max_n_at_50hz"] = max(holds) if holds else 0

@@ -14,7 +14,6 @@ import os
 import sys
 import tempfile
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # (name, scenario file, --set overrides): the paper's three, the default swarms, and the
 # fault layer's paths (loss, delay with jitter and reorder, noise)
@@ -71,7 +70,8 @@ def moved(before: str, after: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m zswarm.refhash", description=__doc__.splitlines()[0])
     ap.add_argument("--json", dest="json_path", help="also write the rows")
-    ap.add_argument("--scenarios", default=os.path.join(HERE, "scenarios"))
+    from zswarm.scenarios import HERE as shipped
+    ap.add_argument("--scenarios", default=shipped)
     ap.add_argument("--keep", metavar="DIR", help="keep each case's trajectory as DIR/<case>.csv")
     ap.add_argument("--against", metavar="DIR", help="a --keep folder of an earlier version: "
                     "how far each case's positions moved from it")

@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import SCENARIOS
 
 PARTS = ("agents", "world", "protocol", "scripts")
@@ -40,26 +42,34 @@ def test_a_run_from_another_directory(tmp_path):
     assert summary["ticks"] == 20 and summary["status"] == "timeout"
 
 
-def test_the_wheel_puts_zswarm_alone_into_site_packages(tmp_path):
-    """What `pip install .` would install: the wheel's top-level names, and the
-    distribution's top_level.txt of this installation."""
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory):
+    """The wheel `pip install .` would install, built from a copy (the build leaves nothing
+    in the clone)."""
     import glob
-    import zipfile
-    from importlib import metadata
     import shutil
+    tmp = tmp_path_factory.mktemp("wheel")
     root = os.path.dirname(SCENARIOS)
-    src = tmp_path / "src"                  # a copy: the build leaves nothing in the clone
+    src = tmp / "src"
     src.mkdir()
     for part in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy(os.path.join(root, part), src / part)
-    for part in PARTS:
+    for part in PARTS + ("scenarios",):
         shutil.copytree(os.path.join(root, part), src / part,
-                        ignore=shutil.ignore_patterns("__pycache__"))
+                        ignore=shutil.ignore_patterns("__pycache__", "*.png"))
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                           "--wheel-dir", str(tmp_path), str(src)], capture_output=True, text=True,
+                           "--wheel-dir", str(tmp), str(src)], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    (wheel,) = glob.glob(str(tmp_path / "zswarm-*.whl"))
+    (found,) = glob.glob(str(tmp / "zswarm-*.whl"))
+    return found
+
+
+def test_the_wheel_puts_zswarm_alone_into_site_packages(wheel):
+    """What `pip install .` would install: the wheel's top-level names, and the
+    distribution's top_level.txt of this installation."""
+    import zipfile
+    from importlib import metadata
     names = {n.split("/")[0] for n in zipfile.ZipFile(wheel).namelist()}
     assert {n for n in names if not n.endswith(".dist-info")} == {"zswarm"}
     inside = {n for n in zipfile.ZipFile(wheel).namelist()}
@@ -67,3 +77,27 @@ def test_the_wheel_puts_zswarm_alone_into_site_packages(tmp_path):
             "zswarm/cli.py", "zswarm/api.py"} <= inside
     top = metadata.distribution("zswarm").read_text("top_level.txt").split()
     assert top == ["zswarm"]
+
+
+def test_the_wheel_alone_carries_the_scenarios_and_runs_them(wheel, tmp_path):
+    """Installed from a wheel, without the repository: the scenarios ship as package data
+    (zswarm.scenarios), zswarm bench finds them there, and the paper run works."""
+    site = tmp_path / "site"
+    inst = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet",
+                           "--target", str(site), str(wheel)], capture_output=True, text=True,
+                          timeout=300)
+    assert inst.returncode == 0, inst.stderr[-2000:]
+    shipped = site / "zswarm" / "scenarios"
+    assert {p.name for p in shipped.glob("*.toml")} >= {"paper_potential.toml", "swarm_10.toml",
+                                                         "swarm_100.toml", "scattered_12.toml"}
+    env = dict(os.environ, PYTHONPATH=str(site))       # the wheel's zswarm comes first
+    where = subprocess.run([sys.executable, "-c", "import zswarm.bench as b; print(b.SCEN)"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert where.returncode == 0 and where.stdout.strip() == str(shipped), where.stderr[-2000:]
+    out = tmp_path / "run"
+    run = subprocess.run([sys.executable, "-m", "zswarm.cli", "run",
+                          str(shipped / "paper_potential.toml"), "--out", str(out), "--set",
+                          "max_time_s=1", "--no-replay", "--no-figures"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert json.loads((out / "summary.json").read_text())["ticks"] == 20
