@@ -30,6 +30,9 @@ class Lockstep:
     def prepare() -> None:
         pass
 
+    def start(self) -> None:
+        """The tick loop begins (the shell calls it once)."""
+
     def collect(self, held: dict, liveness_s: float) -> dict:
         """Every live robot's command for this tick."""
         sh = self.shell
@@ -73,15 +76,20 @@ class Realtime:
         self.late_events = 0
         self.missed = 0                      # ticks a robot had no new command for
         self.overruns = 0
+        self.t0 = 0.0                        # the loop's start: tick k is due at t0 + k dt
 
     @staticmethod
     def prepare() -> None:
         sys.setswitchinterval(0.001)   # the recorder's sender thread holds the GIL at most 1 ms
 
+    def start(self) -> None:
+        """The tick loop begins: the wall clock's origin of every tick's deadline."""
+        self.t0 = time.monotonic()
+
     def collect(self, held: dict, liveness_s: float) -> dict:
         """Commands until this tick's wall deadline."""
         sh = self.shell
-        deadline = sh.t0 + (sh.core.tick + 1) * sh.core.dt_s
+        deadline = self.t0 + (sh.core.tick + 1) * sh.core.dt_s
         cmds = dict(held)
         fresh_before = {rid: c.tick for rid, c in cmds.items()}
         while True:

@@ -27,6 +27,20 @@ class Stop(Exception):
     """SIGINT/SIGTERM arrived."""
 
 
+class RunFiles:
+    """The run's two CSV files, open while it runs."""
+
+    def __init__(self, out_dir: str, flush_every: int) -> None:
+        self.trajectory = record.TrajectoryWriter(os.path.join(out_dir, "trajectory.csv"),
+                                                  flush_every)
+        self.diagnostics = record.DiagnosticsWriter(os.path.join(out_dir, "diagnostics.csv"),
+                                                    flush_every)
+
+    def close(self) -> None:
+        self.trajectory.close()
+        self.diagnostics.close()
+
+
 class WorldShell:
     def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
                  closed: bool = False, view_url: str | None = None) -> None:
@@ -207,68 +221,23 @@ class WorldShell:
             self.pump(None, 0.05)
 
     def run(self, session: zenoh.Session) -> str:
+        """The run: wait for every robot, step to the end, write the files whatever
+        happened. Returns the status."""
         pubs = {rid: session.declare_publisher(self.keys.state(rid),
                                                congestion_control=zenoh.CongestionControl.BLOCK)
                 for rid in self.core.ids}
         self.pub_events = session.declare_publisher(self.keys.events)
         pub_status = session.declare_publisher(self.keys.status)
-        traj = record.TrajectoryWriter(os.path.join(self.out, "trajectory.csv"),
-                                       self.config.runtime.flush_every_ticks)
-        diag = record.DiagnosticsWriter(os.path.join(self.out, "diagnostics.csv"),
-                                        self.config.runtime.flush_every_ticks)
+        files = RunFiles(self.out, self.config.runtime.flush_every_ticks)
         status = "failed"
         self.reason = ""
         try:
-            pub_status.put(encode(Status(state="waiting", tick=0, t_s=0.0,
-                                         distance_to_target_m=self.core.distance_to_target_m())))
+            self.put_status(pub_status, "waiting")
             self.wait_ready()
             self.event("start", [], f"all {len(self.core.ids)} robots joined")
             self.started = True
             self.loop_started = time.monotonic()
-            liveness_s = self.config.runtime.liveness_timeout_s
-            every = self.config.runtime.status_every_ticks
-            held: dict[int, Command] = {}
-            self.t0 = time.monotonic()
-            self.meter.loop_started()
-            published = -1
-            while not self.core.finished:
-                self.check_stop()
-                if not self.core.live:
-                    end = time.monotonic() + 0.2     # what they sent before they went
-                    while time.monotonic() < end:
-                        self.pump(None, 0.02)
-                    raise RuntimeError("every robot was lost" + (
-                        f" (commands on the keys of robots {sorted(self.other_scenario)} carried "
-                        f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
-                        if self.other_scenario else ""))
-                if published != self.core.tick:
-                    self.publish_states(pubs)
-                cmds = held = self.clock.collect(held, liveness_s)
-                if not self.core.live:       # all lost while it waited: no tick without robots
-                    continue
-                tick, t_s = self.core.tick, self.core.t_s
-                state_before = self.core.state.copy()
-                self.meter.stamp(tick, "step_start")
-                a, b, events = self.core.step(cmds)
-                self.meter.stamp(tick, "step_end")
-                # the next tick's states go out before this tick is recorded, so that the
-                # recording overlaps the robots' work instead of delaying it (in realtime a
-                # tick's deadline is the next one's start: the same moment)
-                if not self.core.finished and self.core.live:
-                    self.publish_states(pubs)
-                    published = self.core.tick
-                self.meter.stamp(tick, "record_start")
-                traj.write_tick(tick, t_s, self.core.ids, state_before, a, b)
-                self.pending_ticks.append((tick, t_s, state_before))
-                for ev in events:
-                    self.record_core_event(ev)
-                self.release(diag)
-                self.meter.stamp(tick, "record_end")
-                self.meter.tick_done(tick, self.core.tick)
-                if self.core.tick % every == 0 or self.core.finished:
-                    pub_status.put(encode(Status(
-                        state="running", tick=self.core.tick, t_s=self.core.t_s,
-                        distance_to_target_m=self.core.distance_to_target_m())))
+            self.loop(pubs, pub_status, files)
             status = self.core.status
             if self.core.stalled:
                 self.reason = self.core.progress.reason
@@ -284,21 +253,83 @@ class WorldShell:
             self.reason = f"internal error: {type(exc).__name__}: {exc}"
             raise
         finally:
-            self.release(diag, everything=True)
-            self.meter.loop_ended(self.core.tick)
-            traj.close()
-            diag.close()
-            try:
-                record.write_parquet(traj.path)
-            except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
-                print(f"[world] trajectory.parquet not written: {exc}", flush=True)
-            if self.replay:
-                self.replay.close()
-            self.write_summary(status)
-            pub_status.put(encode(Status(state="done", tick=self.core.tick, t_s=self.core.t_s,
-                                         distance_to_target_m=self.core.distance_to_target_m(),
-                                         result=status)))
+            self.finish_files(files, status)
+            self.put_status(pub_status, "done", result=status)
         return status
+
+    def loop(self, pubs: dict, pub_status, files: "RunFiles") -> None:
+        """Tick after tick until the run is finished (arrival, time, a stall)."""
+        liveness_s = self.config.runtime.liveness_timeout_s
+        every = self.config.runtime.status_every_ticks
+        held: dict[int, Command] = {}
+        self.clock.start()
+        self.meter.loop_started()
+        published = -1
+        while not self.core.finished:
+            self.check_stop()
+            if not self.core.live:
+                self.all_lost()
+            if published != self.core.tick:
+                self.publish_states(pubs)
+            cmds = held = self.clock.collect(held, liveness_s)
+            if not self.core.live:       # all lost while it waited: no tick without robots
+                continue
+            published = self.step(cmds, pubs, files)
+            if self.core.tick % every == 0 or self.core.finished:
+                self.put_status(pub_status, "running")
+
+    def step(self, cmds: dict, pubs: dict, files: "RunFiles") -> int:
+        """One tick: the physics on this tick's commands, the next tick's states out, then
+        the recording (which overlaps the robots' work instead of delaying it; in realtime
+        a tick's deadline is the next one's start: the same moment). Returns the tick whose
+        states went out (-1: none)."""
+        tick, t_s = self.core.tick, self.core.t_s
+        state_before = self.core.state.copy()
+        self.meter.stamp(tick, "step_start")
+        a, b, events = self.core.step(cmds)
+        self.meter.stamp(tick, "step_end")
+        published = -1
+        if not self.core.finished and self.core.live:
+            self.publish_states(pubs)
+            published = self.core.tick
+        self.meter.stamp(tick, "record_start")
+        files.trajectory.write_tick(tick, t_s, self.core.ids, state_before, a, b)
+        self.pending_ticks.append((tick, t_s, state_before))
+        for ev in events:
+            self.record_core_event(ev)
+        self.release(files.diagnostics)
+        self.meter.stamp(tick, "record_end")
+        self.meter.tick_done(tick, self.core.tick)
+        return published
+
+    def all_lost(self) -> None:
+        """Every robot is lost: take what they sent before they went, then fail."""
+        end = time.monotonic() + 0.2
+        while time.monotonic() < end:
+            self.pump(None, 0.02)
+        raise RuntimeError("every robot was lost" + (
+            f" (commands on the keys of robots {sorted(self.other_scenario)} carried "
+            f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
+            if self.other_scenario else ""))
+
+    def put_status(self, pub, state: str, *, result: str = "") -> None:
+        pub.put(encode(Status(state=state, tick=self.core.tick, t_s=self.core.t_s,
+                              distance_to_target_m=self.core.distance_to_target_m(),
+                              result=result)))
+
+    def finish_files(self, files: "RunFiles", status: str) -> None:
+        """Whatever ended the run: every released tick, the CSVs closed, the parquet copy,
+        the replay and the summary."""
+        self.release(files.diagnostics, everything=True)
+        self.meter.loop_ended(self.core.tick)
+        files.close()
+        try:
+            record.write_parquet(files.trajectory.path)
+        except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
+            print(f"[world] trajectory.parquet not written: {exc}", flush=True)
+        if self.replay:
+            self.replay.close()
+        self.write_summary(status)
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
         self.meter.publish(self.core.tick, self.core.states(final=final), pubs)
