@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import stat
 import tempfile
 
 from zswarm.protocol.keys import Keys
@@ -49,6 +50,27 @@ def write_bundle(path: str, bundle: dict) -> None:
 
 class CredentialsError(ValueError):
     pass
+
+
+# set (to "1") by --allow-readable-secrets: a secret file others can read is taken anyway
+ALLOW_READABLE_ENV = "ZSWARM_ALLOW_READABLE_SECRETS"
+
+
+def check_private(path: str, flag: str) -> None:
+    """Refuse a secret (a credentials bundle, a private key) that anyone but its owner may
+    read or write, as ssh refuses such a key; ``--allow-readable-secrets`` takes it
+    knowingly."""
+    if os.environ.get(ALLOW_READABLE_ENV) == "1":
+        return
+    try:
+        mode = stat.S_IMODE(os.stat(path).st_mode)
+    except OSError as exc:
+        raise CredentialsError(f"{flag} {path}: cannot read it ({exc.strerror})") from None
+    if mode & 0o077:
+        raise CredentialsError(
+            f"{flag} {path}: permissions {mode:04o} are too open (it holds a secret that "
+            f"others on this host can read); chmod 600 {path}, or give "
+            "--allow-readable-secrets to take it anyway")
 
 
 CREDENTIALS_DIR = "credentials"
@@ -87,6 +109,7 @@ def write_credentials(run_dir: str, bundle: dict, robot_ids) -> str:
 
 
 def read_bundle(path: str) -> dict:
+    check_private(path, "--credentials")
     try:
         with open(path, encoding="utf-8") as fh:
             bundle = json.load(fh)
@@ -170,12 +193,23 @@ def secure_client(conf, bundle: dict, user: str) -> None:
         conf.insert_json5("id", json.dumps(zid))
 
 
+def host_folder(tls_dir: str, host: str) -> str:
+    """The folder of one host's files: ``tls_dir/host`` when ``tls_dir`` is the whole of
+    what ``zswarm certs`` made (one folder per host), else ``tls_dir`` itself (the folder
+    a host was given)."""
+    inner = os.path.join(tls_dir, host)
+    return inner if os.path.isdir(inner) else tls_dir
+
+
 def _tls_files(tls_dir: str, names) -> list[str]:
     paths = [os.path.abspath(os.path.join(tls_dir, n)) for n in names]
     missing = [os.path.basename(p) for p in paths if not os.path.exists(p)]
     if missing:
         raise CredentialsError(f"--tls {tls_dir}: missing {', '.join(missing)} "
                                "(make them with zswarm certs)")
+    for p in paths:
+        if p.endswith(".key"):
+            check_private(p, "--tls")
     return paths
 
 
@@ -189,7 +223,7 @@ def tls_hub(conf, tls_dir: str, listen) -> None:
     """Mutual TLS on the world's router: its certificate, and robots' certificates checked
     against the swarm's CA (``zswarm certs``)."""
     _check_tls_endpoints(listen, "--listen")
-    ca, cert, key = _tls_files(tls_dir, ("ca.pem", "world.pem", "world.key"))
+    ca, cert, key = _tls_files(host_folder(tls_dir, "world"), ("ca.pem", "world.pem", "world.key"))
     for name, value in (("root_ca_certificate", ca), ("listen_certificate", cert),
                         ("listen_private_key", key)):
         conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))
@@ -200,8 +234,8 @@ def tls_client(conf, tls_dir: str, connect, robot_id: int) -> None:
     """Mutual TLS for robot ``robot_id``: the world's certificate checked against the CA and
     the name in the endpoint, and the robot's own certificate shown to the world."""
     _check_tls_endpoints(connect, "--connect")
-    ca, cert, key = _tls_files(tls_dir, ("ca.pem", f"robot-{int(robot_id)}.pem",
-                                         f"robot-{int(robot_id)}.key"))
+    ca, cert, key = _tls_files(host_folder(tls_dir, f"robot-{int(robot_id)}"),
+                               ("ca.pem", f"robot-{int(robot_id)}.pem", f"robot-{int(robot_id)}.key"))
     for name, value in (("root_ca_certificate", ca), ("connect_certificate", cert),
                         ("connect_private_key", key)):
         conf.insert_json5(f"transport/link/tls/{name}", json.dumps(value))

@@ -27,6 +27,10 @@ import socket
 
 import zenoh
 
+from zswarm.protocol.messages import MAX_REPORT_BYTES
+
+MAX_WIRE_BYTES = MAX_REPORT_BYTES + 4096      # a report, its key and Zenoh's headers
+
 
 class SessionConfigError(ValueError):
     """A Zenoh configuration that cannot carry a swarm's traffic."""
@@ -60,6 +64,9 @@ def merged_config(path: str | None, role: str, endpoints: list[str], *,
     _setdefault(conf, "scouting/multicast/enabled", "false")
     _setdefault(conf, "scouting/gossip/enabled", "false")
     _setdefault(conf, "transport/shared_memory/enabled", "false")
+    # the largest message any of our sessions takes is a report: a bigger one is dropped by
+    # Zenoh itself, before Python copies its payload (Zenoh's own default is 1 GiB)
+    _setdefault(conf, "transport/link/rx/max_message_size", str(MAX_WIRE_BYTES))
     if role == "hub":
         _setdefault(conf, "mode", json.dumps("router"))
         if endpoints:

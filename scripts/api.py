@@ -28,10 +28,21 @@ class RunError(RuntimeError):
     """A run that could not start or whose directory holds no run."""
 
 
+def check_law(sc: dict) -> None:
+    """The law's name: ours, or a user's module that can be found (its code is not run
+    here); ScenarioError otherwise."""
+    from zswarm.agents.laws import LawError, check_name
+    try:
+        check_name(sc["formation"]["law"])
+    except LawError as exc:
+        raise scn.ScenarioError(str(exc)) from None
+
+
 def load_scenario(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict:
     """A scenario file, with ``--set``-style overrides ("key=value") and a seed, validated:
-    the resolved scenario table that ``run`` takes. ScenarioError names a bad key."""
-    from zswarm.cli import check_law
+    the resolved scenario table that ``run`` takes. ScenarioError names a bad key.
+    (The API changes nothing in the calling process: no signal handler, no matplotlib
+    state; the command line does that in its own main.)"""
     sc = scn.load(path, list(overrides), seed)
     check_law(sc)
     return sc

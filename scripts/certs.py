@@ -1,12 +1,14 @@
 """`zswarm certs DIR --world-host HOST [--robots 1,2,3]`: the certificates of a swarm over
 mutual TLS, made with the `cryptography` library (no openssl command line, no hand work).
 
-DIR gets a certificate authority (``ca.pem``, its key ``ca.key``), the world's certificate
-for HOST (``world.pem``, ``world.key``: the name robots check when they connect to
-``tls/HOST:PORT``) and one client certificate per robot (``robot-<id>.pem``,
-``robot-<id>.key``, common name ``robot<id>``). Keys are readable by their owner only.
-A robot host needs ``ca.pem`` and its own robot's pair; the world's host ``ca.pem`` and the
-world's pair; ``ca.key`` stays with whoever makes certificates.
+DIR gets one folder per host, each with what that host needs and nothing more:
+``ca/`` the certificate authority (``ca.pem``, its key ``ca.key``: it stays with whoever
+makes certificates), ``world/`` the CA certificate and the world's pair for HOST
+(``world.pem``, ``world.key``: the name robots check when they connect to
+``tls/HOST:PORT``), and ``robot-<id>/`` the CA certificate and that robot's client pair
+(``robot-<id>.pem``, ``robot-<id>.key``, common name ``robot<id>``). Keys are readable by
+their owner only, each folder by its owner only. ``--tls`` takes a host's folder, or DIR
+itself on a host that runs several parts (each finds its own folder in it).
 """
 from __future__ import annotations
 
@@ -78,8 +80,8 @@ def make_certs(directory: str, world_host: str, robot_ids) -> list[str]:
     if not world_host or any(c.isspace() for c in world_host):
         raise CertError(f"--world-host: expected a host name or address, got {world_host!r}")
     os.makedirs(directory, mode=0o700, exist_ok=True)
-    if os.path.exists(os.path.join(directory, "ca.pem")):
-        raise CertError(f"{directory}: already holds a CA (ca.pem); use a new directory")
+    if os.path.exists(os.path.join(directory, "ca")) or os.path.exists(os.path.join(directory, "ca.pem")):
+        raise CertError(f"{directory}: already holds a CA; use a new directory")
     ca_key = _key()
     ca_name = _name("zswarm swarm CA")
     now = datetime.datetime.now(datetime.timezone.utc)
@@ -93,19 +95,36 @@ def make_certs(directory: str, world_host: str, robot_ids) -> list[str]:
                                        key_agreement=False, key_cert_sign=True, crl_sign=True,
                                        encipher_only=False, decipher_only=False), critical=True)
           .sign(ca_key, hashes.SHA256()))
-    _save(directory, "ca", ca_key, ca)
+    from cryptography.hazmat.primitives import serialization
+    ca_pem = ca.public_bytes(serialization.Encoding.PEM)
+    _save(_folder(directory, "ca"), "ca", ca_key, ca)
     world_key = _key()
-    _save(directory, "world", world_key, _issue(ca_key, ca_name, world_key, world_host,
-                                                server_host=world_host))
+    world = _folder(directory, "world")
+    _write(os.path.join(world, "ca.pem"), ca_pem, private=False)
+    _save(world, "world", world_key, _issue(ca_key, ca_name, world_key, world_host,
+                                            server_host=world_host))
     for rid in robot_ids:
         key = _key()
-        _save(directory, f"robot-{int(rid)}", key, _issue(ca_key, ca_name, key, f"robot{int(rid)}"))
+        mine = _folder(directory, f"robot-{int(rid)}")
+        _write(os.path.join(mine, "ca.pem"), ca_pem, private=False)
+        _save(mine, f"robot-{int(rid)}", key, _issue(ca_key, ca_name, key, f"robot{int(rid)}"))
     return sorted(os.listdir(directory))
 
 
+def _folder(directory: str, host: str) -> str:
+    path = os.path.join(directory, host)
+    os.makedirs(path, mode=0o700)
+    return path
+
+
 def main(directory: str, world_host: str, robot_ids) -> int:
-    files = make_certs(directory, world_host, robot_ids)
-    print(f"certs: {directory}: {', '.join(files)}")
-    print(f"  world host: ca.pem, world.pem, world.key   -> zswarm world ... --listen tls/0.0.0.0:7447 --tls {directory}")
-    print(f"  robot host: ca.pem, robot-<id>.pem/.key     -> zswarm agent ... --connect tls/{world_host}:7447 --tls {directory}")
+    make_certs(directory, world_host, robot_ids)
+    d = directory.rstrip("/")
+    print(f"certs: {d}: one folder per host (copy each host only its own)")
+    print(f"  {d}/ca/        the CA's key: keep it with whoever makes certificates; no host needs it")
+    print(f"  {d}/world/     to the world's host  -> zswarm world ... --listen tls/0.0.0.0:7447 "
+          f"--tls {d}/world")
+    for rid in robot_ids:
+        print(f"  {d}/robot-{int(rid)}/  to robot {int(rid)}'s host -> zswarm agent ... --robot {int(rid)} "
+              f"--connect tls/{world_host}:7447 --tls {d}/robot-{int(rid)}")
     return 0

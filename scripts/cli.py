@@ -17,6 +17,7 @@ import sys
 _EARLY_INTERRUPTS: list = []
 signal.signal(signal.SIGINT, lambda signum, frame: _EARLY_INTERRUPTS.append(signum))
 
+from zswarm.api import check_law  # noqa: E402  (the CLI is a layer over the API)
 from zswarm.protocol import scenario as scn  # noqa: E402
 
 EXIT_INVALID = 2
@@ -94,14 +95,20 @@ def build_parser() -> Parser:
         p.add_argument("--connect", action="append", required=True, metavar="ENDPOINT",
                        help="the world's endpoint, e.g. tcp/HOST:7447 (repeatable)")
     for p in (world, agent, agents):
-        p.add_argument("--run-id", help="the run's id in every key (default: the scenario name)")
+        p.add_argument("--run-id", help="the run's id in every key (world: default the scenario "
+                                        "name and 8 random hex digits, new at each start; robots: "
+                                        "the world's, read from --credentials when not given)")
         p.add_argument("--zenoh-config", metavar="FILE",
                        help="a standard Zenoh JSON5 config; ours fills what it leaves unset")
         p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
         p.add_argument("--seed", type=int)
     for p in (world, agent, agents):
         p.add_argument("--tls", metavar="DIR",
-                       help="mutual TLS with the certificates of `zswarm certs` (tls/ endpoints)")
+                       help="mutual TLS with the certificates of `zswarm certs` (tls/ endpoints): "
+                            "this host's folder of them")
+        p.add_argument("--allow-readable-secrets", action="store_true",
+                       help="take credential and key files that others can read (refused "
+                            "otherwise, as ssh refuses such a key)")
     certs = sub.add_parser("certs", help="make a CA and the world's and robots' certificates "
                                          "for mutual TLS")
     certs.add_argument("dir")
@@ -200,6 +207,9 @@ def _main(argv: list) -> int:
         if interrupted_while_loading():     # Ctrl-C while still starting: nothing begun
             raise KeyboardInterrupt
         args = build_parser().parse_args(argv)
+        if getattr(args, "allow_readable_secrets", False):      # for its child processes too
+            from zswarm.protocol.security import ALLOW_READABLE_ENV
+            os.environ[ALLOW_READABLE_ENV] = "1"
         if args.cmd == "run":
             return cmd_run(args, argv)
         if args.cmd == "world":
@@ -286,16 +296,6 @@ def _main(argv: list) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     return EXIT_INVALID
-
-
-def check_law(sc: dict) -> None:
-    """The law's name: ours, or a user's module that can be found (its code is not run
-    here); ScenarioError otherwise."""
-    from zswarm.agents.laws import LawError, check_name
-    try:
-        check_name(sc["formation"]["law"])
-    except LawError as exc:
-        raise scn.ScenarioError(str(exc)) from None
 
 
 def load_checked(args) -> dict:

@@ -18,9 +18,34 @@ from zswarm.protocol.session import SessionConfigError, client_config, hub_confi
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def default_run_id(sc: dict, given: str | None) -> str:
-    rid = given or "".join(c if c.isalnum() or c in "_-" else "-" for c in sc["name"])[:64]
-    return rid
+def world_run_id(sc: dict, given: str | None) -> str:
+    """The run's id in every key: ``given``, or the scenario's name and 8 random hex digits,
+    new at each start (a message of an earlier run is on other keys: never taken)."""
+    import uuid
+    if given:
+        return given
+    name = "".join(c if c.isalnum() or c in "_-" else "-" for c in sc["name"])[:40]
+    return f"{name}-{uuid.uuid4().hex[:8]}"
+
+
+def agents_run_id(given: str | None, credentials: dict) -> str:
+    """The run the robots join: ``--run-id``, or the one their credentials were made for
+    (``credentials``: {robot: file}); an open run's robots must be told (the world prints
+    it: each start of a world has its own)."""
+    from zswarm.cli import UsageError
+    from zswarm.protocol import security
+    if given:
+        return given
+    try:
+        found = {security.read_bundle(path)["run_id"] for path in credentials.values()}
+    except security.CredentialsError as exc:
+        raise UsageError(str(exc)) from None
+    if len(found) == 1:
+        return found.pop()
+    if found:
+        raise UsageError(f"--credentials: the files are of different runs ({', '.join(sorted(found))})")
+    raise UsageError("--run-id: give the run id the world printed (\"world: run ID\"); each "
+                     "start of a world has its own")
 
 
 def cmd_world(args, command: str) -> int:
@@ -42,7 +67,7 @@ def cmd_world(args, command: str) -> int:
     from zswarm.world.record import write_atomic
     path = os.path.join(run_dir, "scenario.toml")
     write_atomic(path, scn.dumps(sc))
-    run_id = default_run_id(sc, args.run_id)
+    run_id = world_run_id(sc, args.run_id)
     print(f"world: run {run_id}, listening on {' '.join(args.listen)}; waiting for robots "
           f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
     cmd = [sys.executable, "-m", "zswarm.world.process", "--scenario", path, "--run-id", run_id,
@@ -131,8 +156,8 @@ def cmd_agents(args, robots: list[int]) -> int:
                 security.tls_client(conf, args.tls, args.connect, rid)
     except (SessionConfigError, security.CredentialsError) as exc:
         raise UsageError(str(exc)) from None
-    run_id = default_run_id(sc, args.run_id)
     creds = {rid: credentials_of(args.credentials, rid) for rid in robots} if args.credentials else {}
+    run_id = agents_run_id(args.run_id, creds)
     from zswarm.launcher import ONE_THREAD_VARS
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
     for var in ONE_THREAD_VARS:

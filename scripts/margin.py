@@ -247,9 +247,7 @@ def _is_int_key(sc: dict, key: str) -> bool:
 
 
 def plot(out_dir: str, doc: dict) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from zswarm.mpl import plt
     from zswarm.sweeps import _label
     names = [c.split("<=")[0] for c in doc["criterion"]]
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
@@ -277,9 +275,7 @@ def plot(out_dir: str, doc: dict) -> str:
 
 def plot_boundary(out_dir: str, doc: dict) -> str:
     """The boundary curve: the first key's margin against the second key, per seed."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from zswarm.mpl import plt
     from zswarm.sweeps import _label
     fig, ax = plt.subplots(figsize=(7, 4.5))
     xs = [b["value"] for b in doc["boundary"]]

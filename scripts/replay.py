@@ -56,6 +56,11 @@ def check(run_dir: str) -> tuple[bool, list[str], dict]:
         info = contents(path)
     except Exception as exc:   # a damaged file: report, never a traceback
         return False, [f"{path}: not a readable rerun recording ({type(exc).__name__}: {exc})"], {}
+    said = summary.get("replay") or {}
+    if said.get("complete") is False:          # the world said so: name it first
+        held = said.get("last_tick")
+        problems.append(f"incomplete: {said.get('reason')}; it holds ticks up to "
+                        f"{'none' if held is None else held} of {summary.get('ticks', 0)}")
     if summary.get("recording_id") not in info["recording_ids"]:
         problems.append(f"recording id {info['recording_ids']} is not the run's "
                         f"{summary.get('recording_id')!r}")

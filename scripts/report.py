@@ -174,9 +174,7 @@ def speed_figure(plt, motion: dict, ser, save, colors) -> None:
 def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     """Every figure of the run in each of ``formats`` (FORMATS); ``figures`` in the
     result names them by their PNG name."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from zswarm.mpl import plt, text_fonts
     sc, traj, diag = _load(run_dir)
     out_dir = os.path.join(run_dir, "figures")
     os.makedirs(out_dir, exist_ok=True)
@@ -186,14 +184,12 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     written = {}
 
-    matplotlib.rcParams["svg.fonttype"] = "none"      # SVG text stays text
-    matplotlib.rcParams["pdf.fonttype"] = 42          # PDF text stays text (TrueType)
-
     def save(fig, name):
         for suffix in ("." + f for f in formats):
             path = os.path.join(out_dir, name[:-4] + suffix)
             tmp = path + ".tmp" + suffix
-            fig.savefig(tmp, dpi=FIG_DPI)
+            with text_fonts():
+                fig.savefig(tmp, dpi=FIG_DPI)
             os.replace(tmp, path)
         plt.close(fig)
         written[name] = os.path.join(out_dir, name)

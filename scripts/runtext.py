@@ -27,13 +27,18 @@ def summary_text(s: dict, run_dir: str) -> str:
         lines.append(f"formation error: final {s['formation_error_final_m']:.4f} m, "
                      f"rms {s.get('formation_error_rms_m', 0):.4f} m")
     if s.get("shape_error_final_m") is not None:
-        line = f"shape error: final {s['shape_error_final_m']:.4f} m"
         mirror = s.get("mirror_shape_error_final_m")
         if mirror is not None and mirror + 0.05 < s["shape_error_final_m"]:
-            line += f" (mirror image: the slots' reflection fits within {mirror:.4f} m; "
-            line += ("distances alone allow it, formation.reflection = \"allow\")"
-                     if s.get("reflection") == "allow" else "formation.reflection = \"forbid\" "
-                     "did not rule it out)")
+            if s.get("reflection") == "allow":     # what the paper's law may do: said calmly
+                line = (f"shape: the mirror image of the slot order (within {mirror:.4f} m), "
+                        "which distances alone allow; formation.reflection = \"allow\" as in "
+                        "the paper")
+            else:
+                line = (f"shape error: final {s['shape_error_final_m']:.4f} m (the mirror image "
+                        f"of the slots fits within {mirror:.4f} m: formation.reflection = "
+                        "\"forbid\" did not rule it out)")
+        else:
+            line = f"shape error: final {s['shape_error_final_m']:.4f} m"
         lines.append(line)
     filt = s.get("safety_filter")
     if filt:
@@ -60,6 +65,11 @@ def summary_text(s: dict, run_dir: str) -> str:
     for rid, e in (s.get("lphi_error_final") or {}).items():
         lines.append(f"  follower {rid}: |l - l_d| = {e['l_error_m']:.3f} m, "
                      f"|phi - phi_d| = {e['phi_error_rad']:.3f} rad")
+    replay = s.get("replay")
+    if replay and not replay.get("complete", True):
+        held = replay.get("last_tick")
+        lines.append(f"replay: incomplete: {replay.get('reason')}; replay.rrd holds ticks up to "
+                     f"{'none' if held is None else held} (the run itself is whole)")
     for lost in s.get("lost_robots", []):
         lines.append(f"robot {lost['robot']} lost at t = {lost['t_s']:.2f} s ({lost['reason']})")
     lines.append(f"files: {run_dir}")

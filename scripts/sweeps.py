@@ -174,9 +174,7 @@ def _label(key: str) -> str:
 
 
 def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from zswarm.mpl import plt
     os.makedirs(os.path.join(out_dir, "plots"), exist_ok=True)
     paths = []
     x_key = keys[0] if keys else None

@@ -68,3 +68,36 @@ def test_errors_name_what_was_wrong(tmp_path):
     with pytest.raises(zswarm.RunError, match="not empty"):
         zswarm.run(os.path.join(SCENARIOS, "paper_potential.toml"), tmp_path / "full", in_process=True)
     assert (tmp_path / "full" / "x").read_text() == "keep me"
+
+
+def test_the_library_changes_nothing_in_the_callers_process(tmp_path):
+    """Importing zswarm, loading a scenario, running it (in process and as real processes)
+    and drawing its figures leave the caller's SIGINT and SIGTERM handlers, its matplotlib
+    backend and its rcParams as they were (a notebook's Ctrl-C and inline plots keep
+    working)."""
+    code = f"""
+import signal, sys
+import matplotlib
+matplotlib.use("svg")                      # the user's own choice, before zswarm
+import matplotlib.pyplot as plt
+before = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
+          matplotlib.get_backend(), dict(matplotlib.rcParams), len(plt.get_fignums()))
+import zswarm
+sc = zswarm.load_scenario({os.path.join(SCENARIOS, "paper_potential.toml")!r}, ["max_time_s=1"])
+mid = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
+zswarm.run(sc, {str(tmp_path / "a")!r}, in_process=True)
+real = zswarm.run(sc, {str(tmp_path / "b")!r}, replay=False)
+from zswarm.report import write_figures
+write_figures(real.path, ("png", "svg"))
+after = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
+         matplotlib.get_backend(), dict(matplotlib.rcParams), len(plt.get_fignums()))
+assert mid == before[:2], (mid, before[:2])
+for name, b, a in zip(("SIGINT", "SIGTERM", "backend", "rcParams", "figures"), before, after):
+    assert a == b, (name, b, a)
+print("unchanged", real.summary["ticks"])
+"""
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split() == ["unchanged", "20"]
+    assert (tmp_path / "b" / "figures" / "trajectories.png").exists()

@@ -22,11 +22,18 @@ def test_certs_then_a_closed_run_over_mutual_tls(tmp_path, paper_potential_run):
     certs = tmp_path / "certs"
     made = run_cli("certs", str(certs), "--world-host", "localhost", "--robots", "1,2,3")
     assert made.returncode == 0, made.stderr
-    assert sorted(os.listdir(certs)) == sorted(
-        ["ca.pem", "ca.key", "world.pem", "world.key"]
-        + [f"robot-{i}.{ext}" for i in (1, 2, 3) for ext in ("pem", "key")])
-    assert all(stat.S_IMODE(os.stat(certs / f).st_mode) == 0o600 for f in os.listdir(certs)
-               if f.endswith(".key"))
+    # one folder per host, each with what that host needs; the CA's key in ca/ only
+    layout = {d: sorted(os.listdir(certs / d)) for d in os.listdir(certs)}
+    assert layout == {"ca": ["ca.key", "ca.pem"], "world": ["ca.pem", "world.key", "world.pem"],
+                      **{f"robot-{i}": ["ca.pem", f"robot-{i}.key", f"robot-{i}.pem"]
+                         for i in (1, 2, 3)}}
+    for d, files in layout.items():
+        assert stat.S_IMODE(os.stat(certs / d).st_mode) == 0o700
+        assert all(stat.S_IMODE(os.stat(certs / d / f).st_mode) == 0o600
+                   for f in files if f.endswith(".key"))
+    # its output tells each host which folder it gets
+    for line in (f"{certs}/world/ ", f"--tls {certs}/world", f"--tls {certs}/robot-2"):
+        assert line in made.stdout, made.stdout
     again = run_cli("certs", str(certs), "--world-host", "localhost", "--robots", "1")
     assert again.returncode == 2 and "already holds a CA" in again.stderr
 
@@ -34,7 +41,7 @@ def test_certs_then_a_closed_run_over_mutual_tls(tmp_path, paper_potential_run):
     endpoint = f"tls/localhost:{port}"
     out = tmp_path / "tls"
     world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
-                              "--run-id", "mtls", "--tls", str(certs)], cwd=ROOT,
+                              "--run-id", "mtls", "--tls", str(certs / "world")], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not (out / "credentials").exists() and time.monotonic() < deadline:
@@ -74,9 +81,9 @@ def test_a_robot_with_another_robots_certificate_gets_nothing(tmp_path):
     assert run_cli("certs", str(certs), "--world-host", "localhost", "--robots", "1,2,3").returncode == 0
     swapped = tmp_path / "swapped"
     swapped.mkdir()
-    shutil.copy(certs / "ca.pem", swapped / "ca.pem")
+    shutil.copy(certs / "ca" / "ca.pem", swapped / "ca.pem")
     for ext in ("pem", "key"):                         # robot 2's pair in robot 1's place
-        shutil.copy(certs / f"robot-2.{ext}", swapped / f"robot-1.{ext}")
+        shutil.copy(certs / "robot-2" / f"robot-2.{ext}", swapped / f"robot-1.{ext}")
     port = free_tcp_endpoint().rsplit(":", 1)[1]
     endpoint = f"tls/localhost:{port}"
     out = tmp_path / "w"
@@ -99,3 +106,34 @@ def test_a_robot_with_another_robots_certificate_gets_nothing(tmp_path):
     reason = load_summary(str(out))["reason"]
     assert "robots [1] never joined" in reason, reason
     assert one.returncode != 0
+
+
+def test_secrets_others_can_read_are_refused_in_one_line(tmp_path):
+    """A credentials file or a private key with mode 0644 is refused, as ssh refuses such a
+    key, naming the file and the fix; --allow-readable-secrets takes it knowingly."""
+    certs = tmp_path / "certs"
+    assert run_cli("certs", str(certs), "--world-host", "localhost", "--robots", "1").returncode == 0
+    key = certs / "robot-1" / "robot-1.key"
+    os.chmod(key, 0o644)
+    endpoint = f"tls/localhost:{free_tcp_endpoint().rsplit(':', 1)[1]}"
+    fast = ["--set", "runtime.ready_timeout_s=2"]
+    loose = run_cli("agent", PAPER, "--robot", "1", "--connect", endpoint, "--tls", str(certs), *fast)
+    assert loose.returncode == 2, loose.stderr
+    err = loose.stderr.strip().splitlines()
+    assert len(err) == 1 and "permissions 0644 are too open" in err[0] and str(key) in err[0]
+    assert f"chmod 600 {key}" in err[0] and "Traceback" not in loose.stderr
+    creds = tmp_path / "robot-1.json"
+    creds.write_text('{"run_id": "x", "users": {"robot1": "secret"}}')
+    os.chmod(creds, 0o640)
+    plain = run_cli("agent", PAPER, "--robot", "1", "--connect", "tcp/127.0.0.1:1",
+                    "--credentials", str(creds), *fast)
+    assert plain.returncode == 2 and "permissions 0640 are too open" in plain.stderr, plain.stderr
+    # knowingly: the files are taken, and the robot goes on to look for its world
+    taken = subprocess.Popen([*CLI, "agent", PAPER, "--robot", "1", "--connect", endpoint,
+                              "--tls", str(certs), "--run-id", "x", "--allow-readable-secrets"],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    still = taken.poll() is None                     # connecting: nothing refused it
+    taken.terminate()
+    _, err = taken.communicate(timeout=30)
+    assert still and "too open" not in err, err[-2000:]

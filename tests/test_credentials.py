@@ -50,3 +50,29 @@ def test_a_robot_given_another_robots_file_is_refused_in_one_line(tmp_path):
                               str(out / "credentials")], cwd=ROOT, capture_output=True, text=True,
                              timeout=60)
     assert missing.returncode == 2 and "no robot has id 4" in missing.stderr
+
+
+def test_no_password_file_stays_after_the_world_is_killed(tmp_path):
+    """The router's password dictionary (a private temporary file) is removed as soon as
+    the router has read it: a world SIGKILLed mid-run leaves none behind."""
+    import signal
+    import time
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
+    out = tmp_path / "run"
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", PAPER, "--out", str(out),
+                            "--no-replay", "--no-figures", "--set", "max_time_s=600",
+                            "--set", "target.position_m=[1000,1000]"], cwd=ROOT, env=env,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "trajectory.csv").exists():
+        time.sleep(0.05)
+    time.sleep(1.0)                                   # the run is stepping
+    worlds = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}"],
+                            capture_output=True, text=True).stdout.split()
+    assert worlds, "no world process found"
+    for pid in worlds:
+        os.kill(int(pid), signal.SIGKILL)
+    run.communicate(timeout=120)
+    assert not [p for p in os.listdir(tmp) if p.startswith("zswarm-users-")], os.listdir(tmp)

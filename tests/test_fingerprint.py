@@ -47,11 +47,45 @@ def mismatched_run(tmp_path, closed: bool):
     return errors[0], load_summary(out)
 
 
-def test_robots_with_another_scenario_fail_a_closed_run_on_both_sides(tmp_path):
+def test_robots_with_another_scenario_are_refused_in_a_closed_run_on_both_sides(tmp_path):
+    """Closed run: each mismatched robot is refused (lost, with the reason and the typed
+    cause), not the run; with all three refused nothing is stepped with mixed maths."""
     error, s = mismatched_run(tmp_path, closed=True)
-    assert "robot 1 runs another scenario" in error or "runs another scenario" in error
-    assert s["status"] == "failed" and "runs another scenario" in s["reason"]
-    assert s["ticks"] == 0                        # nothing was stepped with mixed maths
+    assert "every robot was lost" in error and "another scenario's fingerprint" in error
+    assert s["status"] == "failed" and s["ticks"] == 0
+    assert sorted(lost["robot"] for lost in s["lost_robots"]) == [1, 2, 3]
+    assert all(lost["cause"] == "other-scenario" and "runs another scenario" in lost["reason"]
+               for lost in s["lost_robots"]), s["lost_robots"]
+
+
+def test_one_robot_with_another_scenario_is_refused_and_the_run_goes_on(tmp_path):
+    endpoint = free_tcp_endpoint()
+    out = str(tmp_path / "one")
+    cli = [sys.executable, "-m", "zswarm.cli"]
+    short = ["--set", "max_time_s=3"]
+    world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
+                              "--run-id", "fp1", "--no-replay", *short],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    path = os.path.join(out, "credentials")
+    deadline = time.monotonic() + 60
+    while not os.path.exists(path) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    good = subprocess.Popen([*cli, "agents", PAPER, "--robots", "1,2", "--connect", endpoint,
+                             "--credentials", path, *short], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    odd = subprocess.run([*cli, "agent", PAPER, "--robot", "3", "--connect", endpoint,
+                          "--credentials", os.path.join(path, "robot-3.json"), *short,
+                          "--set", "gains.k1=2"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120)
+    good.communicate(timeout=120)
+    _, w_err = world.communicate(timeout=120)
+    assert odd.returncode != 0 and "differs from the world's" in odd.stderr, odd.stderr[-2000:]
+    assert world.returncode == 0, w_err[-2000:]
+    s = load_summary(out)
+    assert s["status"] == "timeout" and s["ticks"] == 60       # the other two went on
+    (lost,) = s["lost_robots"]
+    assert lost["robot"] == 3 and lost["cause"] == "other-scenario", lost
+    assert "runs another scenario" in lost["reason"] and lost["tick"] == 0
 
 
 def test_in_an_open_run_they_are_rejected_and_lost_with_the_reason(tmp_path):

@@ -91,3 +91,92 @@ def test_flood_is_rejected_counted_and_changes_nothing(tmp_path):
     assert s["processes"]["world"]["exit_code"] == 0, s["processes"]
     assert all(p["exit_code"] in (0, 130) for p in s["processes"].values()), s["processes"]
     print(f"flood: {sent} malformed messages thrown, {sum(rejected.values())} rejected and counted")
+
+
+def big_report(rng: random.Random, k: int) -> bytes:
+    """A well-formed report of about 120 KiB on robot 1's key, from the far future: rows of
+    ticks no robot has decided, link series rows, and 32 rejected keys never seen before."""
+    import numpy as np
+    from zswarm.protocol.messages import DIAG_COLUMNS, MAX_REPORT_BYTES, Report
+    far = 10**9 + 1000 * k
+    rows = 100
+    rep = Report(robot_id=1, tick=far + rows, final=False,
+                 diag_ticks=np.arange(far + 1, far + rows + 1, dtype="<i8").tobytes(),
+                 diag=np.full(rows * len(DIAG_COLUMNS), 0.5, dtype="<f8").tobytes(),
+                 modes=("potential",), link_from=(2, 3), link_sent=(1, 1), link_delivered=(1, 1),
+                 link_dropped=(0, 0), link_duplicated=(0, 0), link_delay_ms_sum=(0.0, 0.0),
+                 link_age_ms_p50=(1.0, 1.0), link_age_ms_p99=(1.0, 1.0),
+                 link_transit_ms_p50=(0.0, 0.0), link_transit_ms_p99=(0.0, 0.0),
+                 link_series=np.full(4 * 3400, float(far), dtype="<f8").tobytes(),
+                 rejected_keys=tuple(f"zswarm/x/{k}/{i}/{rng.random()}" for i in range(32)),
+                 rejected_counts=tuple(range(32)), cpu_s=1.0)
+    data = encode(rep)
+    assert 100_000 < len(data) <= MAX_REPORT_BYTES
+    return data
+
+
+def rss_mb(pid: int) -> float:
+    """The process's resident memory (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+LONG = ["--set", "max_time_s=400", "--set", "target.position_m=[1000,1000]", "--no-replay",
+        "--no-figures", "--quiet", "--open"]
+
+
+def test_a_flood_of_big_far_future_reports_is_bounded_and_counted(tmp_path):
+    """A session on robot 1's report key (an open run: it might hold robot 1's file in a
+    closed one) sends reports of 120 KiB with far-future ticks and new keys as fast as it
+    can, while robot 1 itself behaves: the world's memory stays flat, the trajectory is
+    the run's without the flood, and the flood is counted by robot and reason."""
+    import subprocess
+    clean = str(tmp_path / "clean")
+    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", clean, *LONG)
+    assert proc.returncode == 0, proc.stderr
+
+    out = str(tmp_path / "flooded")
+    run, endpoint, run_id = running_swarm(out, *LONG)
+    world = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}/"],
+                           capture_output=True, text=True).stdout.split()
+    assert len(world) == 1, world
+    pid = int(world[0])
+    keys = Keys(run_id)
+    rng = random.Random(7)
+    payloads = [big_report(rng, k) for k in range(40)]
+    before = rss_mb(pid)
+    peak, sent = before, 0
+    t0 = time.monotonic()
+    with zenoh.open(client_config([endpoint])) as rogue:
+        pub = rogue.declare_publisher(keys.report(1))
+        while run.poll() is None and time.monotonic() - t0 < 10.0:
+            for data in payloads[:10]:
+                pub.put(data)
+                sent += 1
+            payloads = payloads[10:] + payloads[:10]
+            peak = max(peak, rss_mb(pid))
+            time.sleep(0.005)
+    flooded_s = time.monotonic() - t0
+    run.communicate(timeout=300)
+    assert run.returncode == 0
+    assert flooded_s > 3.0 and sent > 300, (flooded_s, sent)
+    assert peak - before <= 20.0, f"world RSS {before:.0f} -> {peak:.0f} MB under {sent} reports"
+    s = load_summary(out)
+    counted = s["rejected_by_robot"]["1"].get("report tick N beyond the world's tick N", 0)
+    dropped = s["reports_dropped_by_robot"].get("1", 0)
+    assert counted > 0 and counted + dropped <= sent, (counted, dropped, sent)
+    assert not any("zswarm/x/" in k for k in s["rejected_messages"])    # none of its keys kept
+    with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
+            open(os.path.join(out, "trajectory.csv"), "rb") as b:
+        assert a.read() == b.read()
+    with open(os.path.join(clean, "diagnostics.csv"), "rb") as a, \
+            open(os.path.join(out, "diagnostics.csv"), "rb") as b:
+        assert a.read() == b.read()
+    print(f"report flood: {sent} reports of ~120 KiB in {flooded_s:.1f} s; world RSS "
+          f"{before:.0f} -> {peak:.0f} MB; {counted} rejected, {dropped} dropped unqueued")

@@ -96,8 +96,9 @@ def test_the_cli_says_mirror_image_for_the_papers_triangle(paper_potential_run):
     s = load_summary(out)
     assert s["formation_error_final_m"] < 0.01 and s["reflection"] == "allow"
     assert s["mirror_shape_error_final_m"] < 0.01 < 3.0 < s["shape_error_final_m"]
-    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("shape error:"))
-    assert "mirror image" in line and 'distances alone allow it, formation.reflection = "allow"' in line
+    line = next(ln for ln in proc.stdout.splitlines() if ln.startswith("shape:"))
+    assert line.startswith("shape: the mirror image of the slot order (within ")
+    assert 'which distances alone allow; formation.reflection = "allow" as in the paper' in line
 
 
 def test_through_real_processes_too(runs, tmp_path):

@@ -52,9 +52,11 @@ class Lockstep:
     def take(self, msg: Command, cmds: dict | None) -> None:
         sh = self.shell
         if cmds is None or msg.tick != sh.core.tick:
-            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}")
+            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}",
+                      robot=msg.robot_id)
         elif msg.robot_id in cmds:
-            sh.reject(sh.keys.cmd(msg.robot_id), f"second command for tick {msg.tick}")
+            sh.reject(sh.keys.cmd(msg.robot_id), f"second command for tick {msg.tick}",
+                      robot=msg.robot_id)
         else:
             cmds[msg.robot_id] = msg
 
@@ -108,7 +110,8 @@ class Realtime:
     def take(self, msg: Command, cmds: dict | None) -> None:
         sh = self.shell
         if cmds is None or not 0 <= msg.tick <= sh.core.tick:
-            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}")
+            sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}",
+                      robot=msg.robot_id)
             return
         held = cmds.get(msg.robot_id)
         if held is None or msg.tick > held.tick:

@@ -56,8 +56,24 @@ def main(argv=None) -> int:
         if args.tls:
             security.tls_hub(conf, args.tls, args.listen)
     except (scn.ScenarioError, ValueError) as exc:
+        _forget(dictionary)
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        return _serve(args, sc, keys, conf, dictionary)
+    finally:
+        _forget(dictionary)      # whatever ended the world (a SIGKILL aside: see _serve)
+
+
+def _forget(path: str | None) -> None:
+    if path:
+        try:
+            os.unlink(path)
+        except FileNotFoundError:
+            pass
+
+
+def _serve(args, sc, keys, conf, dictionary: str | None) -> int:
     clock_for(world_config(sc)).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
@@ -71,6 +87,9 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     with zenoh.open(conf) as session:
+        # the router read its password dictionary as it opened: the file goes now, so no
+        # secret stays on disk whatever ends this process later, a SIGKILL included
+        _forget(dictionary)
         subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
                 session.declare_subscriber(keys.report_all, shell.on_report),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
@@ -82,6 +101,4 @@ def main(argv=None) -> int:
         token.undeclare()
         for s in subs:
             s.undeclare()
-    if dictionary:
-        os.unlink(dictionary)
     return EXIT[status]

@@ -1,10 +1,18 @@
-"""The records of the world's intake: what its Zenoh callbacks queue for the main thread
-besides the robots' Command and Report records (one dispatch on the record's type,
-``WorldShell.handle``), and what it keeps of a robot it lost. Pure data."""
+"""The world's intake: its Zenoh callbacks (decode, check, queue a typed record, nothing
+else), the main thread's one dispatch on the record's type, the bounds a robot's messages
+must keep, the rejections (counted by key, and by robot and reason) and the robots it
+loses. ``Intake`` is a part of ``zswarm.world.process.WorldShell``."""
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+import re
+import time
+from dataclasses import dataclass, replace
+
+import zenoh
+
+from zswarm.protocol.messages import Command, Event, ProtocolError, Report, encode
+from zswarm.protocol.keys import KeyError_
 
 
 # what the callbacks queue for the main thread besides Command and Report records
@@ -25,6 +33,7 @@ class Alive:
 class LostCause(enum.Enum):
     TOKEN_GONE = "token-gone"            # its process or its link died
     SILENT = "silent"                    # no command for the liveness timeout
+    OTHER_SCENARIO = "other-scenario"    # (closed run) its command carried another fingerprint
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -48,3 +57,162 @@ class Lost:
     def as_dict(self) -> dict:
         return {"robot": self.robot, "t_s": self.t_s, "tick": self.tick, "reason": self.reason,
                 "cause": self.cause.value, "detected_unix_s": self.detected_unix_s}
+
+
+class Intake:
+    """What the world takes in (a part of WorldShell: it uses the shell's core, keys,
+    clock, reports, meter and recorder)."""
+
+    # --- callbacks: decode, check, queue a typed record; nothing else ------------------
+    def _robot_message(self, sample, cls):
+        """A robot's message checked against its key, or None (a ``Bad`` is queued)."""
+        key = str(sample.key_expr)
+        try:
+            return self.keys.decode_robot_message(sample.payload.to_bytes(), cls, key=key)
+        except ProtocolError as exc:
+            self.inbox.put(Bad(key=key, why=str(exc)))
+            return None
+
+    def on_cmd(self, sample) -> None:
+        msg = self._robot_message(sample, Command)
+        if msg is not None:
+            if self.meter.trace:
+                self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
+            self.inbox.put(msg)
+
+    REPORTS_QUEUED_MAX = 8     # per robot: a flood on its report key waits in no queue
+
+    def on_report(self, sample) -> None:
+        msg = self._robot_message(sample, Report)
+        if msg is None:
+            return
+        with self.queued_lock:
+            queued = self.queued_reports.get(msg.robot_id, 0)
+            if queued >= self.REPORTS_QUEUED_MAX:
+                self.dropped_reports[msg.robot_id] = self.dropped_reports.get(msg.robot_id, 0) + 1
+                return
+            self.queued_reports[msg.robot_id] = queued + 1
+        self.inbox.put(msg)
+
+    def on_alive(self, sample) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr))
+        except KeyError_:
+            return
+        self.inbox.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
+
+    # --- main-thread handling: one dispatch on the record's type -----------------------
+    def handle(self, item, cmds: dict | None) -> None:
+        match item:
+            case Command():
+                self.take_command(item, cmds)
+            case Report():
+                self.take_report(item)
+            case Alive():
+                self.take_alive(item)
+            case Bad():
+                self.reject(item.key, item.why)
+
+    def take_report(self, rep: Report) -> None:
+        rid = rep.robot_id
+        with self.queued_lock:
+            self.queued_reports[rid] = self.queued_reports.get(rid, 1) - 1
+        if rid not in self.core.ids or rid in self.lost:
+            return
+        why = self.reports.problem(rep, self.core.tick)
+        if why is not None:
+            self.reject(self.keys.report(rid), why, robot=rid)
+            return
+        self.reports.take(rep)
+        if self.meter.trace and rep.trace:
+            self.meter.trace.robot_rows(rid, rep.trace_rows())
+
+    def take_alive(self, item: Alive) -> None:
+        rid = item.robot_id
+        if rid not in self.core.ids:
+            return
+        if item.up:
+            if rid in self.lost:
+                self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
+                                               "not re-admitted in this run")
+            else:
+                self.alive.add(rid)
+                self.ever_alive.add(rid)
+        elif rid in self.alive:
+            self.alive.discard(rid)
+            if self.started:              # before the start a robot may still come back
+                self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
+
+    def take_command(self, msg: Command, cmds: dict | None) -> None:
+        rid = msg.robot_id
+        if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
+            why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
+                   f"world's is {self.core.fingerprint}): start every process with the same "
+                   "scenario file, --set and --seed")
+            lost = self.lost.get(rid)
+            if self.closed and lost is None:
+                # authenticated: that robot runs other maths. It is refused (lost, with the
+                # reason), not the run: the others go on without it
+                self.reject(self.keys.cmd(rid), why, robot=rid)
+                self.mark_lost(rid, why, cause=LostCause.OTHER_SCENARIO)
+                self.other_scenario[rid] = msg.scenario_fp[:16]
+                return
+            fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
+            if self.closed and lost is not None and msg.tick >= lost.tick:
+                # its token went before its command was handled (two callback threads): the
+                # command answers a state it had before, so that robot is why it was lost
+                self.lost[rid] = replace(lost, cause=LostCause.OTHER_SCENARIO, why=why)
+            elif lost is not None and lost.other_fingerprint is None:
+                self.lost[rid] = replace(lost, other_fingerprint=fp)
+            self.reject(self.keys.cmd(rid), why, robot=rid)
+        elif rid not in self.core.ids:
+            self.reject(self.keys.cmd(rid), f"no robot {rid} in this run")
+        elif rid in self.lost:
+            self.reject(self.keys.cmd(rid), f"command from lost robot {rid}", robot=rid)
+        else:
+            self.clock.take(msg, cmds)
+
+    def reject(self, key: str, why: str, *, robot: int | None = None) -> None:
+        """Count a message refused on ``key`` (an event for the first of each key); of a
+        robot of the run, by robot and reason too (the reason without its numbers)."""
+        first = key not in self.rejected
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        if robot is not None:
+            by = self.rejected_by_robot.setdefault(robot, {})
+            reason = re.sub(r"-?\d+(\.\d+)?", "N", why)[:120]
+            if reason in by or len(by) < 32:
+                by[reason] = by.get(reason, 0) + 1
+        if first:
+            self.event("rejected", [], f"{key}: {why}", quiet=True)
+
+    def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None:
+        if rid in self.lost:
+            return
+        caused = self.core.lose(rid)
+        self.lost[rid] = lost = Lost(robot=rid, t_s=self.core.t_s, tick=self.core.tick,
+                                     cause=cause, why=why,
+                                     other_fingerprint=self.other_scenario.get(rid),
+                                     detected_unix_s=time.time())
+        self.event("robot-lost", [rid], f"robot {rid} lost: {lost.reason}; it brakes to rest "
+                                        "and is an obstacle now; the rest close the formation; "
+                                        "it is not re-admitted in this run (its commands are "
+                                        "rejected)")
+        for ev in caused:
+            self.event(ev["kind"], ev["robots"], ev["text"])
+
+    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False, at=None) -> None:
+        tick, t_s = at or (self.core.tick, self.core.t_s)
+        ev = {"kind": kind, "t_s": t_s, "tick": tick,
+              "robots": list(robots), "obstacle": obstacle, "text": text}
+        self.events.append(ev)
+        if self.replay:
+            self.replay.log_event(ev)
+        if not quiet:
+            print(f"[world] t={ev['t_s']:.2f}s {kind}: {text}", flush=True)
+        self.publish_event(ev)
+
+    def publish_event(self, ev: dict) -> None:
+        if getattr(self, "pub_events", None) is not None:
+            self.pub_events.put(encode(Event(
+                kind=ev["kind"], tick=ev["tick"], t_s=ev["t_s"], robots=tuple(ev["robots"]),
+                obstacle=-1 if ev["obstacle"] is None else ev["obstacle"], text=ev["text"][:1000])))

@@ -7,18 +7,18 @@ import collections
 import os
 import queue
 import sys
+import threading
 import time
-from dataclasses import replace
 
 import zenoh
 
 from zswarm.protocol.config import world_config
-from zswarm.protocol.keys import Keys, KeyError_
-from zswarm.protocol.messages import Command, Event, ProtocolError, Report, Status, encode
+from zswarm.protocol.keys import Keys
+from zswarm.protocol.messages import Command, Status, encode
 from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
-from zswarm.world.intake import Alive, Bad, Lost, LostCause
+from zswarm.world.intake import Intake, Lost
 from zswarm.world.reports import ReportsByTick, diag_array
 from zswarm.world.meter import Meter
 
@@ -41,7 +41,7 @@ class RunFiles:
         self.diagnostics.close()
 
 
-class WorldShell:
+class WorldShell(Intake):
     def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
                  closed: bool = False, view_url: str | None = None) -> None:
         """``sc``, the validated scenario, is parsed here into the world's slice
@@ -59,6 +59,11 @@ class WorldShell:
         self.lost: dict[int, Lost] = {}
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
+        self.rejected_by_robot: dict[int, dict[str, int]] = {}
+        # reports waiting in the inbox per robot, and those dropped for want of room
+        self.queued_lock = threading.Lock()
+        self.queued_reports: dict[int, int] = {}
+        self.dropped_reports: dict[int, int] = {}
         self.stop_requested = False
         self.started = False
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
@@ -70,127 +75,6 @@ class WorldShell:
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
-
-    # --- callbacks: decode, check, queue a typed record; nothing else ------------------
-    def _robot_message(self, sample, cls):
-        """A robot's message checked against its key, or None (a ``Bad`` is queued)."""
-        key = str(sample.key_expr)
-        try:
-            return self.keys.decode_robot_message(sample.payload.to_bytes(), cls, key=key)
-        except ProtocolError as exc:
-            self.inbox.put(Bad(key=key, why=str(exc)))
-            return None
-
-    def on_cmd(self, sample) -> None:
-        msg = self._robot_message(sample, Command)
-        if msg is not None:
-            if self.meter.trace:
-                self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
-            self.inbox.put(msg)
-
-    def on_report(self, sample) -> None:
-        msg = self._robot_message(sample, Report)
-        if msg is not None:
-            self.inbox.put(msg)
-
-    def on_alive(self, sample) -> None:
-        try:
-            rid = self.keys.robot_id_of(str(sample.key_expr))
-        except KeyError_:
-            return
-        self.inbox.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
-
-    # --- main-thread handling: one dispatch on the record's type -----------------------
-    def handle(self, item, cmds: dict | None) -> None:
-        match item:
-            case Command():
-                self.take_command(item, cmds)
-            case Report():
-                if item.robot_id in self.core.ids and item.robot_id not in self.lost:
-                    self.reports.take(item)
-                    if self.meter.trace and item.trace:
-                        self.meter.trace.robot_rows(item.robot_id, item.trace_rows())
-            case Alive():
-                self.take_alive(item)
-            case Bad():
-                self.reject(item.key, item.why)
-
-    def take_alive(self, item: Alive) -> None:
-        rid = item.robot_id
-        if rid not in self.core.ids:
-            return
-        if item.up:
-            if rid in self.lost:
-                self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
-                                               "not re-admitted in this run")
-            else:
-                self.alive.add(rid)
-                self.ever_alive.add(rid)
-        elif rid in self.alive:
-            self.alive.discard(rid)
-            if self.started:              # before the start a robot may still come back
-                self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
-
-    def take_command(self, msg: Command, cmds: dict | None) -> None:
-        rid = msg.robot_id
-        if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
-            why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
-                   f"world's is {self.core.fingerprint}): start every process with the same "
-                   "scenario file, --set and --seed")
-            # authenticated: that robot, for sure. Its token may have gone before its
-            # command was handled (two callback threads): a command for the tick it was
-            # lost at or later answers a state it had before, so it still counts
-            lost = self.lost.get(rid)
-            if self.closed and (lost is None or msg.tick >= lost.tick):
-                raise RuntimeError(why)
-            fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
-            if lost is not None and lost.other_fingerprint is None:
-                self.lost[rid] = replace(lost, other_fingerprint=fp)
-            self.reject(self.keys.cmd(rid), why)
-        elif rid not in self.core.ids:
-            self.reject(self.keys.cmd(rid), f"no robot {rid} in this run")
-        elif rid in self.lost:
-            self.reject(self.keys.cmd(rid), f"command from lost robot {rid}")
-        else:
-            self.clock.take(msg, cmds)
-
-    def reject(self, key: str, why: str) -> None:
-        first = key not in self.rejected
-        self.rejected[key] = self.rejected.get(key, 0) + 1
-        if first:
-            self.event("rejected", [], f"{key}: {why}", quiet=True)
-
-    def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None:
-        if rid in self.lost:
-            return
-        caused = self.core.lose(rid)
-        self.lost[rid] = lost = Lost(robot=rid, t_s=self.core.t_s, tick=self.core.tick,
-                                     cause=cause, why=why,
-                                     other_fingerprint=self.other_scenario.get(rid),
-                                     detected_unix_s=time.time())
-        self.event("robot-lost", [rid], f"robot {rid} lost: {lost.reason}; it brakes to rest "
-                                        "and is an obstacle now; the rest close the formation; "
-                                        "it is not re-admitted in this run (its commands are "
-                                        "rejected)")
-        for ev in caused:
-            self.event(ev["kind"], ev["robots"], ev["text"])
-
-    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False, at=None) -> None:
-        tick, t_s = at or (self.core.tick, self.core.t_s)
-        ev = {"kind": kind, "t_s": t_s, "tick": tick,
-              "robots": list(robots), "obstacle": obstacle, "text": text}
-        self.events.append(ev)
-        if self.replay:
-            self.replay.log_event(ev)
-        if not quiet:
-            print(f"[world] t={ev['t_s']:.2f}s {kind}: {text}", flush=True)
-        self.publish_event(ev)
-
-    def publish_event(self, ev: dict) -> None:
-        if getattr(self, "pub_events", None) is not None:
-            self.pub_events.put(encode(Event(
-                kind=ev["kind"], tick=ev["tick"], t_s=ev["t_s"], robots=tuple(ev["robots"]),
-                obstacle=-1 if ev["obstacle"] is None else ev["obstacle"], text=ev["text"][:1000])))
 
     def pump(self, cmds: dict | None, timeout_s: float) -> None:
         try:
@@ -329,6 +213,10 @@ class WorldShell:
             print(f"[world] trajectory.parquet not written: {exc}", flush=True)
         if self.replay:
             self.replay.close()
+            rs = self.replay.status()
+            if not rs["complete"]:
+                print(f"[world] replay.rrd is incomplete: {rs['reason']} (it holds ticks up to "
+                      f"{rs['last_tick']}); the run went on", flush=True)
         self.write_summary(status)
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:

@@ -76,9 +76,22 @@ class TickBuffer:
                 {k: np.concatenate(v) for k, v in sorted(by_key.items())})
 
 
+class _Stop(Exception):
+    """SIGTERM: finish what was sent and go."""
+
+
+def _stop(signum, frame):
+    raise _Stop()
+
+
 def _record(sc: dict, path: str, recording_id: str, conn) -> None:
-    for sig in (signal.SIGINT, signal.SIGTERM):     # the world decides when it ends:
-        signal.signal(sig, signal.SIG_IGN)          # its close, or its death (the pipe)
+    # the world decides when it ends: its close, its death (the pipe, or the SIGTERM the
+    # kernel sends when it dies), or a SIGTERM of its own: then it writes what it was
+    # sent and goes. Ctrl-C goes to the whole process group: the world handles that
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop)
+    from zswarm.protocol import lifetime
+    lifetime.die_with_parent()
     os.nice(10)                                     # it yields the CPU to the control loop
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
@@ -95,10 +108,17 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     def write() -> None:
         for ev in events:
             rep.log_event(ev)
+        last = None
         if batches:
             rep.write(merged(batches))
+            last = int(batches[-1][0][-1]) if len(batches[-1][0]) else None
         events.clear()
         batches.clear()
+        if last is not None:
+            try:
+                conn.send(("written", last))          # the world knows what the file holds
+            except OSError:
+                pass
     try:
         while True:
             try:
@@ -113,7 +133,10 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
                 events.append(item)
             elif kind == "close":
                 return
+    except _Stop:
+        pass
     finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)     # finishing: once is enough
         write()
         rep.close()
 
@@ -140,7 +163,8 @@ def merged(batches: list[tuple]) -> tuple:
 
 
 class Recorder:
-    """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``."""
+    """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``; after
+    it, ``status()`` (whether the file is whole, and if not why and how far it goes)."""
 
     def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
                  view_url: str | None = None) -> None:
@@ -166,6 +190,8 @@ class Recorder:
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
         self.outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.failed: str | None = None          # why the replay is incomplete
+        self.written_tick: int | None = None    # the last tick the recorder says it wrote
         self.sender = threading.Thread(target=self._sender, name="recorder-sender", daemon=True)
         self.live = None
         if view_url:            # a process of its own; each batch goes to it as it goes out
@@ -178,14 +204,38 @@ class Recorder:
         while True:
             kind, item = self.outbox.get()
             packed = TickBuffer.pack(item, robots) if kind == "batch" else item
-            try:
-                self.conn.send((kind, packed))
-            except (BrokenPipeError, OSError):
-                pass                                  # a dead recorder never stops the run
+            if self.failed is None:
+                try:
+                    self.conn.send((kind, packed))
+                    self._acks(0.0)
+                except (BrokenPipeError, EOFError, OSError):
+                    self._lost()                      # a dead recorder never stops the run
             if self.live is not None and kind != "close":
                 self.live.send(kind, packed)          # never waits on the viewer
             if kind == "close":
+                if self.failed is None:
+                    self._acks(None)
                 return
+
+    def _acks(self, timeout_s: float | None) -> None:
+        """Take the recorder's word on what it wrote: what is waiting (timeout 0), or all
+        of it until it closes the pipe (None: at the end)."""
+        while True:
+            if timeout_s is not None and not self.conn.poll(timeout_s):
+                return
+            try:
+                kind, tick = self.conn.recv()
+            except (EOFError, OSError):
+                return
+            if kind == "written":
+                self.written_tick = tick
+
+    def _lost(self) -> None:
+        self.proc.join(1.0)
+        code = self.proc.exitcode
+        how = ("is still running" if code is None else f"was killed by signal {-code}"
+               if code < 0 else f"exited with code {code}")
+        self.failed = f"the recorder process {how} before the run ended"
 
     def log_tick(self, tick: int, t_s: float, state, diag) -> None:
         """A tick whose robots have all reported (zswarm.world.reports), in tick order. Every
@@ -195,6 +245,11 @@ class Recorder:
         if (tick + 1) % self.flush_every == 0:
             self._send_events(tick + 1)
             self.outbox.put(("batch", self.buffer.take(tick + 1)))
+
+    def status(self) -> dict:
+        """summary.json's ``replay``: complete, or why not and the last tick it holds."""
+        return {"complete": self.failed is None, "reason": self.failed,
+                "last_tick": self.written_tick}
 
     def log_links(self, rid: int, rows, dt_s: float) -> None:
         self.buffer.add_links(rid, rows, dt_s)
@@ -220,6 +275,9 @@ class Recorder:
         if self.proc.is_alive():
             self.proc.kill()
             self.proc.join(5)
+            self.failed = self.failed or f"the recorder did not finish within {timeout_s:g} s"
+        elif self.proc.exitcode != 0 and self.failed is None:
+            self.failed = f"the recorder process ended with code {self.proc.exitcode}"
         self.conn.close()
         if self.live is not None:
             self.live.close()

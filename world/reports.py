@@ -32,6 +32,7 @@ class ReportsByTick:
         self.final: set[int] = set()
         self.links: dict[str, dict] = {}
         self.rejected_at_robots: dict[str, int] = {}
+        self.named_keys: dict[int, int] = {}      # distinct rejected keys named, per robot
         self.cpu_s: dict[int, float] = {}
         self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
@@ -44,8 +45,28 @@ class ReportsByTick:
             return None
         return sum(self.cpu_s[rid] - c for rid, (_, c) in self.first_cpu.items())
 
+    REJECTED_KEYS_MAX = 64          # distinct keys a robot's reports may name, in all
+
+    def problem(self, rep: Report, now_tick: int) -> str | None:
+        """Why a report (decoded, from its robot's key) is out of bounds, or None: its
+        tick and its rows' ticks within what the robot can have decided by the world's
+        tick ``now_tick`` and after its last report, its links from robots of the run."""
+        rid = rep.robot_id
+        if rep.tick > now_tick:
+            return f"report tick {rep.tick} beyond the world's tick {now_tick}"
+        if rep.tick < self.through[rid]:
+            return f"report tick {rep.tick} behind its last report's ({self.through[rid]})"
+        ticks = np.frombuffer(rep.diag_ticks, dtype="<i8")
+        if len(ticks) and (ticks.min() <= self.through[rid] or ticks.max() > rep.tick):
+            return (f"report rows of ticks {int(ticks.min())}..{int(ticks.max())} outside "
+                    f"({self.through[rid]}, {rep.tick}]")
+        if any(j not in self.index for j in rep.link_from):
+            return "report links from robots not in this run"
+        return None
+
     def take(self, rep: Report) -> None:
-        """One report (already decoded and checked to come from its robot's key)."""
+        """One report (already decoded, checked to come from its robot's key and within
+        ``problem``'s bounds)."""
         rid = rep.robot_id
         if rid not in self.index or rid in self.final:
             return
@@ -61,13 +82,19 @@ class ReportsByTick:
         self.through[rid] = max(self.through[rid], rep.tick)
         series = rep.series_rows()
         if len(series):
-            self.series[rid].append(series)
+            self.series[rid].append(series[series[:, 0] <= rep.tick])
         if rep.final:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
         self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))
         for key, n in zip(rep.rejected_keys, rep.rejected_counts):
-            self.rejected_at_robots[f"{key} (at robot {rid})"] = n
+            name = f"{key} (at robot {rid})"
+            if name not in self.rejected_at_robots:
+                if self.named_keys.get(rid, 0) >= self.REJECTED_KEYS_MAX:
+                    name = f"(further keys) (at robot {rid})"
+                else:
+                    self.named_keys[rid] = self.named_keys.get(rid, 0) + 1
+            self.rejected_at_robots[name] = n
         n = len(rep.link_from)
         cols = (rep.link_sent, rep.link_delivered, rep.link_dropped, rep.link_duplicated,
                 rep.link_delay_ms_sum, rep.link_age_ms_p50, rep.link_age_ms_p99,

@@ -30,10 +30,16 @@ def summary_of(shell, status: str) -> dict:
     summary["links"] = shell.reports.links_summary()
     summary["drop_ratio"] = drop_ratio(summary["links"])
     summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
+    # {robot: {reason (its numbers as N): count}}; reports dropped for want of queue room
+    summary["rejected_by_robot"] = {str(r): dict(sorted(v.items()))
+                                    for r, v in sorted(shell.rejected_by_robot.items())}
+    summary["reports_dropped_by_robot"] = {str(r): n for r, n in sorted(shell.dropped_reports.items())}
     summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
                                        len(shell.core.ids)))
     summary["steady"] = shell.meter.steady(
         shell.reports.steady_cpu_s(shell.meter.steady_from), len(shell.core.ids))
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
+    # whether replay.rrd is whole; if not, why and the last tick it holds
+    summary["replay"] = shell.replay.status() if shell.replay else None
     summary["versions"] = record.versions()
     return summary
