@@ -1,0 +1,75 @@
+"""The recorder is a process of its own: killed mid-run, the run goes on and its files are
+whole, the summary says the replay is incomplete (why, and the last tick it holds), the CLI
+says it in one line and `zswarm replay --check` names it. On SIGTERM it writes what it was
+sent and goes."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from tests.conftest import ROOT, SCENARIOS, load_summary
+from tests.test_interrupt import wait_for_ticks
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+# 2,400 ticks: the recorder writes every 1,000, so some are in the file before it dies
+LONG = ["--set", "max_time_s=120", "--set", "target.position_m=[1000,1000]", "--no-figures"]
+
+
+def recorder_of(out: str) -> int:
+    pids = subprocess.run(["pgrep", "-f", f"zswarm.world.recorder {out}/replay.rrd"],
+                          capture_output=True, text=True).stdout.split()
+    assert len(pids) == 1, pids
+    return int(pids[0])
+
+
+def start(out: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", PAPER, "--out", out,
+                             *LONG], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def test_a_recorder_killed_mid_run_is_said_and_the_run_goes_on(tmp_path):
+    out = str(tmp_path / "run")
+    run = start(out)
+    wait_for_ticks(out, 1300, timeout_s=120)
+    os.kill(recorder_of(out), signal.SIGKILL)
+    stdout, stderr = run.communicate(timeout=300)
+    assert run.returncode == 0, stderr[-2000:]
+    s = load_summary(out)
+    assert s["status"] == "timeout" and s["ticks"] == 2400       # the run went on to its end
+    replay = s["replay"]
+    assert replay["complete"] is False and "killed by signal 9" in replay["reason"], replay
+    assert replay["last_tick"] is not None and 999 <= replay["last_tick"] < 2400
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("replay: incomplete")]
+    assert len(lines) == 1 and "killed by signal 9" in lines[0], stdout[-2000:]
+    check = subprocess.run([sys.executable, "-m", "zswarm.cli", "replay", out, "--check"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert check.returncode != 0
+    assert "incomplete: the recorder process was killed by signal 9" in check.stdout + check.stderr
+
+
+def test_a_recorder_given_sigterm_writes_what_it_was_sent_and_goes(tmp_path):
+    out = str(tmp_path / "run")
+    run = start(out)
+    wait_for_ticks(out, 1300, timeout_s=120)
+    pid = recorder_of(out)
+    os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and os.path.exists(f"/proc/{pid}"):
+        with open(f"/proc/{pid}/stat") as fh:
+            if fh.read().split()[2] == "Z":
+                break
+        time.sleep(0.05)
+    gone_s = 10 - (deadline - time.monotonic())
+    run.communicate(timeout=300)
+    assert run.returncode == 0
+    assert gone_s < 10, "the recorder did not end on SIGTERM"
+    replay = load_summary(out)["replay"]
+    assert replay["complete"] is False and replay["last_tick"] is not None
+    # what it held when told to go is in the file: every tick up to the last it wrote
+    from zswarm.replay import contents
+    info = contents(os.path.join(out, "replay.rrd"))
+    assert info["entities"]["/map/robots/1"]["rows"] == replay["last_tick"] + 1
+    assert json.loads(json.dumps(replay))          # plain JSON
