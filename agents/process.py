@@ -241,6 +241,7 @@ def main(argv=None) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT, WAKE):
         signal.signal(sig, shell.on_signal)
     lifetime.die_with_parent()
+    lifetime.logs_never_raise()      # a full disk under its log never ends the robot
     print(f"[robot {args.robot}] connecting to {' '.join(args.connect)}", flush=True)
     try:
         session = open_client(conf, args.connect, stopped=lambda: shell.stop)

@@ -27,3 +27,37 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     if os.getppid() == 1:
         os.kill(os.getpid(), sig)
     return True
+
+
+class _LogStream:
+    """A process's stdout or stderr that never raises: its log's disk may fill up (or its
+    reader go away) mid-run, and a line that cannot be written must not end the process."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+        self.lost_writes = 0
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except (OSError, ValueError):
+            self.lost_writes += 1
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except (OSError, ValueError):
+            self.lost_writes += 1
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def logs_never_raise() -> None:
+    """Make this process's prints survive a full disk or a closed log (our process entry
+    points call it; library code never does)."""
+    if not isinstance(sys.stdout, _LogStream):
+        sys.stdout = _LogStream(sys.stdout)
+    if not isinstance(sys.stderr, _LogStream):
+        sys.stderr = _LogStream(sys.stderr)

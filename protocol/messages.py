@@ -207,6 +207,7 @@ class Status(_Record, tag="status", kw_only=True):
     t_s: F
     distance_to_target_m: F = 0.0
     result: S = ""
+    reason: S = ""                # with result "failed": why (also when no file can say it)
 
 
 MESSAGE_TYPES = (RobotState, Pose, Command, Report, Event, Status)

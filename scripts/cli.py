@@ -341,9 +341,14 @@ def cmd_run(args, argv) -> int:
             client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
         except SessionConfigError as exc:
             raise UsageError(str(exc)) from None
-    code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
-                                 command=command, closed=not args.open,
-                                 zenoh_config=args.zenoh_config, view_url=view_url)
+    from zswarm.world.record import WriteFailed
+    try:
+        code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
+                                     command=command, closed=not args.open,
+                                     zenoh_config=args.zenoh_config, view_url=view_url)
+    except WriteFailed as exc:          # before any process started: the folder is unusable
+        print(f"zswarm: error: {exc}", file=sys.stderr)
+        return 1
     if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
         from zswarm import report
         try:

@@ -25,7 +25,7 @@ from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import ProtocolError, Status, decode
 from zswarm.protocol.session import client_config, free_tcp_endpoint, open_client
 from zswarm.forkserver import ForkServer
-from zswarm.world.record import trim_partial_row, write_atomic, write_json_atomic
+from zswarm.world.record import WriteFailed, trim_partial_row, write_atomic, write_json_atomic
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 # numpy's BLAS starts a thread per core at import, which doubles a process's start-up CPU
@@ -253,7 +253,12 @@ class Launch:
             time.sleep(0.05)
 
     def finish_summary(self, failure: str | None) -> dict:
+        """The world's summary with what the launcher knows (processes, repaired files),
+        written back; a disk too full for it leaves the world's (or none) and says so."""
         path = os.path.join(self.run_dir, "summary.json")
+        said = getattr(self, "last_status", None)          # the world's last word, by Zenoh
+        if failure is None and said is not None and said.result == "failed" and said.reason:
+            failure = said.reason
         summary = read_summary(self.run_dir, failure)
         repaired = {}
         for name in ("trajectory.csv", "diagnostics.csv"):
@@ -274,7 +279,13 @@ class Launch:
             entry = procs.setdefault(name, {})
             entry.update({"pid": p.pid, "host": entry.get("host", host), "exit_code": p.poll(),
                           "log": os.path.relpath(self.logs[name], self.run_dir)})
-        write_json_atomic(path, summary)
+        try:
+            write_json_atomic(path, summary)
+        except WriteFailed as exc:
+            summary["status"] = "failed"
+            summary["reason"] = summary.get("reason") or str(exc)
+            if not self.silent:
+                print(f"zswarm: summary.json not written: {exc}", file=sys.stderr, flush=True)
         return summary
 
 
@@ -365,7 +376,9 @@ def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=
         for s, h in old.items():
             signal.signal(s, h)
     if world_code not in (None, 0, 130) and not failure:
-        failure = launch.describe_exit("world", world_code)
+        said = launch.last_status
+        failure = (said.reason if said is not None and said.result == "failed" and said.reason
+                   else launch.describe_exit("world", world_code))
     summary = launch.finish_summary(failure)
     if launch.interrupted:
         return EXIT_INTERRUPTED, summary

@@ -169,7 +169,7 @@ def test_a_flood_of_big_far_future_reports_is_bounded_and_counted(tmp_path):
     assert peak - before <= 20.0, f"world RSS {before:.0f} -> {peak:.0f} MB under {sent} reports"
     s = load_summary(out)
     counted = s["rejected_by_robot"]["1"].get("report tick N beyond the world's tick N", 0)
-    dropped = s["reports_dropped_by_robot"].get("1", 0)
+    dropped = s["dropped_unqueued"].get("report/1", 0)
     assert counted > 0 and counted + dropped <= sent, (counted, dropped, sent)
     assert not any("zswarm/x/" in k for k in s["rejected_messages"])    # none of its keys kept
     with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \

@@ -18,9 +18,10 @@ from zswarm.protocol.keys import KeyError_
 # what the callbacks queue for the main thread besides Command and Report records
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Bad:
-    """A message that failed its checks, on ``key``."""
+    """A message that failed its checks, on ``key`` (of ``robot``, when it is known)."""
     key: str
     why: str
+    robot: int | None = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -73,26 +74,62 @@ class Intake:
             self.inbox.put(Bad(key=key, why=str(exc)))
             return None
 
+    # per robot and kind, what may wait in the inbox: a flood on a robot's key waits in no
+    # queue (a robot sends one command a tick, a report every flush)
+    QUEUED_MAX = {Command: 64, Report: 8}
+
     def on_cmd(self, sample) -> None:
         msg = self._robot_message(sample, Command)
-        if msg is not None:
+        if msg is not None and self._room(msg):
             if self.meter.trace:
                 self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
             self.inbox.put(msg)
-
-    REPORTS_QUEUED_MAX = 8     # per robot: a flood on its report key waits in no queue
 
     def on_report(self, sample) -> None:
         msg = self._robot_message(sample, Report)
         if msg is None:
             return
+        if msg.tick > self.core.tick:        # from the future: refused here, never queued
+            self._refuse_early(str(sample.key_expr), msg.robot_id,
+                               f"report tick {msg.tick} beyond the world's tick {self.core.tick}")
+        elif self._room(msg):
+            self.inbox.put(msg)
+
+    def _refuse_early(self, key: str, rid: int, why: str) -> None:
+        """A refusal on Zenoh's thread: the first of a key goes to the main thread as a Bad
+        (its event); the rest are counted here, and summed in at the end."""
         with self.queued_lock:
-            queued = self.queued_reports.get(msg.robot_id, 0)
-            if queued >= self.REPORTS_QUEUED_MAX:
-                self.dropped_reports[msg.robot_id] = self.dropped_reports.get(msg.robot_id, 0) + 1
-                return
-            self.queued_reports[msg.robot_id] = queued + 1
-        self.inbox.put(msg)
+            first = (key, rid) not in self.early_refused
+            self.early_refused[(key, rid)] = self.early_refused.get((key, rid), 0) + (not first)
+        if first:
+            self.inbox.put(Bad(key=key, why=why, robot=rid))
+
+    def refused_totals(self) -> None:
+        """Sum the refusals counted on Zenoh's threads into the run's counts (at the end)."""
+        with self.queued_lock:
+            counted, self.early_refused = self.early_refused, {}
+        for (key, rid), n in counted.items():
+            if n:
+                self.rejected[key] = self.rejected.get(key, 0) + n
+                by = self.rejected_by_robot.setdefault(rid, {})
+                reason = "report tick N beyond the world's tick N"
+                by[reason] = by.get(reason, 0) + n
+
+    def _room(self, msg) -> bool:
+        """Whether ``msg`` may wait in the inbox (else it is dropped and counted)."""
+        key = (type(msg), msg.robot_id)
+        with self.queued_lock:
+            queued = self.queued.get(key, 0)
+            if queued >= self.QUEUED_MAX[type(msg)]:
+                self.dropped[key] = self.dropped.get(key, 0) + 1
+                return False
+            self.queued[key] = queued + 1
+        return True
+
+    def _taken(self, msg) -> None:
+        key = (type(msg), msg.robot_id)
+        with self.queued_lock:
+            self.queued[key] = self.queued.get(key, 1) - 1
 
     def on_alive(self, sample) -> None:
         try:
@@ -111,12 +148,11 @@ class Intake:
             case Alive():
                 self.take_alive(item)
             case Bad():
-                self.reject(item.key, item.why)
+                self.reject(item.key, item.why, robot=item.robot)
 
     def take_report(self, rep: Report) -> None:
         rid = rep.robot_id
-        with self.queued_lock:
-            self.queued_reports[rid] = self.queued_reports.get(rid, 1) - 1
+        self._taken(rep)
         if rid not in self.core.ids or rid in self.lost:
             return
         why = self.reports.problem(rep, self.core.tick)
@@ -145,6 +181,7 @@ class Intake:
 
     def take_command(self, msg: Command, cmds: dict | None) -> None:
         rid = msg.robot_id
+        self._taken(msg)
         if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
             why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
                    f"world's is {self.core.fingerprint}): start every process with the same "

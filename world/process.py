@@ -60,10 +60,11 @@ class WorldShell(Intake):
         self.events: list[dict] = []
         self.rejected: dict[str, int] = {}
         self.rejected_by_robot: dict[int, dict[str, int]] = {}
-        # reports waiting in the inbox per robot, and those dropped for want of room
+        # {(record type, robot): messages} waiting in the inbox, and dropped for want of room
         self.queued_lock = threading.Lock()
-        self.queued_reports: dict[int, int] = {}
-        self.dropped_reports: dict[int, int] = {}
+        self.queued: dict[tuple, int] = {}
+        self.dropped: dict[tuple, int] = {}
+        self.early_refused: dict[tuple, int] = {}   # {(key, robot): refusals after the first}
         self.stop_requested = False
         self.started = False
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
@@ -137,8 +138,8 @@ class WorldShell(Intake):
             self.reason = f"internal error: {type(exc).__name__}: {exc}"
             raise
         finally:
-            self.finish_files(files, status)
-            self.put_status(pub_status, "done", result=status)
+            status = self.finish_files(files, status)
+            self.put_status(pub_status, "done", result=status, reason=self.reason)
         return status
 
     def loop(self, pubs: dict, pub_status, files: "RunFiles") -> None:
@@ -196,28 +197,47 @@ class WorldShell(Intake):
             f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
             if self.other_scenario else ""))
 
-    def put_status(self, pub, state: str, *, result: str = "") -> None:
+    def put_status(self, pub, state: str, *, result: str = "", reason: str = "") -> None:
         pub.put(encode(Status(state=state, tick=self.core.tick, t_s=self.core.t_s,
                               distance_to_target_m=self.core.distance_to_target_m(),
-                              result=result)))
+                              result=result, reason=reason[:1000])))
 
-    def finish_files(self, files: "RunFiles", status: str) -> None:
+    def finish_files(self, files: "RunFiles", status: str) -> str:
         """Whatever ended the run: every released tick, the CSVs closed, the parquet copy,
-        the replay and the summary."""
-        self.release(files.diagnostics, everything=True)
+        the replay and the summary. A file that cannot be written fails the run (said in
+        one line, its reason in the summary where that can still be written); the rest
+        are still tried. Returns the status."""
+        failed: list[str] = []
+
+        def attempt(step) -> None:
+            try:
+                step()
+            except (record.WriteFailed, OSError) as exc:
+                failed.append(str(exc))
+        attempt(lambda: self.release(files.diagnostics, everything=True))
         self.meter.loop_ended(self.core.tick)
-        files.close()
-        try:
-            record.write_parquet(files.trajectory.path)
-        except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
-            print(f"[world] trajectory.parquet not written: {exc}", flush=True)
+        attempt(files.trajectory.close)
+        attempt(files.diagnostics.close)
+        if not failed and status != "failed":
+            try:
+                record.write_parquet(files.trajectory.path)
+            except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
+                print(f"[world] trajectory.parquet not written: {exc}", flush=True)
         if self.replay:
             self.replay.close()
             rs = self.replay.status()
             if not rs["complete"]:
-                print(f"[world] replay.rrd is incomplete: {rs['reason']} (it holds ticks up to "
-                      f"{rs['last_tick']}); the run went on", flush=True)
-        self.write_summary(status)
+                held = "no tick" if rs["last_tick"] is None else f"ticks up to {rs['last_tick']}"
+                print(f"[world] replay.rrd is incomplete: {rs['reason']} (it holds {held}); "
+                      "the run went on", flush=True)
+        if failed and status != "failed":
+            status, self.reason = "failed", failed[0]
+            print(f"[world] run failed: {failed[0]}", flush=True)
+        try:
+            self.write_summary(status)
+        except (record.WriteFailed, OSError) as exc:
+            print(f"[world] summary.json not written: {exc}", flush=True)
+        return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
         self.meter.publish(self.core.tick, self.core.states(final=final), pubs)
@@ -264,6 +284,7 @@ class WorldShell(Intake):
         self.event(kind, robots, text, obstacle, at=(ev["tick"], ev["t_s"]))
 
     def write_summary(self, status: str) -> None:
+        self.refused_totals()
         from zswarm.world.summary import summary_of
         record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
 

@@ -38,7 +38,10 @@ def write_atomic(path: str, text: str) -> None:
     The file gets the mode an ordinary write would give it (0666 less the umask), not the
     temporary file's 0600, so that colleagues can read a shared results folder."""
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=folder)
+    except OSError as exc:
+        raise write_failed(path, exc) from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
@@ -46,6 +49,10 @@ def write_atomic(path: str, text: str) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise write_failed(path, exc) from None
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -54,6 +61,18 @@ def write_atomic(path: str, text: str) -> None:
 
 def write_json_atomic(path: str, data: dict) -> None:
     write_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
+
+
+class WriteFailed(RuntimeError):
+    """A run file could not be written (the disk is full, or the folder went away): one
+    line naming the file. A RuntimeError: the run fails with it as its reason."""
+
+
+def write_failed(path: str, exc: OSError) -> WriteFailed:
+    import errno
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return WriteFailed(f"out of disk space writing {path}")
+    return WriteFailed(f"cannot write {path}: {exc.strerror or exc}")
 
 
 class CsvFile:
@@ -73,9 +92,17 @@ class CsvFile:
         self._write((",".join(self.COLUMNS) + "\n").encode("utf-8"))
 
     def _write(self, data: bytes) -> None:
+        """Whole rows, or the file is closed where it stands (its last whole row) and
+        WriteFailed says why: nothing more is written to it."""
         view = memoryview(data)
-        while view:
-            view = view[os.write(self.fd, view):]
+        try:
+            while view:
+                view = view[os.write(self.fd, view):]
+        except OSError as exc:
+            os.close(self.fd)
+            self.fd = None
+            trim_partial_row(self.path)
+            raise write_failed(self.path, exc) from None
 
     def _write_table(self, columns: dict) -> None:
         import pyarrow as pa
@@ -95,9 +122,15 @@ class CsvFile:
     def close(self) -> None:
         if self.fd is not None:
             self.flush()
-            os.fsync(self.fd)
-            os.close(self.fd)
-            self.fd = None
+            if self.fd is None:               # the flush failed (it said why)
+                return
+            try:
+                os.fsync(self.fd)
+            except OSError as exc:
+                raise write_failed(self.path, exc) from None
+            finally:
+                os.close(self.fd)
+                self.fd = None
 
 
 def _CSV_OPTIONS():

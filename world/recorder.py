@@ -92,6 +92,7 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     signal.signal(signal.SIGTERM, _stop)
     from zswarm.protocol import lifetime
     lifetime.die_with_parent()
+    lifetime.logs_never_raise()
     os.nice(10)                                     # it yields the CPU to the control loop
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
@@ -135,10 +136,17 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
                 return
     except _Stop:
         pass
+    except Exception as exc:                          # a full disk under the file: said
+        print(f"[recorder] {path}: {type(exc).__name__}: {exc}", flush=True)
+        os._exit(1)
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)     # finishing: once is enough
-        write()
-        rep.close()
+        try:
+            write()
+            rep.close()
+        except Exception as exc:
+            print(f"[recorder] {path}: {type(exc).__name__}: {exc}", flush=True)
+            os._exit(1)
 
 
 # rerun keeps about 1 kB for every chunk a recording has (its index), and each write makes

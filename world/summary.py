@@ -30,10 +30,12 @@ def summary_of(shell, status: str) -> dict:
     summary["links"] = shell.reports.links_summary()
     summary["drop_ratio"] = drop_ratio(summary["links"])
     summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
-    # {robot: {reason (its numbers as N): count}}; reports dropped for want of queue room
+    # {robot: {reason (its numbers as N): count}}; {"report/1": n} messages dropped on
+    # arrival for want of room in the world's inbox (a flood on that robot's key)
     summary["rejected_by_robot"] = {str(r): dict(sorted(v.items()))
                                     for r, v in sorted(shell.rejected_by_robot.items())}
-    summary["reports_dropped_by_robot"] = {str(r): n for r, n in sorted(shell.dropped_reports.items())}
+    summary["dropped_unqueued"] = {f"{cls.KIND}/{r}": n for (cls, r), n in
+                                   sorted(shell.dropped.items(), key=lambda kv: (kv[0][1], kv[0][0].KIND))}
     summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
                                        len(shell.core.ids)))
     summary["steady"] = shell.meter.steady(
