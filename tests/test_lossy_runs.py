@@ -57,7 +57,7 @@ def test_lossy_distributed_run_equals_in_process_reference(lossy_runs):
     assert world.tick == s["ticks"]
 
 
-WALL_CLOCK = {"wall_time_s", "loop_wall_s", "ticks_per_wall_s", "cpu", "memory", "processes",
+WALL_CLOCK = {"wall_time_s", "loop_wall_s", "ticks_per_wall_s", "cpu", "steady", "memory", "processes",
               "run_id", "recording_id", "versions"}
 
 
