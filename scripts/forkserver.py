@@ -140,6 +140,10 @@ def _say(obj: dict) -> None:
 
 def main() -> int:
     import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
+    # and what a robot imports on first use: the slot assignment's solver (0.3-0.4 s of
+    # import in each of 100 robots: ready_s_n100 read 30.6 s without it) and the filter's QP
+    import scipy.optimize  # noqa: F401
+    import daqp  # noqa: F401
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()
     open_in = True
