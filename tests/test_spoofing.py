@@ -70,6 +70,12 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     s = load_summary(out)
     assert s["closed"] is True
     assert not any("/cmd/" in k or "/pose/" in k for k in s["rejected_messages"])  # never got in
+    # the audit trail: the rogue's session (robot 1's password, another session id) opened
+    # and is named; the refused ones never opened (Zenoh reports nothing of them)
+    ours = {z for z in json.load(open(os.path.join(out, "credentials", "world.json")))["zids"].values()}
+    assert len(s["sessions"]["unknown_identity"]) == 1, s["sessions"]
+    assert s["sessions"]["unknown_identity"][0] not in ours
+    assert s["sessions"]["opened"] >= 5                # 3 robots, the launcher, the rogue
     with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
             open(os.path.join(out, "trajectory.csv"), "rb") as b:
         assert a.read() == b.read()                                 # never applied

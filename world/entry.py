@@ -66,6 +66,12 @@ def main(argv=None) -> int:
         _forget(dictionary)      # whatever ended the world (a SIGKILL aside: see _serve)
 
 
+def security_zids(path: str) -> list[str]:
+    """The session ids of a closed run's identities (its world.json)."""
+    from zswarm.protocol import security
+    return list(security.read_bundle(path).get("zids", {}).values())
+
+
 def _forget(path: str | None) -> None:
     if path:
         try:
@@ -91,7 +97,10 @@ def _serve(args, sc, keys, conf, dictionary: str | None) -> int:
         # the router read its password dictionary as it opened: the file goes now, so no
         # secret stays on disk whatever ends this process later, a SIGKILL included
         _forget(dictionary)
-        subs = [session.declare_subscriber(keys.cmd_all, shell.on_cmd),
+        if dictionary is not None and args.credentials:
+            shell.known_zids = set(security_zids(args.credentials))
+        audit = session.info.declare_transport_events_listener(shell.on_transport, history=True)
+        subs = [audit, session.declare_subscriber(keys.cmd_all, shell.on_cmd),
                 session.declare_subscriber(keys.report_all, shell.on_report),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
                                                         history=True)]

@@ -115,6 +115,21 @@ class Intake:
                 reason = "report tick N beyond the world's tick N"
                 by[reason] = by.get(reason, 0) + n
 
+    def on_transport(self, event) -> None:
+        """A session opened (or closed) on the world's router (Zenoh's transport events;
+        a session the router refused, a bad password or a session id already taken, never
+        opens, and Zenoh says nothing of it). Counted; one whose session id is none of the
+        run's identities (closed runs: the password of one, another id) is named: the ACL
+        lets it do nothing, and the summary says it came."""
+        opened = event.kind == zenoh.SampleKind.PUT
+        zid = str(event.transport.zid)
+        with self.queued_lock:
+            audit = self.sessions
+            audit["opened" if opened else "closed"] += 1
+            if (opened and self.known_zids is not None and zid not in self.known_zids
+                    and len(audit["unknown_identity"]) < 32):
+                audit["unknown_identity"].append(zid)
+
     def _room(self, msg) -> bool:
         """Whether ``msg`` may wait in the inbox (else it is dropped and counted)."""
         key = (type(msg), msg.robot_id)

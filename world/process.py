@@ -65,6 +65,10 @@ class WorldShell(Intake):
         self.queued: dict[tuple, int] = {}
         self.dropped: dict[tuple, int] = {}
         self.early_refused: dict[tuple, int] = {}   # {(key, robot): refusals after the first}
+        # sessions opened on the router (Zenoh's transport events); known_zids: the run's
+        # identities (a closed run's session ids), None when open
+        self.sessions: dict = {"opened": 0, "closed": 0, "unknown_identity": []}
+        self.known_zids: set | None = None
         self.stop_requested = False
         self.started = False
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)

@@ -40,6 +40,10 @@ def summary_of(shell, status: str) -> dict:
                                        len(shell.core.ids)))
     summary["steady"] = shell.meter.steady(
         shell.reports.steady_cpu_s(shell.meter.steady_from), len(shell.core.ids))
+    # sessions the router opened; those of no identity of the run, by session id
+    with shell.queued_lock:
+        summary["sessions"] = {k: (list(v) if isinstance(v, list) else v)
+                               for k, v in shell.sessions.items()}
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     # whether replay.rrd is whole; if not, why and the last tick it holds
     summary["replay"] = shell.replay.status() if shell.replay else None
