@@ -128,11 +128,13 @@ def _rule(rid, msgs, keys, flow):
 def _subject(user: str, zids: dict, certificates: bool = False) -> dict:
     """A user's ACL subject: its username and, when the bundle has one, its session id
     (both must match: the password alone, in another session, gets nothing); with mutual
-    TLS also its certificate's common name (``zswarm certs`` names robot i's ``robot<i>``)."""
+    TLS also its certificate's common name (``zswarm certs`` names robot i's ``robot<i>``;
+    the launcher's, ``launcher``, is a name it issues to no one: over TLS no session can
+    be the launcher, whose role `zswarm world` does not need)."""
     subject = {"id": user, "usernames": [user]}
     if user in zids:
         subject["zids"] = [zids[user]]
-    if certificates and user != "launcher":
+    if certificates:
         subject["cert_common_names"] = [user]
     return subject
 
@@ -160,7 +162,7 @@ def access_policy(keys: Keys, robot_ids, zids: dict | None = None, *,
               _rule("launcher-live", ["declare_liveliness_subscriber", "liveliness_query"],
                     [keys.alive_all], "ingress"),
               _rule("launcher-token", ["liveliness_token"], [keys.alive_launcher], "ingress")]
-    subjects.append(_subject("launcher", zids))
+    subjects.append(_subject("launcher", zids, certificates))
     policies.append({"rules": ["out", "launcher-sub", "launcher-live", "launcher-token"],
                      "subjects": ["launcher"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,

@@ -76,3 +76,18 @@ def test_no_password_file_stays_after_the_world_is_killed(tmp_path):
         os.kill(int(pid), signal.SIGKILL)
     run.communicate(timeout=120)
     assert not [p for p in os.listdir(tmp) if p.startswith("zswarm-users-")], os.listdir(tmp)
+
+
+def test_under_tls_every_identity_is_bound_to_a_certificate_name():
+    """The access policy of a closed run over mutual TLS asks each subject for its
+    certificate's common name, the launcher's too (a name zswarm certs issues to no one:
+    no session can take the launcher's role there); without TLS, for none."""
+    from zswarm.protocol import security
+    from zswarm.protocol.keys import Keys
+    bundle = security.make_bundle("acl", [1, 2])
+    tls = security.access_policy(Keys("acl"), [1, 2], bundle["zids"], certificates=True)
+    names = {s["id"]: s.get("cert_common_names") for s in tls["subjects"]}
+    assert names == {"robot1": ["robot1"], "robot2": ["robot2"], "launcher": ["launcher"]}
+    plain = security.access_policy(Keys("acl"), [1, 2], bundle["zids"], certificates=False)
+    assert all("cert_common_names" not in s for s in plain["subjects"])
+    assert all(s["zids"] == [bundle["zids"][s["id"]]] for s in tls["subjects"])
