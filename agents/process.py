@@ -29,7 +29,7 @@ from zswarm.protocol.config import RobotConfig, robot_config
 from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
 from zswarm.protocol import lifetime
-from zswarm.protocol.session import Refused, client_config, open_client
+from zswarm.protocol.session import OpeningClient, Refused, client_config
 
 class Shutdown(Exception):
     pass
@@ -222,11 +222,9 @@ def main(argv=None) -> int:
     ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
     args = ap.parse_args(argv)
     try:
-        # parsed once; the robot keeps only its own slice of the scenario
-        config = robot_config(scn.load(args.scenario, args.overrides, args.seed), args.robot)
+        sc = scn.load(args.scenario, args.overrides, args.seed)
         keys = Keys(args.run_id)
-        shell = AgentShell(config, keys)
-        conf = client_config(args.connect, lease_ms=config.runtime.robot_lease_ms,
+        conf = client_config(args.connect, lease_ms=sc["runtime"]["robot_lease_ms"],
                              path=args.zenoh_config)
         from zswarm.protocol import security
         if args.credentials:
@@ -234,9 +232,19 @@ def main(argv=None) -> int:
                                    security.robot_user(args.robot))
         if args.tls:
             security.tls_client(conf, args.tls, args.connect, args.robot)
-    except (scn.ScenarioError, LawError, ValueError) as exc:
+    except (scn.ScenarioError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2
+    # the session opens while the robot builds its part (the slot assignment, the law):
+    # a refusal is said that much sooner
+    opening = OpeningClient(conf, args.connect)
+    try:
+        # parsed once; the robot keeps only its own slice of the scenario
+        shell = AgentShell(robot_config(sc, args.robot), keys)
+    except (scn.ScenarioError, LawError, ValueError) as exc:
+        print(f"robot {args.robot}: error: {exc}", file=sys.stderr, flush=True)
+        os._exit(2)                  # the connecting thread cannot be joined
+    config = shell.config
 
     for sig in (signal.SIGTERM, signal.SIGINT, WAKE):
         signal.signal(sig, shell.on_signal)
@@ -244,7 +252,7 @@ def main(argv=None) -> int:
     lifetime.logs_never_raise()      # a full disk under its log never ends the robot
     print(f"[robot {args.robot}] connecting to {' '.join(args.connect)}", flush=True)
     try:
-        session = open_client(conf, args.connect, stopped=lambda: shell.stop)
+        session = opening.wait(stopped=lambda: shell.stop)
     except Refused as exc:
         what = ("its credentials (--credentials: this run's file for robot "
                 f"{args.robot})" if args.credentials else

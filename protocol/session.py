@@ -150,44 +150,65 @@ def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
         return False
 
 
-def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped, refused_after_s: float = 4.0,
-                poll_s: float = 0.05):
-    """Open a client session while answering signals: Zenoh's open blocks in native code
-    and retries for ever, so it runs on a helper thread and this (main) thread keeps
-    running Python signal handlers. Returns the session, or None once ``stopped()`` is
-    true first (the helper thread is then still connecting: the caller leaves with
-    ``os._exit``, having nothing to clean up); ``stopped`` may also raise, to give up
-    with its own error. Raises Refused when an endpoint has accepted
-    TCP connections for ``refused_after_s`` and still no session opened: the router
-    refuses this client (credentials, TLS certificates, or another run)."""
-    import threading
-    box: dict = {}
+# A healthy open takes milliseconds once the router is up (101 processes of a 100-robot
+# run open theirs within 4 s in all, started together on 2 cores): an endpoint that accepts
+# TCP for this long and still opens no session refuses this client
+REFUSED_AFTER_S = 2.0
 
-    def opener():
-        try:
-            box["session"] = zenoh.open(conf)
-        except Exception as exc:          # told to the main thread
-            box["error"] = exc
-    thread = threading.Thread(target=opener, name="zenoh-open", daemon=True)
-    thread.start()
-    import time
-    reachable_since = None
-    next_probe = time.monotonic() + 0.5          # a healthy open takes milliseconds
-    while thread.is_alive():
-        thread.join(poll_s)
-        if stopped():
-            return None
-        now = time.monotonic()
-        if not thread.is_alive() or now < next_probe:
-            continue
-        next_probe = now + 0.5
-        if any(_reachable(e, 0.2) for e in endpoints):
-            reachable_since = reachable_since or now
-            if now - reachable_since >= refused_after_s:
-                raise Refused(f"the world at {' '.join(endpoints)} accepts connections but "
-                              f"refused this session for {refused_after_s:g} s")
-        else:
-            reachable_since = None
-    if "error" in box:
-        raise box["error"]
-    return box["session"]
+
+class OpeningClient:
+    """A client session being opened on a helper thread from the moment this is made
+    (Zenoh's open blocks in native code and retries for ever), so that the caller can go on
+    with its own start-up meanwhile, then ``wait`` for it while answering signals."""
+
+    def __init__(self, conf: zenoh.Config, endpoints: list[str]) -> None:
+        import threading
+        import time
+        self.endpoints = endpoints
+        self.box: dict = {}
+        self.started = time.monotonic()
+
+        def opener():
+            try:
+                self.box["session"] = zenoh.open(conf)
+            except Exception as exc:          # told to the main thread
+                self.box["error"] = exc
+        self.thread = threading.Thread(target=opener, name="zenoh-open", daemon=True)
+        self.thread.start()
+
+    def wait(self, *, stopped, refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05):
+        """The session, or None once ``stopped()`` is true first (the helper thread is then
+        still connecting: the caller leaves with ``os._exit``, having nothing to clean
+        up); ``stopped`` may also raise, to give up with its own error. Raises Refused when
+        an endpoint has accepted TCP connections for ``refused_after_s`` and still no
+        session opened: the router refuses this client (credentials, TLS certificates, or
+        another run)."""
+        import time
+        endpoints = self.endpoints
+        reachable_since = None
+        next_probe = self.started + 0.25          # a healthy open takes milliseconds
+        while self.thread.is_alive():
+            self.thread.join(poll_s)
+            if stopped():
+                return None
+            now = time.monotonic()
+            if not self.thread.is_alive() or now < next_probe:
+                continue
+            next_probe = now + 0.25
+            if any(_reachable(e, 0.2) for e in endpoints):
+                reachable_since = reachable_since or now
+                if now - reachable_since >= refused_after_s:
+                    raise Refused(f"the world at {' '.join(endpoints)} accepts connections but "
+                                  f"refused this session for {refused_after_s:g} s")
+            else:
+                reachable_since = None
+        if "error" in self.box:
+            raise self.box["error"]
+        return self.box["session"]
+
+
+def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped,
+                refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05):
+    """Open a client session while answering signals (``OpeningClient.wait``)."""
+    return OpeningClient(conf, endpoints).wait(stopped=stopped, refused_after_s=refused_after_s,
+                                               poll_s=poll_s)
