@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import logging
 import os
 import queue
 import signal
@@ -30,6 +31,9 @@ from zswarm.protocol.keys import Keys, KeyError_
 from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
 from zswarm.protocol import lifetime
 from zswarm.protocol.session import OpeningClient, Refused, client_config
+
+log = logging.getLogger("zswarm.robot")      # the robot's process shows it as "[robot N] ..."
+
 
 class Shutdown(Exception):
     pass
@@ -107,8 +111,7 @@ class AgentShell:
             with self.lock:
                 self.take_pose(msg, arrival_ns)
         except Exception as exc:       # never let a bad sample kill the receiving thread
-            print(f"[robot {self.robot_id}] pose from {self.keys.pose(msg.robot_id)} not taken: "
-                  f"{exc}", flush=True)
+            log.warning("pose from %s not taken: %s", self.keys.pose(msg.robot_id), exc)
 
     def on_alive(self, sample) -> None:
         key = str(sample.key_expr)
@@ -166,7 +169,7 @@ class AgentShell:
     def reject(self, key: str, why: str) -> None:
         with self.lock:
             if key not in self.rejected:
-                print(f"[robot {self.robot_id}] rejected {key}: {why}", flush=True)
+                log.warning("rejected %s: %s", key, why)
             self.rejected[key] = self.rejected.get(key, 0) + 1
             self.core.rejected[key] = self.rejected[key]
 
@@ -250,6 +253,7 @@ def main(argv=None) -> int:
         signal.signal(sig, shell.on_signal)
     lifetime.die_with_parent()
     lifetime.logs_never_raise()      # a full disk under its log never ends the robot
+    lifetime.log_lines("zswarm.robot", f"[robot {args.robot}] ")
     print(f"[robot {args.robot}] connecting to {' '.join(args.connect)}", flush=True)
     try:
         session = opening.wait(stopped=lambda: shell.stop)

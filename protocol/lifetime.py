@@ -61,3 +61,16 @@ def logs_never_raise() -> None:
         sys.stdout = _LogStream(sys.stdout)
     if not isinstance(sys.stderr, _LogStream):
         sys.stderr = _LogStream(sys.stderr)
+
+
+def log_lines(logger: str, prefix: str) -> None:
+    """Show ``logger``'s records (INFO and up) on this process's stdout as ``prefix`` +
+    message, one flushed line each: our process entry points call it for the library's
+    loggers (zswarm.world, zswarm.robot); a user's process configures its own."""
+    import logging
+    handler = logging.StreamHandler(sys.stdout)
+    handler.setFormatter(logging.Formatter(prefix + "%(message)s"))
+    log = logging.getLogger(logger)
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False

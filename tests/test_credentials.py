@@ -91,3 +91,23 @@ def test_under_tls_every_identity_is_bound_to_a_certificate_name():
     plain = security.access_policy(Keys("acl"), [1, 2], bundle["zids"], certificates=False)
     assert all("cert_common_names" not in s for s in plain["subjects"])
     assert all(s["zids"] == [bundle["zids"][s["id"]]] for s in tls["subjects"])
+
+
+def test_each_start_of_a_world_has_its_own_run_id():
+    """Every key carries the run id, and zswarm world draws a new one at each start: a
+    message captured in one run is on keys the next run's world never subscribes to.
+    Robots take the id from their credentials (or --run-id); an open run's must be told."""
+    from zswarm.cli import UsageError
+    from zswarm.hosts import agents_run_id, world_run_id
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.keys import Keys
+    sc = scn.load(PAPER)
+    ids = {world_run_id(sc, None) for _ in range(20)}
+    assert len(ids) == 20 and all(i.startswith("paper_potential-") for i in ids)
+    a, b = sorted(ids)[:2]
+    assert Keys(a).cmd(1) != Keys(b).cmd(1) and not Keys(b).cmd_all.startswith(Keys(a).base)
+    assert world_run_id(sc, "mine") == "mine"
+    import pytest
+    with pytest.raises(UsageError, match="give the run id the world printed"):
+        agents_run_id(None, {})
+    assert agents_run_id("given", {}) == "given"

@@ -22,7 +22,7 @@ def start_server(path):
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--port", str(port), "--save", str(path)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=dict(os.environ, RUST_LOG="off"))
+                            env=dict(os.environ, RUST_LOG="off"), start_new_session=True)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         with socket.socket() as s:
@@ -70,20 +70,30 @@ def test_the_server_gets_every_entity_of_the_run_and_the_run_is_the_same(paper_p
     assert live["recording_ids"] == file["recording_ids"]
 
 
-def test_a_viewer_that_goes_away_mid_run_changes_nothing(paper_leader_follower_run, tmp_path):
-    _, reference = paper_leader_follower_run
+def test_a_viewer_that_goes_away_mid_run_changes_nothing(tmp_path):
+    """A viewer killed mid-run: the run goes on to its end, its files are the in-process
+    reference's bytes, the replay file has every tick and the viewer not. (6,000 ticks: a
+    run of the paper's 1,106 was over before a SIGINTed viewer had gone.)"""
+    sets = ["max_time_s=300", "target.position_m=[1000,1000]"]
+    sc = zswarm_api.load_scenario(os.path.join(SCENARIOS, "paper_leader_follower.toml"), sets)
+    reference = str(tmp_path / "reference")
+    zswarm_api.run(sc, reference, in_process=True)
     live = tmp_path / "live.rrd"
     server, url = start_server(live)
     out = str(tmp_path / "viewed")
     run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                             os.path.join(SCENARIOS, "paper_leader_follower.toml"), "--out", out,
-                            "--view-url", url, "--no-figures", "--quiet"],
+                            "--view-url", url, "--no-figures", "--quiet",
+                            *[a for v in sets for a in ("--set", v)]],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        wait_for_ticks(out, 300)                       # of 1106
+        wait_for_ticks(out, 300)                       # of 6000
         assert run.poll() is None
-        stop_server(server)                            # the viewer is closed mid-run
-        _, err = run.communicate(timeout=300)
+        # the viewer goes away mid-run, at once (its whole group: `python -m rerun_cli`
+        # runs the server binary as a child of its own)
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait(10)
+        _, err = run.communicate(timeout=600)
     finally:
         if run.poll() is None:
             run.kill()
@@ -93,10 +103,10 @@ def test_a_viewer_that_goes_away_mid_run_changes_nothing(paper_leader_follower_r
     assert same_bytes(out, reference)
     try:                  # the viewer may have had nothing yet: its feeder starts with the run
         got = ticked(contents(str(live))).get("/map/robots/1", 0)
-    except ValueError:    # "No recording store found": it received no recording at all
+    except Exception:     # "No recording store found", or a file cut where it was killed
         got = 0
     total = ticked(contents(os.path.join(out, "replay.rrd")))["/map/robots/1"]
-    assert total == 1106 and got < total              # the file has every tick; the viewer not
+    assert total == 6000 and got < total              # the file has every tick; the viewer not
 
 
 def test_an_absent_viewer_costs_the_run_nothing(tmp_path):

@@ -5,6 +5,7 @@ loses. ``Intake`` is a part of ``zswarm.world.process.WorldShell``."""
 from __future__ import annotations
 
 import enum
+import logging
 import re
 import time
 from dataclasses import dataclass, replace
@@ -13,6 +14,8 @@ import zenoh
 
 from zswarm.protocol.messages import Command, Event, ProtocolError, Report, encode
 from zswarm.protocol.keys import KeyError_
+
+log = logging.getLogger("zswarm.world")
 
 
 # what the callbacks queue for the main thread besides Command and Report records
@@ -260,7 +263,7 @@ class Intake:
         if self.replay:
             self.replay.log_event(ev)
         if not quiet:
-            print(f"[world] t={ev['t_s']:.2f}s {kind}: {text}", flush=True)
+            log.info("t=%.2fs %s: %s", ev["t_s"], kind, text)
         self.publish_event(ev)
 
     def publish_event(self, ev: dict) -> None:

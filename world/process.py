@@ -4,6 +4,7 @@ zswarm.world.entry)."""
 from __future__ import annotations
 
 import collections
+import logging
 import os
 import queue
 import sys
@@ -21,6 +22,9 @@ from zswarm.world.core import WorldCore, event_text
 from zswarm.world.intake import Intake, Lost
 from zswarm.world.reports import ReportsByTick, diag_array
 from zswarm.world.meter import Meter
+
+
+log = logging.getLogger("zswarm.world")      # the world's process shows it as "[world] ..."
 
 
 class Stop(Exception):
@@ -137,7 +141,7 @@ class WorldShell(Intake):
         except RuntimeError as exc:
             status = "failed"
             self.reason = str(exc)
-            print(f"[world] run failed: {exc}", flush=True)
+            log.error("run failed: %s", exc)
         except Exception as exc:          # a bug: the files are still written, then it shows
             self.reason = f"internal error: {type(exc).__name__}: {exc}"
             raise
@@ -226,21 +230,21 @@ class WorldShell(Intake):
             try:
                 record.write_parquet(files.trajectory.path)
             except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
-                print(f"[world] trajectory.parquet not written: {exc}", flush=True)
+                log.warning("trajectory.parquet not written: %s", exc)
         if self.replay:
             self.replay.close()
             rs = self.replay.status()
             if not rs["complete"]:
                 held = "no tick" if rs["last_tick"] is None else f"ticks up to {rs['last_tick']}"
-                print(f"[world] replay.rrd is incomplete: {rs['reason']} (it holds {held}); "
-                      "the run went on", flush=True)
+                log.warning("replay.rrd is incomplete: %s (it holds %s); the run went on",
+                            rs["reason"], held)
         if failed and status != "failed":
             status, self.reason = "failed", failed[0]
-            print(f"[world] run failed: {failed[0]}", flush=True)
+            log.error("run failed: %s", failed[0])
         try:
             self.write_summary(status)
         except (record.WriteFailed, OSError) as exc:
-            print(f"[world] summary.json not written: {exc}", flush=True)
+            log.error("summary.json not written: %s", exc)
         return status
 
     def publish_states(self, pubs: dict, *, final: bool = False) -> None:
@@ -280,8 +284,8 @@ class WorldShell(Intake):
             self.pump(None, 0.02)
         missing = sorted(self.core.live - self.reports.final)
         if missing:
-            print(f"[world] no final report from robots {missing}: their counters end at "
-                  "their last report", flush=True)
+            log.warning("no final report from robots %s: their counters end at their last "
+                        "report", missing)
 
     def record_core_event(self, ev: dict) -> None:
         kind, robots, text, obstacle = event_text(ev)

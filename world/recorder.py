@@ -10,6 +10,7 @@ was sent.
 """
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import os
 import queue
@@ -19,6 +20,8 @@ import threading
 import numpy as np
 
 from zswarm.world.reports import DIAG_ARRAY_COLUMNS
+
+log = logging.getLogger("zswarm.world.recorder")
 
 
 class TickBuffer:
@@ -93,6 +96,7 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     from zswarm.protocol import lifetime
     lifetime.die_with_parent()
     lifetime.logs_never_raise()
+    lifetime.log_lines("zswarm.world.recorder", "[recorder] ")
     os.nice(10)                                     # it yields the CPU to the control loop
     import setproctitle
     setproctitle.setproctitle(f"zswarm recorder {recording_id} (zswarm.world.recorder {path})")
@@ -137,7 +141,7 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
     except _Stop:
         pass
     except Exception as exc:                          # a full disk under the file: said
-        print(f"[recorder] {path}: {type(exc).__name__}: {exc}", flush=True)
+        log.error("%s: %s: %s", path, type(exc).__name__, exc)
         os._exit(1)
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)     # finishing: once is enough
@@ -145,7 +149,7 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
             write()
             rep.close()
         except Exception as exc:
-            print(f"[recorder] {path}: {type(exc).__name__}: {exc}", flush=True)
+            log.error("%s: %s: %s", path, type(exc).__name__, exc)
             os._exit(1)
 
 
