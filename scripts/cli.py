@@ -168,6 +168,9 @@ def build_parser() -> Parser:
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
     bench.add_argument("--trace", action="store_true",
                        help="only print where a tick goes (swarm_10 lockstep, timestamps the code keeps)")
+    shipped = sub.add_parser("scenarios", help="list the scenarios that ship with zswarm, or "
+                                               "copy them into a folder")
+    shipped.add_argument("--copy", metavar="DIR", help="copy them into DIR (files there are kept)")
     keys = sub.add_parser("keys", help="print the reference of every scenario key (docs/scenario-keys.md)")
     keys.add_argument("--json-schema", action="store_true",
                       help="print the scenario's JSON Schema instead (docs/scenario.schema.json)")
@@ -237,6 +240,21 @@ def _main(argv: list) -> int:
             except ValueError as exc:
                 raise UsageError(str(exc) if isinstance(exc, certs.CertError) else
                                  f"--robots: expected ids like 1,2,3, got {args.robots!r}") from None
+        if args.cmd == "scenarios":
+            from zswarm import scenarios as shipped
+            if args.copy:
+                try:
+                    written = shipped.copy_to(args.copy)
+                except OSError as exc:
+                    raise UsageError(f"--copy {args.copy}: {exc.strerror or exc}") from None
+                kept = len(shipped.names()) - len(written)
+                print(f"copied {len(written)} scenarios into {args.copy}"
+                      + (f" ({kept} already there, kept)" if kept else ""))
+                return 0
+            for name in shipped.names():
+                print(f"{name:28s} {shipped.describe(name)}")
+            print(f"(in {shipped.HERE}; zswarm run <that folder>/NAME, or --copy DIR to edit them)")
+            return 0
         if args.cmd == "keys":
             from zswarm.protocol.scenario_keys import json_schema, reference
             print(json_schema() if args.json_schema else reference(), end="")

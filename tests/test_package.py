@@ -94,9 +94,18 @@ def test_the_wheel_alone_carries_the_scenarios_and_runs_them(wheel, tmp_path):
     where = subprocess.run([sys.executable, "-c", "import zswarm.bench as b; print(b.SCEN)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert where.returncode == 0 and where.stdout.strip() == str(shipped), where.stderr[-2000:]
+    listed = subprocess.run([sys.executable, "-m", "zswarm.cli", "scenarios"], cwd=tmp_path,
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert listed.returncode == 0, listed.stderr[-2000:]
+    assert "paper_potential.toml" in listed.stdout and "Paper Figure 5" in listed.stdout
+    mine = tmp_path / "mine"
+    copied = subprocess.run([sys.executable, "-m", "zswarm.cli", "scenarios", "--copy", str(mine)],
+                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert copied.returncode == 0, copied.stderr[-2000:]
+    assert sorted(p.name for p in mine.glob("*.toml")) == sorted(p.name for p in shipped.glob("*.toml"))
     out = tmp_path / "run"
     run = subprocess.run([sys.executable, "-m", "zswarm.cli", "run",
-                          str(shipped / "paper_potential.toml"), "--out", str(out), "--set",
+                          str(mine / "paper_potential.toml"), "--out", str(out), "--set",
                           "max_time_s=1", "--no-replay", "--no-figures"], cwd=tmp_path, env=env,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
