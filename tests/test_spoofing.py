@@ -70,12 +70,42 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     s = load_summary(out)
     assert s["closed"] is True
     assert not any("/cmd/" in k or "/pose/" in k for k in s["rejected_messages"])  # never got in
-    # the audit trail: the rogue's session (robot 1's password, another session id) opened
-    # and is named; the refused ones never opened (Zenoh reports nothing of them)
-    ours = {z for z in json.load(open(os.path.join(out, "credentials", "world.json")))["zids"].values()}
-    assert len(s["sessions"]["unknown_identity"]) == 1, s["sessions"]
-    assert s["sessions"]["unknown_identity"][0] not in ours
-    assert s["sessions"]["opened"] >= 5                # 3 robots, the launcher, the rogue
+
     with open(os.path.join(clean, "trajectory.csv"), "rb") as a, \
             open(os.path.join(out, "trajectory.csv"), "rb") as b:
         assert a.read() == b.read()                                 # never applied
+
+
+def test_a_session_of_no_identity_of_the_run_is_named_in_the_summary(tmp_path):
+    """The audit trail Zenoh allows: a world waiting for its robots; a session with robot
+    1's password under a session id of its own opens (the ACL lets it do nothing) and is
+    named in summary sessions.unknown_identity; one with no credentials is refused and
+    never opens, so nothing can name it (Zenoh reports nothing of it)."""
+    import subprocess
+    import sys
+    from tests.conftest import ROOT
+    from zswarm.protocol.session import free_tcp_endpoint
+    endpoint = free_tcp_endpoint()
+    out = tmp_path / "waiting"
+    world = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "world",
+                              os.path.join(SCENARIOS, "paper_potential.toml"), "--listen", endpoint,
+                              "--out", str(out), "--run-id", "audit", "--no-replay",
+                              "--set", "runtime.ready_timeout_s=8"], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    creds = out / "credentials" / "robot-1.json"
+    deadline = time.monotonic() + 60
+    while not creds.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    bundle = json.loads(creds.read_text())
+    time.sleep(1.0)                                   # the world's router is up
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(rogue_config(endpoint, timeout_ms=3000))
+    stranger = "1234567890abcdef1234567890abcde1"
+    with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"], stranger,
+                                 timeout_ms=15000)):
+        time.sleep(0.5)
+    world.communicate(timeout=120)
+    s = load_summary(str(out))
+    assert s["status"] == "failed" and "never joined" in s["reason"]
+    assert s["sessions"]["unknown_identity"] == [stranger], s["sessions"]
+    assert s["sessions"]["opened"] == 1 and s["sessions"]["closed"] == 1
