@@ -16,8 +16,8 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 from zswarm.protocol import scenario as scn
 
@@ -107,6 +107,42 @@ def open_run(path: str) -> Run:
     return run
 
 
+def resolve(scenario: Mapping | str | os.PathLike, overrides: Sequence[str] = (),
+            seed: int | None = None) -> dict:
+    """The validated scenario table of a loaded scenario or a file (with its overrides and
+    seed: those go with a file only)."""
+    if isinstance(scenario, (str, os.PathLike)):
+        return load_scenario(os.fspath(scenario), overrides, seed)
+    if overrides or seed is not None:
+        raise ValueError("overrides and seed go with a scenario file; a loaded scenario has them")
+    return scn.validate(dict(scenario))
+
+
+def prepare_out(sc: Mapping, out: str | os.PathLike | None, overwrite: bool) -> str:
+    """The run directory ``out`` made ready (a new temporary one for None); RunError when
+    one that holds files is in the way and ``overwrite`` is not given."""
+    from zswarm.launching import rundir
+    if out is None:
+        out = tempfile.mkdtemp(prefix=f"zswarm-{sc['name']}-")
+    try:
+        return rundir.prepare(os.fspath(out), overwrite)
+    except rundir.RunDirError as exc:
+        raise RunError(str(exc)) from None
+
+
+def _scenario_file(scenario: Mapping | str | os.PathLike, out: str) -> str:
+    """A file the sweep's or margin's runs start from: the file given, or the loaded
+    scenario written into ``out`` (``base.toml``)."""
+    if isinstance(scenario, (str, os.PathLike)):
+        load_scenario(os.fspath(scenario))                 # a bad file: one line, nothing run
+        return os.path.abspath(scenario)
+    from zswarm.world.record import write_atomic
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, "base.toml")
+    write_atomic(path, scn.dumps(scn.validate(dict(scenario))))
+    return path
+
+
 def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[str] = (),
         seed: int | None = None, in_process: bool = False, replay: bool = True,
         overwrite: bool = False, quiet: bool = True, closed: bool = True,
@@ -124,41 +160,111 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
     streams the run there live as well; the files are the same either way.
     A run that failed still returns its ``Run``: see ``run.status`` and
     ``run.summary["reason"]``."""
-    from zswarm import rundir
-    sc = scenario if not isinstance(scenario, str) else load_scenario(scenario, overrides, seed)
-    if not isinstance(scenario, str) and (overrides or seed is not None):
-        raise ValueError("overrides and seed go with a scenario file; a loaded scenario has them")
-    sc = scn.validate(dict(sc))
+    sc = resolve(scenario, overrides, seed)
     if view_url is not None:
         from zswarm.world.live import check_url
         view_url = check_url(view_url)         # ValueError before anything is made
         if in_process or not replay:
             raise ValueError("view_url goes with a real run that writes its replay")
-    if out is None:
-        out = tempfile.mkdtemp(prefix=f"zswarm-{sc['name']}-")
-    try:
-        run_dir = rundir.prepare(out, overwrite)
-    except rundir.RunDirError as exc:
-        raise RunError(str(exc)) from None
+    run_dir = prepare_out(sc, out, overwrite)
     if in_process:
         from zswarm import centralized
         centralized.write_run(sc, run_dir)
     else:
-        from zswarm import launcher
+        from zswarm.launching import launcher
         launcher.run(sc, run_dir, replay=replay, quiet=quiet, silent=quiet,
                      command="zswarm.run(...)", closed=closed, view_url=view_url)
     return open_run(run_dir)
 
 
-def sweep(sweep_file: str, out: str, *, parallel: int | None = None):
-    """A sweep file's grid of runs (``zswarm sweep``), resumed if ``out`` holds some of them;
-    returns its results as a data frame (one row per run)."""
+def sweep(scenario: Mapping | str | os.PathLike, grid: Mapping[str, Sequence] | None = None, *,
+          seeds: int | Sequence[int] = 1, jobs: int | None = None, out: str | None = None,
+          overrides: Sequence[str] = (), scheduler: str | None = None, collect: bool = False,
+          progress: bool = False):
+    """A grid of runs: every combination of ``grid``'s values (scenario key -> values) for
+    each seed (a count 1..n or a list), ``jobs`` at a time (default: the machine's cores), each
+    a real ``zswarm run``; returns a data frame, one row per run (its cell, seed, status and
+    metrics). ``out`` (a temporary directory by default) gets the runs, results.csv,
+    aggregate.csv (per cell: means and 95 % intervals) and plots/; a sweep run again into the
+    same ``out`` runs only what did not complete. ``scheduler``: the runs are tasks on that
+    Dask cluster. ``scenario`` may also be a sweep file (``zswarm sweep``'s), without ``grid``.
+
+        zswarm.sweep("scenarios/paper_potential.toml", grid={"network.loss": [0.0, 0.1]},
+                     seeds=3, jobs=2, out="sweeps/loss")
+    """
     import pandas as pd
-    from zswarm import sweeps
-    code = sweeps.main(sweep_file, out, parallel)
+    from zswarm.experiments import sweeps
+    if out is None:
+        out = tempfile.mkdtemp(prefix="zswarm-sweep-")
+    out = os.path.abspath(out)
+    try:
+        if grid is None and isinstance(scenario, (str, os.PathLike)) and sweeps.is_sweep_file(os.fspath(scenario)):
+            sw = sweeps.load_sweep(os.fspath(scenario))
+        else:
+            base = _scenario_file(scenario, out)
+            seed_list = seeds if type(seeds) is int else list(seeds)
+            sw = sweeps.spec(base, {k: list(v) for k, v in (grid or {}).items()}, seed_list,
+                             list(overrides), jobs or max(1, os.cpu_count() or 2))
+    except sweeps.SweepError as exc:
+        raise ScenarioError(str(exc)) from None
+    code, _ = sweeps.execute(sw, out, jobs, scheduler=scheduler, collect=collect, progress=progress)
     if code != 0:
-        raise RunError(f"sweep {sweep_file} stopped (exit status {code}); run it again to resume")
-    return pd.read_csv(os.path.join(out, "results.csv"))
+        raise RunError(f"sweep into {out} stopped (exit status {code}); run it again to resume")
+    frame = pd.read_csv(os.path.join(out, "results.csv"))
+    frame.attrs["out"] = out
+    return frame
+
+
+@dataclass(frozen=True)
+class Margin:
+    """A margin search's outcome (margin.json): for each seed the largest value of ``key``
+    that met the criterion (None when even the lowest failed) and the first that failed
+    (None when nothing in the range failed); their mean and 95 % interval."""
+    key: str
+    criterion: tuple[str, ...]
+    margins: tuple[float | None, ...]
+    first_failures: tuple[float | None, ...]
+    mean: float | None
+    interval: tuple[float, float] | None
+    alternates: bool
+    path: str
+
+    def probes(self):
+        """Every run of the search, one row each: seed, value, passed, status, the checks."""
+        import pandas as pd
+        return pd.read_csv(os.path.join(self.path, "margin.csv"))
+
+
+def margin(scenario: Mapping | str | os.PathLike, *, vary: str, range: tuple[float, float],
+           seeds: int = 1, require: str | None = None, resolution: float | None = None,
+           scan: int = 5, jobs: int = 2, out: str | None = None, overrides: Sequence[str] = (),
+           scheduler: str | None = None, progress: bool = False) -> Margin:
+    """The largest value of the scenario key ``vary`` within ``range`` (lo, hi) at which a
+    lockstep run still meets ``require`` (named checks, ``zswarm margin``'s; default
+    "arrived,no-collision,formation-error<=0.1"), for each seed: a scan of ``scan`` values,
+    then bisection to ``resolution`` (default 1/64 of the range). Each probe is a real run
+    under ``out``/runs (a temporary directory by default), reused when asked again.
+
+        zswarm.experiments.margin("scenarios/paper_potential.toml", vary="network.delay_ms",
+                      range=(0, 3000), seeds=3)
+    """
+    from zswarm.experiments import margin as mg
+    if out is None:
+        out = tempfile.mkdtemp(prefix="zswarm-margin-")
+    out = os.path.abspath(out)
+    lo, hi = range
+    try:
+        doc = mg.find(_scenario_file(scenario, out), [vary], [f"{lo}:{hi}"], out, seeds=seeds,
+                      require=require or mg.DEFAULT_CRITERION, resolution=resolution, scan=scan,
+                      overrides=list(overrides), parallel=jobs, scheduler=scheduler,
+                      progress=progress)
+    except mg.MarginError as exc:
+        raise ScenarioError(str(exc)) from None
+    return Margin(key=doc["key"], criterion=tuple(doc["criterion"]),
+                  margins=tuple(s["margin"] for s in doc["seeds"]),
+                  first_failures=tuple(s["first_failure"] for s in doc["seeds"]),
+                  mean=doc["mean"], interval=None if doc["interval"] is None else tuple(doc["interval"]),
+                  alternates=any(s["alternates"] for s in doc["seeds"]), path=out)
 
 
 def _read_json(path: str) -> dict:

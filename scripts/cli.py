@@ -29,7 +29,7 @@ class UsageError(Exception):
 
 def figure_formats(text: str) -> tuple:
     """--format's value: "png,pdf,svg" (argparse's type: one line on a bad name)."""
-    from zswarm.report import parse_formats
+    from zswarm.reports.report import parse_formats
     try:
         return parse_formats(text)
     except ValueError as exc:
@@ -216,10 +216,10 @@ def _main(argv: list) -> int:
         if args.cmd == "run":
             return cmd_run(args, argv)
         if args.cmd == "world":
-            from zswarm import hosts
+            from zswarm.launching import hosts
             return hosts.cmd_world(args, "zswarm " + " ".join(shlex.quote(a) for a in argv))
         if args.cmd in ("agent", "agents"):
-            from zswarm import hosts
+            from zswarm.launching import hosts
             if args.cmd == "agent":
                 robots = [args.robot]
             else:
@@ -233,7 +233,7 @@ def _main(argv: list) -> int:
             print(scn.dumps(sc), end="")
             return 0
         if args.cmd == "certs":
-            from zswarm import certs
+            from zswarm.launching import certs
             try:
                 ids = [int(x) for x in args.robots.split(",") if x.strip()]
                 return certs.main(args.dir, args.world_host, ids)
@@ -260,13 +260,13 @@ def _main(argv: list) -> int:
             print(json_schema() if args.json_schema else reference(), end="")
             return 0
         if args.cmd == "compare":
-            from zswarm import compare
+            from zswarm.experiments import compare
             try:
                 return compare.main(args.runs, args.out)
             except compare.CompareError as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "family":
-            from zswarm import family
+            from zswarm.experiments import family
             try:
                 family.main(members=args.members, seed=args.seed, overrides=args.overrides,
                             jobs=args.jobs, json_path=args.json_path,
@@ -274,9 +274,9 @@ def _main(argv: list) -> int:
                 return 0
             except family.FamilyError as exc:
                 raise UsageError(str(exc)) from None
-        from zswarm.engine import EngineError
+        from zswarm.experiments.engine import EngineError
         if args.cmd == "margin":
-            from zswarm import margin
+            from zswarm.experiments import margin
             try:
                 return margin.main(args.scenario, args.vary, args.range, args.out, seeds=args.seeds,
                                    require=args.require or margin.DEFAULT_CRITERION,
@@ -286,23 +286,23 @@ def _main(argv: list) -> int:
             except (margin.MarginError, EngineError) as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "sweep":
-            from zswarm import sweeps
+            from zswarm.experiments import sweeps
             try:
                 return sweeps.main(args.sweep_file, args.out, args.parallel,
                                    scheduler=args.scheduler, collect=args.collect)
             except (sweeps.SweepError, EngineError) as exc:
                 raise UsageError(str(exc)) from None
         if args.cmd == "bench":
-            from zswarm import bench
+            from zswarm.benches import bench
             return bench.main(args.quick, args.json_path, trace=args.trace)
         if args.cmd == "detect":
-            from zswarm import detect
+            from zswarm.benches import detect
             return detect.main()
         if args.cmd == "report":
-            from zswarm import report
+            from zswarm.reports import report
             return report.main(args.run_dir, args.format)
         if args.cmd == "replay":
-            from zswarm import replay
+            from zswarm.reports import replay
             return replay.main(args.run_dir, check=args.check)
     except (scn.ScenarioError, UsageError) as exc:
         print(f"zswarm: error: {exc}", file=sys.stderr)
@@ -344,7 +344,7 @@ def view_url_of(args) -> str | None:
 
 
 def cmd_run(args, argv) -> int:
-    from zswarm import launcher, rundir
+    from zswarm.launching import launcher, rundir
     sc = load_checked(args)
     view_url = view_url_of(args)
     try:
@@ -353,7 +353,11 @@ def cmd_run(args, argv) -> int:
         raise UsageError(str(exc)) from None
     command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
     if args.zenoh_config:
-        from zswarm.protocol.session import SessionConfigError, client_config, hub_config
+        from zswarm.protocol.session import (
+            SessionConfigError,
+            client_config,
+            hub_config,
+        )
         try:
             hub_config(["tcp/127.0.0.1:0"], args.zenoh_config)
             client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
@@ -368,7 +372,7 @@ def cmd_run(args, argv) -> int:
         print(f"zswarm: error: {exc}", file=sys.stderr)
         return 1
     if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
-        from zswarm import report
+        from zswarm.reports import report
         try:
             report.write_figures(run_dir, args.format)
         except Exception as exc:      # figures are a convenience: the run's files are whole
@@ -380,7 +384,7 @@ def cmd_run(args, argv) -> int:
 
 
 def print_summary(s: dict, run_dir: str) -> None:
-    from zswarm.runtext import summary_text
+    from zswarm.reports.runtext import summary_text
     print(summary_text(s, run_dir))
 
 

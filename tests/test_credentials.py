@@ -98,7 +98,7 @@ def test_each_start_of_a_world_has_its_own_run_id():
     message captured in one run is on keys the next run's world never subscribes to.
     Robots take the id from their credentials (or --run-id); an open run's must be told."""
     from zswarm.cli import UsageError
-    from zswarm.hosts import agents_run_id, world_run_id
+    from zswarm.launching.hosts import agents_run_id, world_run_id
     from zswarm.protocol import scenario as scn
     from zswarm.protocol.keys import Keys
     sc = scn.load(PAPER)

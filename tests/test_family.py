@@ -6,7 +6,7 @@ import os
 import pytest
 
 from tests.conftest import SCENARIOS, load_summary, zswarm
-from zswarm import family
+from zswarm.experiments import family
 
 
 def test_members_are_a_pure_function_of_seed_and_index():

@@ -9,7 +9,7 @@ import sys
 import time
 
 from conftest import ROOT, SCENARIOS, load_summary, zswarm
-from zswarm import margin
+from zswarm.experiments import margin
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 # the paper's formation on half its route: it arrives at 21.5 s, the runs that fail stop at

@@ -91,7 +91,7 @@ def test_the_wheel_alone_carries_the_scenarios_and_runs_them(wheel, tmp_path):
     assert {p.name for p in shipped.glob("*.toml")} >= {"paper_potential.toml", "swarm_10.toml",
                                                          "swarm_100.toml", "scattered_12.toml"}
     env = dict(os.environ, PYTHONPATH=str(site))       # the wheel's zswarm comes first
-    where = subprocess.run([sys.executable, "-c", "import zswarm.bench as b; print(b.SCEN)"],
+    where = subprocess.run([sys.executable, "-c", "import zswarm.benches.bench as b; print(b.SCEN)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert where.returncode == 0 and where.stdout.strip() == str(shipped), where.stderr[-2000:]
     listed = subprocess.run([sys.executable, "-m", "zswarm.cli", "scenarios"], cwd=tmp_path,

@@ -1,7 +1,7 @@
 """Sweep statistics against published values: Student-t quantiles, Wilson intervals."""
 import pytest
 
-from zswarm import stats
+from zswarm.experiments import stats
 
 
 @pytest.mark.parametrize("df,t", [(1, 12.7062), (2, 4.3027), (5, 2.5706), (10, 2.2281),

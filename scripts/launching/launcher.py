@@ -19,13 +19,18 @@ import time
 import uuid
 
 import zenoh
-
+from zswarm import IMPORT_ROOT
+from zswarm.launching.forkserver import ForkServer
 from zswarm.protocol import scenario as scn
-from zswarm.protocol.keys import Keys, KeyError_
+from zswarm.protocol.keys import KeyError_, Keys
 from zswarm.protocol.messages import ProtocolError, Status, decode
 from zswarm.protocol.session import client_config, free_tcp_endpoint, open_client
-from zswarm.forkserver import ForkServer
-from zswarm.world.record import WriteFailed, trim_partial_row, write_atomic, write_json_atomic
+from zswarm.world.record import (
+    WriteFailed,
+    trim_partial_row,
+    write_atomic,
+    write_json_atomic,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 # numpy's BLAS starts a thread per core at import, which doubles a process's start-up CPU
@@ -66,7 +71,7 @@ class Launch:
                    ZSWARM_CWD=os.environ.get("ZSWARM_CWD", os.getcwd()))
         for var in ONE_THREAD_VARS:          # a robot's maths is tiny: no BLAS thread pool
             env.setdefault(var, "1")
-        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        here = IMPORT_ROOT
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         return env
 
@@ -139,7 +144,7 @@ class Launch:
     def start_robots(self) -> None:
         """After the world's hub is up (so that a hundred robots starting at once do not
         starve the world's own start), from a fork server that imported the robot's code
-        once and never opens a Zenoh session (zswarm.forkserver)."""
+        once and never opens a Zenoh session (zswarm.launching.forkserver)."""
         for rid in scn.robot_ids(self.sc):
             name = f"robot-{rid}"
             self.logs[name] = os.path.join(self.run_dir, "logs", f"{name}.log")

@@ -8,7 +8,7 @@ k-1 poses of its formation neighbours (the scenario's, so the pattern is zswarm'
 computes a trivial force with numpy and puts ``cmd/i``; the world waits for the N
 commands. No scenario, no codec checks, no fault layer, no recording.
 
-    python -m zswarm.bench_plain SCENARIO --ticks T [--warm W]
+    python -m zswarm.benches.bench_plain SCENARIO --ticks T [--warm W]
 
 prints one JSON line: ``tick_ms`` (median over the measured ticks, like zswarm's
 ``loop_wall_s / ticks`` it is a mean; both are given) and ``cpu_ms_per_robot_tick`` (the
@@ -28,7 +28,7 @@ import time
 
 import msgpack
 import zenoh
-
+from zswarm import IMPORT_ROOT
 from zswarm.protocol.keys import Keys
 
 RUN_ID = "bench-plain"
@@ -130,7 +130,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
         if sample.kind == zenoh.SampleKind.PUT:
             ready.put(keys.robot_id_of(str(sample.key_expr)), 0)
 
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    here = IMPORT_ROOT
     env = dict(os.environ, PYTHONPATH=here, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     procs = []
     with zenoh.open(hub_config([endpoint])) as session:
@@ -142,7 +142,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
             for rid in ids:
                 nb = sorted(formation.neighbours(sc, rid))
                 procs.append(subprocess.Popen(
-                    [sys.executable, "-m", "zswarm.bench_plain", "--robot", str(rid),
+                    [sys.executable, "-m", "zswarm.benches.bench_plain", "--robot", str(rid),
                      "--neighbours", ",".join(map(str, nb)), "--connect", endpoint,
                      "--ticks", str(ticks), "--warm", str(warm)], env=env))
             ready.wait_all(ids, 0, timeout_s=120.0)
@@ -178,7 +178,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="zswarm.bench_plain", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="zswarm.benches.bench_plain", description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?")
     ap.add_argument("--ticks", type=int, default=200)
     ap.add_argument("--warm", type=int, default=20)

@@ -6,7 +6,6 @@ import socket
 import sys
 
 import zenoh
-
 from zswarm.protocol.session import client_config
 
 

@@ -12,10 +12,11 @@ import signal
 import subprocess
 import sys
 
+from zswarm import IMPORT_ROOT
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.session import SessionConfigError, client_config, hub_config
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = IMPORT_ROOT
 
 
 def world_run_id(sc: dict, given: str | None) -> str:
@@ -49,8 +50,8 @@ def agents_run_id(given: str | None, credentials: dict) -> str:
 
 
 def cmd_world(args, command: str) -> int:
-    from zswarm import launcher, rundir
     from zswarm.cli import UsageError, print_summary, view_url_of
+    from zswarm.launching import launcher, rundir
     sc = scn.load(args.scenario, args.overrides, args.seed)
     view_url = view_url_of(args)
     from zswarm.protocol import security
@@ -158,7 +159,7 @@ def cmd_agents(args, robots: list[int]) -> int:
         raise UsageError(str(exc)) from None
     creds = {rid: credentials_of(args.credentials, rid) for rid in robots} if args.credentials else {}
     run_id = agents_run_id(args.run_id, creds)
-    from zswarm.launcher import ONE_THREAD_VARS
+    from zswarm.launching.launcher import ONE_THREAD_VARS
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_CWD=os.getcwd())
     for var in ONE_THREAD_VARS:
         env.setdefault(var, "1")

@@ -19,10 +19,9 @@ import subprocess
 import sys
 import threading
 import time
-
-import setproctitle      # read this process's argv area at import, before any fork
 import traceback
 
+import setproctitle  # read this process's argv area at import, before any fork
 
 
 # --- the launcher's side ------------------------------------------------------------------
@@ -56,7 +55,7 @@ class Forked:
 
 class ForkServer:
     def __init__(self, env: dict) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "zswarm.forkserver"], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-m", "zswarm.launching.forkserver"], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, start_new_session=True)
         self.codes: dict[int, int] = {}
@@ -139,11 +138,12 @@ def _say(obj: dict) -> None:
 
 
 def main() -> int:
-    import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
+    import daqp  # noqa: F401
+
     # and what a robot imports on first use: the slot assignment's solver (0.3-0.4 s of
     # import in each of 100 robots: ready_s_n100 read 30.6 s without it) and the filter's QP
     import scipy.optimize  # noqa: F401
-    import daqp  # noqa: F401
+    import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()
     open_in = True

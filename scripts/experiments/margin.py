@@ -105,7 +105,7 @@ class Search:
         return int(round(v)) if self.integer else round(v, 9)
 
     def probe(self, seed: int, v) -> dict:
-        from zswarm.sweeps import _done
+        from zswarm.experiments.sweeps import _done
         name = f"seed{seed}-{self.tag}{self.key}={v}"
         run_dir = os.path.join(self.runs_dir, name)
         s = _done(run_dir)
@@ -157,11 +157,35 @@ def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
          require: str = DEFAULT_CRITERION, resolution: float | None = None, scan: int = 5,
          scan2: int = 5, overrides: list[str] = (), parallel: int = 2,
          scheduler: str | None = None, collect: bool = False) -> int:
+    """``zswarm margin``: ``find`` with its progress bar, then its margins in lines."""
+    doc = find(scenario, keys, ranges, out_dir, seeds=seeds, require=require,
+               resolution=resolution, scan=scan, scan2=scan2, overrides=overrides,
+               parallel=parallel, scheduler=scheduler, collect=collect, progress=True)
+    key = keys[0]
+    boundary = doc["boundary"] if "boundary" in doc else [
+        {"value": None, "seeds": doc["seeds"], "mean": doc["mean"], "interval": doc["interval"]}]
+    for b in boundary:
+        where = "" if b["value"] is None else f"{keys[1]} = {b['value']}: "
+        for r in b["seeds"]:
+            note = " (passes and failures alternate in the scan)" if r["alternates"] else ""
+            print(f"{where}seed {r['seed']}: margin {r['margin']}, first failure {r['first_failure']}{note}")
+        if b["mean"] is not None:
+            print(f"{where}{key}: margin mean {b['mean']:.4g}" + (
+                f", 95 % interval [{b['interval'][0]:.4g}, {b['interval'][1]:.4g}]" if b["interval"] else ""))
+    print(f"files: {os.path.abspath(out_dir)} (margin.json, margin.csv, margin.png, runs/)")
+    return 0
+
+
+def find(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, seeds: int = 1,
+         require: str = DEFAULT_CRITERION, resolution: float | None = None, scan: int = 5,
+         scan2: int = 5, overrides: list[str] = (), parallel: int = 2,
+         scheduler: str | None = None, collect: bool = False, progress: bool = False) -> dict:
     """One key: its margin per seed. Two keys: the boundary curve, a margin of the first
     key for each of ``scan2`` values of the second. ``scheduler``: each probe is a task on
-    the Dask cluster there (zswarm.engine), as many at once as it has threads."""
+    the Dask cluster there (zswarm.experiments.engine), as many at once as it has threads. Writes
+    margin.json (and returns its content), margin.csv and margin.png into ``out_dir``."""
     from tqdm import tqdm
-    from zswarm import stats
+    from zswarm.experiments import stats
     if len(keys) != len(ranges) or len(keys) not in (1, 2):
         raise MarginError("give --vary KEY --range LO:HI once, or twice for a boundary curve")
     criterion = parse_criterion(require)
@@ -185,10 +209,10 @@ def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
     out_dir = os.path.abspath(out_dir)
     total = len(outer) * seeds * _estimate(lo, hi, scan, resolution)
     boundary = []
-    from zswarm.engine import engine_for
+    from zswarm.experiments.engine import engine_for
     engine = engine_for(scheduler, slots=parallel, collect=collect)
     with contextlib.closing(engine), ThreadPoolExecutor(max_workers=engine.slots) as pool, \
-            tqdm(total=total, unit="run", file=sys.stderr, desc="margin") as bar:
+            tqdm(total=total, unit="run", file=sys.stderr, desc="margin", disable=not progress) as bar:
         for v2, extra in outer:
             search = Search(os.path.abspath(scenario), key, list(overrides) + extra, criterion,
                             out_dir, integer=integer, engine=engine, bar=bar,
@@ -206,16 +230,7 @@ def main(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
     else:
         doc.update(key2=keys[1], boundary=boundary)
     _write(out_dir, doc, criterion, boundary, keys)
-    for b in boundary:
-        where = "" if b["value"] is None else f"{keys[1]} = {b['value']}: "
-        for r in b["seeds"]:
-            note = " (passes and failures alternate in the scan)" if r["alternates"] else ""
-            print(f"{where}seed {r['seed']}: margin {r['margin']}, first failure {r['first_failure']}{note}")
-        if b["mean"] is not None:
-            print(f"{where}{key}: margin mean {b['mean']:.4g}" + (
-                f", 95 % interval [{b['interval'][0]:.4g}, {b['interval'][1]:.4g}]" if b["interval"] else ""))
-    print(f"files: {out_dir} (margin.json, margin.csv, margin.png, runs/)")
-    return 0
+    return doc
 
 
 def _write(out_dir: str, doc: dict, criterion, boundary: list[dict], keys: list[str]) -> None:
@@ -247,8 +262,8 @@ def _is_int_key(sc: dict, key: str) -> bool:
 
 
 def plot(out_dir: str, doc: dict) -> str:
-    from zswarm.mpl import plt
-    from zswarm.sweeps import _label
+    from zswarm.experiments.sweeps import _label
+    from zswarm.reports.mpl import plt
     names = [c.split("<=")[0] for c in doc["criterion"]]
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
     for ax, name, text in zip(axes[:, 0], names, doc["criterion"]):
@@ -275,8 +290,8 @@ def plot(out_dir: str, doc: dict) -> str:
 
 def plot_boundary(out_dir: str, doc: dict) -> str:
     """The boundary curve: the first key's margin against the second key, per seed."""
-    from zswarm.mpl import plt
-    from zswarm.sweeps import _label
+    from zswarm.experiments.sweeps import _label
+    from zswarm.reports.mpl import plt
     fig, ax = plt.subplots(figsize=(7, 4.5))
     xs = [b["value"] for b in doc["boundary"]]
     n_seeds = max(len(b["seeds"]) for b in doc["boundary"])

@@ -8,7 +8,7 @@ robots' session settings), udp_rtt_us (raw UDP ping-pong on loopback), lockstep_
 ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz
 (pose age, transport transit, late commands, CPU cores used, PSS per robot process),
 max_n_at_50hz and ready_s_n100; beside each lockstep figure the plain loop of the same
-message pattern (zswarm.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
+message pattern (zswarm.benches.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
 cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder included, over
 N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n; both sides in
 the steady state, after 20 ticks (the plain loop's warm-up; the run's summary ``steady``
@@ -31,16 +31,16 @@ import tempfile
 import threading
 import time
 
+from zswarm import IMPORT_ROOT
+from zswarm.scenarios import HERE as SCEN  # shipped in the wheel: no repository needed
 from zswarm.world import procstat
 
-from zswarm.scenarios import HERE as SCEN     # shipped in the wheel: no repository needed
-
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HERE = IMPORT_ROOT
 
 
 def _spawn_peer(*args) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=HERE)
-    return subprocess.Popen([sys.executable, "-m", "zswarm.bench_peer", *map(str, args)], env=env,
+    return subprocess.Popen([sys.executable, "-m", "zswarm.benches.bench_peer", *map(str, args)], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -165,9 +165,9 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
 
 
 def plain(n: int, ticks: int) -> dict:
-    """The plain loop of the same message pattern (zswarm.bench_plain), in this run."""
+    """The plain loop of the same message pattern (zswarm.benches.bench_plain), in this run."""
     env = dict(os.environ, PYTHONPATH=HERE)
-    proc = subprocess.run([sys.executable, "-m", "zswarm.bench_plain", scenario_for(n),
+    proc = subprocess.run([sys.executable, "-m", "zswarm.benches.bench_plain", scenario_for(n),
                            "--ticks", str(ticks)], cwd=HERE, env=env, capture_output=True,
                           text=True, timeout=900)
     if proc.returncode != 0:
@@ -175,7 +175,7 @@ def plain(n: int, ticks: int) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-PLAIN_WARM_TICKS = 20          # zswarm.bench_plain's --warm default
+PLAIN_WARM_TICKS = 20          # zswarm.benches.bench_plain's --warm default
 
 
 def scenario_for(n: int) -> str:
@@ -245,8 +245,8 @@ def print_trace(t: dict) -> None:
 
 
 def measure(quick: bool) -> dict:
-    from zswarm.protocol import scenario as scn
     from zswarm import centralized
+    from zswarm.protocol import scenario as scn
     fig: dict = {}
     fig["transport_rtt_us"] = transport_rtt_us(300 if quick else 3000)
     fig["udp_rtt_us"] = udp_rtt_us(300 if quick else 3000)

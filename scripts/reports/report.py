@@ -21,7 +21,6 @@ import sys
 from collections import defaultdict
 
 import numpy as np
-
 from zswarm.protocol import formation
 from zswarm.protocol import scenario as scn
 from zswarm.world.record import read_trajectory
@@ -174,7 +173,7 @@ def speed_figure(plt, motion: dict, ser, save, colors) -> None:
 def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     """Every figure of the run in each of ``formats`` (FORMATS); ``figures`` in the
     result names them by their PNG name."""
-    from zswarm.mpl import plt, text_fonts
+    from zswarm.reports.mpl import plt, text_fonts
     sc, traj, diag = _load(run_dir)
     out_dir = os.path.join(run_dir, "figures")
     os.makedirs(out_dir, exist_ok=True)

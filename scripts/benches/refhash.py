@@ -1,4 +1,4 @@
-"""`python -m zswarm.refhash [--json FILE]`: the sha256 of trajectory.csv of the reference
+"""`python -m zswarm.benches.refhash [--json FILE]`: the sha256 of trajectory.csv of the reference
 cases, each run in this process (``zswarm.centralized``: the bytes a distributed lockstep
 run gives too), with the figures the paper's claims are read from.
 
@@ -13,7 +13,6 @@ import json
 import os
 import sys
 import tempfile
-
 
 # (name, scenario file, --set overrides): the paper's three, the default swarms, and the
 # fault layer's paths (loss, delay with jitter and reorder, noise)
@@ -68,7 +67,7 @@ def moved(before: str, after: str) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m zswarm.refhash", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m zswarm.benches.refhash", description=__doc__.splitlines()[0])
     ap.add_argument("--json", dest="json_path", help="also write the rows")
     from zswarm.scenarios import HERE as shipped
     ap.add_argument("--scenarios", default=shipped)

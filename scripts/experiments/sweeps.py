@@ -55,21 +55,33 @@ def load_sweep(path: str) -> dict:
     if "base" not in raw or not isinstance(raw["base"], str):
         raise SweepError("missing required key 'base' (the scenario file, relative to the sweep file)")
     base = os.path.join(os.path.dirname(os.path.abspath(path)), raw["base"])
-    seeds = raw.get("seeds", [1])
+    parallel = raw.get("parallel", max(1, (os.cpu_count() or 2)))
+    return spec(base, raw.get("grid", {}), raw.get("seeds", [1]), raw.get("set", []), parallel)
+
+
+def is_sweep_file(path: str) -> bool:
+    """A sweep file (it names its ``base`` scenario), not a scenario."""
+    try:
+        raw = scn.read_toml(path, "sweep")
+    except scn.ScenarioError:
+        return False
+    return "base" in raw
+
+
+def spec(base: str, grid, seeds, fixed, parallel) -> dict:
+    """A sweep checked whole: every cell gives a valid scenario before anything runs.
+    ``seeds``: a count (1..n) or a list of ints; ``grid``: key -> [values]; ``fixed``:
+    overrides ("KEY=VALUE") applied to every run."""
     if type(seeds) is int and seeds > 0:
         seeds = list(range(1, seeds + 1))
     if not (isinstance(seeds, list) and seeds and all(type(s) is int for s in seeds)):
         raise SweepError(f"seeds: expected a positive count or a list of ints, got {seeds!r}")
-    grid = raw.get("grid", {})
     if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
         raise SweepError("grid: expected a table of key = [values, ...]")
-    fixed = raw.get("set", [])
     if not (isinstance(fixed, list) and all(isinstance(s, str) for s in fixed)):
         raise SweepError("set: expected a list of \"KEY=VALUE\" strings")
-    parallel = raw.get("parallel", max(1, (os.cpu_count() or 2)))
     if type(parallel) is not int or parallel < 1:
         raise SweepError(f"parallel: expected an int >= 1, got {parallel!r}")
-    # every cell must give a valid scenario: check them all before anything runs
     for values in itertools.product(*grid.values()):
         overrides = fixed + [f"{k}={_toml(v)}" for k, v in zip(grid, values)]
         scn.load(base, overrides)
@@ -131,7 +143,7 @@ def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
     the half-width of a symmetric one). ``arrived`` is a proportion: Wilson score interval.
     The others: Student-t on the runs' values (quantile computed for the cell's degrees of
     freedom), the low end clipped at 0 for quantities that cannot be negative."""
-    from zswarm import stats
+    from zswarm.experiments import stats
     cells: dict[tuple, list] = {}
     for r in rows:
         cells.setdefault(tuple(r[k] for k in keys), []).append(r)
@@ -154,8 +166,9 @@ def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
 
 
 def write_csv(path: str, rows: list[dict]) -> None:
-    from zswarm.world.record import write_atomic
     import io
+
+    from zswarm.world.record import write_atomic
     if not rows:
         write_atomic(path, "")
         return
@@ -174,7 +187,7 @@ def _label(key: str) -> str:
 
 
 def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
-    from zswarm.mpl import plt
+    from zswarm.reports.mpl import plt
     os.makedirs(os.path.join(out_dir, "plots"), exist_ok=True)
     paths = []
     x_key = keys[0] if keys else None
@@ -209,11 +222,26 @@ def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
 
 def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
          scheduler: str | None = None, collect: bool = False) -> int:
-    """``scheduler``: run each run as a task on the Dask cluster there (zswarm.engine);
-    ``collect``: its workers send the finished runs back instead of writing them here."""
-    from tqdm import tqdm
-    from zswarm.engine import engine_for
+    """``zswarm sweep``. ``scheduler``: run each run as a task on the Dask cluster there
+    (zswarm.experiments.engine); ``collect``: its workers send the finished runs back instead of
+    writing them here."""
     sw = load_sweep(sweep_path)
+    code, agg = execute(sw, out_dir, parallel, scheduler=scheduler, collect=collect,
+                        say=lambda text: print(text, file=sys.stderr), progress=True)
+    if code == 0:
+        print_table(agg, list(sw["grid"]))
+        print(f"files: {os.path.abspath(out_dir)} (results.csv, aggregate.csv, plots/)")
+    return code
+
+
+def execute(sw: dict, out_dir: str, parallel: int | None = None, *, scheduler: str | None = None,
+            collect: bool = False, say=lambda text: None, progress: bool = False
+            ) -> tuple[int, list[dict]]:
+    """Run (or resume) the sweep ``sw`` (``spec``, ``load_sweep``) into ``out_dir``:
+    results.csv, aggregate.csv and plots/. Returns the exit status (0, or 130 when
+    interrupted) and the aggregate rows. ``say`` takes its messages."""
+    from tqdm import tqdm
+    from zswarm.experiments.engine import engine_for
     out_dir = os.path.abspath(out_dir)
     runs_dir = os.path.join(out_dir, "runs")
     os.makedirs(runs_dir, exist_ok=True)
@@ -223,13 +251,12 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
     again = sum(1 for j in todo if os.path.exists(os.path.join(runs_dir, j["name"])))
     for j in todo:                          # a failed or half-written run: from scratch
         shutil.rmtree(os.path.join(runs_dir, j["name"]), ignore_errors=True)
-    print(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run"
-          + (f" ({again} failed or unfinished before: run again)" if again else ""), file=sys.stderr)
+    say(f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already done, {len(todo)} to run"
+        + (f" ({again} failed or unfinished before: run again)" if again else ""))
     results = {n: s for n, s in done.items() if s is not None}
     engine = engine_for(scheduler, slots=parallel or sw["parallel"], collect=collect)
-    failed = 0
     try:
-        with tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not todo) as bar:
+        with tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not (todo and progress)) as bar:
             futures = {engine.submit(sw["base"], j, runs_dir): j for j in todo}
             try:
                 for fut in engine.as_completed(futures):
@@ -239,13 +266,13 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
                     write_csv(os.path.join(out_dir, "results.csv"),
                               [row_of(k, results[k["name"]]) for k in jobs if k["name"] in results])
                     if s.get("status") == "failed":
-                        failed += 1
-                        tqdm.write(f"run {j['name']} failed: {s.get('reason')}", file=sys.stderr)
+                        text = f"run {j['name']} failed: {s.get('reason')}"
+                        tqdm.write(text, file=sys.stderr) if progress else say(text)
                     bar.update(1)
             except KeyboardInterrupt:
                 engine.cancel(futures)
-                print("sweep: interrupted; run the same command again to resume", file=sys.stderr)
-                return 130
+                say("sweep: interrupted; run the same command again to resume")
+                return 130, []
     finally:
         engine.close()
     rows = [row_of(j, results[j["name"]]) for j in jobs]
@@ -254,9 +281,7 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
     agg = aggregate(rows, keys)
     write_csv(os.path.join(out_dir, "aggregate.csv"), agg)
     plot(out_dir, agg, keys)
-    print_table(agg, keys)
-    print(f"files: {out_dir} (results.csv, aggregate.csv, plots/)")
-    return 0
+    return 0, agg
 
 
 def print_table(agg: list[dict], keys: list[str]) -> None:

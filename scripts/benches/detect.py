@@ -14,7 +14,7 @@ import sys
 import tempfile
 import time
 
-from zswarm.bench import HERE, SCEN
+from zswarm.benches.bench import HERE, SCEN
 from zswarm.world import procstat
 
 LONG = ["--set", "target.position_m=[400,300]", "--set", "max_time_s=600", "--no-figures",

@@ -26,7 +26,9 @@ import tempfile
 import uuid
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from zswarm import IMPORT_ROOT
+
+HERE = IMPORT_ROOT
 
 
 # `python -m zswarm.cli ...` that ends when the process that started it dies (a Dask worker
@@ -53,7 +55,7 @@ def failed(run_dir: str, reason: str) -> dict:
 def run_into(base: str, job: dict, run_dir: str) -> dict:
     """``zswarm run`` of one job (its seed and overrides) into ``run_dir``: its summary,
     or a failed one naming the reason."""
-    from zswarm.sweeps import _summary
+    from zswarm.experiments.sweeps import _summary
     cmd = [sys.executable, "-c", BOUND_TO_PARENT, "run", base, "--out", run_dir, "--overwrite",
            "--seed", str(job["seed"]), "--no-figures", "--quiet"]
     for o in job["overrides"]:
