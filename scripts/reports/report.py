@@ -145,11 +145,32 @@ def parse_formats(text: str) -> tuple[str, ...]:
     return asked
 
 
-def speed_figure(plt, motion: dict, ser, save, colors) -> None:
+MAX_LEGEND_ROBOTS = 10      # more robots than this: a colour map and its colour bar
+
+
+def robot_colours(plt, ids: list[int]):
+    """One colour per robot (in ``ids``' order) and, for more than MAX_LEGEND_ROBOTS, the
+    colour map's scale for a colour bar (None otherwise: a legend names each robot)."""
+    if len(ids) <= MAX_LEGEND_ROBOTS:
+        cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        return [cycle[k % len(cycle)] for k in range(len(ids))], None
+    import matplotlib as mpl
+    cmap = mpl.colormaps["viridis"]
+    norm = mpl.colors.Normalize(vmin=min(ids), vmax=max(ids))
+    return [cmap(norm(r)) for r in ids], mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+
+
+def colour_bar(fig, ax, scale) -> None:
+    """The robots' colour bar, when they have one."""
+    if scale is not None:
+        fig.colorbar(scale, ax=ax, label="robot id", fraction=0.04, pad=0.02)
+
+
+def speed_figure(plt, motion: dict, ser, save, colors, scale) -> None:
     """Each robot's speed against time, the reversals (v < 0) shaded, with the summary's
     motion figures (path length, reversals, largest jerk) in the legend."""
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
-    many = len(ser) > 10
+    many = scale is not None
     for k, (rid, r) in enumerate(ser.items()):
         t, v = r["t_s"], r["v_mps"]
         key = str(rid)
@@ -166,6 +187,7 @@ def speed_figure(plt, motion: dict, ser, save, colors) -> None:
     ax.grid(True, alpha=0.3)
     if not many:
         ax.legend(fontsize=8)
+    colour_bar(fig, ax, scale)
     fig.tight_layout()
     save(fig, "speed.png")
 
@@ -180,7 +202,8 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     ser = _series(traj)
     dser = _series(diag) if diag else {}
     dt = sc["dt_s"]
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors, scale = robot_colours(plt, list(ser))
+    many = scale is not None
     written = {}
 
     def save(fig, name):
@@ -196,7 +219,8 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     # trajectories
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
     for k, (rid, s) in enumerate(ser.items()):
-        ax.plot(s["x_m"], s["y_m"], color=colors[k % len(colors)], lw=1.5, label=f"Robot{rid}")
+        ax.plot(s["x_m"], s["y_m"], color=colors[k % len(colors)], lw=1.0 if many else 1.5,
+                label=None if many else f"Robot{rid}")
         ax.plot(s["x_m"][0], s["y_m"][0], "o", color=colors[k % len(colors)], ms=5)
     for i, o in enumerate(sc["obstacles"]):
         ax.add_patch(plt.Circle(o["center_m"], o["radius_m"], color="0.35", alpha=0.6,
@@ -262,6 +286,7 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     ax.set_title(f"{sc['name']}: trajectories; formation at round times, discs to scale")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
+    colour_bar(fig, ax, scale)
     fig.tight_layout()
     save(fig, "trajectories.png")
 
@@ -270,32 +295,38 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
         fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
         for k, (rid, d) in enumerate(dser.items()):
             e = np.where(d["active"] > 0, _unwrapped(d["e_rad"]), np.nan)
-            ax.plot(d["tick"] * dt, e, color=colors[k % len(colors)], lw=1.2, label=f"Robot{rid}")
+            ax.plot(d["tick"] * dt, e, color=colors[k % len(colors)], lw=0.8 if many else 1.2,
+                    label=None if many else f"Robot{rid}")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("orientation error e_i (rad)")
         ax.set_title("orientation error while |F_i| is above the dead band")
         ax.grid(True, alpha=0.3)
-        ax.legend()
+        if many:
+            colour_bar(fig, ax, scale)
+        else:
+            ax.legend()
         fig.tight_layout()
         save(fig, "orientation_error.png")
 
     if formation.leader_follower_law(sc["formation"]):
         lphi_figure(plt, sc, ser, save, colors)
 
-    speed_figure(plt, _summary(run_dir).get("motion"), ser, save, colors)
+    speed_figure(plt, _summary(run_dir).get("motion"), ser, save, colors, scale)
 
     # formation error
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
     for i, j, d in edges:
         err = np.hypot(ser[i]["x_m"][:n_ticks] - ser[j]["x_m"][:n_ticks],
                        ser[i]["y_m"][:n_ticks] - ser[j]["y_m"][:n_ticks]) - d
-        ax.plot(ser[i]["t_s"][:n_ticks], err, lw=1.2, label=f"edge {i}-{j} (d = {d:.2f} m)")
+        ax.plot(ser[i]["t_s"][:n_ticks], err, lw=0.6 if many else 1.2,
+                label=None if many else f"edge {i}-{j} (d = {d:.2f} m)")
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("|r_ij| - d_ij (m)")
-    ax.set_title("formation error per desired edge")
+    ax.set_title("formation error per desired edge" + (f" ({len(edges)} edges)" if many else ""))
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    if not many:
+        ax.legend()
     fig.tight_layout()
     save(fig, "formation_error.png")
 
