@@ -1,4 +1,5 @@
 """Sweep statistics against published values: Student-t quantiles, Wilson intervals."""
+import numpy as np
 import pytest
 
 from zswarm.experiments import stats
@@ -29,3 +30,16 @@ def test_wilson_stays_inside_zero_one():
     assert p == 0.0 and lo == 0.0 and hi == pytest.approx(0.5615, abs=1e-4)
     p, lo, hi = stats.wilson(5, 10)
     assert lo == pytest.approx(0.2366, abs=1e-4) and hi == pytest.approx(0.7634, abs=1e-4)
+
+
+def test_bootstrap_interval_of_the_median_and_a_tail():
+    vals = [1.0, 2.0, 3.0, 4.0, 100.0]
+    med, lo, hi = stats.bootstrap_interval(vals)
+    assert med == 3.0 and lo <= med <= hi and 1.0 <= lo and hi <= 100.0
+    assert stats.bootstrap_interval(vals) == (med, lo, hi)          # fixed seed: the same
+    p90, plo, phi = stats.bootstrap_interval(vals, lambda v, axis: np.quantile(v, 0.9, axis=axis))
+    assert p90 == pytest.approx(61.6) and plo <= p90 <= phi == 100.0
+    assert stats.bootstrap_interval([2.0, 5.0]) == (3.5, None, None)
+    assert stats.bootstrap_interval([]) == (None, None, None)
+    same = stats.bootstrap_interval([0.4, 0.4, 0.4])
+    assert same == (0.4, 0.4, 0.4)

@@ -2,6 +2,8 @@
 import csv
 import os
 
+import pytest
+
 from tests.conftest import SCENARIOS, zswarm
 
 
@@ -35,6 +37,10 @@ def test_small_sweep_runs_then_resumes(tmp_path):
         assert 0.5 < float(a["arrived_hi"]) < 1.0
         assert float(a["formation_error_final_m_lo"]) >= 0.0      # cannot be negative
         assert float(a["formation_error_final_m_lo"]) <= float(a["formation_error_final_m_mean"])
+        # two runs: their median is their mean; too few to resample, so no bootstrap interval
+        assert float(a["formation_error_final_m_median"]) == pytest.approx(
+            float(a["formation_error_final_m_mean"]))
+        assert a["formation_error_final_m_median_lo"] == a["formation_error_final_m_p90_hi"] == ""
     assert os.path.getsize(os.path.join(out, "plots", "formation_error_final_m.png")) > 5000
     mtimes = {d: os.path.getmtime(os.path.join(out, "runs", d, "summary.json"))
               for d in os.listdir(os.path.join(out, "runs"))}

@@ -25,6 +25,8 @@ import os
 import shutil
 import sys
 
+import numpy as np
+
 from zswarm.protocol import scenario as scn
 
 METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
@@ -38,6 +40,11 @@ UNITS = {"arrived": "share of runs arrived", "arrival_time_s": "arrival time (s)
          "wall_time_s": "wall time (s)"}
 NON_NEGATIVE = {"arrival_time_s", "collisions", "formation_error_final_m", "formation_error_rms_m",
                 "drop_ratio", "wall_time_s"}
+
+
+# the median and a tail figure of each metric per cell, with bootstrap intervals
+TAILS = {"median": lambda v, axis: np.median(v, axis=axis),
+         "p90": lambda v, axis: np.quantile(v, 0.9, axis=axis)}
 
 
 class SweepError(ValueError):
@@ -141,8 +148,9 @@ def row_of(job: dict, s: dict) -> dict:
 def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
     """Per cell: for each metric its mean and 95 % interval (``_lo``, ``_hi``; ``_ci95`` is
     the half-width of a symmetric one). ``arrived`` is a proportion: Wilson score interval.
-    The others: Student-t on the runs' values (quantile computed for the cell's degrees of
-    freedom), the low end clipped at 0 for quantities that cannot be negative."""
+    The others: Student-t on the runs' values, the low end clipped at 0 for quantities that
+    cannot be negative, and their median and 90th percentile (``_median``, ``_p90``, each
+    with ``_lo`` and ``_hi``) with percentile-bootstrap intervals (3 runs or more)."""
     from zswarm.experiments import stats
     cells: dict[tuple, list] = {}
     for r in rows:
@@ -161,6 +169,10 @@ def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
                 mean, lo, hi = stats.mean_interval(vals, non_negative=m in NON_NEGATIVE)
                 half = None if hi is None else hi - mean
             agg[f"{m}_mean"], agg[f"{m}_ci95"], agg[f"{m}_lo"], agg[f"{m}_hi"] = mean, half, lo, hi
+            if m != "arrived":
+                for name, statistic in TAILS.items():
+                    v, lo, hi = stats.bootstrap_interval(vals, statistic)
+                    agg[f"{m}_{name}"], agg[f"{m}_{name}_lo"], agg[f"{m}_{name}_hi"] = v, lo, hi
         out.append(agg)
     return out
 
