@@ -146,7 +146,7 @@ def _scenario_file(scenario: Mapping | str | os.PathLike, out: str) -> str:
 def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[str] = (),
         seed: int | None = None, in_process: bool = False, replay: bool = True,
         overwrite: bool = False, quiet: bool = True, closed: bool = True,
-        view_url: str | None = None) -> Run:
+        view_url: str | None = None, mcap: bool = True) -> Run:
     """Run a scenario (a table from ``load_scenario``, or a file path with ``overrides`` and
     ``seed``) and return its ``Run``.
 
@@ -157,7 +157,8 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
     an ``out`` that holds files is refused unless ``overwrite``. ``quiet`` (default) prints
     nothing; ``quiet=False`` shows the progress line and readiness as ``zswarm run`` does.
     ``view_url`` (a rerun viewer's or gRPC server's, e.g. "rerun+http://HOST:9876/proxy")
-    streams the run there live as well; the files are the same either way.
+    streams the run there live as well; the files are the same either way. ``mcap``: a
+    real run also writes run.mcap (Foxglove, ROS 2 tools; ``zswarm export`` for others).
     A run that failed still returns its ``Run``: see ``run.status`` and
     ``run.summary["reason"]``."""
     sc = resolve(scenario, overrides, seed)
@@ -172,8 +173,11 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
         centralized.write_run(sc, run_dir)
     else:
         from zswarm.launching import launcher
-        launcher.run(sc, run_dir, replay=replay, quiet=quiet, silent=quiet,
-                     command="zswarm.run(...)", closed=closed, view_url=view_url)
+        code, _ = launcher.run(sc, run_dir, replay=replay, quiet=quiet, silent=quiet,
+                               command="zswarm.run(...)", closed=closed, view_url=view_url)
+        if code in (0, 130) and mcap:
+            from zswarm.reports import after_run
+            after_run(run_dir, figures=None, mcap=True)
     return open_run(run_dir)
 
 

@@ -62,6 +62,8 @@ def build_parser() -> Parser:
     run.add_argument("--seed", type=int, help="override the scenario seed")
     run.add_argument("--no-replay", action="store_true", help="do not write replay.rrd")
     run.add_argument("--no-figures", action="store_true", help="do not write figures/")
+    run.add_argument("--no-mcap", action="store_true",
+                     help="do not write run.mcap (`zswarm export` writes it later)")
     run.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
                      help="figure formats (comma-separated; default png,svg)")
     run.add_argument("--view", action="store_true",
@@ -179,6 +181,10 @@ def build_parser() -> Parser:
     rep.add_argument("run_dir")
     rep.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
                      help="figure formats (comma-separated; default png,svg)")
+    exp = sub.add_parser("export", help="write a run as MCAP for Foxglove and ROS 2 tools (RUN_DIR/run.mcap)")
+    exp.add_argument("run_dir")
+    exp.add_argument("--format", choices=("mcap",), default="mcap", help="the format (mcap)")
+    exp.add_argument("--out", metavar="FILE", help="where (default RUN_DIR/run.mcap)")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
     play.add_argument("run_dir")
     play.add_argument("--check", action="store_true",
@@ -301,6 +307,13 @@ def _main(argv: list) -> int:
         if args.cmd == "report":
             from zswarm.reports import report
             return report.main(args.run_dir, args.format)
+        if args.cmd == "export":
+            from zswarm.reports import mcap_export
+            try:
+                print(f"wrote {mcap_export.write_mcap(args.run_dir, args.out)}")
+            except (mcap_export.ExportError, OSError) as exc:
+                raise UsageError(str(exc)) from None
+            return 0
         if args.cmd == "replay":
             from zswarm.reports import replay
             return replay.main(args.run_dir, check=args.check)
@@ -371,12 +384,11 @@ def cmd_run(args, argv) -> int:
     except WriteFailed as exc:          # before any process started: the folder is unusable
         print(f"zswarm: error: {exc}", file=sys.stderr)
         return 1
-    if code in (0, 130) and not args.no_figures and os.path.exists(os.path.join(run_dir, "trajectory.csv")):
-        from zswarm.reports import report
-        try:
-            report.write_figures(run_dir, args.format)
-        except Exception as exc:      # figures are a convenience: the run's files are whole
-            print(f"zswarm: warning: figures not written: {exc}", file=sys.stderr)
+    if code in (0, 130):
+        from zswarm.reports import after_run
+        for warning in after_run(run_dir, figures=None if args.no_figures else args.format,
+                                 mcap=not args.no_mcap):
+            print(f"zswarm: warning: {warning}", file=sys.stderr)
     print_summary(summary, run_dir)
     if code == 1:
         print(f"zswarm: error: run failed: {summary.get('reason') or 'see the logs'}", file=sys.stderr)
