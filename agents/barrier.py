@@ -145,7 +145,7 @@ def safe_command(own, alpha_mps2: float, beta_radps2: float, others, obstacles, 
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))
     h_min = min(hs) if hs else math.inf
-    if all(ga * a0 + gb * b0 <= g + 1e-9 for (ga, gb), g in zip(rows, rhs)):
+    if all(ga * a0 + gb * b0 <= g + 1e-9 for (ga, gb), g in zip(rows, rhs, strict=False)):
         return Filtered(alpha_mps2=alpha_mps2, beta_radps2=beta_radps2, code=UNCHANGED,
                         barrier_min_mps=h_min)
     x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m)

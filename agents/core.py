@@ -25,7 +25,6 @@ from zswarm.protocol.config import Obstacle, RobotConfig
 from zswarm.protocol.faults import links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
-
 INBOX_POSES = 64           # poses held per neighbour beyond those its link's delay holds back
 
 
@@ -209,7 +208,7 @@ class AgentCore:
                            f"(alpha {alpha}, beta {beta}) at tick {state.tick}")
         filtered = None
         if self.safety.on:
-            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages)))
+            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages, strict=False)))
             alpha, beta = filtered.alpha_mps2, filtered.beta_radps2
         self.book.decided(state.tick, d, order, ages,
                           [self.transit_ms.get(j, 0.0) for j in order], filtered=filtered)
@@ -217,7 +216,7 @@ class AgentCore:
                        beta_radps2=beta, scenario_fp=self.fingerprint)
 
     def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict,
-                 ages_ms: dict) -> "barrier.Filtered":
+                 ages_ms: dict) -> barrier.Filtered:
         """The law's command through the safety filter (zswarm.agents.barrier): every robot
         the range sensor sees now (age 0), every other neighbour it holds a pose of (its
         dead-reckoned pose, the distance widened by the speed bound x the pose's age), and

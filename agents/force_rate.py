@@ -79,7 +79,7 @@ def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, floa
         return mx, my, dmx, dmy
     qx, qy, qmx, qmy = frame
     cross = dot = dcross = ddot = 0.0
-    for px, py, vx, vy, sx, sy in zip(xs, ys, vxs, vys, qx, qy):
+    for px, py, vx, vy, sx, sy in zip(xs, ys, vxs, vys, qx, qy, strict=False):
         px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
         vx, vy = vx - dmx, vy - dmy
         cross += sx * py - sy * px

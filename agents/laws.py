@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import importlib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
@@ -75,7 +75,7 @@ class Setup:
         return found
 
     @classmethod
-    def of(cls, config: RobotConfig, team: Mapping | None = None) -> "Setup":
+    def of(cls, config: RobotConfig, team: Mapping | None = None) -> Setup:
         """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
         after a loss, ``zswarm.protocol.formation.reformed`` of it)."""
         heading = formation.frame_heading(config.team)
@@ -125,7 +125,7 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
         return mx, my
     qx, qy, qmx, qmy = frame
     cross = dot = 0.0
-    for px, py, sx, sy in zip(xs, ys, qx, qy):
+    for px, py, sx, sy in zip(xs, ys, qx, qy, strict=False):
         px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
         cross += sx * py - sy * px
         dot += sx * px + sy * py

@@ -24,9 +24,9 @@ import numpy as np
 
 from zswarm.agents import potential as pot
 from zswarm.agents.control import smoothstep, wrap
+from zswarm.agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 from zswarm.protocol import geometry
 from zswarm.protocol.config import Follower
-from zswarm.agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
 
 L_MIN_M = 1e-9
 
@@ -36,28 +36,28 @@ def reference_point(k: Kin, d_m: float) -> tuple[float, float]:
 
 
 def lphi_of(leader: Kin, follower: Kin, d_m: float) -> tuple[float, float, float]:
-    """(l, phi, gamma) of a follower with respect to its leader."""
-    l, phi = geometry.l_phi(leader.x_m, leader.y_m, leader.theta_rad, follower.x_m,
+    """(l_m, phi, gamma) of a follower with respect to its leader."""
+    l_m, phi = geometry.l_phi(leader.x_m, leader.y_m, leader.theta_rad, follower.x_m,
                             follower.y_m, follower.theta_rad, d_m)
-    if l <= L_MIN_M:
+    if l_m <= L_MIN_M:
         phi = 0.0
     gamma = leader.theta_rad + phi - follower.theta_rad
-    return l, phi, gamma
+    return l_m, phi, gamma
 
 
-def lphi_rates(l, phi, gamma, v1, w1, v2, w2, d_m) -> tuple[float, float]:
+def lphi_rates(l_m, phi, gamma, v1, w1, v2, w2, d_m) -> tuple[float, float]:
     """(l', phi') of eq. (2)."""
     l_dot = v2 * math.cos(gamma) - v1 * math.cos(phi) + d_m * w2 * math.sin(gamma)
-    phi_dot = (v1 * math.sin(phi) - v2 * math.sin(gamma) + d_m * w2 * math.cos(gamma) - l * w1) / l
+    phi_dot = (v1 * math.sin(phi) - v2 * math.sin(gamma) + d_m * w2 * math.cos(gamma) - l_m * w1) / l_m
     return l_dot, phi_dot
 
 
-def lphi_control(l, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float, float]:
-    """(v2, omega2) that make l' = a1 (l_d - l) and phi' = a2 (phi_d - phi) (eqs. 3-5)."""
-    if l < L_MIN_M:
-        phi = phi_d            # no bearing at l = 0: drop the phi error term
-    A = a1 * (l_d - l) + v1 * math.cos(phi)
-    B = a2 * l * wrap(phi_d - phi) - v1 * math.sin(phi) + l * w1
+def lphi_control(l_m, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float, float]:
+    """(v2, omega2) that make l' = a1 (l_d - l_m) and phi' = a2 (phi_d - phi) (eqs. 3-5)."""
+    if l_m < L_MIN_M:
+        phi = phi_d            # no bearing at l_m = 0: drop the phi error term
+    A = a1 * (l_d - l_m) + v1 * math.cos(phi)
+    B = a2 * l_m * wrap(phi_d - phi) - v1 * math.sin(phi) + l_m * w1
     v2 = A * math.cos(gamma) - B * math.sin(gamma)
     w2 = (A * math.sin(gamma) + B * math.cos(gamma)) / d_m
     return v2, w2
@@ -102,8 +102,8 @@ def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, fl
     lead = obs.neighbours.get(slot.leader)
     if lead is None:                       # leader unknown (lost): brake
         return -g.lphi_inner_k_v * obs.own.v_mps, -g.lphi_inner_k_omega * obs.own.omega_radps
-    l, phi, gamma = lphi_of(lead, obs.own, g.lphi_d_m)
-    v2, w2 = lphi_control(l, phi, gamma, lead.v_mps, lead.omega_radps, slot.l_m, slot.phi_rad,
+    l_m, phi, gamma = lphi_of(lead, obs.own, g.lphi_d_m)
+    v2, w2 = lphi_control(l_m, phi, gamma, lead.v_mps, lead.omega_radps, slot.l_m, slot.phi_rad,
                           g.lphi_a1, g.lphi_a2, g.lphi_d_m)
     return inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
 

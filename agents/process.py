@@ -25,11 +25,11 @@ import zenoh
 from zswarm.agents.clock import BLOCK, Publishers, Woken, clock_for
 from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
+from zswarm.protocol import lifetime
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import RobotConfig, robot_config
-from zswarm.protocol.keys import Keys, KeyError_
+from zswarm.protocol.keys import KeyError_, Keys
 from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
-from zswarm.protocol import lifetime
 from zswarm.protocol.session import OpeningClient, Refused, client_config
 
 log = logging.getLogger("zswarm.robot")      # the robot's process shows it as "[robot N] ..."

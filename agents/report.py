@@ -77,7 +77,7 @@ class ReportBook:
                           float(d.weight), float(d.lyapunov_share), float(mode)))
         if filtered is not None:
             self.filter_rows += (float(filtered.code), min(filtered.barrier_min_mps, NO_BARRIER))
-        for j, age, tr in zip(links, ages_ms, transit_ms):
+        for j, age, tr in zip(links, ages_ms, transit_ms, strict=False):
             key = round(age, 2) if self.realtime else age
             hist = self.ages[j]
             hist[key] = hist.get(key, 0) + 1

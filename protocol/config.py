@@ -12,9 +12,9 @@ keys of its table in the schema. Pure: no I/O.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from types import MappingProxyType
-from typing import Mapping
 
 from zswarm.protocol.kinematics import Kin
 

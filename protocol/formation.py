@@ -121,7 +121,7 @@ def _assign(shape, n, side, columns, starts, target) -> tuple:
     cost = np.round(((p[:, None, :] - placed[None, :, :]) ** 2).sum(axis=2), 9)
     rows, cols = linear_sum_assignment(cost)
     out = [0] * n
-    for r, k in zip(rows.tolist(), cols.tolist()):
+    for r, k in zip(rows.tolist(), cols.tolist(), strict=False):
         out[r] = k
     return tuple(out)
 
@@ -223,8 +223,8 @@ def rigid_pairs(p: np.ndarray, k: int) -> set:
     need = 2 * n - 3
     rank = rigidity_rank(q, sorted(pairs))
     if rank < need:
-        candidates = sorted(((dist[a, b], a, b) for a in range(n) for b in range(a + 1, n)
-                             if (a, b) not in pairs))
+        candidates = sorted((dist[a, b], a, b) for a in range(n) for b in range(a + 1, n)
+                             if (a, b) not in pairs)
         for _, a, b in candidates:
             trial = sorted(pairs | {(a, b)})
             r = rigidity_rank(q, trial)
@@ -254,7 +254,8 @@ def area_triangles(sc: dict) -> tuple:
     of them. Collinear ones (A* = 0: three slots on a line) are kept: their mirror image is
     themselves, but they hold a line straight (a bent line has an area); nearly collinear
     ones (0 < |A*| < 5 % of S), whose mirror image is nearly themselves (a term that tells
-    almost nothing apart), are left out. Empty with ``formation.reflection = "allow"`` and for leader-follower shapes.
+    almost nothing apart), are left out. Empty with ``formation.reflection = "allow"`` and for
+    leader-follower shapes.
     Every process computes the same set from the same formation."""
     form = sc["formation"]
     if form.get("reflection", "forbid") == "allow" or leader_follower_shape(form):

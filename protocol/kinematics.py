@@ -32,13 +32,13 @@ class Kin(NamedTuple):
         return (self.v_mps * math.cos(self.theta_rad), self.v_mps * math.sin(self.theta_rad))
 
     @classmethod
-    def of(cls, msg) -> "Kin":
+    def of(cls, msg) -> Kin:
         """From a RobotState or Pose message (or anything with the same field names)."""
         return cls(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
                    omega_radps=msg.omega_radps, tick=msg.tick)
 
     @classmethod
-    def of_row(cls, row, tick: int = 0) -> "Kin":
+    def of_row(cls, row, tick: int = 0) -> Kin:
         """From a row of the world's state array (``STATE_FIELDS`` order)."""
         x, y, th, v, w = row
         return cls(x_m=float(x), y_m=float(y), theta_rad=float(th), v_mps=float(v),

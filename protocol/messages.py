@@ -16,7 +16,8 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],
     theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float [rad/s],
     final bool (default false): the run ended at this tick; the robot answers with its
-    final Report and no command; lost list[int] the robots the world has declared lost (stopped: obstacles now) and
+    final Report and no command; lost list[int] the robots the world has declared lost
+    (stopped: obstacles now) and
     lost_xy_m list[float] their positions, x and y interleaved [m]; near list[int] and
     near_xy_m list[float] the other robots within the robot's sensing radius and where
     they are (its range sensor, simulated by the world: how a robot learns who is near
@@ -92,9 +93,9 @@ class ProtocolError(ValueError):
 # +-2**62, capped strings, arrays and bytes
 _BIG = 1.7976931348623157e308
 F = Annotated[float, msgspec.Meta(ge=-_BIG, le=_BIG)]
-I = Annotated[int, msgspec.Meta(gt=-(2**62), lt=2**62)]
+Int = Annotated[int, msgspec.Meta(gt=-(2**62), lt=2**62)]
 S = Annotated[str, msgspec.Meta(max_length=1024)]
-Ints = Annotated[tuple[I, ...], msgspec.Meta(max_length=256)]
+Ints = Annotated[tuple[Int, ...], msgspec.Meta(max_length=256)]
 Floats = Annotated[tuple[F, ...], msgspec.Meta(max_length=256)]
 Strs = Annotated[tuple[Annotated[str, msgspec.Meta(max_length=200)], ...], msgspec.Meta(max_length=256)]
 NearFloats = Annotated[tuple[F, ...], msgspec.Meta(max_length=768)]
@@ -107,8 +108,8 @@ class _Record(msgspec.Struct, frozen=True, kw_only=True, tag_field="k"):
 
 class _Kinematic(_Record, kw_only=True):
     """The fields a robot's state and its pose share: who, when, and its kinematics."""
-    robot_id: I
-    tick: I
+    robot_id: Int
+    tick: Int
     t_s: F
     x_m: F
     y_m: F
@@ -130,13 +131,13 @@ class RobotState(_Kinematic, tag="state", kw_only=True):
 
 class Pose(_Kinematic, tag="pose", kw_only=True):
     KIND: ClassVar[str] = "pose"
-    stamp_ns: I = 0
+    stamp_ns: Int = 0
 
 
 class Command(_Record, tag="cmd", kw_only=True):
     KIND: ClassVar[str] = "cmd"
-    robot_id: I
-    tick: I
+    robot_id: Int
+    tick: Int
     alpha_mps2: F
     beta_radps2: F
     scenario_fp: S = ""
@@ -144,8 +145,8 @@ class Command(_Record, tag="cmd", kw_only=True):
 
 class Report(_Record, tag="report", kw_only=True):
     KIND: ClassVar[str] = "report"
-    robot_id: I
-    tick: I
+    robot_id: Int
+    tick: Int
     final: bool = False
     diag_ticks: Bin = b""
     diag: Bin = b""
@@ -193,17 +194,17 @@ class Report(_Record, tag="report", kw_only=True):
 class Event(_Record, tag="event", kw_only=True):
     KIND: ClassVar[str] = "event"
     kind: S
-    tick: I
+    tick: Int
     t_s: F
     robots: Ints = ()
-    obstacle: I = -1
+    obstacle: Int = -1
     text: S = ""
 
 
 class Status(_Record, tag="status", kw_only=True):
     KIND: ClassVar[str] = "status"
     state: S
-    tick: I
+    tick: Int
     t_s: F
     distance_to_target_m: F = 0.0
     result: S = ""

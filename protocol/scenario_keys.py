@@ -91,7 +91,8 @@ def _json_of(spec: scn.F, key: str) -> dict:
         out = {"enum": list(spec.choices)}
     else:
         out = dict(_JSON_TYPES[spec.kind])
-    bound = {scn.positive: {"exclusiveMinimum": 0}, scn.non_negative: {"minimum": 0}, scn.non_positive: {"maximum": 0},
+    bound = {scn.positive: {"exclusiveMinimum": 0}, scn.non_negative: {"minimum": 0},
+             scn.non_positive: {"maximum": 0},
              scn.unit_interval: {"minimum": 0, "maximum": 1}}.get(spec.check, {})
     if spec.kind == "vec2" and bound:
         out["items"] = {**out["items"], **bound}

@@ -46,8 +46,12 @@ MEANINGS = {
     "formation.columns": "grid width (formation.shape = \"grid\"; default: about sqrt(N))",
     "formation.neighbours": "nearest slots each robot is bound to in formations of 5 or more (0: every pair)",
     "formation.leader": "the formation leader (leader-follower laws)",
-    "formation.assign": "optimal: each robot takes the slot of the assignment that minimises the sum of squared start-to-slot distances (CAPT: straight paths do not cross), the slots placed at the starts' centroid facing the target; ids: robot N takes slot N",
-    "formation.reflection": "forbid: an area term on the graph's triangles makes the shape, not its mirror image, the formation's rest (potential law); allow: distances only, as in the paper",
+    "formation.assign": ("optimal: each robot takes the slot of the assignment that minimises the sum of "
+                         "squared start-to-slot distances (CAPT: straight paths do not cross), the slots "
+                         "placed at the starts' centroid facing the target; ids: robot N takes slot N"),
+    "formation.reflection": ("forbid: an area term on the graph's triangles makes the shape, not its mirror "
+                             "image, the formation's rest (potential law); allow: distances only, as in "
+                             "the paper"),
     "formation.followers": "leader-follower slots, one table per follower",
     "formation.followers.N.id": "the follower",
     "formation.followers.N.leader": "whom it follows (the formation leader or another follower)",
@@ -84,12 +88,17 @@ MEANINGS = {
     "arrival.formation_tolerance_m": "arrival (potential law): largest edge error",
     "arrival.lphi_l_tolerance_m": "arrival (leader-follower): every |l - l_d|",
     "arrival.lphi_phi_tolerance_rad": "arrival (leader-follower): every |phi - phi_d|",
-    "arrival.stall_s": "end the run as stalled when neither the distance to the target nor the formation error has fallen for this long (0: never)",
-    "safety.filter": "barrier: each robot changes its law's command as little as possible to keep a safety barrier with every robot it senses or hears and every obstacle (Wang, Ames & Egerstedt 2017); off: the law's command as it is",
+    "arrival.stall_s": ("end the run as stalled when neither the distance to the target nor the formation "
+                        "error has fallen for this long (0: never)"),
+    "safety.filter": ("barrier: each robot changes its law's command as little as possible to keep a "
+                      "safety barrier with every robot it senses or hears and every obstacle (Wang, Ames "
+                      "& Egerstedt 2017); off: the law's command as it is"),
     "safety.gamma_per_s": "the barrier's class-K gain: h' >= -gamma h",
     "safety.margin_m": "distance kept beyond contact by the barrier",
-    "safety.point_m": "the I/O linearisation point this far ahead of the axle is the barrier's double integrator",
-    "safety.brake_share": "share of the smaller of max_accel and point_m x max_angular_accel the barrier assumes each robot can brake with",
+    "safety.point_m": ("the I/O linearisation point this far ahead of the axle is the barrier's double "
+                       "integrator"),
+    "safety.brake_share": ("share of the smaller of max_accel and point_m x max_angular_accel the barrier "
+                           "assumes each robot can brake with"),
     **{f"network.{k}": v + " (every link)" for k, v in LINK.items()},
     "network.links": "per-link overrides of the [network] faults",
     "network.links.N.from": "the link's sender",

@@ -197,12 +197,14 @@ def sweep(scenario: Mapping | str | os.PathLike, grid: Mapping[str, Sequence] | 
                      seeds=3, jobs=2, out="sweeps/loss")
     """
     import pandas as pd
+
     from zswarm.experiments import sweeps
     if out is None:
         out = tempfile.mkdtemp(prefix="zswarm-sweep-")
     out = os.path.abspath(out)
     try:
-        if grid is None and isinstance(scenario, (str, os.PathLike)) and sweeps.is_sweep_file(os.fspath(scenario)):
+        is_file = isinstance(scenario, (str, os.PathLike))
+        if grid is None and is_file and sweeps.is_sweep_file(os.fspath(scenario)):
             sw = sweeps.load_sweep(os.fspath(scenario))
         else:
             base = _scenario_file(scenario, out)

@@ -52,6 +52,7 @@ def running_swarm(out, *args, scenario="paper_potential.toml", ticks=100):
     """Start `zswarm run` in the background, wait until it is past `ticks`, and return
     (process, world endpoint, run id) read from the world's log."""
     import re
+
     from tests.test_interrupt import wait_for_ticks
     run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run",
                             os.path.join(SCENARIOS, scenario), "--out", out, *args],

@@ -7,9 +7,9 @@ import sys
 
 import pandas as pd
 import pytest
+from conftest import ROOT, SCENARIOS, load_summary
 
 import zswarm
-from conftest import ROOT, SCENARIOS, load_summary
 
 
 def readme_cell() -> str:
@@ -54,7 +54,7 @@ def test_parquet_holds_the_csv_rows_exactly(paper_potential_run):
     assert str(frame.tick.dtype) == "int64" and str(frame.x_m.dtype) == "float64"
     assert frame.equals(pd.read_csv(os.path.join(out, "trajectory.csv")))
     links = run.links()
-    assert sorted(zip(links.src, links.dst)) == [(1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2)]
+    assert sorted(zip(links.src, links.dst, strict=False)) == [(1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2)]
     assert (links.dropped == 0).all() and (links.sent == links.delivered).all()
 
 

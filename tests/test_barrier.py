@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+
 from zswarm.agents import barrier
 from zswarm.protocol.config import Limits, Obstacle, Safety, with_defaults
 from zswarm.world import physics
@@ -110,7 +111,7 @@ def test_changed_command_is_the_nearest_safe_one():
     (lo_a, lo_b), (hi_a, hi_b) = barrier.command_bounds(own[3], own[4], DT, LIMITS)
 
     def ok(a, b):
-        return all(ga * a + gb * b <= g + 1e-7 for (ga, gb), g in zip(rows, rhs))
+        return all(ga * a + gb * b <= g + 1e-7 for (ga, gb), g in zip(rows, rhs, strict=False))
 
     def cost(a, b):
         return (a - 2.0) ** 2 + SAFETY.point_m ** 2 * b ** 2

@@ -8,6 +8,7 @@ import sys
 import time
 
 from conftest import ROOT, SCENARIOS, load_summary
+
 from zswarm.protocol.session import free_tcp_endpoint
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")

@@ -1,14 +1,24 @@
 import math
 
 import msgpack
-import pytest
-from hypothesis import given, settings, strategies as st
-
-from zswarm.protocol.keys import Keys, KeyError_
 import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from zswarm.protocol.messages import (MAX_MESSAGE_BYTES, Command, Event, Pose, ProtocolError, Report,
-                               RobotState, Status, decode, encode)
+from zswarm.protocol.keys import KeyError_, Keys
+from zswarm.protocol.messages import (
+    MAX_MESSAGE_BYTES,
+    Command,
+    Event,
+    Pose,
+    ProtocolError,
+    Report,
+    RobotState,
+    Status,
+    decode,
+    encode,
+)
 
 SAMPLES = [
     RobotState(robot_id=2, tick=10, t_s=0.5, x_m=1.0, y_m=-2.0, theta_rad=0.3, v_mps=0.4, omega_radps=-0.1),
@@ -162,6 +172,7 @@ def test_a_non_finite_command_is_refused_where_the_law_makes_it():
     """encode does not decode our own output again: a law's NaN is caught in the robot's
     core, with its law, tick and values named (the world would otherwise reject it)."""
     from conftest import SCENARIOS
+
     from zswarm.agents.core import AgentCore
     from zswarm.agents.laws import LawError
     from zswarm.protocol import scenario as scn
@@ -171,7 +182,7 @@ def test_a_non_finite_command_is_refused_where_the_law_makes_it():
                   ['formation.law="tests.laws.explodes:law"', "params.nan=true"])
     world = WorldCore(world_config(sc))
     agent = AgentCore(robot_config(sc, 1))
-    for tick in range(5):
+    for _ in range(5):
         state = world.states()[0]
         assert math.isfinite(agent.decide(state).alpha_mps2)
         world.step({s.robot_id: AgentCore(robot_config(sc, s.robot_id)).decide(s)

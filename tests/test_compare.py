@@ -6,7 +6,6 @@ from collections import Counter
 
 import pytest
 import rerun as rr
-
 from conftest import SCENARIOS, load_summary, zswarm
 
 
@@ -23,7 +22,7 @@ def test_compare_a_clean_and_a_lossy_run(paper_potential_run, tmp_path):
     assert first is not None and 0 < first < 20                 # the first lost pose's effect
     with open(os.path.join(clean, "trajectory.csv")) as a, open(os.path.join(lossy, "trajectory.csv")) as b:
         ra, rb = a.read().splitlines()[1:], b.read().splitlines()[1:]
-    diverged = [int(x.split(",")[0]) for x, y in zip(ra, rb) if x != y]
+    diverged = [int(x.split(",")[0]) for x, y in zip(ra, rb, strict=False) if x != y]
     assert diverged[0] == first
     drop = doc["metrics"]["drop_ratio"]
     assert drop["values"]["paper_potential"] == 0.0

@@ -4,7 +4,8 @@ import dataclasses
 
 import pytest
 
-from zswarm.protocol import config, scenario as scn
+from zswarm.protocol import config
+from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import Arrival, Gains, Limits, Runtime
 
 SWARM = "scenarios/swarm_10.toml"

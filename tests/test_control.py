@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from zswarm.protocol.config import Gains, with_defaults
 from zswarm.agents.control import HeadingMemory, law11, smoothstep, wrap
+from zswarm.protocol.config import Gains, with_defaults
 
 G = with_defaults(Gains, k1=1.0, k2=4.0, k3=4.0, force_dead_band=0.05, phi_ddot_tau_s=0.2,
                   phi_ddot_max_radps2=5.0)

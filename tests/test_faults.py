@@ -34,8 +34,8 @@ def test_bernoulli_loss_inside_binomial_interval(rate):
 
 def test_gilbert_elliott_rate_and_burst_length():
     p, r = 0.05, 0.25
-    l = link(ge_p=p, ge_r=r, ge_loss_good=0.0, ge_loss_bad=1.0)
-    losses = [l.lost(k) for k in range(N)]
+    lk = link(ge_p=p, ge_r=r, ge_loss_good=0.0, ge_loss_bad=1.0)
+    losses = [lk.lost(k) for k in range(N)]
     assert sum(losses) / N == pytest.approx(p / (p + r), abs=0.03)
     runs, cur = [], 0
     for x in losses:
@@ -63,14 +63,14 @@ def test_partition_drops_exactly_its_links_and_ticks():
 
 
 def test_delay_rounds_up_to_whole_ticks_and_fifo_never_reorders():
-    l = link(delay_ms=120.0)                               # 2.4 ticks -> 3
-    assert [l.usable_from(k) for k in range(4)] == [4, 5, 6, 7]
+    lk = link(delay_ms=120.0)                               # 2.4 ticks -> 3
+    assert [lk.usable_from(k) for k in range(4)] == [4, 5, 6, 7]
     fifo = link(jitter_ms=300.0)
     usable = [fifo.usable_from(k) for k in range(2000)]
-    assert all(b >= a for a, b in zip(usable, usable[1:]))
+    assert all(b >= a for a, b in zip(usable, usable[1:], strict=False))
     re = link(jitter_ms=300.0, reorder=True)
     usable_re = [re.usable_from(k) for k in range(2000)]
-    inversions = sum(1 for a, b in zip(usable_re, usable_re[1:]) if b < a)
+    inversions = sum(1 for a, b in zip(usable_re, usable_re[1:], strict=False) if b < a)
     assert inversions > 100
     assert usable_re == [link(jitter_ms=300.0, reorder=True).usable_from(k) for k in range(2000)]
 
@@ -87,11 +87,11 @@ def test_duplicates_and_noise_are_seeded():
 
 
 def test_expected_tick_skips_lost_and_late_poses():
-    l = link(loss=0.3, delay_ms=100.0)                     # 2 ticks
+    lk = link(loss=0.3, delay_ms=100.0)                     # 2 ticks
     for tick in range(5, 300):
-        e = l.expected_tick(tick)
-        assert e <= tick - 3 and not l.lost(e) and l.usable_from(e) <= tick
-        assert all(l.lost(s) or l.usable_from(s) > tick for s in range(e + 1, tick))
+        e = lk.expected_tick(tick)
+        assert e <= tick - 3 and not lk.lost(e) and lk.usable_from(e) <= tick
+        assert all(lk.lost(s) or lk.usable_from(s) > tick for s in range(e + 1, tick))
 
 
 def test_percentile():

@@ -2,8 +2,9 @@
 a figure set of a 30-robot run written whole."""
 import os
 
-import zswarm
 from conftest import SCENARIOS
+
+import zswarm
 from zswarm.reports import report
 from zswarm.reports.mpl import plt
 

@@ -5,9 +5,9 @@ import subprocess
 import sys
 import time
 
+from tests.conftest import ROOT, SCENARIOS, load_summary
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.session import free_tcp_endpoint
-from tests.conftest import ROOT, SCENARIOS, load_summary
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 

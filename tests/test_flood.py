@@ -9,10 +9,10 @@ import time
 import msgpack
 import zenoh
 
+from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 from zswarm.protocol.keys import Keys
 from zswarm.protocol.messages import Command, Pose, RobotState, encode
 from zswarm.protocol.session import client_config
-from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
@@ -97,6 +97,7 @@ def big_report(rng: random.Random, k: int) -> bytes:
     """A well-formed report of about 120 KiB on robot 1's key, from the far future: rows of
     ticks no robot has decided, link series rows, and 32 rejected keys never seen before."""
     import numpy as np
+
     from zswarm.protocol.messages import DIAG_COLUMNS, MAX_REPORT_BYTES, Report
     far = 10**9 + 1000 * k
     rows = 100

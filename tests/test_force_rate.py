@@ -9,8 +9,8 @@ import math
 import random
 
 import pytest
-
 from conftest import SCENARIOS
+
 from zswarm.agents import potential as pot
 from zswarm.agents.laws import Kin, Observation, Setup, centroid_estimate, force_and_rate
 from zswarm.protocol import scenario as scn
@@ -79,7 +79,8 @@ def test_the_rate_is_the_fields_derivative_along_the_velocities(name, sets, rid)
         assert force == (f0[0], f0[1])                     # bit for bit
         if found:
             own = obs.own.xy
-            assert found["centroid"] == centroid_estimate(setup, own, {j: k.xy for j, k in obs.neighbours.items()})
+            held = {j: k.xy for j, k in obs.neighbours.items()}
+            assert found["centroid"] == centroid_estimate(setup, own, held)
         scale = max(1.0, math.hypot(*expected))
         assert math.hypot(rate[0] - expected[0], rate[1] - expected[1]) < 1e-4 * scale, (rate, expected)
         checked += 1

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
+from tests.conftest import SCENARIOS
 from zswarm.protocol import formation
 from zswarm.protocol import scenario as scn
-from tests.conftest import SCENARIOS
 
 
 @pytest.mark.parametrize("shape", ["polygon", "line", "wedge", "grid"])

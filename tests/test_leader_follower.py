@@ -47,4 +47,4 @@ def test_combination_blends_only_near_the_obstacle_or_another_robot(paper_leader
         by.setdefault(r["robot_id"], []).append(float(r["weight"]))
     for weights in by.values():
         assert max(weights) <= 0.9 + 1e-12
-        assert max(abs(a - b) for a, b in zip(weights, weights[1:])) < 0.2
+        assert max(abs(a - b) for a, b in zip(weights, weights[1:], strict=False)) < 0.2

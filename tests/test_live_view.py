@@ -10,9 +10,9 @@ import time
 
 import pytest
 
+import zswarm as zswarm_api
 from tests.conftest import ROOT, SCENARIOS, free_port, zswarm
 from tests.test_interrupt import wait_for_ticks
-import zswarm as zswarm_api
 from zswarm.reports.replay import contents
 from zswarm.world.live import check_url
 

@@ -2,6 +2,7 @@
 still be in its inbox (found by `zswarm margin`: at 4 s of delay every robot waited for
 ever at tick 81 and the run failed)."""
 from conftest import SCENARIOS
+
 from zswarm.agents.core import AgentCore
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config

@@ -3,9 +3,9 @@ import os
 
 import pytest
 
-from zswarm.protocol import scenario as scn
-from zswarm import centralized
 from tests.conftest import SCENARIOS, load_summary, zswarm
+from zswarm import centralized
+from zswarm.protocol import scenario as scn
 
 FAULTS = ["--set", "network.loss=0.2", "--set", "network.delay_ms=100",
           "--set", "network.jitter_ms=60", "--set", "network.reorder=true",
@@ -38,7 +38,7 @@ def test_same_seed_same_bytes_other_seed_differs(lossy_runs):
 def test_links_are_counted_in_the_summary(lossy_runs):
     s = load_summary(lossy_runs["a"])
     assert set(s["links"]) == {"1->2", "1->3", "2->1", "2->3", "3->1", "3->2"}
-    for key, link in s["links"].items():
+    for link in s["links"].values():
         assert link["sent"] == link["delivered"] + link["dropped"]
         assert link["sent"] >= s["ticks"] - 1
         assert 0.1 < link["dropped"] / link["sent"] < 0.3

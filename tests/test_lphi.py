@@ -15,8 +15,8 @@ def test_kinematics_match_numerical_derivative(seed):
     lead = Kin(*rng.uniform(-2, 2, 2), rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1))
     fol = Kin(*(np.array(lead.xy) + rng.uniform(1.5, 3, 2) * rng.choice([-1, 1], 2)),
               rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1))
-    l, phi, gamma = lphi_of(lead, fol, D)
-    l_dot, phi_dot = lphi_rates(l, phi, gamma, lead.v_mps, lead.omega_radps, fol.v_mps,
+    l_m, phi, gamma = lphi_of(lead, fol, D)
+    l_dot, phi_dot = lphi_rates(l_m, phi, gamma, lead.v_mps, lead.omega_radps, fol.v_mps,
                                 fol.omega_radps, D)
     h = 1e-5
     lp, pp, _ = lphi_of(advance(lead, h), advance(fol, h), D)
@@ -35,10 +35,10 @@ def simulate(theta2_0, a1=1.0, a2=0.5, t_end=6.0, dt=1e-3):
     out, gammas = [], []
     steps = int(round(t_end / dt))
     for k in range(steps + 1):
-        l, phi, gamma = lphi_of(lead, fol, D)
-        out.append((k * dt, l, phi))
+        l_m, phi, gamma = lphi_of(lead, fol, D)
+        out.append((k * dt, l_m, phi))
         gammas.append(gamma)
-        v2, w2 = lphi_control(l, phi, gamma, v1, 0.0, l_d, phi_d, a1, a2, D)
+        v2, w2 = lphi_control(l_m, phi, gamma, v1, 0.0, l_d, phi_d, a1, a2, D)
         # RK2 step of the kinematic unicycle with (v2, w2) held
         fol = advance(Kin(fol.x_m, fol.y_m, fol.theta_rad, v2, w2), dt)
         lead = advance(lead, dt)
@@ -48,8 +48,8 @@ def simulate(theta2_0, a1=1.0, a2=0.5, t_end=6.0, dt=1e-3):
 @pytest.mark.parametrize("theta2_0", [0.3, 0.3 + math.pi / 3 + math.pi / 2])
 def test_l_and_phi_converge_exponentially(theta2_0):
     out, gammas, (l0, phi0, l_d, phi_d) = simulate(theta2_0)
-    for t, l, phi in out[::500]:
-        assert l - l_d == pytest.approx((l0 - l_d) * math.exp(-1.0 * t), abs=2e-3)
+    for t, l_m, phi in out[::500]:
+        assert l_m - l_d == pytest.approx((l0 - l_d) * math.exp(-1.0 * t), abs=2e-3)
         err0 = math.remainder(phi0 - phi_d, 2 * math.pi)      # the law acts on the wrapped error
         assert math.remainder(phi - phi_d, 2 * math.pi) == pytest.approx(err0 * math.exp(-0.5 * t), abs=2e-3)
     if theta2_0 > 1:      # this start passes through cos(gamma) = 0
@@ -58,17 +58,17 @@ def test_l_and_phi_converge_exponentially(theta2_0):
 
 
 def test_l_near_zero_keeps_the_command_finite_but_direction_dependent():
-    """As l -> 0 phi is undefined. The A/B form has no division by l or cos(gamma), so the
+    """As l_m -> 0 phi is undefined. The A/B form has no division by l_m or cos(gamma), so the
     command stays bounded (|v2| <= |A| + |B|, A and B bounded); but its limit depends on the
-    direction the reference point comes from: the law is discontinuous at l = 0 itself,
+    direction the reference point comes from: the law is discontinuous at l_m = 0 itself,
     where the code drops the bearing term (phi taken as phi_d)."""
     lead = Kin(0.0, 0.0, 0.0, 0.5, 0.1)
     limits = {}
     for bearing in np.linspace(-math.pi, math.pi, 13):
         for l_target in (1.0, 0.1, 1e-3, 1e-6, 1e-9):
             fol = Kin(l_target * math.cos(bearing) - D, l_target * math.sin(bearing), 0.0, 0.0, 0.0)
-            l, phi, gamma = lphi_of(lead, fol, D)
-            v2, w2 = lphi_control(l, phi, gamma, 0.5, 0.1, 2.0, math.pi / 3, 1.0, 0.5, D)
+            l_m, phi, gamma = lphi_of(lead, fol, D)
+            v2, w2 = lphi_control(l_m, phi, gamma, 0.5, 0.1, 2.0, math.pi / 3, 1.0, 0.5, D)
             assert math.isfinite(v2) and math.isfinite(w2)
             assert abs(v2) <= 2.0 + 0.5 + 2 * math.pi + 1.0 and abs(w2) <= (2.5 + 2 * math.pi + 1.0) / D
         limits[round(bearing, 3)] = v2

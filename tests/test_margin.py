@@ -9,6 +9,7 @@ import sys
 import time
 
 from conftest import ROOT, SCENARIOS, load_summary, zswarm
+
 from zswarm.experiments import margin
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
@@ -72,7 +73,8 @@ def test_delay_margin_by_scan_and_bisection_then_resumed_and_interrupted(tmp_pat
     assert search.returncode == 130 and not os.path.exists(os.path.join(cut, "margin.json"))
     resumed = zswarm(*cut_args)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert json.load(open(os.path.join(cut, "margin.json"))) == json.load(open(os.path.join(out, "margin.json")))
+    with open(os.path.join(cut, "margin.json")) as a, open(os.path.join(out, "margin.json")) as b:
+        assert json.load(a) == json.load(b)
 
 
 def test_bad_criterion_and_range_are_refused_in_one_line(tmp_path):
@@ -80,7 +82,8 @@ def test_bad_criterion_and_range_are_refused_in_one_line(tmp_path):
                  "arrived,fast", "--out", str(tmp_path / "x"))
     assert bad.returncode == 2 and "unknown check 'fast'" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "x").exists()
-    rng = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0.5:0.1", "--out", str(tmp_path / "y"))
+    rng = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0.5:0.1",
+                 "--out", str(tmp_path / "y"))
     assert rng.returncode == 2 and "expected LO < HI" in rng.stderr
     key = zswarm("margin", PAPER, "--vary", "network.loss", "--range", "0:1.5", "--out", str(tmp_path / "z"))
     assert key.returncode == 2 and "network.loss: expected a value in [0, 1]" in key.stderr

@@ -8,7 +8,6 @@ import shutil
 
 import pandas as pd
 import pytest
-
 from conftest import zswarm
 
 pytest.importorskip("mcap_ros2")

@@ -13,12 +13,11 @@ def test_memory_series_keeps_each_windows_peak():
     meter = Meter(world_config(scn.load(os.path.join(HERE, "scenarios", "paper_potential.toml"))))
     meter.recorder_pid = os.getpid()          # a process whose memory the test moves
     meter.loop_started()
-    held = None
     for tick in range(1, 3 * MEMORY_EVERY_TICKS + 251):
         if tick == 1150:
             held = bytearray(200 * 1024 * 1024)   # 200 MB, touched (zeroed), for 100 ticks
         elif tick == 1250:
-            held = None
+            del held                               # and let go
         meter.tick_done(tick - 1, tick)
     meter.loop_ended(3 * MEMORY_EVERY_TICKS + 250)
     m = meter.memory

@@ -5,11 +5,12 @@ import math
 import random
 
 import pytest
-
 from conftest import SCENARIOS
+
 from zswarm import centralized
 from zswarm.agents import potential as pot
-from zswarm.protocol import formation, scenario as scn
+from zswarm.protocol import formation
+from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import Gains, with_defaults
 
 PAPER = f"{SCENARIOS}/paper_potential.toml"

@@ -25,9 +25,9 @@ def test_path_length_and_jerk_match_the_trajectory(paper_potential_run):
         final = s["final_states"][rid]
         xy.append((final["x_m"], final["y_m"]))        # the rows hold the state before each step
         assert math.isclose(motion["path_length_m"][rid],
-                            sum(math.dist(a, b) for a, b in zip(xy, xy[1:])), rel_tol=1e-9)
+                            sum(math.dist(a, b) for a, b in zip(xy, xy[1:], strict=False)), rel_tol=1e-9)
         alpha = [float(r["alpha"]) for r in rows]
-        jerk = max(abs(b - a) for a, b in zip(alpha, alpha[1:])) / 0.05
+        jerk = max(abs(b - a) for a, b in zip(alpha, alpha[1:], strict=False)) / 0.05
         assert math.isclose(motion["max_jerk_mps3"][rid], jerk, rel_tol=1e-9)
     assert set(motion["reversals"].values()) == {0}        # law (11) never backs up here
 
@@ -38,7 +38,7 @@ def test_leader_follower_reversals_are_counted(paper_leader_follower_run):
     by = rows_by_robot(out)
     for rid, rows in by.items():
         v = [float(r["v_mps"]) for r in rows[1:]]
-        episodes = sum(1 for a, b in zip([0.0] + v, v) if b < -0.01 <= a)
+        episodes = sum(1 for a, b in zip([0.0] + v, v, strict=False) if b < -0.01 <= a)
         assert motion["reversals"][rid] == episodes, rid
     assert motion["reversals"]["1"] == 0 and motion["reversals"]["2"] >= 1   # followers back up
     assert "motion: path" in proc.stdout and "reversals: robot 2" in proc.stdout

@@ -5,9 +5,9 @@ import os
 
 import pandas as pd
 import pytest
+from conftest import ROOT, SCENARIOS
 
 import zswarm
-from conftest import ROOT, SCENARIOS
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 # the paper's formation on half its route (arrives at 21.5 s; the delay margin lies between
@@ -59,7 +59,8 @@ def test_sweep_over_a_grid_returns_one_row_per_run(tmp_path):
     out = tmp_path / "sweep"
     frame = zswarm.sweep(sc, grid={"network.loss": [0.0, 0.3]}, seeds=2, jobs=2, out=out)
     assert len(frame) == 4
-    assert sorted(zip(frame["network.loss"], frame.seed)) == [(0.0, 1), (0.0, 2), (0.3, 1), (0.3, 2)]
+    cells = sorted(zip(frame["network.loss"], frame.seed, strict=True))
+    assert cells == [(0.0, 1), (0.0, 2), (0.3, 1), (0.3, 2)]
     assert (frame.status == "arrived").all()
     assert (frame[frame["network.loss"] == 0.0].drop_ratio == 0).all()
     assert frame[frame["network.loss"] == 0.3].drop_ratio.between(0.2, 0.4).all()

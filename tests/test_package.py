@@ -6,7 +6,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import SCENARIOS
 
 PARTS = ("agents", "world", "protocol", "scripts")
@@ -19,7 +18,7 @@ def test_every_module_imports_under_zswarm_only(tmp_path):
             "    mod = importlib.import_module(pkg)\n"
             "    names += [m.name for m in pkgutil.iter_modules(mod.__path__, pkg + '.') if not m.ispkg]\n"
             "for n in names: importlib.import_module(n)\n"
-            "print(len(names), sorted({m.split('.')[0] for m in sys.modules} & set(%r)))" % (PARTS,))
+            f"print(len(names), sorted({{m.split('.')[0] for m in sys.modules}} & set({PARTS!r})))")
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]

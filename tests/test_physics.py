@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from zswarm.world import physics
 from zswarm.protocol.config import Limits, with_defaults
+from zswarm.world import physics
 
 LIM = with_defaults(Limits, max_accel_mps2=2.0, max_angular_accel_radps2=6.0, max_speed_mps=1.5,
                     max_omega_radps=3.0)

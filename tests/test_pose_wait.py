@@ -7,8 +7,8 @@ import time
 
 import pytest
 import zenoh
-
 from conftest import SCENARIOS
+
 from zswarm.agents.process import WAKE, AgentShell
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config

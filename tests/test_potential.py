@@ -90,7 +90,8 @@ DISC = Obstacle(center_m=(0.0, 0.0), radius_m=1.0)
 
 
 def test_an_edge_is_let_go_where_an_obstacle_cuts_its_line_of_sight():
-    w = lambda a, b: pot.sight_weight(*a, *b, (DISC,), 0.2, 1.0)
+    def w(a, b):
+        return pot.sight_weight(*a, *b, (DISC,), 0.2, 1.0)
     assert w((-3.0, 0.0), (3.0, 0.0)) == 0.0                 # straight through the disc
     assert w((-3.0, 3.0), (3.0, 3.0)) == 1.0                 # clear by 1.8 m > 1.0 m
     part = w((-3.0, 1.7), (3.0, 1.7))                        # clear by 0.5 m: in between
@@ -98,7 +99,7 @@ def test_an_edge_is_let_go_where_an_obstacle_cuts_its_line_of_sight():
     assert w((3.0, 1.7), (-3.0, 1.7)) == part                # both ends weaken it alike
     assert w((-3.5, 0.5), (-2.5, 0.5)) == 1.0                # before the disc, not across it
     many = [w((-3.0, y), (3.0, y)) for y in np.linspace(1.2, 2.2, 21)]
-    assert all(a <= b for a, b in zip(many, many[1:]))       # no jump as the edge clears
+    assert all(a <= b for a, b in zip(many, many[1:], strict=False))       # no jump as the edge clears
 
 
 def test_the_swirl_turns_a_robot_around_the_obstacle_on_its_own_side():

@@ -14,12 +14,13 @@ def test_realtime_run_measures_pose_age_and_late_commands(tmp_path):
     assert s["clock"] == "realtime" and s["ticks"] == 60
     assert s["wall_time_s"] >= 0.9 * s["sim_time_s"]          # stepped at wall rate
     rt = s["realtime"]
-    total = rt["commands_on_time"] + sum(rt["commands_late_by_ticks"].values()) + rt["ticks_without_new_command"]
+    total = (rt["commands_on_time"] + sum(rt["commands_late_by_ticks"].values())
+             + rt["ticks_without_new_command"])
     assert total >= 3 * 59 and 0.0 <= rt["late_command_share"] < 0.5
     late = sum(rt["commands_late_by_ticks"].values())
     late_events = [e for e in s["events"] if e["kind"] == "late-command"]
     assert len(late_events) == min(late, 200)      # each late command logged, up to a cap
-    for key, link in s["links"].items():
+    for link in s["links"].values():
         # the pose used is at least the emulated 20 ms old, plus real transport time
         assert link["age_ms_p50"] > 20.0 and link["transit_ms_p50"] > 0.0
         assert link["delay_ms_mean"] >= 20.0

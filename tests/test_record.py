@@ -62,8 +62,8 @@ def test_trim_partial_row_cuts_back_to_the_last_newline(tmp_path):
 def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
     """The recorder process cannot create replay.rrd (a folder is in the way): the world
     says so in one line and exits 1 before it opens its session."""
-    from zswarm.protocol.session import free_tcp_endpoint
     from tests.conftest import ROOT, SCENARIOS
+    from zswarm.protocol.session import free_tcp_endpoint
     (tmp_path / "replay.rrd").mkdir()
     proc = subprocess.run([sys.executable, "-m", "zswarm.world.process", "--scenario",
                            os.path.join(SCENARIOS, "paper_potential.toml"), "--listen",

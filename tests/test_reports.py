@@ -8,7 +8,8 @@ from zswarm.agents.laws import Decision
 from zswarm.agents.report import ReportBook as RobotBook
 from zswarm.protocol.faults import percentile, percentile_of_counts
 from zswarm.protocol.messages import Report, decode, encode
-from zswarm.world.reports import ReportsByTick as WorldBook, active_errors, diag_array
+from zswarm.world.reports import ReportsByTick as WorldBook
+from zswarm.world.reports import active_errors, diag_array
 
 
 def decision(k):
@@ -31,7 +32,8 @@ def test_percentile_of_counts_equals_the_sorted_list():
 def test_counters_at_a_tick_count_only_earlier_poses_whatever_came_first():
     """A neighbour's pose of tick k may arrive before or after this robot decides tick k:
     the report counts it in either case only from tick k + 1 on."""
-    early, late = RobotBook(1, [2], realtime=False, every_ticks=3), RobotBook(1, [2], realtime=False, every_ticks=3)
+    early = RobotBook(1, [2], realtime=False, every_ticks=3)
+    late = RobotBook(1, [2], realtime=False, every_ticks=3)
     for k in range(3):
         early.received(2, k, delivered=k != 1, duplicated=False)   # pose k before decision k
         early.decided(k, decision(k), [2], [50.0], [0.0])

@@ -1,14 +1,12 @@
 """Robots that die or hang mid-run, for real (SIGKILL, SIGSTOP), and a lost leader."""
 import os
 import signal
-import time
-
-
-from tests.conftest import load_summary, SCENARIOS
-from tests.test_interrupt import robot_pid, wait_for_ticks
 import subprocess
 import sys
-from tests.conftest import ROOT
+import time
+
+from tests.conftest import ROOT, SCENARIOS, load_summary
+from tests.test_interrupt import robot_pid, wait_for_ticks
 
 
 def start(out, scenario, *extra):
@@ -34,7 +32,7 @@ def test_killed_robot_is_lost_and_the_rest_complete(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     s = load_summary(out)
-    assert [l["robot"] for l in s["lost_robots"]] == [2]
+    assert [r["robot"] for r in s["lost_robots"]] == [2]
     lost = s["lost_robots"][0]
     assert lost["detected_unix_s"] - t_kill < 0.5          # goal 0.1 s, 5x looser
     assert lost["tick"] >= 120 and "liveliness" in lost["reason"]
@@ -65,7 +63,7 @@ def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
     assert proc.returncode == 0, stderr
     s = load_summary(out)
     lost = s["lost_robots"]
-    assert [l["robot"] for l in lost] == [3]
+    assert [r["robot"] for r in lost] == [3]
     assert lost[0]["detected_unix_s"] - t_stop < 7.5        # goal 1.5 s, 5x looser
     assert s["status"] == "arrived"
     texts = [e["text"] for e in s["events"] if e["kind"] == "robot-lost"]

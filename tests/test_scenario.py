@@ -2,9 +2,9 @@ import os
 
 import pytest
 
-from zswarm.protocol import scenario as scn
-from zswarm.protocol import formation
 from tests.conftest import SCENARIOS
+from zswarm.protocol import formation
+from zswarm.protocol import scenario as scn
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 
@@ -111,6 +111,7 @@ def test_the_json_schema_takes_our_scenarios_and_refuses_what_run_refuses():
     import json
 
     import jsonschema
+
     from zswarm.protocol import scenario_keys
     schema = json.loads(scenario_keys.json_schema())
     jsonschema.Draft202012Validator.check_schema(schema)

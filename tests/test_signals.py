@@ -7,8 +7,8 @@ import sys
 import time
 
 import pytest
-
 from conftest import ROOT, SCENARIOS
+
 from zswarm.protocol.session import free_tcp_endpoint
 from zswarm.world import procstat
 from zswarm.world.procstat import alive
@@ -39,7 +39,8 @@ def nothing_listens() -> str:
 @pytest.mark.parametrize("command", [["agent", "--robot", "2"], ["agents", "--robots", "1,2,3"]])
 def test_robots_connecting_to_nothing_end_within_a_second(command, sig):
     proc = subprocess.Popen([*CLI, *command[:1], PAPER, *command[1:], "--connect", nothing_listens(),
-                             "--run-id", "nothing"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--run-id", "nothing"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     want = 1 if command[0] == "agent" else 3
     assert wait_for(lambda: len(children_of(proc.pid)) >= want, 30)
     time.sleep(1.0)                               # connecting: zenoh.open retries for ever
@@ -54,7 +55,8 @@ def test_robots_connecting_to_nothing_end_within_a_second(command, sig):
 
 def test_a_robot_whose_agent_is_killed_goes_within_a_second():
     proc = subprocess.Popen([*CLI, "agent", PAPER, "--robot", "1", "--connect", nothing_listens(),
-                             "--run-id", "nothing"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             "--run-id", "nothing"], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
     assert wait_for(lambda: children_of(proc.pid), 30)
     time.sleep(1.0)
     (robot,) = children_of(proc.pid)

@@ -8,10 +8,10 @@ import time
 import pytest
 import zenoh
 
+from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 from zswarm.protocol.keys import Keys
 from zswarm.protocol.messages import Command, Pose, encode
 from zswarm.protocol.session import client_config
-from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 
 # a target far away: the run must outlast the rogue's two connection attempts
 ARGS = ["--set", "max_time_s=150", "--set", "target.position_m=[80, 70]", "--no-figures",
@@ -83,6 +83,7 @@ def test_a_session_of_no_identity_of_the_run_is_named_in_the_summary(tmp_path):
     never opens, so nothing can name it (Zenoh reports nothing of it)."""
     import subprocess
     import sys
+
     from tests.conftest import ROOT
     from zswarm.protocol.session import free_tcp_endpoint
     endpoint = free_tcp_endpoint()

@@ -1,9 +1,8 @@
 """Stalls said, not waited out (arrival.stall_s)."""
 import math
 
-from zswarm.world.progress import Progress
-
 import zswarm
+from zswarm.world.progress import Progress
 
 
 def test_progress_ends_a_run_that_stops_getting_anywhere_and_names_who_holds_still():

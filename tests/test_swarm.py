@@ -2,10 +2,9 @@
 import math
 import os
 
-
-from zswarm.protocol import scenario as scn
-from zswarm import centralized
 from tests.conftest import SCENARIOS, load_summary, zswarm
+from zswarm import centralized
+from zswarm.protocol import scenario as scn
 from zswarm.world.record import read_trajectory
 
 

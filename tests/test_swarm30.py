@@ -24,4 +24,4 @@ def test_thirty_robots_join_pass_an_obstacle_on_their_route_and_arrive(tmp_path)
         per_robot[dst] = per_robot.get(dst, 0) + 1
     assert len(per_robot) == 30 and max(per_robot.values()) <= 12
     # no first message lost: every pose a robot waited for, from tick 0, arrived
-    assert all(l["sent"] == l["delivered"] >= s["ticks"] - 1 for l in s["links"].values())
+    assert all(link["sent"] == link["delivered"] >= s["ticks"] - 1 for link in s["links"].values())

@@ -24,7 +24,7 @@ def test_small_sweep_runs_then_resumes(tmp_path):
         rows = list(csv.DictReader(fh))
     assert len(rows) == 8
     assert {(r["network.loss"], r["network.delay_ms"], r["seed"]) for r in rows} == {
-        (l, d, s) for l in ("0.0", "0.3") for d in ("0", "100") for s in ("1", "2")}
+        (loss, d, s) for loss in ("0.0", "0.3") for d in ("0", "100") for s in ("1", "2")}
     assert all(r["status"] == "timeout" for r in rows)      # 4 s is too short to arrive
     lossy = [float(r["drop_ratio"]) for r in rows if r["network.loss"] == "0.3"]
     assert all(0.1 < x < 0.5 for x in lossy)

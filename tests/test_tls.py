@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from zswarm.protocol.session import free_tcp_endpoint
 from tests.conftest import ROOT, SCENARIOS, load_summary
+from zswarm.protocol.session import free_tcp_endpoint
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
 
@@ -36,10 +36,12 @@ def certs(tmp_path):
     world = os.path.join(d, "world.json5")
     robots = os.path.join(d, "robots.json5")
     with open(world, "w") as fh:
-        fh.write('{transport: {link: {tls: {listen_private_key: "%s", listen_certificate: "%s"}}}}'
-                 % (os.path.join(d, "server.key"), os.path.join(d, "server.pem")))
+        key, pem = os.path.join(d, "server.key"), os.path.join(d, "server.pem")
+        fh.write(f'{{transport: {{link: {{tls: {{listen_private_key: "{key}", '
+                 f'listen_certificate: "{pem}"}}}}}}}}')
     with open(robots, "w") as fh:
-        fh.write('{transport: {link: {tls: {root_ca_certificate: "%s"}}}}' % os.path.join(d, "ca.pem"))
+        ca = os.path.join(d, "ca.pem")
+        fh.write(f'{{transport: {{link: {{tls: {{root_ca_certificate: "{ca}"}}}}}}}}')
     return world, robots
 
 

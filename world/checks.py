@@ -72,7 +72,7 @@ class Monitor:
                 g = float(closest[a])
                 if g < self.min_clearance_by_robot.get(rid, math.inf):
                     self.min_clearance_by_robot[rid] = g
-            for a, o_idx in zip(*np.nonzero(gaps < 0)):
+            for a, o_idx in zip(*np.nonzero(gaps < 0), strict=False):
                 now.add(("robot-obstacle", self.ids[a], None, int(o_idx)))
         began = []
         for contact in sorted(now - self.contacts, key=str):
@@ -130,8 +130,8 @@ def lphi_errors(state, ids, followers, d_m) -> dict:
     for f in followers:
         lead = state[index[f["leader"]]]
         fol = state[index[f["id"]]]
-        l, phi = geometry.l_phi(lead[0], lead[1], lead[2], fol[0], fol[1], fol[2], d_m)
-        out[f["id"]] = {"l_m": l, "phi_rad": phi, "l_error_m": abs(l - f["l_m"]),
+        l_m, phi = geometry.l_phi(lead[0], lead[1], lead[2], fol[0], fol[1], fol[2], d_m)
+        out[f["id"]] = {"l_m": l_m, "phi_rad": phi, "l_error_m": abs(l_m - f["l_m"]),
                         "phi_error_rad": abs(geometry.wrap_rad(phi - f["phi_rad"]))}
     return out
 

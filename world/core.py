@@ -189,7 +189,7 @@ class WorldCore:
 
     def final_states(self) -> dict:
         return {str(rid): dict(zip(("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"),
-                                   map(float, self.state[k])))
+                                   map(float, self.state[k]), strict=False))
                 for k, rid in enumerate(self.ids)}
 
     def metrics(self) -> dict:
@@ -213,7 +213,8 @@ class WorldCore:
             # came out as the mirror image of its slots (distances alone cannot tell)
             "mirror_shape_error_final_m": formation.shape_error(live_xy, slots, mirrored=True),
             "edge_lengths_final_m": {f"{i}-{j}": d + e for (i, j, d), e in
-                                     zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges))},
+                                     zip(self.edges, checks.edge_errors(self.state, self.ids, self.edges),
+                                         strict=True)},
             "final_states": self.final_states(),
             "motion": self.motion.summary(),
             "reflection": self.config.team["formation"].get("reflection", "forbid"),

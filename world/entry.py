@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     lifetime.die_with_parent()   # a launcher killed outright: the world ends its files and goes
     lifetime.logs_never_raise()  # its log's disk may fill up: the run's own files say so
     lifetime.log_lines("zswarm.world", "[world] ")   # the world's modules log; shown here
-    import setproctitle          # ps and top name it, as they name the robots and recorder
+    import setproctitle  # ps and top name it, as they name the robots and recorder
     setproctitle.setproctitle(f"zswarm world run {args.run_id} (zswarm.world.process "
                               f"{' '.join(sys.argv[1:] if argv is None else argv)})")
     dictionary = None

@@ -12,8 +12,8 @@ from dataclasses import dataclass, replace
 
 import zenoh
 
-from zswarm.protocol.messages import Command, Event, ProtocolError, Report, encode
 from zswarm.protocol.keys import KeyError_
+from zswarm.protocol.messages import Command, Event, ProtocolError, Report, encode
 
 log = logging.getLogger("zswarm.world")
 

@@ -127,7 +127,8 @@ def spawn_viewer(*, wait_s: float = 15.0) -> tuple[str, object]:
     import subprocess
     import sys
     import time
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if sys.platform.startswith("linux") and not display:
         raise RuntimeError("no display here for a viewer (DISPLAY and WAYLAND_DISPLAY are unset): "
                            "start `rerun` where you can see it and pass --view-url rerun+http://HOST:9876/proxy")
     with socket.socket() as probe:

@@ -36,7 +36,7 @@ class Motion:
 
     def summary(self) -> dict:
         def by_robot(values, kind=float):
-            return {str(rid): kind(v) for rid, v in zip(self.ids, values)}
+            return {str(rid): kind(v) for rid, v in zip(self.ids, values, strict=False)}
         return {"path_length_m": by_robot(self.path_m),
                 "reversals": by_robot(self.reversals, int),
                 "min_speed_mps": by_robot(self.min_speed_mps),

@@ -20,9 +20,8 @@ from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
 from zswarm.world.intake import Intake, Lost
-from zswarm.world.reports import ReportsByTick, diag_array
 from zswarm.world.meter import Meter
-
+from zswarm.world.reports import ReportsByTick, diag_array
 
 log = logging.getLogger("zswarm.world")      # the world's process shows it as "[world] ..."
 
@@ -150,7 +149,7 @@ class WorldShell(Intake):
             self.put_status(pub_status, "done", result=status, reason=self.reason)
         return status
 
-    def loop(self, pubs: dict, pub_status, files: "RunFiles") -> None:
+    def loop(self, pubs: dict, pub_status, files: RunFiles) -> None:
         """Tick after tick until the run is finished (arrival, time, a stall)."""
         liveness_s = self.config.runtime.liveness_timeout_s
         every = self.config.runtime.status_every_ticks
@@ -171,7 +170,7 @@ class WorldShell(Intake):
             if self.core.tick % every == 0 or self.core.finished:
                 self.put_status(pub_status, "running")
 
-    def step(self, cmds: dict, pubs: dict, files: "RunFiles") -> int:
+    def step(self, cmds: dict, pubs: dict, files: RunFiles) -> int:
         """One tick: the physics on this tick's commands, the next tick's states out, then
         the recording (which overlaps the robots' work instead of delaying it; in realtime
         a tick's deadline is the next one's start: the same moment). Returns the tick whose
@@ -210,7 +209,7 @@ class WorldShell(Intake):
                               distance_to_target_m=self.core.distance_to_target_m(),
                               result=result, reason=reason[:1000])))
 
-    def finish_files(self, files: "RunFiles", status: str) -> str:
+    def finish_files(self, files: RunFiles, status: str) -> str:
         """Whatever ended the run: every released tick, the CSVs closed, the parquet copy,
         the replay and the summary. A file that cannot be written fails the run (said in
         one line, its reason in the summary where that can still be written); the rest

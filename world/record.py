@@ -223,7 +223,8 @@ class DiagnosticsWriter(CsvFile):
                 continue
             v["tick"].append(tick)
             v["robot_id"].append(rid)
-            for name, x in zip(("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad"), r[:5]):
+            for name, x in zip(("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad"), r[:5],
+                               strict=True):
                 v[name].append(float(x))
             v["active"].append(int(r[5]))
             v["mode"].append(mode_of(rid, r))
@@ -279,10 +280,10 @@ def read_trajectory(path: str) -> list[dict]:
 
 def versions() -> dict:
     """zswarm, zenoh, rerun and Python versions, the command line and the git commit."""
-    from importlib import metadata
     import platform
     import subprocess
     import sys
+    from importlib import metadata
 
     def ver(name):
         try:

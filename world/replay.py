@@ -14,8 +14,9 @@ Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 - ``/map/edges`` the desired formation edges, coloured green (exact) to red (>= 0.5 m off)
 - ``/events`` text log: collisions, arrival, robot lost, rejected messages
 - ``/series/orientation_error/<id>`` e_i (only while |F_i| is above the dead band),
-  ``/series/edge_error`` (one line per desired edge, named "i-j"), ``/series/speed/<id>``, ``/series/lyapunov`` (the sum of
-  the robots' shares of W, eq. 12; the potential law's runs only), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
+  ``/series/edge_error`` (one line per desired edge, named "i-j"), ``/series/speed/<id>``,
+  ``/series/lyapunov`` (the sum of the robots' shares of W, eq. 12; the potential law's runs
+  only), ``/series/link/<i>/age_ms`` and ``.../dropped``: one
   line per incoming link j -> i of robot i (named "j->i"), the mean age of the pose robot i
   used from robot j and the drops on that link so far, every LINK_SERIES_EVERY ticks
 - ``/series/barrier/<id>`` the smallest safety barrier value h of robot i's filter at each
@@ -28,7 +29,6 @@ ticks, then the file is flushed: never on a wall-clock timer, so equal runs give
 files, and after a crash everything up to the last flush is readable.
 """
 from __future__ import annotations
-
 
 import numpy as np
 import rerun as rr
@@ -169,7 +169,8 @@ class Replay:
                                   axis=1).reshape(-1, 2)
                 self._send(f"/map/robots/{rid}", every, [
                     *rr.Points2D.columns(positions=xy),
-                    *rr.Arrows2D.columns(origins=np.repeat(xy, 2, axis=0), vectors=arrows).partition([2] * n)])
+                    *rr.Arrows2D.columns(origins=np.repeat(xy, 2, axis=0),
+                                         vectors=arrows).partition([2] * n)])
                 self._send(f"/map/robots/{rid}/force", has, rr.Arrows2D.columns(
                     origins=xy[has], vectors=dg[has, k, :2]))
                 self._send(f"/series/speed/{rid}", every, rr.Scalars.columns(scalars=st[:, k, 3]))

@@ -75,7 +75,7 @@ class ReportsByTick:
         if len(filters) == len(rows) and len(rows):     # the safety filter's two columns
             rows = np.concatenate([rows, filters], axis=1)
         box = self.rows[rid]
-        for t, row in zip(ticks.tolist(), rows):
+        for t, row in zip(ticks.tolist(), rows, strict=False):
             if t >= self.released:
                 box[t] = row
         self.modes[rid] = rep.modes
@@ -87,7 +87,7 @@ class ReportsByTick:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
         self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))
-        for key, n in zip(rep.rejected_keys, rep.rejected_counts):
+        for key, n in zip(rep.rejected_keys, rep.rejected_counts, strict=False):
             name = f"{key} (at robot {rid})"
             if name not in self.rejected_at_robots:
                 if self.named_keys.get(rid, 0) >= self.REJECTED_KEYS_MAX:

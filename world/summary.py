@@ -29,7 +29,8 @@ def summary_of(shell, status: str) -> dict:
         summary["realtime"] = timing
     summary["links"] = shell.reports.links_summary()
     summary["drop_ratio"] = drop_ratio(summary["links"])
-    summary["rejected_messages"] = dict(sorted({**shell.rejected, **shell.reports.rejected_at_robots}.items()))
+    rejected = {**shell.rejected, **shell.reports.rejected_at_robots}
+    summary["rejected_messages"] = dict(sorted(rejected.items()))
     # {robot: {reason (its numbers as N): count}}; {"report/1": n} messages dropped on
     # arrival for want of room in the world's inbox (a flood on that robot's key)
     summary["rejected_by_robot"] = {str(r): dict(sorted(v.items()))

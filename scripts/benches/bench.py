@@ -46,6 +46,7 @@ def _spawn_peer(*args) -> subprocess.Popen:
 
 def transport_rtt_us(count: int) -> float:
     import zenoh
+
     from zswarm.protocol.session import free_tcp_endpoint, hub_config
     ep = free_tcp_endpoint()
     ping, pong = "zswarm/bench/ping", "zswarm/bench/pong"
@@ -89,7 +90,7 @@ def udp_rtt_us(count: int) -> float:
             sock.sendto(payload, ("127.0.0.1", port))
             try:
                 sock.recvfrom(2048)
-            except socket.timeout:          # the peer was not bound yet
+            except TimeoutError:          # the peer was not bound yet
                 continue
             if k >= warm:
                 rtts.append((time.perf_counter_ns() - t0) / 1000.0)
@@ -183,7 +184,7 @@ def scenario_for(n: int) -> str:
 
 
 def pooled(summary: dict, key: str, how) -> float | None:
-    vals = [l[key] for l in summary.get("links", {}).values() if l.get(key) is not None]
+    vals = [link[key] for link in summary.get("links", {}).values() if link.get(key) is not None]
     return how(vals) if vals else None
 
 
@@ -216,7 +217,7 @@ def soak(ticks: int) -> dict:
         recorder's first writes and the allocators' first growth are behind by then; a
         4,000-tick soak read its start-up: +4.3 MB per 1,000 ticks against +0.36 after
         tick 5,000 of a 20,000-tick run)."""
-        pts = [(t, v) for t, v in zip(m["ticks"], series) if t >= SOAK_STEADY_FROM]
+        pts = [(t, v) for t, v in zip(m["ticks"], series, strict=False) if t >= SOAK_STEADY_FROM]
         if len(pts) < 2:
             return None
         mt = statistics.mean(t for t, _ in pts)
@@ -287,7 +288,7 @@ def measure(quick: bool) -> dict:
         xs = [math.log(n) for n in big]
         ys = [math.log(by_n[str(n)]) for n in big]
         mx, my = statistics.mean(xs), statistics.mean(ys)
-        fig["lockstep_growth_exponent"] = (sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+        fig["lockstep_growth_exponent"] = (sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=False))
                                            / sum((x - mx) ** 2 for x in xs))
     else:
         fig["lockstep_growth_exponent"] = None
@@ -311,7 +312,8 @@ def measure(quick: bool) -> dict:
 
 TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
            "rt10_pose_age_ms_p99": "<= 110 (one tick + 10 ms)", "rt10_late_command_share": "< 0.001",
-           "soak_world_rss_growth_mb_per_1000_ticks": "<= 1", "soak_recorder_rss_growth_mb_per_1000_ticks": "<= 1",
+           "soak_world_rss_growth_mb_per_1000_ticks": "<= 1",
+           "soak_recorder_rss_growth_mb_per_1000_ticks": "<= 1",
            "soak_replay_bytes_per_robot_tick": "<= 250",
            "lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
@@ -333,14 +335,16 @@ def print_table(fig: dict) -> None:
         rows.append((f"cpu_ms_per_robot_tick (N={n})", v,
                      f"plain loop {fig['plain_cpu_ms_per_robot_tick_by_n'][n]:.3f}"))
         rows.append((f"cpu_over_plain (N={n})", fig["cpu_over_plain_by_n"][n], TARGETS["cpu_over_plain"]))
-    rows.append(("lockstep_growth_exponent", fig["lockstep_growth_exponent"], TARGETS["lockstep_growth_exponent"]))
+    rows.append(("lockstep_growth_exponent", fig["lockstep_growth_exponent"],
+                 TARGETS["lockstep_growth_exponent"]))
     for n, r in fig["realtime_by_n"].items():
         for k, v in r.items():
             rows.append((f"realtime N={n} {k}", v, ""))
     for k, v in (fig.get("realtime_10hz_n100") or {}).items():
         rows.append((f"realtime 10 Hz N=100 {k}", v, TARGETS.get(f"rt10_{k}", "")))
     for k, v in (fig.get("soak_n30") or {}).items():
-        rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v, TARGETS.get(f"soak_{k}", "")))
+        rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v,
+                     TARGETS.get(f"soak_{k}", "")))
     rows.append(("max_n_at_50hz", fig["max_n_at_50hz"], TARGETS["max_n_at_50hz"]))
     rows.append(("ready_s_n100", fig["ready_s_n100"], TARGETS["ready_s_n100"]))
     print(f"{'figure':40s} {'value':>12s}  note")

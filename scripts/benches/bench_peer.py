@@ -6,6 +6,7 @@ import socket
 import sys
 
 import zenoh
+
 from zswarm.protocol.session import client_config
 
 

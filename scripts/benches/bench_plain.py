@@ -28,6 +28,7 @@ import time
 
 import msgpack
 import zenoh
+
 from zswarm import IMPORT_ROOT
 from zswarm.protocol.keys import Keys
 
@@ -64,6 +65,7 @@ class Inbox:
 
 def robot(rid: int, neighbours: list[int], endpoint: str, ticks: int, warm: int) -> None:
     import numpy as np
+
     from zswarm.protocol.session import client_config
     keys = Keys(RUN_ID)
     states, poses = Inbox(), Inbox()
@@ -147,7 +149,7 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
                      "--ticks", str(ticks), "--warm", str(warm)], env=env))
             ready.wait_all(ids, 0, timeout_s=120.0)
             state = {rid: [float(r["start_m"][0]), float(r["start_m"][1]), float(r["heading_rad"]), 0.0, 0.0]
-                     for rid, r in zip(ids, sc["robots"])}
+                     for rid, r in zip(ids, sc["robots"], strict=False)}
             durations = []
             cpu0 = t_start = 0.0
             for k in range(warm + ticks):

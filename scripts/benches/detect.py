@@ -73,7 +73,7 @@ def _lost_after(out: str, launcher: subprocess.Popen, t0: float, robot: int, tim
     launcher.send_signal(signal.SIGINT)
     launcher.wait(60)
     with open(os.path.join(out, "summary.json")) as fh:
-        lost = [l for l in json.load(fh)["lost_robots"] if l["robot"] == robot]
+        lost = [r for r in json.load(fh)["lost_robots"] if r["robot"] == robot]
     if not lost:
         raise RuntimeError(f"robot {robot} was never declared lost")
     return lost[0]["detected_unix_s"] - t0

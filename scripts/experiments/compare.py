@@ -45,7 +45,7 @@ def _rows(path: str) -> list[bytes]:
 
 def first_divergent_tick(a: list[bytes], b: list[bytes]) -> int | None:
     """The tick of the first row that differs (a row missing in one counts), else None."""
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=False):
         if ra != rb:
             return int((ra or rb).split(b",", 1)[0])
     if len(a) != len(b):
@@ -76,14 +76,15 @@ def comparison(paths: list[str]) -> dict:
     base_rows = _rows(paths[0])
     runs = [{"name": n, "path": os.path.abspath(p),
              "first_divergent_tick": None if k == 0 else first_divergent_tick(base_rows, _rows(p))}
-            for k, (n, p) in enumerate(zip(names, paths))]
+            for k, (n, p) in enumerate(zip(names, paths, strict=False))]
     metrics = {}
     for key in METRICS:
         values = [_value(s, key) for s in summaries]
         base = values[0]
         diffs = [(v - base) if isinstance(v, (int, float)) and isinstance(base, (int, float))
                  and not isinstance(v, bool) else None for v in values]
-        metrics[key] = {"values": dict(zip(names, values)), "difference": dict(zip(names, diffs))}
+        metrics[key] = {"values": dict(zip(names, values, strict=True)),
+                        "difference": dict(zip(names, diffs, strict=True))}
     divergent = [r["first_divergent_tick"] for r in runs[1:] if r["first_divergent_tick"] is not None]
     return {"runs": runs, "first_divergent_tick": min(divergent) if divergent else None,
             "metrics": metrics}
@@ -101,7 +102,7 @@ def write_rrd(path: str, paths: list[str], names: list[str]) -> None:
     rec.save(path, default_blueprint=rrb.Blueprint(rrb.Vertical(rrb.Horizontal(*views),
                                                                 rrb.Horizontal(*series),
                                                                 row_shares=[3, 2])))
-    for name, run in zip(names, paths):
+    for name, run in zip(names, paths, strict=False):
         data = np.genfromtxt(os.path.join(run, "trajectory.csv"), delimiter=",", names=True)
         data = np.atleast_1d(data)
         ticks = np.unique(data["tick"]).astype(np.int64)

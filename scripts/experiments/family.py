@@ -48,7 +48,7 @@ def member(seed: int, index: int, sizes=SIZES) -> dict:
     rng.shuffle(ids)
     robots = [{"id": rid, "start_m": [round(x, 3), round(y, 3)],
                "heading_rad": round(rng.uniform(-math.pi, math.pi), 3)}
-              for rid, (x, y) in zip(ids, starts)]
+              for rid, (x, y) in zip(ids, starts, strict=False)]
     cx = sum(p[0] for p in starts) / n
     cy = sum(p[1] for p in starts) / n
     bearing = rng.uniform(-math.pi, math.pi)

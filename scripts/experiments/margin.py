@@ -185,6 +185,7 @@ def find(scenario: str, keys: list[str], ranges: list[str], out_dir: str, *, see
     the Dask cluster there (zswarm.experiments.engine), as many at once as it has threads. Writes
     margin.json (and returns its content), margin.csv and margin.png into ``out_dir``."""
     from tqdm import tqdm
+
     from zswarm.experiments import stats
     if len(keys) != len(ranges) or len(keys) not in (1, 2):
         raise MarginError("give --vary KEY --range LO:HI once, or twice for a boundary curve")
@@ -266,7 +267,7 @@ def plot(out_dir: str, doc: dict) -> str:
     from zswarm.reports.mpl import plt
     names = [c.split("<=")[0] for c in doc["criterion"]]
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
-    for ax, name, text in zip(axes[:, 0], names, doc["criterion"]):
+    for ax, name, text in zip(axes[:, 0], names, doc["criterion"], strict=False):
         for r in doc["seeds"]:
             xs = [p["value"] for p in r["probes"] if p["metrics"][name] is not None]
             ys = [p["metrics"][name] for p in r["probes"] if p["metrics"][name] is not None]

@@ -90,7 +90,7 @@ def spec(base: str, grid, seeds, fixed, parallel) -> dict:
     if type(parallel) is not int or parallel < 1:
         raise SweepError(f"parallel: expected an int >= 1, got {parallel!r}")
     for values in itertools.product(*grid.values()):
-        overrides = fixed + [f"{k}={_toml(v)}" for k, v in zip(grid, values)]
+        overrides = fixed + [f"{k}={_toml(v)}" for k, v in zip(grid, values, strict=False)]
         scn.load(base, overrides)
     return {"base": base, "seeds": seeds, "grid": grid, "set": fixed, "parallel": parallel}
 
@@ -104,7 +104,7 @@ def _toml(v) -> str:
 
 
 def _cell_name(keys, values) -> str:
-    return "_".join(f"{k.split('.')[-1]}={v}" for k, v in zip(keys, values)) or "base"
+    return "_".join(f"{k.split('.')[-1]}={v}" for k, v in zip(keys, values, strict=False)) or "base"
 
 
 def plan(sw: dict) -> list[dict]:
@@ -112,9 +112,10 @@ def plan(sw: dict) -> list[dict]:
     out = []
     for values in itertools.product(*sw["grid"].values()):
         for seed in sw["seeds"]:
-            out.append({"cell": dict(zip(keys, values)), "seed": seed,
+            out.append({"cell": dict(zip(keys, values, strict=False)), "seed": seed,
                         "name": f"{_cell_name(keys, values)}-seed{seed}",
-                        "overrides": sw["set"] + [f"{k}={_toml(v)}" for k, v in zip(keys, values)]})
+                        "overrides": sw["set"] + [f"{k}={_toml(v)}"
+                                                  for k, v in zip(keys, values, strict=True)]})
     return out
 
 
@@ -158,7 +159,7 @@ def aggregate(rows: list[dict], keys: list[str]) -> list[dict]:
     out = []
     for cell, rs in cells.items():
         ok = [r for r in rs if r["status"] != "failed"]
-        agg = dict(zip(keys, cell))
+        agg = dict(zip(keys, cell, strict=False))
         agg["runs"], agg["failed"] = len(rs), len(rs) - len(ok)
         for m in METRICS:
             vals = [float(r[m]) for r in ok if r[m] is not None and r[m] != ""]
@@ -213,8 +214,10 @@ def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
             items = sorted(items, key=lambda a: a[x_key] if x_key else 0)
             xs = [a[x_key] if x_key else 0 for a in items]
             ys = [a[f"{m}_mean"] if a[f"{m}_mean"] is not None else float("nan") for a in items]
-            below = [y - a[f"{m}_lo"] if a[f"{m}_lo"] is not None else 0.0 for y, a in zip(ys, items)]
-            above = [a[f"{m}_hi"] - y if a[f"{m}_hi"] is not None else 0.0 for y, a in zip(ys, items)]
+            below = [y - a[f"{m}_lo"] if a[f"{m}_lo"] is not None else 0.0
+                     for y, a in zip(ys, items, strict=True)]
+            above = [a[f"{m}_hi"] - y if a[f"{m}_hi"] is not None else 0.0
+                     for y, a in zip(ys, items, strict=True)]
             ax.errorbar(xs, ys, yerr=[below, above], marker="o", capsize=3,
                         label=f"{_label(line_key)} = {g}" if line_key else None)
         ax.set_xlabel(_label(x_key) if x_key else "")
@@ -253,6 +256,7 @@ def execute(sw: dict, out_dir: str, parallel: int | None = None, *, scheduler: s
     results.csv, aggregate.csv and plots/. Returns the exit status (0, or 130 when
     interrupted) and the aggregate rows. ``say`` takes its messages."""
     from tqdm import tqdm
+
     from zswarm.experiments.engine import engine_for
     out_dir = os.path.abspath(out_dir)
     runs_dir = os.path.join(out_dir, "runs")
@@ -302,7 +306,7 @@ def print_table(agg: list[dict], keys: list[str]) -> None:
     print(" | ".join(cols))
     print(" | ".join("---" for _ in cols))
     for a in agg:
-        def f(m, digits=3):
+        def f(m, digits=3, a=a):
             v, lo, hi = a[f"{m}_mean"], a[f"{m}_lo"], a[f"{m}_hi"]
             if v is None:
                 return "-"

@@ -29,7 +29,7 @@ class Forked:
     """A robot process forked by the fork server, with the part of Popen's interface the
     launcher uses."""
 
-    def __init__(self, server: "ForkServer", pid: int) -> None:
+    def __init__(self, server: ForkServer, pid: int) -> None:
         self.server, self.pid = server, pid
 
     def poll(self):
@@ -100,7 +100,7 @@ class ForkServer:
 # --- the server ----------------------------------------------------------------------------
 def _title(argv: list[str]) -> str:
     """What ps and top show for a robot: "zswarm robot 3 run RUN_ID (zswarm.agents.process ...)"."""
-    opts = dict(zip(argv[::2], argv[1::2]))
+    opts = dict(zip(argv[::2], argv[1::2], strict=False))
     return (f"zswarm robot {opts.get('--robot', '?')} run {opts.get('--run-id', '?')} "
             f"(zswarm.agents.process {' '.join(argv)})")
 
@@ -143,6 +143,7 @@ def main() -> int:
     # and what a robot imports on first use: the slot assignment's solver (0.3-0.4 s of
     # import in each of 100 robots: ready_s_n100 read 30.6 s without it) and the filter's QP
     import scipy.optimize  # noqa: F401
+
     import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()

@@ -19,6 +19,7 @@ import time
 import uuid
 
 import zenoh
+
 from zswarm import IMPORT_ROOT
 from zswarm.launching.forkserver import ForkServer
 from zswarm.protocol import scenario as scn
@@ -166,7 +167,8 @@ class Launch:
                 raise RuntimeError(f"world exited with code {code} before it was ready: "
                                    f"{self.last_line('world')}")
             if time.monotonic() > deadline:
-                raise RuntimeError(f"could not connect to the world at {self.endpoint} within {timeout_s:g} s")
+                raise RuntimeError(f"could not connect to the world at {self.endpoint} "
+                                   f"within {timeout_s:g} s")
             if self.interrupted:
                 raise KeyboardInterrupt
             return False

@@ -108,13 +108,15 @@ class Messages:
         m = t["visualization_msgs/msg/Marker"]
         return m(header=self.header(ns), ns=space, id=mid, type=kind, action=m.ADD,
                  pose=t["geometry_msgs/msg/Pose"](position=self.point(*xyz), orientation=self.yaw(0.0)),
-                 scale=self.vec(*scale), color=t["std_msgs/msg/ColorRGBA"](r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
+                 scale=self.vec(*scale),
+                 color=t["std_msgs/msg/ColorRGBA"](r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]),
                  lifetime=t["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
                  points=[self.point(px, py) for px, py in points], colors=[], texture_resource="",
                  texture=t["sensor_msgs/msg/CompressedImage"](header=self.header(ns), format="",
                                                               data=np.zeros(0, dtype=np.uint8)),
                  uv_coordinates=[], text="", mesh_resource="",
-                 mesh_file=t["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+                 mesh_file=t["visualization_msgs/msg/MeshFile"](filename="",
+                                                                data=np.zeros(0, dtype=np.uint8)),
                  mesh_use_embedded_materials=False)
 
     def markers(self, ns: int, sc: dict, edges, xy: dict):
@@ -122,7 +124,8 @@ class Messages:
         out = [self.marker(ns, space="obstacles", mid=k, kind=m.CYLINDER, xyz=(*o["center_m"], 0.25),
                            scale=(2 * o["radius_m"], 2 * o["radius_m"], 0.5), rgba=(0.4, 0.4, 0.4, 0.8))
                for k, o in enumerate(sc["obstacles"])]
-        out.append(self.marker(ns, space="target", mid=0, kind=m.SPHERE, xyz=(*sc["target"]["position_m"], 0.0),
+        out.append(self.marker(ns, space="target", mid=0, kind=m.SPHERE,
+                               xyz=(*sc["target"]["position_m"], 0.0),
                                scale=(0.6, 0.6, 0.6), rgba=(0.86, 0.08, 0.24, 1.0)))
         pts = [p for i, j, _ in edges if i in xy and j in xy for p in (xy[i], xy[j])]
         out.append(self.marker(ns, space="formation", mid=0, kind=m.LINE_LIST, scale=(0.03, 0.0, 0.0),
@@ -171,7 +174,8 @@ def write_mcap(run_dir: str, path: str | None = None) -> str:
             return w.register_channel(topic=topic, message_encoding=MessageEncoding.CDR,
                                       schema_id=schema[name])
         odom = {rid: channel(f"/robot{rid}/odom", TYPES[0]) for rid in ids}
-        tf, markers, ev_ch = channel("/tf", TYPES[1]), channel("/swarm/markers", TYPES[2]), channel("/swarm/events", TYPES[3])
+        tf, markers = channel("/tf", TYPES[1]), channel("/swarm/markers", TYPES[2])
+        ev_ch = channel("/swarm/events", TYPES[3])
         seq: dict[int, int] = {}
 
         def put(ch: int, ns: int, msg, name: str) -> None:
@@ -186,10 +190,12 @@ def write_mcap(run_dir: str, path: str | None = None) -> str:
             ns = k * dt_ns
             rows = [(int(rid[n]), x[n], y[n], th[n]) for n in range(lo, hi)]
             for n in range(lo, hi):
-                put(odom[int(rid[n])], ns, msgs.odometry(ns, int(rid[n]), x[n], y[n], th[n], v[n], om[n]), TYPES[0])
+                r = int(rid[n])
+                put(odom[r], ns, msgs.odometry(ns, r, x[n], y[n], th[n], v[n], om[n]), TYPES[0])
             put(tf, ns, msgs.tf(ns, rows), TYPES[1])
             if k % MARKER_EVERY_TICKS == 0:
-                put(markers, ns, msgs.markers(ns, sc, edges, {r: (px, py) for r, px, py, _ in rows}), TYPES[2])
+                xy = {r: (px, py) for r, px, py, _ in rows}
+                put(markers, ns, msgs.markers(ns, sc, edges, xy), TYPES[2])
             for text in by_tick.pop(k, ()):
                 put(ev_ch, ns, msgs.text(text), TYPES[3])
         last = int(tick[-1]) if len(tick) else 0

@@ -28,12 +28,13 @@ def contents(path: str) -> dict:
         ent["tick_min"] = min([t for t in [ent["tick_min"], *ticks] if t is not None])
         ent["tick_max"] = max([t for t in [ent["tick_max"], *ticks] if t is not None])
         if "sim_time" in names:
-            ns = [v.value if hasattr(v, "value") else v for v in batch.column("sim_time").cast("int64").to_pylist()]
+            ns = [v.value if hasattr(v, "value") else v
+                  for v in batch.column("sim_time").cast("int64").to_pylist()]
             lo, hi = min(ns) / 1e9, max(ns) / 1e9
             sim_range[0] = lo if sim_range[0] is None else min(sim_range[0], lo)
             sim_range[1] = hi if sim_range[1] is None else max(sim_range[1], hi)
         if chunk.entity_path == "/events" and "TextLog:text" in names:
-            for tick, texts in zip(ticks, batch.column("TextLog:text").to_pylist()):
+            for tick, texts in zip(ticks, batch.column("TextLog:text").to_pylist(), strict=False):
                 events.extend((tick, t) for t in texts or [])
     ids = [r.recording_id for r in reader.recordings() if r.kind == "recording"] \
         if callable(getattr(reader, "recordings", None)) else [r.recording_id for r in reader.recordings]

@@ -21,6 +21,7 @@ import sys
 from collections import defaultdict
 
 import numpy as np
+
 from zswarm.protocol import formation
 from zswarm.protocol import scenario as scn
 from zswarm.world.record import read_trajectory
@@ -256,7 +257,7 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
         ax.plot(ser[rid]["x_m"][-1], ser[rid]["y_m"][-1], "o", color=colors[k % len(colors)], ms=6,
                 label="end" if k == 0 else None)
     marked = False                                     # where the safety filter acted
-    for k, rid in enumerate(ids):
+    for rid in ids:
         d = dser.get(rid)
         if d is None or "filter" not in d:
             continue
