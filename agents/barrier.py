@@ -25,11 +25,14 @@ An infeasible QP brakes at the limits (the command a lost robot gets) and says s
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from zswarm.protocol.config import Limits, Safety
+from zswarm.protocol.config import Limits, Obstacle, Safety
+
+XY = tuple[float, float]
 
 GAP_FLOOR_M = 1e-3          # the slope of h in |dp| is taken at |gap| >= this
 UNCHANGED = 0
@@ -56,7 +59,7 @@ class Filtered:
     barrier_min_mps: float         # the smallest h over the constraints (inf: none)
 
 
-def point_ahead(x, y, theta, v, omega, d):
+def point_ahead(x: float, y: float, theta: float, v: float, omega: float, d: float) -> tuple[XY, XY]:
     """(p, p') of the point d ahead of the axle."""
     c, s = math.cos(theta), math.sin(theta)
     return (x + d * c, y + d * s), (v * c - d * omega * s, v * s + d * omega * c)
@@ -69,7 +72,8 @@ def brake_mps2(safety: Safety, limits: Limits) -> float:
                                     safety.point_m * limits.max_angular_accel_radps2)
 
 
-def barrier_row(dp, dv, reach_m: float, brake_total: float, gamma_per_s: float):
+def barrier_row(dp: XY, dv: XY, reach_m: float, brake_total: float, gamma_per_s: float
+                ) -> tuple[float, float]:
     """(h, b) of one pair: ``-dp . du <= b`` keeps h' >= -gamma h (module text)."""
     dist = math.hypot(dp[0], dp[1])
     gap = dist - reach_m
@@ -84,7 +88,8 @@ def barrier_row(dp, dv, reach_m: float, brake_total: float, gamma_per_s: float):
     return h, b
 
 
-def constraints(own, others, obstacles, *, safety: Safety, limits: Limits):
+def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
+                safety: Safety, limits: Limits) -> tuple[list[XY], list[float], list[float]]:
     """Rows (G, g, h): ``G @ (alpha, beta) <= g``, one for each other robot and each
     obstacle, and the barrier value h of each."""
     x, y, th, v, w = own
@@ -95,7 +100,7 @@ def constraints(own, others, obstacles, *, safety: Safety, limits: Limits):
     r = limits.radius_m
     rows, rhs, hs = [], [], []
 
-    def add(dp, dv, reach, brake_total, share):
+    def add(dp: XY, dv: XY, reach: float, brake_total: float, share: float) -> None:
         dist = math.hypot(dp[0], dp[1])
         if dist < 1e-9:
             return
@@ -119,7 +124,7 @@ def constraints(own, others, obstacles, *, safety: Safety, limits: Limits):
     return rows, rhs, hs
 
 
-def command_bounds(v: float, w: float, dt_s: float, limits: Limits):
+def command_bounds(v: float, w: float, dt_s: float, limits: Limits) -> tuple[XY, XY]:
     """(lo, hi) of (alpha, beta): the actuator limits and the speed limits one tick on."""
     amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
     vmax, wmax = limits.max_speed_mps, limits.max_omega_radps
@@ -134,7 +139,8 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> tuple[float, float
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
 
 
-def safe_command(own, alpha_mps2: float, beta_radps2: float, others, obstacles, *,
+def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Other],
+                 obstacles: Iterable[Obstacle], *,
                  safety: Safety, limits: Limits, dt_s: float) -> Filtered:
     """The command nearest the law's ``(alpha, beta)`` that keeps every barrier (module
     text). ``own``: (x, y, theta, v, omega); ``others``: ``Other`` records; ``obstacles``:
@@ -155,7 +161,8 @@ def safe_command(own, alpha_mps2: float, beta_radps2: float, others, obstacles, 
     return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=CHANGED, barrier_min_mps=h_min)
 
 
-def _solve(alpha, beta, rows, rhs, lo, hi, d):
+def _solve(alpha: float, beta: float, rows: Sequence[XY], rhs: Sequence[float], lo: XY, hi: XY,
+           d: float) -> XY | None:
     """min (da)^2 + d^2 (db)^2 (the point acceleration's change) within the bounds and
     rows, by DAQP (a dual active-set solver: exact on these small problems, and it says
     infeasibility as an exit flag rather than an exception). None when infeasible."""

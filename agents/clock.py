@@ -20,12 +20,15 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
 from __future__ import annotations
 
 import time
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import zenoh
 
 from zswarm.protocol.config import RobotConfig
 from zswarm.protocol.messages import ProtocolError, RobotState, encode
+
+if TYPE_CHECKING:
+    from zswarm.agents.process import AgentShell
 
 BLOCK = zenoh.CongestionControl.BLOCK
 
@@ -44,7 +47,7 @@ class Publishers(NamedTuple):
 class Clock:
     POSE_HORIZON_TICKS = 1
 
-    def __init__(self, shell) -> None:
+    def __init__(self, shell: AgentShell) -> None:
         self.shell = shell
 
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
@@ -53,7 +56,7 @@ class Clock:
     def drain_poses(self) -> None:
         """Take in the poses waiting in their channels (none wait in realtime)."""
 
-    def subscribe(self, session) -> list:
+    def subscribe(self, session: zenoh.Session) -> list[Any]:
         sh = self.shell
         self.state_sub = session.declare_subscriber(sh.keys.state(sh.robot_id),
                                                     zenoh.handlers.FifoChannel(64))
@@ -77,7 +80,7 @@ class Clock:
         sh.state_ns = time.monotonic_ns()
         return self.state_of(sample)
 
-    def state_of(self, sample) -> RobotState | None:
+    def state_of(self, sample: zenoh.Sample) -> RobotState | None:
         """A state sample decoded and checked (None: rejected, and counted)."""
         sh = self.shell
         try:
@@ -89,7 +92,7 @@ class Clock:
         sh.world_seen = True
         return sh.accept_state(msg)
 
-    def answer(self, state: RobotState, pubs, now_ns: int = 0) -> None:
+    def answer(self, state: RobotState, pubs: Publishers, now_ns: int = 0) -> None:
         """The law on this state; the report when one is due (before the command); the
         command. Traced, with when the law began and ended and the command went."""
         sh, core = self.shell, self.shell.core
@@ -106,7 +109,10 @@ class Clock:
         with sh.lock:
             sh.last_tick = state.tick
 
-    def run(self, session, pubs) -> None:
+    def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
+        raise NotImplementedError
+
+    def run(self, session: zenoh.Session, pubs: Publishers) -> None:
         sh = self.shell
         deadline = time.monotonic() + sh.config.runtime.ready_timeout_s
         while True:
@@ -132,7 +138,7 @@ class Lockstep(Clock):
             return f"tick {tick} out of order (expected {last_tick + 1})"
         return None
 
-    def subscribe(self, session) -> list:
+    def subscribe(self, session: zenoh.Session) -> list[Any]:
         sh = self.shell
         subs = super().subscribe(session)
         self.pose_subs = [(j, session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256)))
@@ -148,7 +154,7 @@ class Lockstep(Clock):
                 take(sample, j)
                 sample = sub.try_recv()
 
-    def tick(self, session, state: RobotState, pubs) -> None:
+    def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         sh, core = self.shell, self.shell.core
         sh.pending_tick = state.tick
         core.note_state(state)
@@ -185,7 +191,7 @@ class Realtime(Clock):
             return f"tick {tick} from the far future"
         return None
 
-    def subscribe(self, session) -> list:
+    def subscribe(self, session: zenoh.Session) -> list[Any]:
         sh = self.shell
         subs = super().subscribe(session)
         # taken on Zenoh's receiving thread (indirect=False): the arrival time is the
@@ -194,7 +200,7 @@ class Realtime(Clock):
         return subs + [session.declare_subscriber(sh.keys.pose(j), direct(sh.on_pose, indirect=False))
                        for j in sh.core.watch]
 
-    def tick(self, session, state: RobotState, pubs) -> None:
+    def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         """Take in what has arrived (the newest state wins), stamp and broadcast the pose
         with the session's timestamp, and answer at once."""
         sh = self.shell
@@ -216,6 +222,6 @@ class Realtime(Clock):
         self.answer(state, pubs, time.time_ns())
 
 
-def clock_for(config: RobotConfig):
+def clock_for(config: RobotConfig) -> type[Lockstep] | type[Realtime]:
     """The robot's clock part, chosen once from its configuration."""
     return Realtime if config.realtime else Lockstep

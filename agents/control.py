@@ -17,8 +17,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from zswarm.protocol import geometry
+
+if TYPE_CHECKING:
+    from zswarm.agents.potential import Point
+    from zswarm.protocol.config import Gains
 
 wrap = geometry.wrap_rad     # angle wrapped to (-pi, pi]
 
@@ -45,8 +50,9 @@ class Law11Out:
     tracking_weight: float
 
 
-def law11(*, theta_rad, v_mps, omega_radps, force, force_dot, gains, dt_s, memory,
-          phi_dot_max_radps=10.0) -> Law11Out:
+def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
+          force_dot: Point, gains: Gains, dt_s: float, memory: HeadingMemory,
+          phi_dot_max_radps: float = 10.0) -> Law11Out:
     fx, fy = float(force[0]), float(force[1])
     dfx, dfy = float(force_dot[0]), float(force_dot[1])
     c, s = math.cos(theta_rad), math.sin(theta_rad)

@@ -14,6 +14,7 @@ usable by then; an emulated delay is then in wall milliseconds from the pose's a
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import msgspec
 
@@ -22,7 +23,7 @@ from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon, r
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
 from zswarm.protocol.config import Obstacle, RobotConfig
-from zswarm.protocol.faults import links_into
+from zswarm.protocol.faults import Link, links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
 INBOX_POSES = 64           # poses held per neighbour beyond those its link's delay holds back
@@ -40,7 +41,7 @@ class AgentCore:
         self.setup = Setup.of(config)
         self.law = resolve(config.law)
         self.fingerprint = config.fingerprint
-        self.memory: dict = {}
+        self.memory: dict[str, Any] = {}
         self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
         self.lost: set[int] = set()
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
@@ -49,7 +50,8 @@ class AgentCore:
         # leader-follower laws, whose leader may change); others near it it senses
         self.watch = list(config.watch)
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
-        self.inbox: dict[int, dict] = {}    # {neighbour: {tick: (usable_from_tick, Kin)}}
+        # {neighbour: {tick: (usable from (tick, or ns in realtime), Kin, its stamp ns)}}
+        self.inbox: dict[int, dict[int, tuple[int, Kin, int]]] = {}
         self.links = links_into(config)
         self.reordering = {j for j, f in config.link_faults.items() if f.reorder}
         # a pose waits in the inbox for its emulated delay: room for that many ticks of
@@ -126,7 +128,7 @@ class AgentCore:
                            delay_ms=delay_ms)
         return self.offer(pose, usable)
 
-    def usable(self, link, pose: Pose, now_ns: int) -> tuple[int, float]:
+    def usable(self, link: Link, pose: Pose, now_ns: int) -> tuple[int, float]:
         """(when the pose may be used, its emulated delay in ms): the tick it becomes
         usable at (never before the tick after it was taken)."""
         seq = pose.tick
@@ -185,13 +187,13 @@ class AgentCore:
         link = self.links[j]
         return link.expected_tick(tick) if link.faulty else tick - 1
 
-    def missing(self, tick: int, live: set | None = None) -> list[int]:
+    def missing(self, tick: int, live: set[Any] | None = None) -> list[int]:
         """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
         self._promote(tick)
         return [j for j in self.watch if (live is None or j in live) and j not in self.lost
                 and self.known[j].tick < self.expected_tick(j, tick)]
 
-    def decide(self, state: RobotState, live: set | None = None, now_ns: int = 0) -> Command:
+    def decide(self, state: RobotState, live: set[Any] | None = None, now_ns: int = 0) -> Command:
         self.note_state(state)
         self._promote(self.now(state, now_ns))
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
@@ -208,15 +210,15 @@ class AgentCore:
                            f"(alpha {alpha}, beta {beta}) at tick {state.tick}")
         filtered = None
         if self.safety.on:
-            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages, strict=False)))
+            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages, strict=True)))
             alpha, beta = filtered.alpha_mps2, filtered.beta_radps2
         self.book.decided(state.tick, d, order, ages,
                           [self.transit_ms.get(j, 0.0) for j in order], filtered=filtered)
         return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=alpha,
                        beta_radps2=beta, scenario_fp=self.fingerprint)
 
-    def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict,
-                 ages_ms: dict) -> barrier.Filtered:
+    def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict[int, Kin],
+                 ages_ms: dict[int, float]) -> barrier.Filtered:
         """The law's command through the safety filter (zswarm.agents.barrier): every robot
         the range sensor sees now (age 0), every other neighbour it holds a pose of (its
         dead-reckoned pose, the distance widened by the speed bound x the pose's age), and
@@ -260,7 +262,7 @@ class RealtimeCore(AgentCore):
             return max(0.0, (now_ns - self.stamp_ns[j]) / 1e6)
         return super().age_ms(j, state, now_ns)
 
-    def usable(self, link, pose: Pose, now_ns: int) -> tuple[int, float]:
+    def usable(self, link: Link, pose: Pose, now_ns: int) -> tuple[int, float]:
         delay_ms = link.delay_ms(pose.tick) if link.faulty else 0.0
         usable = now_ns + int(delay_ms * 1e6)
         if not link.params.reorder:
@@ -274,7 +276,7 @@ class RealtimeCore(AgentCore):
             self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
         return kept
 
-    def missing(self, tick: int, live: set | None = None) -> list[int]:
+    def missing(self, tick: int, live: set[Any] | None = None) -> list[int]:
         return []
 
     @staticmethod

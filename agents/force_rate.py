@@ -16,10 +16,19 @@ velocities are not known to the robot.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from zswarm.agents.laws import Setup
+    from zswarm.protocol.config import Obstacle
+
+XYs = Mapping[int, Sequence[float]]     # {robot id: (x, y)} or {robot id: (vx, vy)}
 
 
-def sight_weight_and_rate(ax, ay, bx, by, vax, vay, vbx, vby, obstacles, robot_radius_m,
-                          occlusion_m) -> tuple[float, float]:
+def sight_weight_and_rate(ax: float, ay: float, bx: float, by: float, vax: float, vay: float,
+                          vbx: float, vby: float, obstacles: Sequence[Obstacle],
+                          robot_radius_m: float, occlusion_m: float) -> tuple[float, float]:
     """``zswarm.agents.potential.sight_weight`` of the edge a..b and its rate as a moves at
     (vax, vay) and b at (vbx, vby)."""
     w, dw = 1.0, 0.0
@@ -53,7 +62,8 @@ def sight_weight_and_rate(ax, ay, bx, by, vax, vay, vbx, vby, obstacles, robot_r
     return w, dw
 
 
-def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, float, float]:
+def centroid_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], others: XYs,
+                      vel: XYs) -> tuple[float, float, float, float]:
     """``zswarm.agents.laws.centroid_estimate`` (to the bit) and its rate (cx, cy, dcx, dcy):
     the mean of the positions known; under a fixed slot frame the robot's own position less
     its slot's turned offset (its rate: the robot's own velocity); or with a patch of the
@@ -69,8 +79,8 @@ def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, floa
     if n >= setup.n_robots:
         return mx, my, dmx, dmy
     if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
-        qx, qy = setup.slots[setup.robot_id]
-        fx, fy = setup.slot_centroid[0] - qx, setup.slot_centroid[1] - qy
+        slot_x, slot_y = setup.slots[setup.robot_id]
+        fx, fy = setup.slot_centroid[0] - slot_x, setup.slot_centroid[1] - slot_y
         c, s = math.cos(setup.frame_heading_rad), math.sin(setup.frame_heading_rad)
         return (float(own[0]) + c * fx - s * fy, float(own[1]) + s * fx + c * fy,
                 float(vown[0]), float(vown[1]))
@@ -95,7 +105,7 @@ def centroid_and_rate(setup, own, vown, others, vel) -> tuple[float, float, floa
             dmx + dangle * (-s * fx - c * fy), dmy + dangle * (c * fx - s * fy))
 
 
-def _repulsion(k, reach, gap, dist, ddist):
+def _repulsion(k: float, reach: float, gap: float, dist: float, ddist: float) -> tuple[float, float]:
     """(m, m') of a cubic repulsion ``k u^2 / dist`` with u = (reach - gap) / reach."""
     u = (reach - gap) / reach
     du = -ddist / reach
@@ -103,8 +113,9 @@ def _repulsion(k, reach, gap, dist, ddist):
     return m, k * (2.0 * u * du / dist - u * u * ddist / (dist * dist))
 
 
-def force_and_rate(setup, own, vown, others, vel, *, formation=True, use_target=True,
-                   found: dict | None = None):
+def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], others: XYs, vel: XYs, *,
+                   formation: bool = True, use_target: bool = True, found: dict[str, Any] | None = None
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') at the robot at ``own`` moving at ``vown``: others {id: (x, y)} the robots
     it knows, vel {id: (vx, vy)} their velocities; the terms and the conventions of
     ``zswarm.agents.potential.total_force`` with this robot's ``setup`` (its desired
@@ -115,9 +126,9 @@ def force_and_rate(setup, own, vown, others, vel, *, formation=True, use_target=
     vox, voy = vown
     fx = fy = dfx = dfy = 0.0
     occ = gains.occlusion_m if obstacles else 0.0
-    seen: dict = {}
+    seen: dict[int, tuple[float, float]] = {}
 
-    def sight(j):
+    def sight(j: int) -> tuple[float, float]:
         """The sight weight and its rate of the edge to j (an edge and the triangles on it
         ask for the same one: taken once)."""
         got = seen.get(j)

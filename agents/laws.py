@@ -8,15 +8,19 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
 from zswarm.agents.control import HeadingMemory, law11
 from zswarm.protocol import formation
-from zswarm.protocol.config import Follower, Gains, Limits, RobotConfig, follower_of
-from zswarm.protocol.kinematics import Kin  # noqa: F401  (the law's input type, re-exported for laws)
+from zswarm.protocol.config import Follower, Gains, Limits, Obstacle, RobotConfig, follower_of
+from zswarm.protocol.kinematics import Kin as Kin  # the law's input type, re-exported for laws
+
+# (slot xs, slot ys, their mean x, mean y) of some robots: centroid_estimate's fixed part
+Frame = tuple[list[float], list[float], float, float]
 
 
 @dataclass(frozen=True)
@@ -26,7 +30,7 @@ class Observation:
     t_s: float
     dt_s: float
     own: Kin
-    neighbours: dict            # {robot id: Kin}, dead-reckoned to this tick
+    neighbours: dict[int, Kin]            # {robot id: Kin}, dead-reckoned to this tick
 
 
 @dataclass
@@ -34,35 +38,35 @@ class Setup:
     """Everything a law needs, computed once per robot from its slice of the scenario
     (``zswarm.protocol.config.RobotConfig``) and again when robots are lost."""
     robot_id: int
-    desired: dict               # {neighbour id: d_ij}
+    desired: dict[int, float]             # {neighbour id: d_ij}
     gains: Gains
-    target: tuple               # (x, y) m
-    obstacles: tuple            # (Obstacle, ...): the scenario's, then lost robots' discs
+    target: tuple[float, float]           # (x, y) m
+    obstacles: tuple[Obstacle, ...]       # (Obstacle, ...): the scenario's, then lost robots' discs
     robot_radius_m: float
     limits: Limits
-    params: Mapping = field(default_factory=dict)   # the scenario's [params], for user laws
-    slots: dict = field(default_factory=dict)    # {id: slot (x, y)} of the live formation
-    slot_centroid: tuple = (0.0, 0.0)
-    near: dict = field(default_factory=dict)     # {id: (x, y)} other robots the range sensor sees
+    params: Mapping[str, Any] = field(default_factory=dict)   # the scenario's [params], for user laws
+    slots: dict[int, tuple[float, float]] = field(default_factory=dict)   # {id: slot (x, y)}: live formation
+    slot_centroid: tuple[float, float] = (0.0, 0.0)
+    near: dict[int, tuple[float, float]] = field(default_factory=dict)    # {id: (x, y)} the range sensor sees
     n_robots: int = 0
     follower: Follower | None = None             # its l-phi slot (leader-follower laws)
-    triangles: tuple = ()                        # ((j, k, A*, S), ...): area terms (no mirror)
+    triangles: tuple[tuple[int, int, float, float], ...] = ()   # ((j, k, A*, S), ...): area terms
     # {ids known: (slot xs, slot ys, their mean x, mean y)}: centroid_estimate's fixed part
-    frames: dict = field(default_factory=dict, repr=False, compare=False)
+    frames: dict[tuple[int, ...], Frame] = field(default_factory=dict, repr=False, compare=False)
     # the formation frame's fixed heading (formation.assign = "optimal": from the starts'
     # centroid to the target), None: the patch's own alignment
     frame_heading_rad: float | None = None
-    swirl_about: tuple = ()                      # potential.swirl_centres of the obstacles
+    swirl_about: tuple[tuple[float, float], ...] = ()     # potential.swirl_centres of the obstacles
     passage_m: float = 0.0                       # the narrowest gap a robot passes through
 
-    def set_obstacles(self, obstacles: tuple) -> None:
+    def set_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
         """The obstacles it knows (the scenario's, then lost robots' discs too) and the
         centres their swirl turns about."""
         if obstacles != self.obstacles or len(self.swirl_about) != len(obstacles):
             self.obstacles = obstacles
             self.swirl_about = pot.swirl_centres(obstacles, self.passage_m)
 
-    def frame(self, ids: tuple):
+    def frame(self, ids: tuple[int, ...]) -> Frame | None:
         """(slot xs, slot ys, their mean x, mean y) of the robots ``ids`` (this robot
         first), kept; None if one of them has no slot."""
         found = self.frames.get(ids)
@@ -75,7 +79,7 @@ class Setup:
         return found
 
     @classmethod
-    def of(cls, config: RobotConfig, team: Mapping | None = None) -> Setup:
+    def of(cls, config: RobotConfig, team: Mapping[str, Any] | None = None) -> Setup:
         """The setup of ``config``'s robot in ``team`` (default: the scenario's formation;
         after a loss, ``zswarm.protocol.formation.reformed`` of it)."""
         heading = formation.frame_heading(config.team)
@@ -98,7 +102,8 @@ class Setup:
         return setup
 
 
-def centroid_estimate(setup: Setup, own_xy, others: dict):
+def centroid_estimate(setup: Setup, own_xy: Sequence[float],
+                      others: Mapping[int, Sequence[float]]) -> tuple[float, float]:
     """The formation centroid as this robot estimates it from the poses it holds. Knowing
     every robot: their centroid. Knowing a patch (a sparse graph) under a fixed slot frame
     (``formation.assign = "optimal"``: the frame faces the target from the starts): its own
@@ -116,8 +121,8 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
     if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
         # the formation frame's heading is fixed: the robot's own slot says where the
         # centroid is (the same point for every robot while the formation is in shape)
-        qx, qy = setup.slots[setup.robot_id]
-        fx, fy = setup.slot_centroid[0] - qx, setup.slot_centroid[1] - qy
+        slot_x, slot_y = setup.slots[setup.robot_id]
+        fx, fy = setup.slot_centroid[0] - slot_x, setup.slot_centroid[1] - slot_y
         c, s = math.cos(setup.frame_heading_rad), math.sin(setup.frame_heading_rad)
         return float(own_xy[0]) + c * fx - s * fy, float(own_xy[1]) + s * fx + c * fy
     frame = setup.frame((setup.robot_id, *others))
@@ -139,7 +144,7 @@ def centroid_estimate(setup: Setup, own_xy, others: dict):
 class Decision:
     alpha_mps2: float
     beta_radps2: float
-    force: tuple = (0.0, 0.0)
+    force: tuple[Any, ...] = (0.0, 0.0)
     phi_rad: float = 0.0
     phi_dot_radps: float = 0.0
     e_rad: float = 0.0
@@ -150,7 +155,7 @@ class Decision:
 
 
 def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: float,
-                   centroid: tuple | None = None) -> float:
+                   centroid: tuple[Any, ...] | None = None) -> float:
     """This robot's share of W (eq. 12): half of each pair potential it is in, the target
     potential at its centroid estimate, its obstacle potentials, and its own
     k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
@@ -198,7 +203,8 @@ def dead_reckon(k: Kin, age_s: float) -> Kin:
     return k if age_s <= 0 else advance(k, age_s)
 
 
-def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict | None = None):
+def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict[str, Any] | None = None
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') at this robot: F' is the directional derivative of F along the current
     velocities of this robot and its neighbours, by the chain rule in the same pass as F
     (zswarm.agents.force_rate). ``centroids``: gets the centroid estimate ("centroid"),
@@ -210,9 +216,9 @@ def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict | None = N
                                      found=centroids)
 
 
-def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_dot, mode: str,
-                   weight: float = 1.0, *, with_lyapunov: bool = False,
-                   centroid: tuple | None = None) -> Decision:
+def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force: pot.Point,
+                   force_dot: pot.Point, mode: str, weight: float = 1.0, *,
+                   with_lyapunov: bool = False, centroid: tuple[float, float] | None = None) -> Decision:
     """Law (11) on a force F (and its rate F'), as a Decision with its diagnostics
     (``centroid``: the estimate W's share takes, if already found)."""
     heading = memory.setdefault("heading", HeadingMemory())
@@ -225,15 +231,17 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict, force, force_do
                     mode, weight, w)
 
 
-def potential_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+def potential_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     """Potential-function formation control with law (11)."""
-    centroids: dict = {}
+    centroids: dict[str, Any] = {}
     force, force_dot = force_and_rate(obs, setup, centroids=centroids)
     return law11_decision(obs, setup, memory, force, force_dot, "potential", with_lyapunov=True,
                           centroid=centroids.get("centroid"))
 
 
-REGISTRY = {"potential": potential_law}
+# a control law: (what it sees, its setup, its own memory) -> its command
+Law = Callable[[Observation, Setup, dict[str, Any]], Decision]
+REGISTRY: dict[str, Law] = {"potential": potential_law}
 
 
 class LawError(ValueError):
@@ -278,7 +286,7 @@ def check_name(name: str) -> None:
         raise LawError(f"formation.law: cannot find module {mod_name!r} or bad function name {fn_name!r}")
 
 
-def resolve(name: str):
+def resolve(name: str) -> Law:
     """Our law by name, or a user's ``package.module:function``."""
     user = _user_law(name)
     if user is None:
@@ -291,4 +299,5 @@ def resolve(name: str):
     fn = getattr(module, fn_name, None)
     if not callable(fn):
         raise LawError(f"formation.law: {mod_name!r} has no function {fn_name!r}")
-    return fn
+    law: Law = fn
+    return law

@@ -18,15 +18,19 @@ Our robots take accelerations: an inner loop ``alpha = k_v (v2 - v)``,
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from zswarm.agents import potential as pot
 from zswarm.agents.control import smoothstep, wrap
-from zswarm.agents.laws import REGISTRY, Decision, Kin, Observation, Setup, advance, law11_decision
+from zswarm.agents.laws import REGISTRY, Decision, Observation, Setup, advance, law11_decision
+from zswarm.agents.potential import Vec
 from zswarm.protocol import geometry
-from zswarm.protocol.config import Follower
+from zswarm.protocol.config import Follower, Gains, Limits
+from zswarm.protocol.kinematics import Kin
 
 L_MIN_M = 1e-9
 
@@ -45,14 +49,16 @@ def lphi_of(leader: Kin, follower: Kin, d_m: float) -> tuple[float, float, float
     return l_m, phi, gamma
 
 
-def lphi_rates(l_m, phi, gamma, v1, w1, v2, w2, d_m) -> tuple[float, float]:
+def lphi_rates(l_m: float, phi: float, gamma: float, v1: float, w1: float, v2: float, w2: float,
+               d_m: float) -> tuple[float, float]:
     """(l', phi') of eq. (2)."""
     l_dot = v2 * math.cos(gamma) - v1 * math.cos(phi) + d_m * w2 * math.sin(gamma)
     phi_dot = (v1 * math.sin(phi) - v2 * math.sin(gamma) + d_m * w2 * math.cos(gamma) - l_m * w1) / l_m
     return l_dot, phi_dot
 
 
-def lphi_control(l_m, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[float, float]:
+def lphi_control(l_m: float, phi: float, gamma: float, v1: float, w1: float, l_d: float, phi_d: float,
+                 a1: float, a2: float, d_m: float) -> tuple[float, float]:
     """(v2, omega2) that make l' = a1 (l_d - l_m) and phi' = a2 (phi_d - phi) (eqs. 3-5)."""
     if l_m < L_MIN_M:
         phi = phi_d            # no bearing at l_m = 0: drop the phi error term
@@ -63,13 +69,16 @@ def lphi_control(l_m, phi, gamma, v1, w1, l_d, phi_d, a1, a2, d_m) -> tuple[floa
     return v2, w2
 
 
-def inner_loop(v_des, w_des, v, w, gains, limits) -> tuple[float, float]:
+def inner_loop(v_des: float, w_des: float, v: float, w: float, gains: Gains, limits: Limits
+               ) -> tuple[float, float]:
     """Accelerations that track (v_des, w_des), the targets clipped to the speed limits."""
     v_des = max(max(-limits.max_speed_mps, gains.lphi_min_speed_mps), min(limits.max_speed_mps, v_des))
     w_des = max(-limits.max_omega_radps, min(limits.max_omega_radps, w_des))
     return gains.lphi_inner_k_v * (v_des - v), gains.lphi_inner_k_omega * (w_des - w)
 
 
+# a force field of this robot's state and its neighbours' states
+Field = Callable[[Kin, dict[int, Kin]], Vec]
 Slot = Follower     # a follower's l-phi slot behind its leader
 
 
@@ -77,18 +86,18 @@ def slot_of(setup: Setup) -> Slot | None:
     return setup.follower
 
 
-def _rate(field, obs: Observation, h_s: float):
+def _rate(field: Field, obs: Observation, h_s: float) -> tuple[Vec, Vec]:
     """(F, F') of a force field of the robots' states, F' along their current motion."""
-    def at(h):
+    def at(h: float) -> Vec:
         return field(advance(obs.own, h), {j: advance(k, h) for j, k in obs.neighbours.items()})
     return at(0.0), (at(h_s) - at(-h_s)) / (2.0 * h_s)
 
 
-def leader_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+def leader_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     """The formation leader: law (11) on the target's pull and the obstacles' push."""
     g = setup.gains
 
-    def field(own, _others):
+    def field(own: Kin, _others: dict[int, Kin]) -> Vec:
         return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
                                gains=replace(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m,
                                swirl_about=setup.swirl_about)
@@ -108,13 +117,13 @@ def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, fl
     return inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
 
 
-def follower_potential_field(setup: Setup, slot: Slot):
+def follower_potential_field(setup: Setup, slot: Slot) -> Field:
     """Force field for a follower near an obstacle: the formation potential toward its
     slot (eq. 6-7 with d = 0, acting on the reference point), the obstacles' repulsion and
     the bounded safety repulsion from every other robot inside the safety distance."""
     g = setup.gains
 
-    def field(own: Kin, others: dict):
+    def field(own: Kin, others: dict[int, Kin]) -> Vec:
         force = np.zeros(2)
         lead = others.get(slot.leader)
         if lead is not None:
@@ -146,7 +155,7 @@ def blend_weight(obs: Observation, setup: Setup) -> float:
     return g.blend_weight * max(w_obs, w_safe)
 
 
-def lphi_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+def lphi_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     """Pure leader-follower l-phi (paper Figure 7): followers ignore obstacles."""
     slot = slot_of(setup)
     if slot is None:
@@ -155,7 +164,7 @@ def lphi_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
     return Decision(a, b, mode="lphi", weight=0.0)
 
 
-def combined_law(obs: Observation, setup: Setup, memory: dict) -> Decision:
+def combined_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     """The paper's combination (Figure 8): l-phi, blended with law (11) on the follower's
     potential field inside an obstacle's influence region or near another robot."""
     slot = slot_of(setup)

@@ -26,24 +26,34 @@ is well defined:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from zswarm.protocol.config import Gains, Obstacle
+
+Vec = npt.NDArray[np.float64]                  # a 2-vector
+Point = Vec | Sequence[float]                    # a position: an array or (x, y)
+FloatOrArray = float | Vec
 
 
-def pair_potential(q, k=1.0):
-    q = np.asarray(q, dtype=float)
+def pair_potential(q: FloatOrArray, k: float = 1.0) -> FloatOrArray:
+    q = np.asarray(q, dtype=np.float64)
     return k * (q * np.arcsinh(q) - np.sqrt(q * q + 1.0) + 1.0)
 
 
-def pair_potential_printed(q, k=1.0):
+def pair_potential_printed(q: FloatOrArray, k: float = 1.0) -> FloatOrArray:
     """Eq. (6) exactly as printed: its minimum is 1 - K, not 0."""
-    q = np.asarray(q, dtype=float)
+    q = np.asarray(q, dtype=np.float64)
     return k * (q * np.log(q + np.sqrt(q * q + 1.0)) - np.sqrt(q * q + 1.0)) + 1.0
 
 
-def pair_force(r_i, r_j, d_ij, k=1.0):
+def pair_force(r_i: Point, r_j: Point, d_ij: float, k: float = 1.0) -> Vec:
     """Force on robot i from robot j (eq. 7): attractive beyond d_ij, repulsive inside."""
-    diff = np.asarray(r_j, dtype=float) - np.asarray(r_i, dtype=float)
+    diff = np.asarray(r_j, dtype=np.float64) - np.asarray(r_i, dtype=np.float64)
     dist = math.hypot(diff[0], diff[1])
     if dist < 1e-9:
         return np.zeros(2)
@@ -56,22 +66,22 @@ def log_cosh(x: float) -> float:
     return ax + math.log1p(math.exp(-2.0 * ax)) - math.log(2.0)
 
 
-def area_potential(area, area_star, scale, k) -> float:
+def area_potential(area: float, area_star: float, scale: float, k: float) -> float:
     """V_a of one triangle (module text); 0 at the desired signed area."""
     return k * scale * log_cosh((area - area_star) / scale)
 
 
-def target_potential(c, target, k, soft_m):
-    diff = np.asarray(c, dtype=float) - np.asarray(target, dtype=float)
+def target_potential(c: Point, target: Point, k: float, soft_m: float) -> float:
+    diff = np.asarray(c, dtype=np.float64) - np.asarray(target, dtype=np.float64)
     return k * (math.sqrt(diff @ diff + soft_m * soft_m) - soft_m)
 
 
-def target_force(c, target, k, soft_m):
-    diff = np.asarray(c, dtype=float) - np.asarray(target, dtype=float)
+def target_force(c: Point, target: Point, k: float, soft_m: float) -> Vec:
+    diff = np.asarray(c, dtype=np.float64) - np.asarray(target, dtype=np.float64)
     return -k * diff / math.sqrt(diff @ diff + soft_m * soft_m)
 
 
-def cubic_repulsion(gap, reach, k):
+def cubic_repulsion(gap: float, reach: float, k: float) -> tuple[float, float]:
     """(potential, force magnitude) of the cubic repulsion for one gap."""
     if gap >= reach:
         return 0.0, 0.0
@@ -79,14 +89,16 @@ def cubic_repulsion(gap, reach, k):
     return k * reach / 3.0 * u ** 3, k * u * u
 
 
-def obstacle_potential(r, center, radius_m, robot_radius_m, k, influence_m):
-    diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
+def obstacle_potential(r: Point, center: Point, radius_m: float, robot_radius_m: float, k: float,
+                       influence_m: float) -> float:
+    diff = np.asarray(r, dtype=np.float64) - np.asarray(center, dtype=np.float64)
     gap = math.hypot(diff[0], diff[1]) - radius_m - robot_radius_m
     return cubic_repulsion(gap, influence_m, k)[0]
 
 
-def obstacle_force(r, center, radius_m, robot_radius_m, k, influence_m):
-    diff = np.asarray(r, dtype=float) - np.asarray(center, dtype=float)
+def obstacle_force(r: Point, center: Point, radius_m: float, robot_radius_m: float, k: float,
+                   influence_m: float) -> Vec:
+    diff = np.asarray(r, dtype=np.float64) - np.asarray(center, dtype=np.float64)
     dist = math.hypot(diff[0], diff[1])
     _, mag = cubic_repulsion(dist - radius_m - robot_radius_m, influence_m, k)
     if mag == 0.0 or dist < 1e-9:
@@ -94,13 +106,13 @@ def obstacle_force(r, center, radius_m, robot_radius_m, k, influence_m):
     return mag * diff / dist
 
 
-def safety_potential(r_i, r_j, k, distance_m):
+def safety_potential(r_i: Point, r_j: Point, k: float, distance_m: float) -> float:
     dist = math.dist(r_i, r_j)
     return cubic_repulsion(dist, distance_m, k)[0]
 
 
-def safety_force(r_i, r_j, k, distance_m):
-    diff = np.asarray(r_i, dtype=float) - np.asarray(r_j, dtype=float)
+def safety_force(r_i: Point, r_j: Point, k: float, distance_m: float) -> Vec:
+    diff = np.asarray(r_i, dtype=np.float64) - np.asarray(r_j, dtype=np.float64)
     dist = math.hypot(diff[0], diff[1])
     _, mag = cubic_repulsion(dist, distance_m, k)
     if mag == 0.0 or dist < 1e-9:
@@ -108,7 +120,7 @@ def safety_force(r_i, r_j, k, distance_m):
     return mag * diff / dist
 
 
-def obstacle_gap(r, obstacles, robot_radius_m) -> float:
+def obstacle_gap(r: Point, obstacles: Sequence[Obstacle], robot_radius_m: float) -> float:
     """Smallest surface-to-surface gap from a robot at r to any obstacle (inf if none)."""
     best = math.inf
     for o in obstacles:
@@ -116,7 +128,8 @@ def obstacle_gap(r, obstacles, robot_radius_m) -> float:
     return best
 
 
-def sight_weight(ax: float, ay: float, bx: float, by: float, obstacles, robot_radius_m: float,
+def sight_weight(ax: float, ay: float, bx: float, by: float, obstacles: Sequence[Obstacle],
+                 robot_radius_m: float,
                  occlusion_m: float) -> float:
     """How much of an edge a..b is kept when obstacles stand in its line of sight: 1 while
     the segment clears every obstacle's surface (inflated by a robot's radius) by
@@ -137,7 +150,7 @@ def sight_weight(ax: float, ay: float, bx: float, by: float, obstacles, robot_ra
     return w
 
 
-def swirl_centres(obstacles, passage_m: float) -> tuple:
+def swirl_centres(obstacles: Sequence[Obstacle], passage_m: float) -> tuple[tuple[float, float], ...]:
     """The point each obstacle's swirl turns about (``total_force``): its own centre, or
     for obstacles whose surfaces are closer than ``passage_m`` (a robot cannot pass
     between them), the mean centre of their cluster. Without it a robot in the pocket
@@ -145,7 +158,7 @@ def swirl_centres(obstacles, passage_m: float) -> tuple:
     n = len(obstacles)
     parent = list(range(n))
 
-    def root(a):
+    def root(a: int) -> int:
         while parent[a] != a:
             parent[a] = parent[parent[a]]
             a = parent[a]
@@ -155,10 +168,10 @@ def swirl_centres(obstacles, passage_m: float) -> tuple:
             oa, ob = obstacles[a], obstacles[b]
             if math.dist(oa.center_m, ob.center_m) - oa.radius_m - ob.radius_m < passage_m:
                 parent[root(b)] = root(a)
-    members: dict = {}
+    members: dict[int, list[int]] = {}
     for a in range(n):
         members.setdefault(root(a), []).append(a)
-    out = [None] * n
+    out: list[tuple[float, float]] = [(0.0, 0.0)] * n
     for group in members.values():
         cx = sum(obstacles[a].center_m[0] for a in group) / len(group)
         cy = sum(obstacles[a].center_m[1] for a in group) / len(group)
@@ -167,9 +180,13 @@ def swirl_centres(obstacles, passage_m: float) -> tuple:
     return tuple(out)
 
 
-def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_m,
-                formation=True, use_target=True, near=None, centroid_of=None, triangles=(),
-                swirl_about=()):
+def total_force(own: Point, others: Mapping[int, Point], desired: Mapping[int, float], *,
+                target: Point, obstacles: Sequence[Obstacle], gains: Gains, robot_radius_m: float,
+                formation: bool = True, use_target: bool = True,
+                near: Mapping[int, Point] | None = None,
+                centroid_of: Callable[[Point, Mapping[int, Point]], Point] | None = None,
+                triangles: Sequence[tuple[int, int, float, float]] = (),
+                swirl_about: Sequence[tuple[float, float]] = ()) -> Vec:
     """Resultant force F_i on the robot at ``own`` (eqs. 8-9 plus target and obstacles).
 
     others: {id: (x, y)} of the robots this robot knows; desired: {id: d_ij} of its
@@ -260,13 +277,14 @@ def total_force(own, others, desired, *, target, obstacles, gains, robot_radius_
     return np.array([fx, fy])
 
 
-def potential_energy(positions, edges, *, target, obstacles, gains, robot_radius_m,
-                     triangles=()) -> float:
+def potential_energy(positions: Mapping[int, Point], edges: Sequence[tuple[int, int, float]], *,
+                     target: Point, obstacles: Sequence[Obstacle], gains: Gains, robot_radius_m: float,
+                     triangles: Sequence[tuple[int, int, int, float, float]] = ()) -> float:
     """Sum of all potentials of a configuration, each pair counted once: the potential part
     of eq. (12). The target term is N V_t(c), whose gradient for each robot is the full
     target force applied to it."""
     ids = sorted(positions)
-    pos = {i: np.asarray(positions[i], dtype=float) for i in ids}
+    pos = {i: np.asarray(positions[i], dtype=np.float64) for i in ids}
     total = 0.0
     for i, j, d in edges:
         if i in pos and j in pos:

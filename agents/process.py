@@ -19,6 +19,8 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from typing import Any
 
 import zenoh
 
@@ -52,7 +54,7 @@ class AgentShell:
         self.config, self.keys, self.robot_id = config, keys, config.robot_id
         self.core = core_for(config)
         self.clock = clock_for(config)(self)
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()     # liveliness changes
+        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()     # liveliness changes
         self.live = set(self.core.watch)
         self.world_seen = False
         self.world_gone = False
@@ -63,7 +65,7 @@ class AgentShell:
         # realtime: poses are taken on Zenoh's receiving thread, under this lock
         self.lock = threading.RLock()
         self.cpu0_s: float | None = None       # process CPU time at the first state
-        self.pub_report = None
+        self.pub_report: zenoh.Publisher | None = None
         self._blocking: str | None = None      # what the main thread waits on: "state", "pose"
         self.tracing = config.runtime.trace
         self.state_ns = 0                      # when the main thread had the current state
@@ -71,7 +73,7 @@ class AgentShell:
 
     # --- waking the main thread ------------------------------------------------------
     @contextlib.contextmanager
-    def blocking(self, on: str = "state"):
+    def blocking(self, on: str = "state") -> Iterator[None]:
         """Around a blocking receive: a stop request or the world's loss raises Shutdown
         there; waiting on a pose (``on="pose"``), a robot's liveliness change raises Woken."""
         self._blocking = on
@@ -81,7 +83,7 @@ class AgentShell:
         finally:
             self._blocking = None
 
-    def on_signal(self, signum, frame) -> None:
+    def on_signal(self, signum: int, frame: object) -> None:
         if signum != WAKE:
             self.stop = True
         if self._blocking and (self.stop or self.world_gone):
@@ -97,7 +99,7 @@ class AgentShell:
             raise Shutdown()
 
     # --- callbacks: decode, validate, store ------------------------------------------
-    def on_pose(self, sample, sender: int | None = None) -> None:
+    def on_pose(self, sample: zenoh.Sample, sender: int | None = None) -> None:
         """A pose sample (``sender``: the robot whose key it came on, when known)."""
         arrival_ns = time.time_ns()
         try:           # the key is read only where it names the sender (a wildcard's sample)
@@ -113,7 +115,7 @@ class AgentShell:
         except Exception as exc:       # never let a bad sample kill the receiving thread
             log.warning("pose from %s not taken: %s", self.keys.pose(msg.robot_id), exc)
 
-    def on_alive(self, sample) -> None:
+    def on_alive(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         up = sample.kind == zenoh.SampleKind.PUT
         if key == self.keys.alive_world:
@@ -178,7 +180,9 @@ class AgentShell:
         """Diagnostics, link counters and rejections since the last report (put before the
         command of the same tick)."""
         with self.lock:
-            rep = self.core.report(tick, final=final, cpu_s=time.process_time() - self.cpu0_s)
+            cpu_s = time.process_time() - (self.cpu0_s or 0.0)
+            rep = self.core.report(tick, final=final, cpu_s=cpu_s)
+        assert self.pub_report is not None, "the report publisher is declared before the first state"
         self.pub_report.put(encode(rep))
 
     def finish(self, state: RobotState) -> None:
@@ -187,7 +191,7 @@ class AgentShell:
         with self.lock:
             self.last_tick = state.tick
 
-    def check_scenario(self, state: RobotState, pub_cmd) -> None:
+    def check_scenario(self, state: RobotState, pub_cmd: zenoh.Publisher) -> None:
         """A world running another scenario (another file, --set or --seed): answer once
         with this robot's fingerprint, so that the world can name the mismatch, and stop."""
         mine = self.core.fingerprint
@@ -200,7 +204,7 @@ class AgentShell:
                 "--set and --seed")
 
     def run(self, session: zenoh.Session) -> None:
-        def publisher(key):
+        def publisher(key: str) -> zenoh.Publisher:
             return session.declare_publisher(key, congestion_control=BLOCK)
         pubs = Publishers(pose=publisher(self.keys.pose(self.robot_id)),
                           cmd=publisher(self.keys.cmd(self.robot_id)),
@@ -212,7 +216,7 @@ class AgentShell:
 WAKE = signal.SIGUSR1      # the world's token went: wakes a main thread blocked on its state
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="zswarm.agents.process", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--robot", type=int, required=True)

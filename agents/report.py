@@ -11,10 +11,17 @@ percentiles are the same numbers a sorted list gives. Memory stays bounded on lo
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from zswarm.protocol.faults import percentile_of_counts
 from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER, Report
+
+if TYPE_CHECKING:
+    from zswarm.agents.barrier import Filtered
+    from zswarm.agents.laws import Decision
 
 MAX_ROWS = 100        # decided ticks per report (the message's size cap)
 
@@ -27,14 +34,15 @@ class ReportBook:
         self.every = max(1, min(int(every_ticks), MAX_ROWS))
         self.next_due = self.every - 1
         self.ticks: list[int] = []
-        self.rows: list[tuple] = []
+        self.rows: list[tuple[float, ...]] = []
         self.modes: dict[str, int] = {}
         # per link: [sent, delivered, dropped, duplicated, delay_ms_sum] over folded poses
-        self.counts = {j: [0, 0, 0, 0, 0.0] for j in self.watch}
-        self.pending: dict[int, dict[int, list]] = {j: {} for j in self.watch}
+        # {j: [sent, delivered, dropped, duplicated, delay ms sum]}
+        self.counts: dict[int, list[float]] = {j: [0, 0, 0, 0, 0.0] for j in self.watch}
+        self.pending: dict[int, dict[int, list[float]]] = {j: {} for j in self.watch}
         self.ages: dict[int, dict[float, int]] = {j: {} for j in self.watch}
         self.transit: dict[int, dict[float, int]] = {j: {} for j in self.watch}
-        self.block: dict[int, list] = {}      # {j: [age sum, n]} of the current series block
+        self.block: dict[int, list[float]] = {}    # {j: [age sum, n]} of the current series block
         self.series: list[float] = []
         self.trace: list[int] = []            # runtime.trace: TRACE_COLUMNS per tick
         self.filter_rows: list[float] = []    # (code, smallest h) per tick, filter on
@@ -65,8 +73,8 @@ class ReportBook:
                 total[4] += e[4]
 
     # --- one decided tick ----------------------------------------------------------------
-    def decided(self, tick: int, d, links: list[int], ages_ms: list[float],
-                transit_ms: list[float], filtered=None) -> None:
+    def decided(self, tick: int, d: Decision, links: list[int], ages_ms: list[float],
+                transit_ms: list[float], filtered: Filtered | None = None) -> None:
         """The law's Decision ``d`` of ``tick``, the age (and transit) of each link's pose
         and what the safety filter did (``zswarm.agents.barrier.Filtered``, None: off)."""
         self._fold(None if self.realtime else tick)
@@ -89,9 +97,9 @@ class ReportBook:
             acc[1] += 1
         if tick % LINK_SERIES_EVERY == 0:
             for j in self.watch:
-                acc = self.block.pop(j, None)
-                if acc:
-                    self.series += (float(tick), float(j), acc[0] / acc[1], float(self.counts[j][2]))
+                done = self.block.pop(j, None)
+                if done:
+                    self.series += (float(tick), float(j), done[0] / done[1], float(self.counts[j][2]))
 
     def traced(self, tick: int, state_ns: int, law_start_ns: int, law_end_ns: int,
                cmd_put_ns: int) -> None:
@@ -100,7 +108,7 @@ class ReportBook:
     def due(self, tick: int) -> bool:
         return tick >= self.next_due or len(self.rows) >= MAX_ROWS
 
-    def report(self, tick: int, *, final: bool = False, rejected: dict | None = None,
+    def report(self, tick: int, *, final: bool = False, rejected: Mapping[str, int] | None = None,
                cpu_s: float = 0.0) -> Report:
         """The rows since the last report and the counters so far (a final report first
         counts every pose received)."""
@@ -117,8 +125,8 @@ class ReportBook:
             diag=np.array(self.rows, dtype="<f8").reshape(-1, len(DIAG_COLUMNS)).tobytes(),
             modes=tuple(self.modes),
             link_from=tuple(links),
-            link_sent=tuple(x[0] for x in c), link_delivered=tuple(x[1] for x in c),
-            link_dropped=tuple(x[2] for x in c), link_duplicated=tuple(x[3] for x in c),
+            link_sent=tuple(int(x[0]) for x in c), link_delivered=tuple(int(x[1]) for x in c),
+            link_dropped=tuple(int(x[2]) for x in c), link_duplicated=tuple(int(x[3]) for x in c),
             link_delay_ms_sum=tuple(float(x[4]) for x in c),
             link_age_ms_p50=tuple(_pct(self.ages[j], 50) for j in links),
             link_age_ms_p99=tuple(_pct(self.ages[j], 99) for j in links),
@@ -132,7 +140,7 @@ class ReportBook:
         return rep
 
 
-def _pct(hist: dict, q: float) -> float:
+def _pct(hist: Mapping[float, int], q: float) -> float:
     """The percentile, or -1.0 for none (the wire carries finite floats only)."""
     v = percentile_of_counts(hist, q)
     return -1.0 if v is None else float(v)

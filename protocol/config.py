@@ -15,6 +15,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 from zswarm.protocol.kinematics import Kin
 
@@ -170,8 +174,8 @@ class RobotConfig:
     link_faults: Mapping[int, LinkFaults]   # {source robot: faults of source -> this robot}
     partitions: tuple[Partition, ...]
     runtime: Runtime
-    params: Mapping                     # the scenario's free [params] table, for user laws
-    team: Mapping
+    params: Mapping[str, Any]                     # the scenario's free [params] table, for user laws
+    team: Mapping[str, Any]
 
     @property
     def realtime(self) -> bool:
@@ -197,7 +201,7 @@ class WorldConfig:
     obstacles: tuple[Obstacle, ...]
     arrival: Arrival
     runtime: Runtime
-    team: Mapping
+    team: Mapping[str, Any]
 
     @property
     def realtime(self) -> bool:
@@ -209,7 +213,10 @@ class WorldConfig:
         return formation.leader_follower_law(self.team["formation"])
 
 
-def record(cls, table: Mapping):
+T = TypeVar("T", bound="DataclassInstance")          # a record type
+
+
+def record(cls: type[T], table: Mapping[str, Any]) -> T:
     """A record built by keyword from its scenario table (same names)."""
     return cls(**{f.name: table[f.name] for f in fields(cls)})
 
@@ -218,28 +225,28 @@ TABLE_OF = {Gains: "gains", Limits: "robot", Arrival: "arrival", Runtime: "runti
             Safety: "safety"}
 
 
-def with_defaults(cls, **values):
+def with_defaults(cls: type[T], **values: Any) -> T:
     """A record with the scenario's defaults for every field not given (for a law tested
     on its own, or a user's study): ``with_defaults(Gains, pair_k=2.0)``."""
     from zswarm.protocol import scenario as scn
-    sub = scn.SCHEMA[TABLE_OF[cls]].sub
+    sub = scn.SCHEMA[TABLE_OF[cls]].sub or {}
     return cls(**{f.name: values.get(f.name, sub[f.name].default) for f in fields(cls)})
 
 
-def gains_of(sc: Mapping) -> Gains:
+def gains_of(sc: Mapping[str, Any]) -> Gains:
     return record(Gains, sc["gains"])
 
 
-def limits_of(sc: Mapping) -> Limits:
+def limits_of(sc: Mapping[str, Any]) -> Limits:
     return record(Limits, sc["robot"])
 
 
-def obstacles_of(sc: Mapping) -> tuple[Obstacle, ...]:
+def obstacles_of(sc: Mapping[str, Any]) -> tuple[Obstacle, ...]:
     return tuple(Obstacle(center_m=(float(o["center_m"][0]), float(o["center_m"][1])),
                           radius_m=o["radius_m"]) for o in sc["obstacles"])
 
 
-def follower_of(form: Mapping, robot_id: int) -> Follower | None:
+def follower_of(form: Mapping[str, Any], robot_id: int) -> Follower | None:
     for f in form.get("followers", ()):
         if f["id"] == robot_id:
             return record(Follower, f)
@@ -249,7 +256,7 @@ def follower_of(form: Mapping, robot_id: int) -> Follower | None:
 LINK_KEYS = tuple(f.name for f in fields(LinkFaults))
 
 
-def link_faults(sc: Mapping, src: int, dst: int) -> LinkFaults:
+def link_faults(sc: Mapping[str, Any], src: int, dst: int) -> LinkFaults:
     """The faults of link src -> dst: the [network] defaults, then that link's overrides."""
     net = sc["network"]
     values = {k: net[k] for k in LINK_KEYS}
@@ -259,19 +266,19 @@ def link_faults(sc: Mapping, src: int, dst: int) -> LinkFaults:
     return LinkFaults(**values)
 
 
-def partitions_of(sc: Mapping) -> tuple[Partition, ...]:
+def partitions_of(sc: Mapping[str, Any]) -> tuple[Partition, ...]:
     return tuple(Partition(groups=tuple(tuple(g) for g in p["groups"]), start_s=p["start_s"],
                            end_s=p["end_s"]) for p in sc["network"]["partitions"])
 
 
-def team_of(sc: Mapping) -> Mapping:
+def team_of(sc: Mapping[str, Any]) -> Mapping[str, Any]:
     """The formation's geometry, all zswarm.protocol.formation needs to rebuild a graph."""
     return MappingProxyType({"robots": sc["robots"], "formation": sc["formation"],
                              "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]},
                              "target": {"position_m": sc["target"]["position_m"]}})
 
 
-def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
+def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
     """Robot ``robot_id``'s slice of a validated scenario (ScenarioError: no such robot)."""
     from zswarm.protocol import formation
     from zswarm.protocol import scenario as scn
@@ -294,7 +301,7 @@ def robot_config(sc: Mapping, robot_id: int) -> RobotConfig:
         params=MappingProxyType(dict(sc.get("params", {}))), team=team_of(sc))
 
 
-def world_config(sc: Mapping) -> WorldConfig:
+def world_config(sc: Mapping[str, Any]) -> WorldConfig:
     from zswarm.protocol import scenario as scn
     return WorldConfig(
         fingerprint=scn.fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],

@@ -26,7 +26,9 @@ runs reproduce exactly. Faults (scenario table ``[network]``, per-link overrides
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 from zswarm.protocol.config import LINK_KEYS, LinkFaults, Partition, RobotConfig  # noqa: F401 (LINK_KEYS: re-exported)
 
@@ -53,7 +55,10 @@ def uniform(seed: int, src: int, dst: int, seq: int, stream: int) -> float:
 HISTORY_TICKS = 8192      # per link, the newest 8192 to 16384 ticks of its sequential state
 
 
-class History:
+V = TypeVar("V")
+
+
+class History(Generic[V]):
     """A list filled in sequence-number order that keeps only its newest entries: from
     ``2 * HISTORY_TICKS`` entries on, the oldest ``HISTORY_TICKS`` are dropped (a long run's
     link state stays bounded). ``start``: the sequence number of the first entry kept."""
@@ -61,7 +66,7 @@ class History:
     __slots__ = ("items", "start")
 
     def __init__(self) -> None:
-        self.items: list = []
+        self.items: list[V] = []
         self.start = 0
 
     @property
@@ -69,16 +74,16 @@ class History:
         """The next sequence number to fill."""
         return self.start + len(self.items)
 
-    def last(self, default):
+    def last(self, default: V) -> V:
         return self.items[-1] if self.items else default
 
-    def append(self, value) -> None:
+    def append(self, value: V) -> None:
         self.items.append(value)
         if len(self.items) >= 2 * HISTORY_TICKS:
             del self.items[:HISTORY_TICKS]
             self.start += HISTORY_TICKS
 
-    def __getitem__(self, seq: int):
+    def __getitem__(self, seq: int) -> V:
         return self.items[seq - self.start]
 
 
@@ -91,10 +96,10 @@ class Link:
     params: LinkFaults
     dt_s: float
     partitions: tuple[Partition, ...] = ()
-    _bad: History = field(default_factory=History)
-    _usable: History = field(default_factory=History)
+    _bad: History[bool] = field(default_factory=History)
+    _usable: History[int] = field(default_factory=History)
     _fifo_floor: int = 0
-    _lost: dict = field(default_factory=dict)
+    _lost: dict[int, bool] = field(default_factory=dict)
 
     def _u(self, seq: int, stream: int) -> float:
         return uniform(self.seed, self.src, self.dst, seq, stream)
@@ -220,7 +225,7 @@ def links_into(config: RobotConfig) -> dict[int, Link]:
             for src, faults in config.link_faults.items()}
 
 
-def percentile(values: list, q: float) -> float | None:
+def percentile(values: Sequence[float], q: float) -> float | None:
     """The q-th percentile (0..100) by linear interpolation; None for no values."""
     if not values:
         return None
@@ -228,10 +233,10 @@ def percentile(values: list, q: float) -> float | None:
     pos = (len(s) - 1) * q / 100.0
     lo = int(math.floor(pos))
     hi = min(lo + 1, len(s) - 1)
-    return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+    return float(s[lo] + (s[hi] - s[lo]) * (pos - lo))
 
 
-def percentile_of_counts(counts: dict, q: float) -> float | None:
+def percentile_of_counts(counts: Mapping[float, int], q: float) -> float | None:
     """``percentile`` of the values a histogram {value: count} stands for: the same number
     the sorted list of those values gives, in memory bounded by the distinct values."""
     n = sum(counts.values())
@@ -240,7 +245,8 @@ def percentile_of_counts(counts: dict, q: float) -> float | None:
     pos = (n - 1) * q / 100.0
     lo = int(math.floor(pos))
     hi = min(lo + 1, n - 1)
-    v_lo = v_hi = None
+    v_lo: float | None = None
+    v_hi: float | None = None
     seen = 0
     for value in sorted(counts):
         seen += counts[value]
@@ -249,4 +255,5 @@ def percentile_of_counts(counts: dict, q: float) -> float | None:
         if seen > hi:
             v_hi = value
             break
-    return v_lo + (v_hi - v_lo) * (pos - lo)
+    assert v_lo is not None and v_hi is not None      # seen reaches n > hi
+    return float(v_lo + (v_hi - v_lo) * (pos - lo))

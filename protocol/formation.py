@@ -23,7 +23,9 @@ rotation and translation, reflection excluded) that shows a flipped shape.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -31,17 +33,17 @@ COMPLETE_UP_TO = 4
 LEADER_FOLLOWER_LAWS = ("lphi", "combined")
 
 
-def leader_follower_law(form: dict) -> bool:
+def leader_follower_law(form: dict[str, Any]) -> bool:
     """A leader-follower law (``formation.law``): followers track l-phi slots."""
     return form["law"] in LEADER_FOLLOWER_LAWS
 
 
-def leader_follower_shape(form: dict) -> bool:
+def leader_follower_shape(form: dict[str, Any]) -> bool:
     """Slots given as l-phi from a leader: the shape "lphi" or a leader-follower law."""
     return form["shape"] == "lphi" or leader_follower_law(form)
 
 
-def watched_by(sc: dict, robot_id: int) -> list[int]:
+def watched_by(sc: Mapping[str, Any], robot_id: int) -> list[int]:
     """Whose poses a robot subscribes to: its formation neighbours, or every other robot
     under a leader-follower law (whose leader may change)."""
     if leader_follower_law(sc["formation"]):
@@ -49,7 +51,7 @@ def watched_by(sc: dict, robot_id: int) -> list[int]:
     return sorted(neighbours(sc, robot_id))
 
 
-def slots(sc: dict) -> dict[int, tuple[float, float]]:
+def slots(sc: Mapping[str, Any]) -> dict[int, tuple[float, float]]:
     """Slot of each robot id in the formation frame."""
     form = sc["formation"]
     robots = sc["robots"]
@@ -62,14 +64,14 @@ def slots(sc: dict) -> dict[int, tuple[float, float]]:
     return {r["id"]: pts[order[r["id"]]] for r in robots}
 
 
-def assigns_optimally(form: dict) -> bool:
+def assigns_optimally(form: dict[str, Any]) -> bool:
     """Slots by assignment (``formation.assign = "optimal"``): a named shape under a
     potential law; leader-follower and pinned (``offsets``) slots keep their ids."""
     return (form.get("assign", "ids") == "optimal" and form["shape"] != "offsets"
             and not leader_follower_shape(form))
 
 
-def assignment(sc: dict) -> dict[int, int]:
+def assignment(sc: Mapping[str, Any]) -> dict[int, int]:
     """{robot id: slot index} of the shape's slots (``shape_points`` order). With
     ``formation.assign = "optimal"``: the slots placed at the starts' centroid, their
     frame's +x facing the target, and each robot given the slot of the assignment that
@@ -89,7 +91,7 @@ def assignment(sc: dict) -> dict[int, int]:
     return {r["id"]: order[k] for k, r in enumerate(robots)}
 
 
-def frame_heading(sc: dict) -> float | None:
+def frame_heading(sc: Mapping[str, Any]) -> float | None:
     """The heading of the slots' frame (+x) in the world under ``assign = "optimal"``:
     from the starts' centroid toward the target (None: no fixed frame, ``assign = "ids"``,
     pinned or leader-follower slots)."""
@@ -100,7 +102,7 @@ def frame_heading(sc: dict) -> float | None:
     return _heading(starts, tuple(float(v) for v in sc["target"]["position_m"]))
 
 
-def _heading(starts: tuple, target: tuple | None) -> float:
+def _heading(starts: tuple[Any, ...], target: tuple[Any, ...] | None) -> float:
     cx = sum(p[0] for p in starts) / len(starts)
     cy = sum(p[1] for p in starts) / len(starts)
     if target is None or math.hypot(target[0] - cx, target[1] - cy) < 1e-9:
@@ -109,7 +111,8 @@ def _heading(starts: tuple, target: tuple | None) -> float:
 
 
 @lru_cache(maxsize=64)
-def _assign(shape, n, side, columns, starts, target) -> tuple:
+def _assign(shape: str, n: int, side: float, columns: int | None, starts: tuple[tuple[float, float], ...],
+            target: tuple[float, float] | None) -> tuple[int, ...]:
     from scipy.optimize import linear_sum_assignment
     pts = np.array(shape_points(shape, n, side, columns), dtype=float)
     p = np.array(starts, dtype=float)
@@ -126,7 +129,7 @@ def _assign(shape, n, side, columns, starts, target) -> tuple:
     return tuple(out)
 
 
-def shape_points(shape: str, n: int, spacing: float, columns: int | None = None) -> list:
+def shape_points(shape: str, n: int, spacing: float, columns: int | None = None) -> list[Any]:
     """Slot coordinates of a named shape for n robots, spacing apart."""
     s = spacing
     if n == 1:
@@ -150,7 +153,7 @@ def shape_points(shape: str, n: int, spacing: float, columns: int | None = None)
              radius * math.sin(math.pi / 2 + 2 * math.pi * k / n)) for k in range(n)]
 
 
-def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
+def lphi_slots(sc: Mapping[str, Any]) -> dict[int, tuple[float, float]]:
     """Axle-centre slots in the leader's frame (leader at the origin heading along +x), with
     every robot heading along +x as in steady straight motion: a follower's reference
     point, d ahead of its axle, sits at distance l and bearing phi (counter-clockwise)
@@ -160,7 +163,7 @@ def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
     followers = {f["id"]: f for f in form["followers"]}
     out = {form["leader"]: (0.0, 0.0)}
 
-    def place(rid):
+    def place(rid: int) -> tuple[float, float]:
         if rid in out:
             return out[rid]
         f = followers[rid]
@@ -173,7 +176,7 @@ def lphi_slots(sc: dict) -> dict[int, tuple[float, float]]:
     return out
 
 
-def edges(sc: dict) -> list[tuple[int, int, float]]:
+def edges(sc: Mapping[str, Any]) -> list[tuple[int, int, float]]:
     """Desired-distance edges (i, j, d_ij) with i < j (see the module text)."""
     if "_edges" in sc["formation"]:            # a reformed formation keeps its graph
         return list(sc["formation"]["_edges"])
@@ -184,16 +187,16 @@ def edges(sc: dict) -> list[tuple[int, int, float]]:
 
 
 @lru_cache(maxsize=64)
-def _edges(ids: tuple, pts: tuple, k: int) -> tuple:
+def _edges(ids: tuple[Any, ...], pts: tuple[Any, ...], k: int) -> tuple[Any, ...]:
     n = len(ids)
     if n <= COMPLETE_UP_TO or k == 0 or k >= n - 1:
-        pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+        pairs: Iterable[tuple[int, int]] = [(a, b) for a in range(n) for b in range(a + 1, n)]
     else:
         pairs = rigid_pairs(np.array(pts, dtype=float), k)
     return tuple((ids[a], ids[b], math.dist(pts[a], pts[b])) for a, b in sorted(pairs))
 
 
-def rigidity_rank(p: np.ndarray, pairs) -> int:
+def rigidity_rank(p: np.ndarray, pairs: Sequence[tuple[int, int]]) -> int:
     """Rank of the rigidity matrix of the framework (p, pairs)."""
     n = len(p)
     rows = np.zeros((len(pairs), 2 * n))
@@ -211,7 +214,7 @@ def generic(p: np.ndarray) -> np.ndarray:
     return p + 1e-3 * scale * np.stack([np.sin(1.7 * k + 0.3), np.cos(2.3 * k + 1.1)], axis=1)
 
 
-def rigid_pairs(p: np.ndarray, k: int) -> set:
+def rigid_pairs(p: np.ndarray, k: int) -> set[tuple[int, int]]:
     n = len(p)
     dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
     pairs = set()
@@ -236,15 +239,15 @@ def rigid_pairs(p: np.ndarray, k: int) -> set:
     return pairs
 
 
-def signed_area(a, b, c) -> float:
+def signed_area(a: Sequence[float], b: Sequence[float], c: Sequence[float]) -> float:
     """Signed area of the triangle (a, b, c): positive when counter-clockwise."""
-    return 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
+    return 0.5 * float((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
 
 
 TRIANGLES_PER_ROBOT = 3
 
 
-def area_triangles(sc: dict) -> tuple:
+def area_triangles(sc: Mapping[str, Any]) -> tuple[Any, ...]:
     """The triangles whose signed areas tell the shape from its mirror image (Anderson et
     al. 2017), as (a, b, c, A*, S): A* the signed area of (a, b, c) at the slots, S the area
     scale (the side squared). Triangles of the desired-distance graph, smallest perimeter
@@ -289,7 +292,7 @@ def area_triangles(sc: dict) -> tuple:
         mine = [t for t in found if r in t[1:4]]
         if not mine:
             continue
-        def full(t):
+        def full(t: tuple[Any, ...]) -> bool:
             return max(count[x] for x in t[1:4]) >= TRIANGLES_PER_ROBOT
         _, a, b, c, area = min(mine, key=lambda t: (full(t), t))
         out.append((a, b, c, area, scale))
@@ -298,7 +301,7 @@ def area_triangles(sc: dict) -> tuple:
     return tuple(out)
 
 
-def triangles(sc: dict, robot_id: int) -> tuple:
+def triangles(sc: Mapping[str, Any], robot_id: int) -> tuple[Any, ...]:
     """Robot ``robot_id``'s area terms, ((j, k, A*, S), ...) with A* the signed area of
     (robot, j, k): its triangles of ``area_triangles``, turned so that it comes first."""
     out = []
@@ -312,7 +315,8 @@ def triangles(sc: dict, robot_id: int) -> tuple:
     return tuple(out)
 
 
-def shape_error(positions: dict, target_slots: dict, *, mirrored: bool = False) -> float:
+def shape_error(positions: Mapping[int, Sequence[float]], target_slots: Mapping[int, Sequence[float]], *,
+                mirrored: bool = False) -> float:
     """Largest slot error (m) after the best rotation and translation of the slots onto the
     positions (2-D Kabsch, reflection excluded): a flipped or distorted shape shows here.
     ``mirrored``: of the slots' mirror image instead (it fits better when the formation
@@ -332,7 +336,7 @@ def shape_error(positions: dict, target_slots: dict, *, mirrored: bool = False) 
     return float(np.max(np.linalg.norm(pc - rot, axis=1)))
 
 
-def neighbours(sc: dict, robot_id: int) -> dict[int, float]:
+def neighbours(sc: Mapping[str, Any], robot_id: int) -> dict[int, float]:
     """The robots robot_id is bound to, with the desired distance to each."""
     out = {}
     for i, j, d in edges(sc):
@@ -343,7 +347,7 @@ def neighbours(sc: dict, robot_id: int) -> dict[int, float]:
     return out
 
 
-def reformed(sc: dict, live) -> dict:
+def reformed(sc: Mapping[str, Any], live: Collection[int]) -> dict[str, Any]:
     """The scenario as the robots still alive fly it, a rule every process computes the
     same way from the same live set:
 
@@ -358,7 +362,7 @@ def reformed(sc: dict, live) -> dict:
     live = set(live)
     ids = [r["id"] for r in sc["robots"]]
     if live >= set(ids):
-        return sc
+        return dict(sc)
     out = dict(sc)
     out["robots"] = [r for r in sc["robots"] if r["id"] in live]
     form = sc["formation"]
@@ -374,7 +378,7 @@ def reformed(sc: dict, live) -> dict:
     leader = form["leader"] if form["leader"] in live else min(live)
     by_id = {f["id"]: f for f in form["followers"]}
 
-    def chain_ok(rid):
+    def chain_ok(rid: int) -> bool:
         cur = rid
         while cur != form["leader"]:
             cur = by_id[cur]["leader"]

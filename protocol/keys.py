@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import re
 
-from zswarm.protocol.messages import ProtocolError, decode
+from zswarm.protocol.messages import ProtocolError, R, decode
 
 ROOT = "zswarm"
 _RUN_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
@@ -94,14 +94,14 @@ class Keys:
         return f"{self.base}/alive/**"
 
     # parsing
-    def decode_robot_message(self, payload: bytes, cls, *, key: str | None = None,
-                             robot_id: int | None = None):
+    def decode_robot_message(self, payload: bytes, cls: type[R], *, key: str | None = None,
+                             robot_id: int | None = None) -> R:
         """Decode a per-robot message and check that it names its robot: the one of ``key``
         (the key it came on), or ``robot_id`` when the subscriber already knows it (its
         key is then not read). Raises zswarm.protocol.messages.ProtocolError for anything
         else."""
         try:
-            rid = self.robot_id_of(key) if robot_id is None else robot_id
+            rid = self.robot_id_of(str(key)) if robot_id is None else robot_id
         except KeyError_ as exc:
             raise ProtocolError(str(exc)) from None
         msg = decode(payload, cls)

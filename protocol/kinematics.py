@@ -9,7 +9,8 @@ taken at. The world's state arrays hold the same five numbers per row in the ord
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 STATE_FIELDS = ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps")
 
@@ -32,19 +33,19 @@ class Kin(NamedTuple):
         return (self.v_mps * math.cos(self.theta_rad), self.v_mps * math.sin(self.theta_rad))
 
     @classmethod
-    def of(cls, msg) -> Kin:
+    def of(cls, msg: Any) -> Kin:
         """From a RobotState or Pose message (or anything with the same field names)."""
         return cls(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
                    omega_radps=msg.omega_radps, tick=msg.tick)
 
     @classmethod
-    def of_row(cls, row, tick: int = 0) -> Kin:
+    def of_row(cls, row: Sequence[float], tick: int = 0) -> Kin:
         """From a row of the world's state array (``STATE_FIELDS`` order)."""
         x, y, th, v, w = row
         return cls(x_m=float(x), y_m=float(y), theta_rad=float(th), v_mps=float(v),
                    omega_radps=float(w), tick=tick)
 
-    def fields(self) -> dict:
+    def fields(self) -> dict[str, Any]:
         """The five state fields by name (for a message built by keyword)."""
         return {"x_m": self.x_m, "y_m": self.y_m, "theta_rad": self.theta_rad,
                 "v_mps": self.v_mps, "omega_radps": self.omega_radps}

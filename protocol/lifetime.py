@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+from typing import Any, TextIO
 
 PR_SET_PDEATHSIG = 1
 
@@ -33,13 +34,13 @@ class _LogStream:
     """A process's stdout or stderr that never raises: its log's disk may fill up (or its
     reader go away) mid-run, and a line that cannot be written must not end the process."""
 
-    def __init__(self, stream) -> None:
+    def __init__(self, stream: TextIO) -> None:
         self._stream = stream
         self.lost_writes = 0
 
     def write(self, text: str) -> int:
         try:
-            return self._stream.write(text)
+            return int(self._stream.write(text))
         except (OSError, ValueError):
             self.lost_writes += 1
             return len(text)
@@ -50,7 +51,7 @@ class _LogStream:
         except (OSError, ValueError):
             self.lost_writes += 1
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
 
 

@@ -71,11 +71,15 @@ Status ("status", world -> anyone, key status): progress, every few ticks.
 """
 from __future__ import annotations
 
-from typing import Annotated, ClassVar, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Final, Literal, TypeVar, cast
 
 import msgspec
 
-VERSION = 1
+if TYPE_CHECKING:
+    import numpy as np
+    import numpy.typing as npt
+
+VERSION: Final = 1
 MAX_MESSAGE_BYTES = 16384
 MAX_REPORT_BYTES = 131072
 DIAG_COLUMNS = ("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad", "active", "weight",
@@ -103,10 +107,14 @@ Bin = Annotated[bytes, msgspec.Meta(max_length=MAX_REPORT_BYTES)]
 
 
 class _Record(msgspec.Struct, frozen=True, kw_only=True, tag_field="k"):
+    KIND: ClassVar[str]
     v: Literal[1] = VERSION
 
 
-class _Kinematic(_Record, kw_only=True):
+M = TypeVar("M", bound=_Record)            # a message record type
+
+
+class _Kinematic(_Record, frozen=True, kw_only=True):
     """The fields a robot's state and its pose share: who, when, and its kinematics."""
     robot_id: Int
     tick: Int
@@ -118,7 +126,7 @@ class _Kinematic(_Record, kw_only=True):
     omega_radps: F
 
 
-class RobotState(_Kinematic, tag="state", kw_only=True):
+class RobotState(_Kinematic, tag="state", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "state"
     lost: Ints = ()
     lost_xy_m: Floats = ()
@@ -129,12 +137,12 @@ class RobotState(_Kinematic, tag="state", kw_only=True):
     final: bool = False
 
 
-class Pose(_Kinematic, tag="pose", kw_only=True):
+class Pose(_Kinematic, tag="pose", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "pose"
     stamp_ns: Int = 0
 
 
-class Command(_Record, tag="cmd", kw_only=True):
+class Command(_Record, tag="cmd", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "cmd"
     robot_id: Int
     tick: Int
@@ -143,7 +151,7 @@ class Command(_Record, tag="cmd", kw_only=True):
     scenario_fp: S = ""
 
 
-class Report(_Record, tag="report", kw_only=True):
+class Report(_Record, tag="report", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "report"
     robot_id: Int
     tick: Int
@@ -168,30 +176,30 @@ class Report(_Record, tag="report", kw_only=True):
     trace: Bin = b""
     filter_rows: Bin = b""
 
-    def diag_rows(self):
+    def diag_rows(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """(ticks int64 array, rows x 9 float64 array in DIAG_COLUMNS order)."""
         import numpy as np
         ticks = np.frombuffer(self.diag_ticks, dtype="<i8")
         return ticks, np.frombuffer(self.diag, dtype="<f8").reshape(len(ticks), len(DIAG_COLUMNS))
 
-    def filter_array(self):
+    def filter_array(self) -> npt.NDArray[np.float64]:
         """rows x (code, smallest barrier value) float64 array, one row per diag tick
         (empty when the robot sent none)."""
         import numpy as np
         return np.frombuffer(self.filter_rows, dtype="<f8").reshape(-1, 2)
 
-    def series_rows(self):
+    def series_rows(self) -> npt.NDArray[np.float64]:
         """rows x (tick, sender, mean age ms, dropped so far) float64 array."""
         import numpy as np
         return np.frombuffer(self.link_series, dtype="<f8").reshape(-1, 4)
 
-    def trace_rows(self):
+    def trace_rows(self) -> npt.NDArray[np.int64]:
         """rows x TRACE_COLUMNS int64 array."""
         import numpy as np
         return np.frombuffer(self.trace, dtype="<i8").reshape(-1, len(TRACE_COLUMNS))
 
 
-class Event(_Record, tag="event", kw_only=True):
+class Event(_Record, tag="event", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "event"
     kind: S
     tick: Int
@@ -201,7 +209,7 @@ class Event(_Record, tag="event", kw_only=True):
     text: S = ""
 
 
-class Status(_Record, tag="status", kw_only=True):
+class Status(_Record, tag="status", frozen=True, kw_only=True):
     KIND: ClassVar[str] = "status"
     state: S
     tick: Int
@@ -212,8 +220,12 @@ class Status(_Record, tag="status", kw_only=True):
 
 
 MESSAGE_TYPES = (RobotState, Pose, Command, Report, Event, Status)
+# a record that names its robot (what arrives on a per-robot key)
+R = TypeVar("R", RobotState, Pose, Command, Report)
+
 _ENCODER = msgspec.msgpack.Encoder()
-_DECODERS = {cls: msgspec.msgpack.Decoder(cls) for cls in MESSAGE_TYPES}
+_DECODERS: dict[type[_Record], msgspec.msgpack.Decoder[Any]] = {
+    cls: msgspec.msgpack.Decoder(cls) for cls in MESSAGE_TYPES}
 
 
 def _report_columns(msg: Report) -> None:
@@ -233,7 +245,7 @@ def _report_columns(msg: Report) -> None:
             raise ProtocolError(f"report.{name}: expected finite float64 values")
 
 
-def _error(cls, exc: Exception) -> ProtocolError:
+def _error(cls: type[_Record], exc: Exception) -> ProtocolError:
     """msgspec's message, phrased with the field it names."""
     text = str(exc)
     field = text.rsplit("`$.", 1)[1].split("`")[0].split("[")[0] if "`$." in text else ""
@@ -249,7 +261,7 @@ def _error(cls, exc: Exception) -> ProtocolError:
     return ProtocolError(f"{cls.KIND}: {text}")
 
 
-def encode(msg) -> bytes:
+def encode(msg: _Record) -> bytes:
     """Pack a message record. Our own output is not decoded again on the way out (the
     receiver checks everything it takes; tests round-trip every record type); what can go
     wrong in it, a law's non-finite command, is checked where it is made."""
@@ -258,7 +270,7 @@ def encode(msg) -> bytes:
     return _ENCODER.encode(msg)
 
 
-def decode(data: bytes, cls):
+def decode(data: bytes | bytearray | memoryview, cls: type[M]) -> M:
     """Unpack bytes into a ``cls`` record or raise ProtocolError (and nothing else)."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise ProtocolError(f"{cls.KIND}: payload must be bytes, got {type(data).__name__}")
@@ -266,11 +278,11 @@ def decode(data: bytes, cls):
     if len(data) > cap:
         raise ProtocolError(f"{cls.KIND}: message of {len(data)} bytes exceeds {cap}")
     try:
-        msg = _DECODERS[cls].decode(data)
+        msg: M = cast(M, _DECODERS[cls].decode(data))
     except msgspec.ValidationError as exc:
         raise _error(cls, exc) from None
     except Exception as exc:                 # msgspec.DecodeError and anything else: total
         raise ProtocolError(f"{cls.KIND}: undecodable msgpack ({type(exc).__name__})") from None
-    if cls is Report:
+    if isinstance(msg, Report):
         _report_columns(msg)
     return msg

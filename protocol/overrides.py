@@ -3,11 +3,12 @@ from 0, ``obstacles.0.radius_m``) and a TOML value."""
 from __future__ import annotations
 
 import tomllib
+from typing import Any
 
 from zswarm.protocol.scenario import ScenarioError
 
 
-def parse_value(text: str):
+def parse_value(text: str) -> Any:
     """A TOML value (``1.5``, ``[20, 10]``, ``"x"``, ``true``); bare words are strings."""
     try:
         return tomllib.loads(f"v = {text}")["v"]
@@ -17,13 +18,13 @@ def parse_value(text: str):
         raise ScenarioError(f"--set: cannot read {text!r} as a TOML value") from None
 
 
-def apply_override(raw: dict, item: str) -> None:
+def apply_override(raw: dict[str, Any], item: str) -> None:
     """Apply ``a.b.0.c=VALUE`` to a raw scenario table (arrays indexed from 0)."""
     path, eq, text = item.partition("=")
     if not eq or not path:
         raise ScenarioError(f"--set: expected KEY=VALUE, got {item!r}")
     parts = path.strip().split(".")
-    node = raw
+    node: Any = raw
     for depth, part in enumerate(parts[:-1]):
         here = ".".join(parts[:depth + 1])
         if isinstance(node, list):
@@ -45,7 +46,7 @@ def apply_override(raw: dict, item: str) -> None:
         raise ScenarioError(f"--set {path}: parent is not a table or array")
 
 
-def _index_pos(node: list, part: str, here: str) -> int:
+def _index_pos(node: list[Any], part: str, here: str) -> int:
     if not part.isdigit():
         raise ScenarioError(f"--set: {here}: expected an array index from 0, got {part!r}")
     i = int(part)
@@ -54,5 +55,5 @@ def _index_pos(node: list, part: str, here: str) -> int:
     return i
 
 
-def _index(node: list, part: str, here: str):
+def _index(node: list[Any], part: str, here: str) -> Any:
     return node[_index_pos(node, part, here)]

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,26 +24,26 @@ class F:
     kind: str
     default: Any = None
     check: Callable[[Any], str | None] | None = None
-    sub: dict | None = None
-    choices: tuple = ()
+    sub: dict[str, Any] | None = None
+    choices: tuple[Any, ...] = ()
 
 
 REQUIRED = object()
 
 
-def positive(x):
+def positive(x: float) -> str | None:
     return None if x > 0 else "a value > 0"
 
 
-def non_negative(x):
+def non_negative(x: float) -> str | None:
     return None if x >= 0 else "a value >= 0"
 
 
-def non_positive(x):
+def non_positive(x: float) -> str | None:
     return None if x <= 0 else "a value <= 0"
 
 
-def unit_interval(x):
+def unit_interval(x: float) -> str | None:
     return None if 0 <= x <= 1 else "a value in [0, 1]"
 
 
@@ -182,14 +182,14 @@ SCHEMA = {
 }
 
 
-def validate(raw: dict) -> dict:
+def validate(raw: dict[str, Any]) -> dict[str, Any]:
     """A complete scenario (defaults filled in) from a parsed TOML table, or ScenarioError."""
     out = _table(raw, SCHEMA, "")
     _check_semantics(out)
     return out
 
 
-def _table(raw, schema, prefix):
+def _table(raw: Any, schema: Mapping[str, F], prefix: str) -> dict[str, Any]:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{prefix.rstrip('.') or 'scenario'}: expected a table, got {_show(raw)}")
     for key in raw:
@@ -197,7 +197,7 @@ def _table(raw, schema, prefix):
             where = prefix.rstrip(".") or "the top level"
             raise ScenarioError(f"unknown key '{prefix}{key}' in {where} "
                                 f"(known: {', '.join(schema)})")
-    out = {}
+    out: dict[str, Any] = {}
     for key, spec in schema.items():
         path = f"{prefix}{key}"
         if key not in raw:
@@ -205,7 +205,7 @@ def _table(raw, schema, prefix):
                 raise ScenarioError(f"missing required key {path!r} (expected {_kind(spec)})")
             default = spec.default
             if spec.kind == "table":
-                default = _table(default or {}, spec.sub, path + ".")
+                default = _table(default or {}, spec.sub or {}, path + ".")
             if default is not None:
                 out[key] = _copy(default)
             continue
@@ -213,14 +213,14 @@ def _table(raw, schema, prefix):
     return out
 
 
-def _value(value, spec, path):
+def _value(value: Any, spec: F, path: str) -> Any:
     kind = spec.kind
     if kind == "table":
-        return _table(value, spec.sub, path + ".")
+        return _table(value, spec.sub or {}, path + ".")
     if kind == "tables":
         if not isinstance(value, list):
             raise ScenarioError(f"{path}: expected an array of tables, got {_show(value)}")
-        return [_table(v, spec.sub, f"{path}.{i}.") for i, v in enumerate(value)]
+        return [_table(v, spec.sub or {}, f"{path}.{i}.") for i, v in enumerate(value)]
     if kind == "any":
         return _copy(value)
     if kind == "float":
@@ -253,7 +253,7 @@ def _value(value, spec, path):
     return value
 
 
-def _check_semantics(sc: dict) -> None:
+def _check_semantics(sc: Mapping[str, Any]) -> None:
     ids = [r["id"] for r in sc["robots"]]
     if not ids:
         raise ScenarioError("robots: expected at least one robot")
@@ -319,7 +319,7 @@ def _check_semantics(sc: dict) -> None:
                     raise ScenarioError(f"formation.followers: robot {fid} is in a leader cycle")
 
 
-def read_toml(path: str, what: str = "scenario") -> dict:
+def read_toml(path: str, what: str = "scenario") -> dict[str, Any]:
     """A TOML file as a table, or ScenarioError in one line."""
     try:
         with open(path, "rb") as fh:
@@ -332,7 +332,7 @@ def read_toml(path: str, what: str = "scenario") -> dict:
         raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
 
 
-def load(path: str, overrides: list[str] = (), seed: int | None = None) -> dict:
+def load(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict[str, Any]:
     """Read, override and validate a scenario file."""
     from zswarm.protocol.overrides import apply_override
     raw = read_toml(path)
@@ -348,12 +348,12 @@ def _kind(spec: F) -> str:
             "enum": "one of " + "/".join(spec.choices)}.get(spec.kind, f"a {spec.kind}")
 
 
-def _show(value) -> str:
+def _show(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def _copy(value):
+def _copy(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _copy(v) for k, v in value.items()}
     if isinstance(value, list):
@@ -361,20 +361,20 @@ def _copy(value):
     return value
 
 
-def dumps(sc: dict) -> str:
+def dumps(sc: Mapping[str, Any]) -> str:
     """The resolved scenario as TOML (round-trips through ``load``)."""
     import tomli_w
     return tomli_w.dumps(_drop_none(sc))
 
 
-def fingerprint(sc: dict) -> str:
+def fingerprint(sc: Mapping[str, Any]) -> str:
     """16 hex digits of the SHA-256 of the resolved scenario's TOML: equal on every host
     exactly when the world and the robots run the same scenario (file, --set and --seed)."""
     import hashlib
     return hashlib.sha256(dumps(sc).encode("utf-8")).hexdigest()[:16]
 
 
-def _drop_none(value):
+def _drop_none(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _drop_none(v) for k, v in value.items() if v is not None}
     if isinstance(value, list):
@@ -383,12 +383,12 @@ def _drop_none(value):
 
 
 # Convenience accessors shared by world and agents
-def robot_ids(sc: dict) -> list[int]:
+def robot_ids(sc: Mapping[str, Any]) -> list[int]:
     return [r["id"] for r in sc["robots"]]
 
 
-def start_of(sc: dict, robot_id: int) -> dict:
+def start_of(sc: Mapping[str, Any], robot_id: int) -> dict[str, Any]:
     for r in sc["robots"]:
         if r["id"] == robot_id:
-            return r
+            return dict(r)
     raise ScenarioError(f"--robot: no robot has id {robot_id} (ids: {robot_ids(sc)})")

@@ -11,11 +11,13 @@ A test regenerates both and fails if they differ from the committed files.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator, Mapping
+from typing import Any
 
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.scenario_meanings import MEANINGS, unit_of
 
-_BOUNDS = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.non_positive: "<= 0",
+_BOUNDS: dict[Any, str] = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.non_positive: "<= 0",
            scn.unit_interval: "in [0, 1]"}
 _KINDS = {"vec2": "[x, y] (numbers)", "tables": "array of tables", "table": "table",
           "float": "number", "int": "integer", "bool": "boolean", "str": "string",
@@ -40,7 +42,7 @@ def _kind(spec: scn.F) -> str:
     return _KINDS.get(spec.kind, spec.kind)
 
 
-def _rows(schema: dict, prefix: str):
+def _rows(schema: Mapping[str, scn.F], prefix: str) -> Iterator[tuple[str, str, str, str]]:
     for name, spec in schema.items():
         key = f"{prefix}{name}"
         if spec.sub is not None:
@@ -72,28 +74,31 @@ def reference() -> str:
     return "\n".join(lines) + "\n"
 
 
-_JSON_TYPES = {"float": {"type": "number"}, "int": {"type": "integer"}, "bool": {"type": "boolean"},
+_JSON_TYPES: dict[str, dict[str, Any]] = {
+               "float": {"type": "number"}, "int": {"type": "integer"}, "bool": {"type": "boolean"},
                "str": {"type": "string"}, "any": {},
                "vec2": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}}
 
 
-def _json_of(spec: scn.F, key: str) -> dict:
+def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
     if spec.kind in ("table", "tables"):
-        sub = spec.sub
+        sub = spec.sub or {}
         prefix = f"{key}.N." if spec.kind == "tables" else f"{key}."
-        obj = {"type": "object", "additionalProperties": False,
+        obj: dict[str, Any] = {"type": "object", "additionalProperties": False,
                "properties": {name: _json_of(s, prefix + name) for name, s in sub.items()}}
         required = [name for name, s in sub.items() if s.default is scn.REQUIRED]
         if required:
             obj["required"] = required
-        out = {"type": "array", "items": obj} if spec.kind == "tables" else obj
+        out: dict[str, Any] = {"type": "array", "items": obj} if spec.kind == "tables" else obj
     elif spec.kind == "enum":
         out = {"enum": list(spec.choices)}
     else:
         out = dict(_JSON_TYPES[spec.kind])
-    bound = {scn.positive: {"exclusiveMinimum": 0}, scn.non_negative: {"minimum": 0},
-             scn.non_positive: {"maximum": 0},
-             scn.unit_interval: {"minimum": 0, "maximum": 1}}.get(spec.check, {})
+    bounds: dict[Any, dict[str, int]] = {scn.positive: {"exclusiveMinimum": 0},
+                                         scn.non_negative: {"minimum": 0},
+                                         scn.non_positive: {"maximum": 0},
+                                         scn.unit_interval: {"minimum": 0, "maximum": 1}}
+    bound = bounds.get(spec.check, {})
     if spec.kind == "vec2" and bound:
         out["items"] = {**out["items"], **bound}
     else:

@@ -16,8 +16,13 @@ import os
 import secrets
 import stat
 import tempfile
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from zswarm.protocol.keys import Keys
+
+if TYPE_CHECKING:
+    import zenoh
 
 ACL_MESSAGES_OUT = ["put", "delete", "liveliness_token", "declare_subscriber",
                     "declare_liveliness_subscriber"]
@@ -27,7 +32,7 @@ def robot_user(robot_id: int) -> str:
     return f"robot{int(robot_id)}"
 
 
-def make_bundle(run_id: str, robot_ids) -> dict:
+def make_bundle(run_id: str, robot_ids: Iterable[int]) -> dict[str, Any]:
     """Every user's password and Zenoh session id. The access policy binds each user to its
     session id too, and a router admits one session per id at a time: a second session
     logging in as robot i is refused while robot i is connected."""
@@ -42,7 +47,7 @@ def _zid() -> str:
     return secrets.choice("123456789abcdef") + secrets.token_hex(15) + secrets.choice("0123456789abcdef")
 
 
-def write_bundle(path: str, bundle: dict) -> None:
+def write_bundle(path: str, bundle: dict[str, Any]) -> None:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         json.dump(bundle, fh, indent=2)
@@ -76,7 +81,7 @@ def check_private(path: str, flag: str) -> None:
 CREDENTIALS_DIR = "credentials"
 
 
-def only(bundle: dict, user: str) -> dict:
+def only(bundle: dict[str, Any], user: str) -> dict[str, Any]:
     """The bundle with one user's secret (and session id) and nothing else."""
     out = {"run_id": bundle["run_id"], "users": {user: bundle["users"][user]}}
     if user in bundle.get("zids", {}):
@@ -88,7 +93,7 @@ def robot_file(directory: str, robot_id: int) -> str:
     return os.path.join(directory, f"robot-{int(robot_id)}.json")
 
 
-def write_credentials(run_dir: str, bundle: dict, robot_ids) -> str:
+def write_credentials(run_dir: str, bundle: dict[str, Any], robot_ids: Iterable[int]) -> str:
     """``run_dir/credentials/``: world.json (every secret), launcher.json and one
     robot-<id>.json per robot, each with that robot's secret only; the directory and its
     files readable by their owner only. It appears whole (written aside, then renamed).
@@ -108,7 +113,7 @@ def write_credentials(run_dir: str, bundle: dict, robot_ids) -> str:
     return final
 
 
-def read_bundle(path: str) -> dict:
+def read_bundle(path: str) -> dict[str, Any]:
     check_private(path, "--credentials")
     try:
         with open(path, encoding="utf-8") as fh:
@@ -121,11 +126,11 @@ def read_bundle(path: str) -> dict:
     return bundle
 
 
-def _rule(rid, msgs, keys, flow):
+def _rule(rid: str, msgs: list[str], keys: list[str], flow: str) -> dict[str, Any]:
     return {"id": rid, "permission": "allow", "flows": [flow], "messages": msgs, "key_exprs": keys}
 
 
-def _subject(user: str, zids: dict, certificates: bool = False) -> dict:
+def _subject(user: str, zids: dict[str, Any], certificates: bool = False) -> dict[str, Any]:
     """A user's ACL subject: its username and, when the bundle has one, its session id
     (both must match: the password alone, in another session, gets nothing); with mutual
     TLS also its certificate's common name (``zswarm certs`` names robot i's ``robot<i>``;
@@ -139,8 +144,8 @@ def _subject(user: str, zids: dict, certificates: bool = False) -> dict:
     return subject
 
 
-def access_policy(keys: Keys, robot_ids, zids: dict | None = None, *,
-                  certificates: bool = False) -> dict:
+def access_policy(keys: Keys, robot_ids: Iterable[int], zids: dict[str, Any] | None = None, *,
+                  certificates: bool = False) -> dict[str, Any]:
     """The router's access_control section: default deny, then what each may do."""
     zids = zids or {}
     rules, subjects, policies = [], [], []
@@ -169,7 +174,8 @@ def access_policy(keys: Keys, robot_ids, zids: dict | None = None, *,
             "policies": policies}
 
 
-def secure_hub(conf, bundle: dict, robot_ids, *, certificates: bool = False) -> str:
+def secure_hub(conf: zenoh.Config, bundle: dict[str, Any], robot_ids: Iterable[int], *,
+               certificates: bool = False) -> str:
     """Add authentication and the access policy to the world's config. Returns the path of
     the password dictionary it wrote (a private temporary file; the caller removes it)."""
     fd, path = tempfile.mkstemp(prefix="zswarm-users-", suffix=".txt")
@@ -182,7 +188,7 @@ def secure_hub(conf, bundle: dict, robot_ids, *, certificates: bool = False) -> 
     return path
 
 
-def secure_client(conf, bundle: dict, user: str) -> None:
+def secure_client(conf: zenoh.Config, bundle: dict[str, Any], user: str) -> None:
     if user not in bundle["users"]:
         held = ", ".join(sorted(bundle["users"])) or "none"
         raise CredentialsError(f"--credentials: this file holds no secret for {user!r} (it holds: "
@@ -203,7 +209,7 @@ def host_folder(tls_dir: str, host: str) -> str:
     return inner if os.path.isdir(inner) else tls_dir
 
 
-def _tls_files(tls_dir: str, names) -> list[str]:
+def _tls_files(tls_dir: str, names: Sequence[str]) -> list[str]:
     paths = [os.path.abspath(os.path.join(tls_dir, n)) for n in names]
     missing = [os.path.basename(p) for p in paths if not os.path.exists(p)]
     if missing:
@@ -215,13 +221,13 @@ def _tls_files(tls_dir: str, names) -> list[str]:
     return paths
 
 
-def _check_tls_endpoints(endpoints, flag: str) -> None:
+def _check_tls_endpoints(endpoints: Sequence[str], flag: str) -> None:
     plain = [e for e in endpoints if not e.startswith("tls/")]
     if plain:
         raise CredentialsError(f"--tls: {flag} must be tls/HOST:PORT endpoints, got {' '.join(plain)}")
 
 
-def tls_hub(conf, tls_dir: str, listen) -> None:
+def tls_hub(conf: zenoh.Config, tls_dir: str, listen: Sequence[str]) -> None:
     """Mutual TLS on the world's router: its certificate, and robots' certificates checked
     against the swarm's CA (``zswarm certs``)."""
     _check_tls_endpoints(listen, "--listen")
@@ -232,7 +238,7 @@ def tls_hub(conf, tls_dir: str, listen) -> None:
     conf.insert_json5("transport/link/tls/enable_mtls", "true")
 
 
-def tls_client(conf, tls_dir: str, connect, robot_id: int) -> None:
+def tls_client(conf: zenoh.Config, tls_dir: str, connect: Sequence[str], robot_id: int) -> None:
     """Mutual TLS for robot ``robot_id``: the world's certificate checked against the CA and
     the name in the endpoint, and the robot's own certificate shown to the world."""
     _check_tls_endpoints(connect, "--connect")

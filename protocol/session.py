@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import json
 import socket
+from collections.abc import Callable
+from typing import Any
 
 import zenoh
 
@@ -114,7 +116,7 @@ def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port on ``host`` that was free a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((host, 0))
-        return sock.getsockname()[1]
+        return int(sock.getsockname()[1])
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
@@ -165,10 +167,10 @@ class OpeningClient:
         import threading
         import time
         self.endpoints = endpoints
-        self.box: dict = {}
+        self.box: dict[str, Any] = {}
         self.started = time.monotonic()
 
-        def opener():
+        def opener() -> None:
             try:
                 self.box["session"] = zenoh.open(conf)
             except Exception as exc:          # told to the main thread
@@ -176,7 +178,8 @@ class OpeningClient:
         self.thread = threading.Thread(target=opener, name="zenoh-open", daemon=True)
         self.thread.start()
 
-    def wait(self, *, stopped, refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05):
+    def wait(self, *, stopped: Callable[[], bool], refused_after_s: float = REFUSED_AFTER_S,
+             poll_s: float = 0.05) -> zenoh.Session | None:
         """The session, or None once ``stopped()`` is true first (the helper thread is then
         still connecting: the caller leaves with ``os._exit``, having nothing to clean
         up); ``stopped`` may also raise, to give up with its own error. Raises Refused when
@@ -204,11 +207,12 @@ class OpeningClient:
                 reachable_since = None
         if "error" in self.box:
             raise self.box["error"]
-        return self.box["session"]
+        session: zenoh.Session = self.box["session"]
+        return session
 
 
-def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped,
-                refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05):
+def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped: Callable[[], bool],
+                refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05) -> zenoh.Session | None:
     """Open a client session while answering signals (``OpeningClient.wait``)."""
     return OpeningClient(conf, endpoints).wait(stopped=stopped, refused_after_s=refused_after_s,
                                                poll_s=poll_s)

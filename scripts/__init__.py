@@ -30,11 +30,11 @@ API = {**dict.fromkeys(("load_scenario", "run", "open_run", "sweep", "margin", "
 __all__ = list(API)
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> object:
     if name in API:
         return getattr(importlib.import_module(API[name]), name)
     raise AttributeError(f"module 'zswarm' has no attribute {name!r}")
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(list(globals()) + list(API))

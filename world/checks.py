@@ -9,31 +9,34 @@ it is recorded, never raised. Distances: ``min_pair_distance_m`` is centre to ce
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from zswarm.protocol import geometry
+from zswarm.protocol.config import Obstacle
 
 
 @dataclass
 class Monitor:
-    ids: list                      # robot ids, in state-row order
-    obstacles: list                # [{center_m, radius_m}]
-    edges: list                    # [(i, j, d_ij)]
+    ids: list[int]                      # robot ids, in state-row order
+    obstacles: Sequence[Obstacle]
+    edges: list[tuple[int, int, float]]  # [(i, j, d_ij)]
     robot_radius_m: float
-    target: tuple
-    contacts: set = field(default_factory=set)
-    collisions: list = field(default_factory=list)
+    target: tuple[float, float]
+    contacts: set[tuple[str, int, int | None, int | None]] = field(default_factory=set)
+    collisions: list[dict[str, Any]] = field(default_factory=list)
     min_clearance_m: float = math.inf
-    min_clearance_by_robot: dict = field(default_factory=dict)
+    min_clearance_by_robot: dict[int, float] = field(default_factory=dict)
     min_pair_m: float = math.inf
     sq_err_sum: float = 0.0
     sq_err_count: int = 0
     last_formation_error_m: float = 0.0
     last_orientation_error_rad: float | None = None
 
-    def _geometry(self):
+    def _geometry(self) -> tuple[Any, ...]:
         """Index arrays, cached: pairs of the upper triangle, obstacle centres and radii,
         edge endpoints (rebuilt when ``edges`` is replaced, e.g. after a robot loss)."""
         if getattr(self, "_geo_edges", None) is not self.edges:
@@ -50,12 +53,13 @@ class Monitor:
             self._geo_edges = self.edges
         return self._iu
 
-    def observe(self, tick: int, t_s: float, state: np.ndarray, live=None) -> list[dict]:
+    def observe(self, tick: int, t_s: float, state: np.ndarray, live: Collection[int] | None = None
+                ) -> list[dict[str, Any]]:
         """Update metrics with the state of one tick; return the collisions that began."""
         iu = self._geometry()
         pos = state[:, :2]
         n = len(self.ids)
-        now = set()
+        now: set[tuple[str, int, int | None, int | None]] = set()
         if n > 1:
             dx = pos[iu[0], 0] - pos[iu[1], 0]
             dy = pos[iu[0], 1] - pos[iu[1], 1]
@@ -93,7 +97,7 @@ class Monitor:
                 self.sq_err_count += len(errs)
         return began
 
-    def observe_orientation(self, errors_rad: list) -> None:
+    def observe_orientation(self, errors_rad: list[Any]) -> None:
         """Orientation errors |e_i| of the robots whose |F_i| is above the dead band."""
         if errors_rad:
             self.last_orientation_error_rad = max(abs(e) for e in errors_rad)
@@ -103,30 +107,31 @@ class Monitor:
         return math.sqrt(self.sq_err_sum / self.sq_err_count) if self.sq_err_count else 0.0
 
 
-def edge_errors(state: np.ndarray, ids: list, edges: list) -> list[float]:
+def edge_errors(state: np.ndarray, ids: list[Any], edges: list[Any]) -> list[float]:
     """Signed |r_ij| - d_ij of every desired edge, in edge order."""
     index = {rid: k for k, rid in enumerate(ids)}
     return [float(np.hypot(*(state[index[i], :2] - state[index[j], :2]))) - d for i, j, d in edges]
 
 
-def centroid_distance(state: np.ndarray, target) -> float:
+def centroid_distance(state: np.ndarray, target: Sequence[float]) -> float:
     c = state[:, :2].mean(axis=0)
     return float(np.hypot(*(c - np.asarray(target, dtype=float))))
 
 
-def arrived_potential(state, target, tolerance_m, speed_tol_mps, formation_error_m,
-                      formation_tol_m) -> bool:
+def arrived_potential(state: np.ndarray, target: Sequence[float], tolerance_m: float, speed_tol_mps: float,
+                      formation_error_m: float, formation_tol_m: float) -> bool:
     """Potential law: the formation centroid within tolerance of the target, every robot
     nearly at rest, and the formation settled (docs/design.md section 7, 'Arrival')."""
-    return (centroid_distance(state, target) <= tolerance_m
-            and float(np.max(np.abs(state[:, 3]))) <= speed_tol_mps
-            and formation_error_m <= formation_tol_m)
+    return bool(centroid_distance(state, target) <= tolerance_m
+                and float(np.max(np.abs(state[:, 3]))) <= speed_tol_mps
+                and formation_error_m <= formation_tol_m)
 
 
-def lphi_errors(state, ids, followers, d_m) -> dict:
+def lphi_errors(state: np.ndarray, ids: Sequence[int], followers: Sequence[Mapping[str, Any]],
+                d_m: float) -> dict[int, dict[str, float]]:
     """|l - l_d| and |phi - phi_d| of each follower, from the state (eqs. 2-5 geometry)."""
     index = {rid: k for k, rid in enumerate(ids)}
-    out = {}
+    out: dict[int, dict[str, float]] = {}
     for f in followers:
         lead = state[index[f["leader"]]]
         fol = state[index[f["id"]]]
@@ -136,8 +141,9 @@ def lphi_errors(state, ids, followers, d_m) -> dict:
     return out
 
 
-def arrived_leader_follower(state, ids, leader, target, tolerance_m, followers, d_m,
-                            l_tol_m, phi_tol_rad, speed_tol_mps) -> bool:
+def arrived_leader_follower(state: np.ndarray, ids: list[int], leader: int, target: Sequence[float],
+                            tolerance_m: float, followers: Sequence[Mapping[str, Any]], d_m: float,
+                            l_tol_m: float, phi_tol_rad: float, speed_tol_mps: float) -> bool:
     """Leader-follower laws: the leader within tolerance of the target and at rest, every
     follower settled in its slot."""
     lead = state[ids.index(leader)]

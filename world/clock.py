@@ -13,17 +13,21 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TYPE_CHECKING, Any
 
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command
 from zswarm.world.intake import LostCause
 
+if TYPE_CHECKING:
+    from zswarm.world.process import WorldShell
+
 
 class Lockstep:
     realtime = False
-    release_per_tick = None              # hand on every reported tick at once
+    release_per_tick: int | None = None  # hand on every reported tick at once
 
-    def __init__(self, shell) -> None:
+    def __init__(self, shell: WorldShell) -> None:
         self.shell = shell
 
     @staticmethod
@@ -33,7 +37,7 @@ class Lockstep:
     def start(self) -> None:
         """The tick loop begins (the shell calls it once)."""
 
-    def collect(self, held: dict, liveness_s: float) -> dict:
+    def collect(self, held: dict[int, Command], liveness_s: float) -> dict[int, Command]:
         """Every live robot's command for this tick."""
         sh = self.shell
         cmds: dict[int, Command] = {}
@@ -49,7 +53,7 @@ class Lockstep:
                     sh.mark_lost(rid, f"no command for {liveness_s:g} s", cause=LostCause.SILENT)
         return cmds
 
-    def take(self, msg: Command, cmds: dict | None) -> None:
+    def take(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         sh = self.shell
         if cmds is None or msg.tick != sh.core.tick:
             sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}",
@@ -60,7 +64,7 @@ class Lockstep:
         else:
             cmds[msg.robot_id] = msg
 
-    def summary(self) -> dict | None:
+    def summary(self) -> dict[str, Any] | None:
         return None
 
 
@@ -68,10 +72,10 @@ class Realtime:
     realtime = True
     # reports come every flush: handing 100 ticks on at once (diagnostics, replay buffer)
     # held the tick loop for longer than a tick, and every robot's next command came late
-    release_per_tick = 5
+    release_per_tick: int | None = 5
     LATE_EVENTS_MAX = 200
 
-    def __init__(self, shell) -> None:
+    def __init__(self, shell: WorldShell) -> None:
         self.shell = shell
         self.late: dict[int, int] = {}       # {ticks late: commands}
         self.on_time = 0
@@ -88,7 +92,7 @@ class Realtime:
         """The tick loop begins: the wall clock's origin of every tick's deadline."""
         self.t0 = time.monotonic()
 
-    def collect(self, held: dict, liveness_s: float) -> dict:
+    def collect(self, held: dict[int, Command], liveness_s: float) -> dict[int, Command]:
         """Commands until this tick's wall deadline."""
         sh = self.shell
         deadline = self.t0 + (sh.core.tick + 1) * sh.core.dt_s
@@ -107,7 +111,7 @@ class Realtime:
                 self.missed += 1
         return cmds
 
-    def take(self, msg: Command, cmds: dict | None) -> None:
+    def take(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         sh = self.shell
         if cmds is None or not 0 <= msg.tick <= sh.core.tick:
             sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}",
@@ -131,7 +135,7 @@ class Realtime:
             self.shell.event("late-command", [rid], f"command of robot {rid} for tick {tick} came "
                                                     f"{late_by} tick(s) late{more}", quiet=True)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         n = self.on_time + sum(self.late.values()) + self.missed
         return {"commands_on_time": self.on_time,
                 "commands_late_by_ticks": {str(k): v for k, v in sorted(self.late.items())},
@@ -140,6 +144,6 @@ class Realtime:
                 "tick_overruns": self.overruns}
 
 
-def clock_for(config: WorldConfig):
+def clock_for(config: WorldConfig) -> type[Lockstep] | type[Realtime]:
     """The world's clock part, chosen once from its configuration."""
     return Realtime if config.realtime else Lockstep

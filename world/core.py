@@ -6,6 +6,8 @@ The process shell (zswarm.world.process) moves the messages; the in-process refe
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +19,7 @@ from zswarm.world.motion import Motion
 from zswarm.world.progress import FilterBook, Progress
 
 
-def event_text(ev: dict) -> tuple[str, list, str, int | None]:
+def event_text(ev: dict[str, Any]) -> tuple[str, list[Any], str, int | None]:
     """(kind, robots, text, obstacle) of an event of ``WorldCore.step``, as a run records it."""
     if ev["kind"] == "collision":
         kind = ev["collision"]
@@ -93,7 +95,7 @@ class WorldCore:
                                   scenario_fp=self.fingerprint, final=final))
         return out
 
-    def lose(self, rid: int) -> list[dict]:
+    def lose(self, rid: int) -> list[dict[str, Any]]:
         """A robot is lost: it brakes to rest from now on, leaves the formation (the rest
         close it, zswarm.protocol.formation.reformed) and is an obstacle to the others. Returns the
         events it causes (a leader change)."""
@@ -111,7 +113,7 @@ class WorldCore:
                      "text": f"robot {old_leader} lost: robot {new_leader} leads; followers re-target to it"}]
         return []
 
-    def step(self, commands: dict[int, Command]) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    def step(self, commands: dict[int, Command]) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """Apply the commands of the current tick (a lost robot brakes: alpha = -v/dt
         within limits, beta likewise), advance one tick. Returns (applied alpha, applied
         beta, events that began)."""
@@ -143,12 +145,12 @@ class WorldCore:
                            "obstacle": None, "text": self.progress.reason})
         return a, b, events
 
-    def live_positions(self) -> dict:
+    def live_positions(self) -> dict[int, tuple[float, float]]:
         """{robot: (x_m, y_m)} of the live robots now."""
         rows = self.state[:, :2].tolist()
-        return {rid: tuple(rows[k]) for k, rid in enumerate(self.ids) if rid in self.live}
+        return {rid: (rows[k][0], rows[k][1]) for k, rid in enumerate(self.ids) if rid in self.live}
 
-    def observe_diagnostics(self, rows: dict, tick: int = 0) -> list[dict]:
+    def observe_diagnostics(self, rows: Mapping[int, np.ndarray], tick: int = 0) -> list[dict[str, Any]]:
         """One tick's reported diagnostics ({robot: DIAG_COLUMNS row}), in tick order; the
         events they bring (filter-infeasible)."""
         self.monitor.observe_orientation(reports.active_errors(rows))
@@ -187,12 +189,12 @@ class WorldCore:
         live = [k for k, rid in enumerate(self.ids) if rid in self.live] or list(range(len(self.ids)))
         return checks.centroid_distance(self.state[live], self.target)
 
-    def final_states(self) -> dict:
+    def final_states(self) -> dict[str, Any]:
         return {str(rid): dict(zip(("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"),
                                    map(float, self.state[k]), strict=False))
                 for k, rid in enumerate(self.ids)}
 
-    def metrics(self) -> dict:
+    def metrics(self) -> dict[str, Any]:
         m = self.monitor
         live_xy = {rid: tuple(self.state[k, :2]) for k, rid in enumerate(self.ids) if rid in self.live}
         slots = formation.slots(self.formation_now)

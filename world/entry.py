@@ -15,6 +15,7 @@ import gc
 import os
 import signal
 import sys
+from typing import Any
 
 import zenoh
 
@@ -26,7 +27,7 @@ from zswarm.world.clock import clock_for
 from zswarm.world.process import EXIT, WorldShell
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="zswarm.world.process", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--listen", action="append", required=True)
@@ -81,7 +82,8 @@ def _forget(path: str | None) -> None:
             pass
 
 
-def _serve(args, sc, keys, conf, dictionary: str | None) -> int:
+def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh.Config,
+           dictionary: str | None) -> int:
     clock_for(world_config(sc)).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
@@ -90,7 +92,7 @@ def _serve(args, sc, keys, conf, dictionary: str | None) -> int:
         print(f"world: error: {exc}", file=sys.stderr)
         return 1
 
-    def on_signal(signum, frame):
+    def on_signal(signum: int, frame: object) -> None:
         shell.stop_requested = True
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
@@ -101,7 +103,7 @@ def _serve(args, sc, keys, conf, dictionary: str | None) -> int:
         if dictionary is not None and args.credentials:
             shell.known_zids = set(security_zids(args.credentials))
         audit = session.info.declare_transport_events_listener(shell.on_transport, history=True)
-        subs = [audit, session.declare_subscriber(keys.cmd_all, shell.on_cmd),
+        subs: list[Any] = [audit, session.declare_subscriber(keys.cmd_all, shell.on_cmd),
                 session.declare_subscriber(keys.report_all, shell.on_report),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
                                                         history=True)]

@@ -6,14 +6,26 @@ from __future__ import annotations
 
 import enum
 import logging
+import queue
 import re
+import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
 from zswarm.protocol.keys import KeyError_
-from zswarm.protocol.messages import Command, Event, ProtocolError, Report, encode
+from zswarm.protocol.messages import Command, Event, ProtocolError, R, Report, encode
+
+if TYPE_CHECKING:
+    from zswarm.protocol.keys import Keys
+    from zswarm.world.clock import Lockstep, Realtime
+    from zswarm.world.core import WorldCore
+    from zswarm.world.meter import Meter
+    from zswarm.world.recorder import Recorder
+    from zswarm.world.reports import ReportsByTick
 
 log = logging.getLogger("zswarm.world")
 
@@ -58,7 +70,7 @@ class Lost:
         return (f"{self.why} (a command on its key carried another scenario's fingerprint, "
                 f"{self.other_fingerprint})")
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {"robot": self.robot, "t_s": self.t_s, "tick": self.tick, "reason": self.reason,
                 "cause": self.cause.value, "detected_unix_s": self.detected_unix_s}
 
@@ -67,8 +79,33 @@ class Intake:
     """What the world takes in (a part of WorldShell: it uses the shell's core, keys,
     clock, reports, meter and recorder)."""
 
+    # the shell's parts this one uses (WorldShell.__init__ makes them)
+    keys: Keys
+    core: WorldCore
+    clock: Lockstep | Realtime
+    meter: Meter
+    reports: ReportsByTick
+    replay: Recorder | None
+    pub_events: Any                    # a zenoh Publisher
+    inbox: queue.SimpleQueue[Any]
+    closed: bool
+    started: bool
+    alive: set[int]
+    ever_alive: set[int]
+    lost: dict[int, Lost]
+    events: list[dict[str, Any]]
+    other_scenario: dict[int, str]
+    rejected: dict[str, int]
+    rejected_by_robot: dict[int, dict[str, int]]
+    queued_lock: threading.Lock
+    queued: dict[tuple[Any, ...], int]
+    dropped: dict[tuple[Any, ...], int]
+    early_refused: dict[tuple[Any, ...], int]
+    sessions: dict[str, Any]
+    known_zids: set[Any] | None
+
     # --- callbacks: decode, check, queue a typed record; nothing else ------------------
-    def _robot_message(self, sample, cls):
+    def _robot_message(self, sample: zenoh.Sample, cls: type[R]) -> R | None:
         """A robot's message checked against its key, or None (a ``Bad`` is queued)."""
         key = str(sample.key_expr)
         try:
@@ -79,16 +116,16 @@ class Intake:
 
     # per robot and kind, what may wait in the inbox: a flood on a robot's key waits in no
     # queue (a robot sends one command a tick, a report every flush)
-    QUEUED_MAX = {Command: 64, Report: 8}
+    QUEUED_MAX: dict[type, int] = {Command: 64, Report: 8}
 
-    def on_cmd(self, sample) -> None:
+    def on_cmd(self, sample: zenoh.Sample) -> None:
         msg = self._robot_message(sample, Command)
         if msg is not None and self._room(msg):
             if self.meter.trace:
                 self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
             self.inbox.put(msg)
 
-    def on_report(self, sample) -> None:
+    def on_report(self, sample: zenoh.Sample) -> None:
         msg = self._robot_message(sample, Report)
         if msg is None:
             return
@@ -118,7 +155,7 @@ class Intake:
                 reason = "report tick N beyond the world's tick N"
                 by[reason] = by.get(reason, 0) + n
 
-    def on_transport(self, event) -> None:
+    def on_transport(self, event: Any) -> None:            # a zenoh TransportEvent
         """A session opened (or closed) on the world's router (Zenoh's transport events;
         a session the router refused, a bad password or a session id already taken, never
         opens, and Zenoh says nothing of it). Counted; one whose session id is none of the
@@ -133,7 +170,7 @@ class Intake:
                     and len(audit["unknown_identity"]) < 32):
                 audit["unknown_identity"].append(zid)
 
-    def _room(self, msg) -> bool:
+    def _room(self, msg: Command | Report) -> bool:
         """Whether ``msg`` may wait in the inbox (else it is dropped and counted)."""
         key = (type(msg), msg.robot_id)
         with self.queued_lock:
@@ -144,12 +181,12 @@ class Intake:
             self.queued[key] = queued + 1
         return True
 
-    def _taken(self, msg) -> None:
+    def _taken(self, msg: Command | Report) -> None:
         key = (type(msg), msg.robot_id)
         with self.queued_lock:
             self.queued[key] = self.queued.get(key, 1) - 1
 
-    def on_alive(self, sample) -> None:
+    def on_alive(self, sample: zenoh.Sample) -> None:
         try:
             rid = self.keys.robot_id_of(str(sample.key_expr))
         except KeyError_:
@@ -157,7 +194,7 @@ class Intake:
         self.inbox.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
 
     # --- main-thread handling: one dispatch on the record's type -----------------------
-    def handle(self, item, cmds: dict | None) -> None:
+    def handle(self, item: Command | Report | Alive | Bad, cmds: dict[int, Command] | None) -> None:
         match item:
             case Command():
                 self.take_command(item, cmds)
@@ -197,7 +234,7 @@ class Intake:
             if self.started:              # before the start a robot may still come back
                 self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
 
-    def take_command(self, msg: Command, cmds: dict | None) -> None:
+    def take_command(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         rid = msg.robot_id
         self._taken(msg)
         if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
@@ -255,7 +292,8 @@ class Intake:
         for ev in caused:
             self.event(ev["kind"], ev["robots"], ev["text"])
 
-    def event(self, kind: str, robots, text: str, obstacle=None, quiet=False, at=None) -> None:
+    def event(self, kind: str, robots: Iterable[int], text: str, obstacle: int | None = None,
+              quiet: bool = False, at: tuple[int, float] | None = None) -> None:
         tick, t_s = at or (self.core.tick, self.core.t_s)
         ev = {"kind": kind, "t_s": t_s, "tick": tick,
               "robots": list(robots), "obstacle": obstacle, "text": text}
@@ -266,7 +304,7 @@ class Intake:
             log.info("t=%.2fs %s: %s", ev["t_s"], kind, text)
         self.publish_event(ev)
 
-    def publish_event(self, ev: dict) -> None:
+    def publish_event(self, ev: dict[str, Any]) -> None:
         if getattr(self, "pub_events", None) is not None:
             self.pub_events.put(encode(Event(
                 kind=ev["kind"], tick=ev["tick"], t_s=ev["t_s"], robots=tuple(ev["robots"]),

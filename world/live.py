@@ -18,6 +18,9 @@ import os
 import queue
 import signal
 import threading
+from collections.abc import Mapping
+from multiprocessing.connection import Connection
+from typing import Any
 
 QUEUE_BATCHES = 8          # batches held for a feeder that is behind; newer ones are dropped
 CLOSE_GRACE_S = 3.0        # how long the feeder may take to send what it holds at the end
@@ -38,7 +41,7 @@ def check_url(url: str) -> str:
     return text
 
 
-def _feed(sc: dict, url: str, recording_id: str, conn) -> None:
+def _feed(sc: Mapping[str, Any], url: str, recording_id: str, conn: Connection) -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)        # the world decides when it ends
     os.nice(5)
@@ -71,7 +74,7 @@ def _feed(sc: dict, url: str, recording_id: str, conn) -> None:
 class LiveFeed:
     """The world's handle on the feeder: ``send`` never blocks; ``close`` is bounded."""
 
-    def __init__(self, sc: dict, url: str, recording_id: str) -> None:
+    def __init__(self, sc: Mapping[str, Any], url: str, recording_id: str) -> None:
         self.url = url
         self.dropped_batches = 0
         ctx = multiprocessing.get_context("spawn")
@@ -80,7 +83,7 @@ class LiveFeed:
                                 name="zswarm-live-view", daemon=True)
         self.proc.start()
         child.close()
-        self.outbox: queue.Queue = queue.Queue(maxsize=QUEUE_BATCHES)
+        self.outbox: queue.Queue[Any] = queue.Queue(maxsize=QUEUE_BATCHES)
         self.sender = threading.Thread(target=self._sender, name="live-view-sender", daemon=True)
         self.sender.start()
 
@@ -94,7 +97,7 @@ class LiveFeed:
             if kind == "close":
                 return
 
-    def send(self, kind: str, item) -> None:
+    def send(self, kind: str, item: Any) -> None:
         try:
             self.outbox.put_nowait((kind, item))
         except queue.Full:

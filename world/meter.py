@@ -7,11 +7,18 @@ between runs."""
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import encode
 from zswarm.world import procstat
 from zswarm.world.trace import TickTrace
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from zswarm.protocol.messages import RobotState
 
 MEMORY_EVERY_TICKS = 1000
 # RSS is sampled ten times as often as it is kept: the recorder's memory rises and falls
@@ -30,7 +37,7 @@ class Meter:
         self._cpu_start: dict[str, float] | None = None
         # {"ticks": [t, ...], "world_rss_mb": [peak over the ticks up to t since the last
         # entry, ...], "recorder_rss_mb": [...]}: one entry per MEMORY_EVERY_TICKS (bounded)
-        self.memory: dict[str, list] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
+        self.memory: dict[str, list[Any]] = {"ticks": [], "world_rss_mb": [], "recorder_rss_mb": []}
         self._peak = (0.0, 0.0)                  # (world, recorder) since the last entry
         # the steady state: from the end of the first report flush (start-up, imports and
         # the first solves behind), as the plain loop leaves out its warm-up ticks
@@ -78,7 +85,7 @@ class Meter:
             m["recorder_rss_mb"].append(self._peak[1])
             self._peak = (0.0, 0.0)
 
-    def publish(self, tick: int, states, pubs) -> None:
+    def publish(self, tick: int, states: Sequence[RobotState], pubs: Mapping[int, zenoh.Publisher]) -> None:
         """Put each state; traced, with the time of each put."""
         tr = self.trace
         if tr is None:
@@ -92,8 +99,8 @@ class Meter:
             pubs[st.robot_id].put(data)
         tr.stamp(tick, "puts_end", time.monotonic_ns())
 
-    def summary(self, robots_cpu_s: float, ticks: int, n_robots: int) -> dict:
-        out = {"memory": self.memory}
+    def summary(self, robots_cpu_s: float, ticks: int, n_robots: int) -> dict[str, Any]:
+        out: dict[str, Any] = {"memory": self.memory}
         if self.cpu:
             out["cpu"] = {**self.cpu, "robots_s": robots_cpu_s, "ticks": ticks,
                           "ms_per_robot_tick": 1000.0 * (sum(self.cpu.values()) + robots_cpu_s)
@@ -102,16 +109,17 @@ class Meter:
             out["trace"] = self.trace.summary()
         return out
 
-    def steady(self, robots_cpu_s: float | None, n_robots: int) -> dict | None:
+    def steady(self, robots_cpu_s: float | None, n_robots: int) -> dict[str, Any] | None:
         """Tick time and CPU per robot-tick from ``steady_from`` to the end (None when the
         run ended before it, or a robot's reports do not cover it)."""
-        if self._steady is None or self._ended is None or robots_cpu_s is None:
+        if self._steady is None or self._ended is None or robots_cpu_s is None or self._cpu_start is None:
             return None
         wall0, cpu0 = self._steady
         ticks = self._ended[1] - self.steady_from
         if ticks <= 0:
             return None
-        own = sum(self.cpu[k] + self._cpu_start[k] - cpu0[k] for k in cpu0)
+        start = self._cpu_start
+        own = sum(self.cpu[k] + start[k] - cpu0[k] for k in cpu0)
         return {"from_tick": self.steady_from, "ticks": ticks,
                 "tick_ms": 1000.0 * (self._ended[0] - wall0) / ticks,
                 "cpu_ms_per_robot_tick": 1000.0 * (own + robots_cpu_s) / (ticks * n_robots)}

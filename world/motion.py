@@ -3,6 +3,8 @@ drove backwards, and its largest jerk. Nothing in the paper's figures shows a re
 a loop; these figures do."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from zswarm.world.physics import V, X, Y
@@ -20,7 +22,7 @@ class Motion:
         self.reversals = np.zeros(n, dtype=np.int64)
         self.min_speed_mps = np.zeros(n)
         self.max_jerk_mps3 = np.zeros(n)
-        self.last_alpha = None
+        self.last_alpha: np.ndarray | None = None
 
     def observe(self, before: np.ndarray, after: np.ndarray, alpha: np.ndarray) -> None:
         """One step from state ``before`` to ``after`` under the applied accelerations."""
@@ -34,8 +36,8 @@ class Motion:
             self.max_jerk_mps3 = np.maximum(self.max_jerk_mps3, jerk)
         self.last_alpha = np.array(alpha, dtype=float)
 
-    def summary(self) -> dict:
-        def by_robot(values, kind=float):
+    def summary(self) -> dict[str, Any]:
+        def by_robot(values: np.ndarray, kind: type = float) -> dict[str, Any]:
             return {str(rid): kind(v) for rid, v in zip(self.ids, values, strict=False)}
         return {"path_length_m": by_robot(self.path_m),
                 "reversals": by_robot(self.reversals, int),

@@ -11,20 +11,27 @@ of the step (so the bounded speed is reached exactly, never overshot).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from zswarm.protocol.geometry import wrap_rad
 from zswarm.protocol.kinematics import STATE_FIELDS
 
+if TYPE_CHECKING:
+    from zswarm.protocol.config import Limits
+
+Arr = npt.NDArray[np.float64]
+
 X, Y, TH, V, W = (STATE_FIELDS.index(f) for f in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"))
 
 
-def _clip(x, lo, hi):
+def _clip(x: Arr, lo: float, hi: float) -> Arr:
     return np.minimum(np.maximum(x, lo), hi)     # np.clip is several times slower on small arrays
 
 
-def limit_inputs(state, alpha, beta, dt_s, limits):
+def limit_inputs(state: Arr, alpha: Arr, beta: Arr, dt_s: float, limits: Limits) -> tuple[Arr, Arr]:
     """Accelerations after the actuator limits, for arrays of robots."""
     amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
     a = _clip(alpha, -amax, amax)
@@ -35,7 +42,8 @@ def limit_inputs(state, alpha, beta, dt_s, limits):
     return (v_next - state[:, V]) / dt_s, (w_next - state[:, W]) / dt_s
 
 
-def step(state, alpha, beta, dt_s, limits):
+def step(state: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: float,
+         limits: Limits) -> tuple[Arr, Arr, Arr]:
     """(new_state, applied_alpha, applied_beta) one step of dt_s later."""
     state = np.asarray(state, dtype=float)
     a, b = limit_inputs(state, np.asarray(alpha, float), np.asarray(beta, float), dt_s, limits)

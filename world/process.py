@@ -10,6 +10,8 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import zenoh
 
@@ -45,7 +47,7 @@ class RunFiles:
 
 
 class WorldShell(Intake):
-    def __init__(self, sc: dict, keys: Keys, out_dir: str, *, replay: bool = True,
+    def __init__(self, sc: Mapping[str, Any], keys: Keys, out_dir: str, *, replay: bool = True,
                  closed: bool = False, view_url: str | None = None) -> None:
         """``sc``, the validated scenario, is parsed here into the world's slice
         (``self.config``); only the recorder's process is handed the whole of it."""
@@ -56,26 +58,27 @@ class WorldShell(Intake):
         self.core = WorldCore(config)
         self.clock = clock_for(config)(self)
         self.meter = Meter(config)
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
         self.lost: dict[int, Lost] = {}
-        self.events: list[dict] = []
+        self.events: list[dict[str, Any]] = []
         self.rejected: dict[str, int] = {}
         self.rejected_by_robot: dict[int, dict[str, int]] = {}
         # {(record type, robot): messages} waiting in the inbox, and dropped for want of room
         self.queued_lock = threading.Lock()
-        self.queued: dict[tuple, int] = {}
-        self.dropped: dict[tuple, int] = {}
-        self.early_refused: dict[tuple, int] = {}   # {(key, robot): refusals after the first}
+        self.queued: dict[tuple[Any, ...], int] = {}
+        self.dropped: dict[tuple[Any, ...], int] = {}
+        self.early_refused: dict[tuple[Any, ...], int] = {}   # {(key, robot): refusals after the first}
         # sessions opened on the router (Zenoh's transport events); known_zids: the run's
         # identities (a closed run's session ids), None when open
-        self.sessions: dict = {"opened": 0, "closed": 0, "unknown_identity": []}
-        self.known_zids: set | None = None
+        self.sessions: dict[str, Any] = {"opened": 0, "closed": 0, "unknown_identity": []}
+        self.known_zids: set[Any] | None = None
         self.stop_requested = False
         self.started = False
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
-        self.pending_ticks: collections.deque = collections.deque()   # (tick, t_s, state)
+        # (tick, t_s, state)
+        self.pending_ticks: collections.deque[tuple[int, float, Any]] = collections.deque()
         self.started_wall = time.monotonic()
         self.replay = None
         if replay:
@@ -84,7 +87,7 @@ class WorldShell(Intake):
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
 
-    def pump(self, cmds: dict | None, timeout_s: float) -> None:
+    def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> None:
         try:
             item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
         except queue.Empty:
@@ -149,7 +152,7 @@ class WorldShell(Intake):
             self.put_status(pub_status, "done", result=status, reason=self.reason)
         return status
 
-    def loop(self, pubs: dict, pub_status, files: RunFiles) -> None:
+    def loop(self, pubs: dict[int, zenoh.Publisher], pub_status: zenoh.Publisher, files: RunFiles) -> None:
         """Tick after tick until the run is finished (arrival, time, a stall)."""
         liveness_s = self.config.runtime.liveness_timeout_s
         every = self.config.runtime.status_every_ticks
@@ -170,7 +173,7 @@ class WorldShell(Intake):
             if self.core.tick % every == 0 or self.core.finished:
                 self.put_status(pub_status, "running")
 
-    def step(self, cmds: dict, pubs: dict, files: RunFiles) -> int:
+    def step(self, cmds: dict[int, Command], pubs: dict[int, zenoh.Publisher], files: RunFiles) -> int:
         """One tick: the physics on this tick's commands, the next tick's states out, then
         the recording (which overlaps the robots' work instead of delaying it; in realtime
         a tick's deadline is the next one's start: the same moment). Returns the tick whose
@@ -204,7 +207,7 @@ class WorldShell(Intake):
             f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
             if self.other_scenario else ""))
 
-    def put_status(self, pub, state: str, *, result: str = "", reason: str = "") -> None:
+    def put_status(self, pub: zenoh.Publisher, state: str, *, result: str = "", reason: str = "") -> None:
         pub.put(encode(Status(state=state, tick=self.core.tick, t_s=self.core.t_s,
                               distance_to_target_m=self.core.distance_to_target_m(),
                               result=result, reason=reason[:1000])))
@@ -216,7 +219,7 @@ class WorldShell(Intake):
         are still tried. Returns the status."""
         failed: list[str] = []
 
-        def attempt(step) -> None:
+        def attempt(step: Callable[[], object]) -> None:
             try:
                 step()
             except (record.WriteFailed, OSError) as exc:
@@ -246,10 +249,10 @@ class WorldShell(Intake):
             log.error("summary.json not written: %s", exc)
         return status
 
-    def publish_states(self, pubs: dict, *, final: bool = False) -> None:
+    def publish_states(self, pubs: dict[int, zenoh.Publisher], *, final: bool = False) -> None:
         self.meter.publish(self.core.tick, self.core.states(final=final), pubs)
 
-    def release(self, diag, *, everything: bool = False) -> None:
+    def release(self, diag: record.DiagnosticsWriter, *, everything: bool = False) -> None:
         """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the
         orientation monitor, the replay (``everything``: all stepped ticks, at the end)."""
         upto = (self.core.tick if everything else
@@ -260,8 +263,8 @@ class WorldShell(Intake):
             return
         ticks, series = self.reports.release(upto)
         if self.replay:
-            for rid, rows in series.items():
-                self.replay.log_links(rid, rows, self.core.dt_s)
+            for rid, link_rows in series.items():
+                self.replay.log_links(rid, link_rows, self.core.dt_s)
         for t, rows in ticks:
             diag.write_rows(t, self.core.ids, rows, self.reports.mode_of)
             for ev in self.core.observe_diagnostics(rows, t):
@@ -272,7 +275,7 @@ class WorldShell(Intake):
 
     FINAL_REPORT_TIMEOUT_S = 5.0
 
-    def final_reports(self, pubs: dict) -> None:
+    def final_reports(self, pubs: dict[int, zenoh.Publisher]) -> None:
         """The run ended: every live robot gets a final state and answers with its final
         report (its counters over every pose of the run), waited for a few seconds."""
         self.publish_states(pubs, final=True)
@@ -286,7 +289,7 @@ class WorldShell(Intake):
             log.warning("no final report from robots %s: their counters end at their last "
                         "report", missing)
 
-    def record_core_event(self, ev: dict) -> None:
+    def record_core_event(self, ev: dict[str, Any]) -> None:
         kind, robots, text, obstacle = event_text(ev)
         self.event(kind, robots, text, obstacle, at=(ev["tick"], ev["t_s"]))
 

@@ -3,6 +3,7 @@ children, whether it still runs (Linux /proc; 0, empty or false where it cannot 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 
 _CLK = os.sysconf("SC_CLK_TCK")
 _PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -25,7 +26,7 @@ def rss_mb(pid: int | str = "self") -> float:
         return 0.0
 
 
-def _stats():
+def _stats() -> Iterator[tuple[int, list[str]]]:
     """(pid, the fields of /proc/PID/stat after the command name) of every process."""
     for entry in os.listdir("/proc"):
         if entry.isdigit():

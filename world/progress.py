@@ -3,8 +3,10 @@ anywhere ends as ``stalled``) and what the robots' safety filters did. Pure book
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
-from zswarm.world.reports import filter_of
+from zswarm.world.reports import Row, filter_of
 
 DISTANCE_STEP_M = 0.01          # progress: the distance to the target fell by this much
 FORMATION_STEP_M = 0.005        # or the formation error did
@@ -21,10 +23,11 @@ class Progress:
         self.best_distance_m = math.inf
         self.best_formation_m = math.inf
         self.since_tick = 0
-        self.positions: dict[int, tuple] = {}
+        self.positions: dict[int, tuple[float, float]] = {}
         self.reason = ""
 
-    def observe(self, tick: int, distance_m: float, formation_m: float, positions) -> bool:
+    def observe(self, tick: int, distance_m: float, formation_m: float,
+                positions: Callable[[], dict[int, tuple[float, float]]]) -> bool:
         """True when the run has just stalled (``reason`` says how). ``positions()``:
         {robot: (x, y)} now, asked for only on a tick that makes progress or stalls."""
         if not self.window_ticks:
@@ -53,11 +56,11 @@ class FilterBook:
     """Per robot: ticks decided with the filter on, ticks it changed the command, ticks it
     found no safe command (and braked), and the smallest barrier value."""
 
-    def __init__(self, ids) -> None:
+    def __init__(self, ids: Iterable[int]) -> None:
         self.stats = {rid: [0, 0, 0, math.inf] for rid in ids}
         self.infeasible_events = 0
 
-    def observe(self, tick: int, t_s: float, rows: dict) -> list[dict]:
+    def observe(self, tick: int, t_s: float, rows: Mapping[int, Row]) -> list[dict[str, Any]]:
         """One released tick's rows; the filter-infeasible events it brings."""
         events = []
         for rid, row in rows.items():
@@ -77,7 +80,7 @@ class FilterBook:
             st[3] = min(st[3], h)
         return events
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """summary.json's ``safety_filter``: {robot: {active_share, barrier_min_mps,
         infeasible_ticks}} of the robots that ran it (empty: the filter was off)."""
         out = {}

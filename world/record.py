@@ -9,11 +9,14 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from zswarm.protocol.messages import NO_BARRIER
-from zswarm.world.reports import filter_of
+from zswarm.world.reports import Row, filter_of
 
 TRAJECTORY_COLUMNS = ("tick", "t_s", "robot_id", "x_m", "y_m", "theta_rad", "v_mps",
                       "omega_radps", "alpha", "beta")
@@ -59,7 +62,7 @@ def write_atomic(path: str, text: str) -> None:
         raise
 
 
-def write_json_atomic(path: str, data: dict) -> None:
+def write_json_atomic(path: str, data: dict[str, Any]) -> None:
     write_atomic(path, json.dumps(data, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
@@ -82,11 +85,11 @@ class CsvFile:
     inside a write all the same. Rows are kept as binary columns and turned into text by
     pyarrow's CSV writer at the flush (shortest round-trip floats, no reprs on the tick)."""
 
-    COLUMNS: tuple = ()
+    COLUMNS: tuple[Any, ...] = ()
 
     def __init__(self, path: str, flush_every: int) -> None:
         self.path = path
-        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self.flush_every = flush_every
         self.rows = 0
         self._write((",".join(self.COLUMNS) + "\n").encode("utf-8"))
@@ -95,16 +98,19 @@ class CsvFile:
         """Whole rows, or the file is closed where it stands (its last whole row) and
         WriteFailed says why: nothing more is written to it."""
         view = memoryview(data)
+        fd = self.fd
+        if fd is None:
+            raise write_failed(self.path, OSError("the file was closed after an earlier failure"))
         try:
             while view:
-                view = view[os.write(self.fd, view):]
+                view = view[os.write(fd, view):]
         except OSError as exc:
-            os.close(self.fd)
+            os.close(fd)
             self.fd = None
             trim_partial_row(self.path)
             raise write_failed(self.path, exc) from None
 
-    def _write_table(self, columns: dict) -> None:
+    def _write_table(self, columns: dict[str, Any]) -> None:
         import pyarrow as pa
         from pyarrow import csv as pacsv
         buf = io.BytesIO()
@@ -119,21 +125,25 @@ class CsvFile:
     def flush(self) -> None:
         raise NotImplementedError
 
+    def _open_fd(self) -> int | None:
+        return self.fd
+
     def close(self) -> None:
         if self.fd is not None:
             self.flush()
-            if self.fd is None:               # the flush failed (it said why)
+            fd = self._open_fd()
+            if fd is None:                    # the flush failed (it said why)
                 return
             try:
-                os.fsync(self.fd)
+                os.fsync(fd)
             except OSError as exc:
                 raise write_failed(self.path, exc) from None
             finally:
-                os.close(self.fd)
+                os.close(fd)
                 self.fd = None
 
 
-def _CSV_OPTIONS():
+def _CSV_OPTIONS() -> Any:
     from pyarrow import csv as pacsv
     return pacsv.WriteOptions(include_header=False, quoting_style="none")
 
@@ -146,11 +156,12 @@ class TrajectoryWriter(CsvFile):
 
     def __init__(self, path: str, flush_every: int) -> None:
         super().__init__(path, flush_every)
-        self.ticks: list = []         # (tick, t_s, ids array, state (N, 5), alpha, beta)
-        self._ids: tuple = ()
+        self.ticks: list[Any] = []         # (tick, t_s, ids array, state (N, 5), alpha, beta)
+        self._ids: Sequence[int] = ()
         self._ids_array = np.zeros(0, dtype=np.int64)
 
-    def write_tick(self, tick: int, t_s: float, ids, state, alpha, beta) -> None:
+    def write_tick(self, tick: int, t_s: float, ids: Sequence[int], state: npt.ArrayLike,
+                   alpha: npt.ArrayLike, beta: npt.ArrayLike) -> None:
         if ids is not self._ids:
             self._ids, self._ids_array = ids, np.asarray(ids, dtype=np.int64)
         self.ticks.append((tick, t_s, self._ids_array, np.array(state, dtype=float),
@@ -211,9 +222,10 @@ class DiagnosticsWriter(CsvFile):
 
     def __init__(self, path: str, flush_every: int) -> None:
         super().__init__(path, flush_every)
-        self.values: dict[str, list] = {c: [] for c in self.COLUMNS}
+        self.values: dict[str, list[Any]] = {c: [] for c in self.COLUMNS}
 
-    def write_rows(self, tick: int, ids, rows: dict, mode_of) -> None:
+    def write_rows(self, tick: int, ids: Sequence[int], rows: Mapping[int, Row],
+                   mode_of: Callable[[int, Row], str]) -> None:
         """One tick: ``rows`` {robot: DIAG_COLUMNS values} of the robots that reported it,
         ``mode_of(robot, row)`` the name of its mode."""
         v = self.values
@@ -269,7 +281,7 @@ def write_parquet(csv_path: str) -> str:
     return path
 
 
-def read_trajectory(path: str) -> list[dict]:
+def read_trajectory(path: str) -> list[dict[str, Any]]:
     """Rows of a trajectory.csv as dicts of numbers."""
     import csv
     with open(path, encoding="utf-8") as fh:
@@ -278,14 +290,14 @@ def read_trajectory(path: str) -> list[dict]:
                 for row in csv.DictReader(fh)]
 
 
-def versions() -> dict:
+def versions() -> dict[str, Any]:
     """zswarm, zenoh, rerun and Python versions, the command line and the git commit."""
     import platform
     import subprocess
     import sys
     from importlib import metadata
 
-    def ver(name):
+    def ver(name: str) -> str | None:
         try:
             return metadata.version(name)
         except metadata.PackageNotFoundError:

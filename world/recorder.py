@@ -16,6 +16,9 @@ import os
 import queue
 import signal
 import threading
+from collections.abc import Mapping
+from multiprocessing.connection import Connection
+from typing import Any
 
 import numpy as np
 
@@ -28,13 +31,13 @@ class TickBuffer:
     """What the world keeps of each tick for the replay: arrays only (cheap on the tick
     loop); ``take()`` hands over the ticks since the last call as one batch."""
 
-    def __init__(self, ids: list) -> None:
+    def __init__(self, ids: list[Any]) -> None:
         self.ids = ids
         self.ticks: list[int] = []
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
         self.diags: list[np.ndarray] = []
-        self.links: list[tuple] = []            # (key "j->i", rows x (tick, t_s, age, dropped))
+        self.links: list[tuple[Any, ...]] = []            # (key "j->i", rows x (tick, t_s, age, dropped))
 
     def add(self, tick: int, t_s: float, state: np.ndarray, diag: np.ndarray) -> None:
         """``state`` is the state at ``tick`` (not modified later); ``diag`` its robots'
@@ -51,7 +54,7 @@ class TickBuffer:
             self.links.append((f"{int(j)}->{rid}", np.column_stack(
                 [r[:, 0], r[:, 0] * dt_s, r[:, 2], r[:, 3]])))
 
-    def take(self, upto: int | None = None) -> tuple:
+    def take(self, upto: int | None = None) -> tuple[Any, ...]:
         """The ticks since the last call and the link rows of ticks < ``upto`` (all:
         None), as kept (a swap: nothing to copy on the tick loop)."""
         links, keep = [], []
@@ -66,11 +69,11 @@ class TickBuffer:
         return raw
 
     @staticmethod
-    def pack(raw: tuple, robots: int) -> tuple:
+    def pack(raw: tuple[Any, ...], robots: int) -> tuple[Any, ...]:
         """(ticks, times_s, states ticks x robots x 5, diagnostics ticks x robots x 8,
         {"j->i": rows x (tick, t_s, age_ms, dropped)}): a few arrays, cheap to pickle."""
         ticks, times, states, diags, links = raw
-        by_key: dict[str, list] = {}
+        by_key: dict[str, list[Any]] = {}
         for key, rows in links:
             by_key.setdefault(key, []).append(rows)
         return (np.array(ticks, dtype=np.int64), np.array(times, dtype=np.float64),
@@ -83,11 +86,11 @@ class _Stop(Exception):
     """SIGTERM: finish what was sent and go."""
 
 
-def _stop(signum, frame):
+def _stop(signum: int, frame: object) -> None:
     raise _Stop()
 
 
-def _record(sc: dict, path: str, recording_id: str, conn) -> None:
+def _record(sc: Mapping[str, Any], path: str, recording_id: str, conn: Connection) -> None:
     # the world decides when it ends: its close, its death (the pipe, or the SIGTERM the
     # kernel sends when it dies), or a SIGTERM of its own: then it writes what it was
     # sent and goes. Ctrl-C goes to the whole process group: the world handles that
@@ -107,8 +110,8 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
         conn.send(f"{type(exc).__name__}: {exc}")
         return
     conn.send("ready")
-    events: list[dict] = []
-    batches: list[tuple] = []
+    events: list[dict[str, Any]] = []
+    batches: list[tuple[Any, ...]] = []
 
     def write() -> None:
         for ev in events:
@@ -162,12 +165,12 @@ def _record(sc: dict, path: str, recording_id: str, conn) -> None:
 WRITE_EVERY_TICKS = 1000
 
 
-def merged(batches: list[tuple]) -> tuple:
+def merged(batches: list[tuple[Any, ...]]) -> tuple[Any, ...]:
     """Consecutive packed batches (TickBuffer.pack) as one."""
     if len(batches) == 1:
         return batches[0]
     ticks, times, states, diags = (np.concatenate([b[k] for b in batches]) for k in range(4))
-    links: dict[str, list] = {}
+    links: dict[str, list[Any]] = {}
     for b in batches:
         for key, rows in b[4].items():
             links.setdefault(key, []).append(rows)
@@ -178,13 +181,13 @@ class Recorder:
     """The world's handle on its replay: ``log_tick``, ``log_event``, ``close``; after
     it, ``status()`` (whether the file is whole, and if not why and how far it goes)."""
 
-    def __init__(self, sc: dict, path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
+    def __init__(self, sc: Mapping[str, Any], path: str, recording_id: str, *, ready_timeout_s: float = 60.0,
                  view_url: str | None = None) -> None:
         """``view_url``: also stream the run live to a rerun viewer there (zswarm.world.live)."""
         self.recording_id = recording_id
         self.flush_every = sc["runtime"]["flush_every_ticks"]
         self.buffer = TickBuffer([r["id"] for r in sc["robots"]])
-        self.events: list[dict] = []            # sent with the batch of their tick
+        self.events: list[dict[str, Any]] = []            # sent with the batch of their tick
         ctx = multiprocessing.get_context("spawn")
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_record, args=(sc, path, recording_id, child),
@@ -201,7 +204,7 @@ class Recorder:
 
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
-        self.outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.outbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.failed: str | None = None          # why the replay is incomplete
         self.written_tick: int | None = None    # the last tick the recorder says it wrote
         self.sender = threading.Thread(target=self._sender, name="recorder-sender", daemon=True)
@@ -249,7 +252,7 @@ class Recorder:
                if code < 0 else f"exited with code {code}")
         self.failed = f"the recorder process {how} before the run ended"
 
-    def log_tick(self, tick: int, t_s: float, state, diag) -> None:
+    def log_tick(self, tick: int, t_s: float, state: np.ndarray, diag: np.ndarray) -> None:
         """A tick whose robots have all reported (zswarm.world.reports), in tick order. Every
         ``flush_every`` ticks the events of the ticks so far go out, then the batch: the
         file is a function of the run only, not of when reports came."""
@@ -258,15 +261,15 @@ class Recorder:
             self._send_events(tick + 1)
             self.outbox.put(("batch", self.buffer.take(tick + 1)))
 
-    def status(self) -> dict:
+    def status(self) -> dict[str, Any]:
         """summary.json's ``replay``: complete, or why not and the last tick it holds."""
         return {"complete": self.failed is None, "reason": self.failed,
                 "last_tick": self.written_tick}
 
-    def log_links(self, rid: int, rows, dt_s: float) -> None:
+    def log_links(self, rid: int, rows: np.ndarray, dt_s: float) -> None:
         self.buffer.add_links(rid, rows, dt_s)
 
-    def log_event(self, ev: dict) -> None:
+    def log_event(self, ev: dict[str, Any]) -> None:
         self.events.append(ev)
 
     def _send_events(self, upto: int | None) -> None:

@@ -30,6 +30,9 @@ files, and after a crash everything up to the last flush is readable.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import Any
+
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -42,11 +45,11 @@ PALETTE = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
            (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 
 
-def robot_color(k: int) -> tuple:
+def robot_color(k: int) -> tuple[Any, ...]:
     return PALETTE[k % len(PALETTE)]
 
 
-def blueprint(ids=(), *, with_w: bool = True) -> rrb.Blueprint:
+def blueprint(ids: Sequence[int] = (), *, with_w: bool = True) -> rrb.Blueprint:
     """The viewer's layout; ``with_w``: the Lyapunov W view (law 11's function: the
     potential law's runs only)."""
     whole_past = rrb.VisibleTimeRanges(rrb.VisibleTimeRange(
@@ -73,7 +76,8 @@ class Replay:
     """The recording written to ``path`` or, given ``url``, streamed to a rerun viewer
     there (the live view, zswarm.world.live): the same entities either way."""
 
-    def __init__(self, sc: dict, path: str | None, recording_id: str, *, url: str | None = None) -> None:
+    def __init__(self, sc: Mapping[str, Any], path: str | None, recording_id: str, *,
+                 url: str | None = None) -> None:
         self.sc = sc
         self.recording_id = recording_id
         # no time-based batching: chunk boundaries then depend only on the ticks, so equal
@@ -85,6 +89,7 @@ class Replay:
         if url is not None:
             self.rec.connect_grpc(url, default_blueprint=blueprint(self.ids, with_w=self.with_w))
         else:
+            assert path is not None, "a recording with no viewer URL goes to a file"
             self.rec.save(path, default_blueprint=blueprint(self.ids, with_w=self.with_w))
         self.radius = sc["robot"]["radius_m"]
         self.edges = formation.edges(sc)
@@ -92,7 +97,7 @@ class Replay:
         self._edge_i = np.array([index[i] for i, _, _ in self.edges], dtype=np.int64)
         self._edge_j = np.array([index[j] for _, j, _ in self.edges], dtype=np.int64)
         self._edge_d = np.array([d for _, _, d in self.edges], dtype=float)
-        self.trail_end: dict[int, tuple] = {}      # the last trail point of each robot
+        self.trail_end: dict[int, tuple[Any, ...]] = {}      # the last trail point of each robot
         self.senders = {rid: formation.watched_by(sc, rid) for rid in self.ids}
         self._static()
 
@@ -133,7 +138,7 @@ class Replay:
                          rr.SeriesPoints(colors=[robot_color(k)], names=[f"robot {rid}"],
                                          marker_sizes=[1.5]), static=True)
 
-    def log_event(self, ev: dict) -> None:
+    def log_event(self, ev: dict[str, Any]) -> None:
         self.rec.set_time("tick", sequence=ev["tick"])
         self.rec.set_time("sim_time", duration=ev["t_s"])
         level = {"collision": "ERROR", "robot-lost": "WARN", "rejected": "WARN",
@@ -141,7 +146,7 @@ class Replay:
                  "stalled": "WARN"}.get(ev["kind"], "INFO")
         self.rec.log("/events", rr.TextLog(f"{ev['kind']}: {ev['text']}", level=level))
 
-    def _send(self, entity: str, rows, columns) -> None:
+    def _send(self, entity: str, rows: np.ndarray, columns: Any) -> None:
         """One ``send_columns`` for the buffered ticks selected by the boolean ``rows``."""
         if not rows.any():
             return
@@ -149,7 +154,7 @@ class Replay:
             rr.TimeColumn("tick", sequence=self._ticks[rows]),
             rr.TimeColumn("sim_time", duration=self._times[rows])], columns=columns)
 
-    def write(self, batch: tuple, *, flush: bool = True) -> None:
+    def write(self, batch: tuple[Any, ...], *, flush: bool = True) -> None:
         """One batch of ticks (``zswarm.world.recorder.TickBuffer.take``) into the file,
         then flush it (``flush``; a live stream does not wait on its viewer)."""
         ticks, times, st, dg, links = batch       # st: ticks x robots x 5, dg: x 6
@@ -205,7 +210,7 @@ class Replay:
         if flush:
             self.rec.flush(timeout_sec=10.0)
 
-    def _links(self, links: dict) -> None:
+    def _links(self, links: dict[str, Any]) -> None:
         """{"j->i": rows x (tick, t_s, age_ms, dropped)}: one row per LINK_SERIES_EVERY
         ticks per receiving robot i, a value per incoming link (NaN where none came)."""
         by_robot: dict[int, dict[int, np.ndarray]] = {}
@@ -230,7 +235,7 @@ class Replay:
             self.rec.send_columns(f"/series/link/{i}/dropped", indexes=idx,
                                   columns=rr.Scalars.columns(scalars=dropped.reshape(-1)).partition(n))
 
-    def _trails(self, ticks, times, st) -> None:
+    def _trails(self, ticks: np.ndarray, times: np.ndarray, st: np.ndarray) -> None:
         """One segment per robot every TRAIL_EVERY ticks, from its last trail point."""
         pick = np.flatnonzero(ticks % TRAIL_EVERY == 0)
         if not len(pick):

@@ -9,10 +9,14 @@ are then a function of the run, not of the timing. A lost robot is not waited fo
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from zswarm.protocol.messages import DIAG_COLUMNS, Report
+
+Row = np.ndarray | Sequence[float]          # one robot's released row of DIAG_COLUMNS (and the filter's)
 
 FILTER_COLUMNS = ("filter", "barrier_min_mps")   # after DIAG_COLUMNS when the filter is on
 DIAG_ARRAY_COLUMNS = 8                          # the replay's columns (diag_array)
@@ -27,10 +31,10 @@ class ReportsByTick:
         self.realtime = realtime
         self.through: dict[int, int] = {rid: -1 for rid in self.ids}   # last tick reported
         self.rows: dict[int, dict[int, np.ndarray]] = {rid: {} for rid in self.ids}
-        self.modes: dict[int, tuple] = {rid: () for rid in self.ids}
+        self.modes: dict[int, tuple[Any, ...]] = {rid: () for rid in self.ids}
         self.series: dict[int, list[np.ndarray]] = {rid: [] for rid in self.ids}
         self.final: set[int] = set()
-        self.links: dict[str, dict] = {}
+        self.links: dict[str, dict[str, Any]] = {}
         self.rejected_at_robots: dict[str, int] = {}
         self.named_keys: dict[int, int] = {}      # distinct rejected keys named, per robot
         self.cpu_s: dict[int, float] = {}
@@ -110,12 +114,12 @@ class ReportsByTick:
                 "transit_ms_p50": _none(rep.link_transit_ms_p50[k]),
                 "transit_ms_p99": _none(rep.link_transit_ms_p99[k])}
 
-    def complete_through(self, expected, stepped: int) -> int:
+    def complete_through(self, expected: Iterable[int], stepped: int) -> int:
         """Ticks below this one have been stepped by the world and reported by every
         expected robot (a robot that sent its final report is waited for no more)."""
         return min([stepped] + [self.through[r] + 1 for r in expected if r not in self.final])
 
-    def release(self, upto: int):
+    def release(self, upto: int) -> tuple[list[tuple[int, dict[int, np.ndarray]]], dict[int, np.ndarray]]:
         """Ticks [released, upto) as (tick, {robot: row of DIAG_COLUMNS}, {robot: modes}),
         in order; then the link series rows of those ticks as {robot: rows}."""
         out = []
@@ -136,12 +140,12 @@ class ReportsByTick:
         self.released = max(self.released, upto)
         return out, series
 
-    def mode_of(self, rid: int, row) -> str:
+    def mode_of(self, rid: int, row: Row) -> str:
         m = int(row[_COL["mode"]])
         names = self.modes[rid]
         return names[m] if 0 <= m < len(names) else ""
 
-    def links_summary(self) -> dict:
+    def links_summary(self) -> dict[str, Any]:
         """``links`` of summary.json: {"j->i": {sent, delivered, dropped, ...}}."""
         out = {}
         for key in sorted(self.links, key=lambda k: tuple(map(int, k.split("->")))):
@@ -158,17 +162,17 @@ class ReportsByTick:
         return out
 
 
-def drop_ratio(links: dict) -> float:
+def drop_ratio(links: dict[str, Any]) -> float:
     """summary.json's ``drop_ratio``: poses dropped over poses sent, every link of ``links``."""
     sent = sum(v["sent"] for v in links.values())
     return sum(v["dropped"] for v in links.values()) / sent if sent else 0.0
 
 
-def _none(v: float):
+def _none(v: float) -> float | None:
     return None if v < 0 or math.isnan(v) else v
 
 
-def diag_array(ids: list[int], rows: dict) -> np.ndarray:
+def diag_array(ids: list[int], rows: Mapping[int, np.ndarray]) -> np.ndarray:
     """The replay's per-tick diagnostics: robots x (force_x, force_y, phi, e or NaN when
     inactive, lyapunov share, 1.0 when the robot reported this tick, the safety filter's
     code and smallest barrier value, NaN when it was off)."""
@@ -185,12 +189,12 @@ def diag_array(ids: list[int], rows: dict) -> np.ndarray:
     return out
 
 
-def active_errors(rows: dict) -> list[float]:
+def active_errors(rows: Mapping[int, np.ndarray]) -> list[float]:
     """|F_i| above the dead band: the orientation errors of that tick."""
     return [float(r[_COL["e_rad"]]) for r in rows.values() if r[_COL["active"]]]
 
 
-def filter_of(row):
+def filter_of(row: Row) -> tuple[int, float] | None:
     """(code, smallest barrier value) of a released row, or None when the filter was off."""
     if len(row) < len(DIAG_COLUMNS) + len(FILTER_COLUMNS):
         return None

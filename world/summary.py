@@ -5,12 +5,17 @@ from __future__ import annotations
 import os
 import socket
 import time
+from typing import TYPE_CHECKING, Any
 
 from zswarm.world import record
 from zswarm.world.reports import drop_ratio
 
+if TYPE_CHECKING:
+    from zswarm.world.process import WorldShell
 
-def summary_of(shell, status: str) -> dict:
+
+def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
+    summary: dict[str, Any]
     summary = {"status": status, "reason": shell.reason, "scenario": shell.config.name,
                "run_id": shell.keys.run_id, "clock": shell.config.clock, "seed": shell.config.seed,
                "law": shell.config.law}

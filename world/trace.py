@@ -8,6 +8,8 @@ its main thread had the state, when its law began and ended and when it put its 
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from zswarm.protocol.faults import percentile
@@ -27,7 +29,7 @@ SEGMENTS = (
 
 class TickTrace:
     def __init__(self) -> None:
-        self.world: dict[int, dict] = {}          # tick -> {name: ns}
+        self.world: dict[int, dict[str, Any]] = {}          # tick -> {name: ns}
         self.put_ns: dict[int, dict[int, int]] = {}
         self.cmd_ns: dict[int, dict[int, int]] = {}
         self.values: dict[str, list[float]] = {name: [] for name, _ in SEGMENTS}
@@ -65,7 +67,7 @@ class TickTrace:
             self.put_ns.get(tick, {}).pop(rid, None)
             self.cmd_ns.get(tick, {}).pop(rid, None)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """{segment: {"p50_ms", "p99_ms", "n", "what"}}."""
         return {name: {"p50_ms": percentile(self.values[name], 50),
                        "p99_ms": percentile(self.values[name], 99),
