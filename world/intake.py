@@ -37,6 +37,7 @@ class Bad:
     key: str
     why: str
     robot: int | None = None
+    early: bool = False          # refused on Zenoh's thread, where it is counted already
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -50,6 +51,7 @@ class LostCause(enum.Enum):
     TOKEN_GONE = "token-gone"            # its process or its link died
     SILENT = "silent"                    # no command for the liveness timeout
     OTHER_SCENARIO = "other-scenario"    # (closed run) its command carried another fingerprint
+    BROKE_BOUNDS = "broke-bounds"        # (closed run) too many of its messages broke the bounds
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -101,6 +103,8 @@ class Intake:
     queued: dict[tuple[Any, ...], int]
     dropped: dict[tuple[Any, ...], int]
     early_refused: dict[tuple[Any, ...], int]
+    early_by_robot: dict[int, int]
+    strikes: dict[int, int]
     sessions: dict[str, Any]
     known_zids: set[Any] | None
 
@@ -111,12 +115,22 @@ class Intake:
         try:
             return self.keys.decode_robot_message(sample.payload.to_bytes(), cls, key=key)
         except ProtocolError as exc:
-            self.inbox.put(Bad(key=key, why=str(exc)))
+            robot = None
+            if self.closed:                  # authenticated: the key's robot sent it
+                try:
+                    robot = self.keys.robot_id_of(key)
+                except KeyError_:
+                    pass
+            self.inbox.put(Bad(key=key, why=str(exc), robot=robot))
             return None
 
     # per robot and kind, what may wait in the inbox: a flood on a robot's key waits in no
     # queue (a robot sends one command a tick, a report every flush)
     QUEUED_MAX: dict[type, int] = {Command: 64, Report: 8}
+    # closed runs: a robot whose keys carried this many messages the world rejected is lost
+    # (authenticated, so they are that robot's: no healthy robot sends one). Open runs only
+    # count them: anyone may send on any key there, and a stranger must not end a robot
+    REJECTED_LOST_AFTER = 100
 
     def on_cmd(self, sample: zenoh.Sample) -> None:
         msg = self._robot_message(sample, Command)
@@ -137,12 +151,16 @@ class Intake:
 
     def _refuse_early(self, key: str, rid: int, why: str) -> None:
         """A refusal on Zenoh's thread: the first of a key goes to the main thread as a Bad
-        (its event); the rest are counted here, and summed in at the end."""
+        (its event), and so does the one that reaches ``REJECTED_LOST_AFTER`` for its robot
+        in a closed run; the rest are counted here, and summed in at the end."""
         with self.queued_lock:
             first = (key, rid) not in self.early_refused
-            self.early_refused[(key, rid)] = self.early_refused.get((key, rid), 0) + (not first)
-        if first:
-            self.inbox.put(Bad(key=key, why=why, robot=rid))
+            n = self.early_by_robot[rid] = self.early_by_robot.get(rid, 0) + 1
+            limit = self.closed and n == self.REJECTED_LOST_AFTER
+            self.early_refused[(key, rid)] = (self.early_refused.get((key, rid), 0)
+                                              + (not first and not limit))
+        if first or limit:
+            self.inbox.put(Bad(key=key, why=why, robot=rid, early=True))
 
     def refused_totals(self) -> None:
         """Sum the refusals counted on Zenoh's threads into the run's counts (at the end)."""
@@ -203,7 +221,7 @@ class Intake:
             case Alive():
                 self.take_alive(item)
             case Bad():
-                self.reject(item.key, item.why, robot=item.robot)
+                self.reject(item.key, item.why, robot=item.robot, strike=not item.early)
 
     def take_report(self, rep: Report) -> None:
         rid = rep.robot_id
@@ -264,9 +282,10 @@ class Intake:
         else:
             self.clock.take(msg, cmds)
 
-    def reject(self, key: str, why: str, *, robot: int | None = None) -> None:
+    def reject(self, key: str, why: str, *, robot: int | None = None, strike: bool = True) -> None:
         """Count a message refused on ``key`` (an event for the first of each key); of a
-        robot of the run, by robot and reason too (the reason without its numbers)."""
+        robot of the run, by robot and reason too (the reason without its numbers), and
+        against that robot (``strike``; an early refusal is counted where it was made)."""
         first = key not in self.rejected
         self.rejected[key] = self.rejected.get(key, 0) + 1
         if robot is not None:
@@ -274,8 +293,22 @@ class Intake:
             reason = re.sub(r"-?\d+(\.\d+)?", "N", why)[:120]
             if reason in by or len(by) < 32:
                 by[reason] = by.get(reason, 0) + 1
+            if strike:
+                self.strikes[robot] = self.strikes.get(robot, 0) + 1
+            self._police(robot, why)
         if first:
             self.event("rejected", [], f"{key}: {why}", quiet=True)
+
+    def _police(self, rid: int, why: str) -> None:
+        """Closed runs: a live robot of the run past ``REJECTED_LOST_AFTER`` rejected
+        messages is lost, with the count and the last reason; the run goes on."""
+        if not self.closed or rid in self.lost or rid not in self.core.live:
+            return
+        with self.queued_lock:
+            n = self.strikes.get(rid, 0) + self.early_by_robot.get(rid, 0)
+        if n >= self.REJECTED_LOST_AFTER:
+            self.mark_lost(rid, f"{n} of the messages on its keys broke the world's bounds "
+                                f"(the last: {why})", cause=LostCause.BROKE_BOUNDS)
 
     def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None:
         if rid in self.lost:

@@ -70,6 +70,8 @@ class WorldShell(Intake):
         self.queued: dict[tuple[Any, ...], int] = {}
         self.dropped: dict[tuple[Any, ...], int] = {}
         self.early_refused: dict[tuple[Any, ...], int] = {}   # {(key, robot): refusals after the first}
+        self.early_by_robot: dict[int, int] = {}   # every early refusal, by robot
+        self.strikes: dict[int, int] = {}          # the main thread's rejections, by robot
         # sessions opened on the router (Zenoh's transport events); known_zids: the run's
         # identities (a closed run's session ids), None when open
         self.sessions: dict[str, Any] = {"opened": 0, "closed": 0, "unknown_identity": []}

@@ -1,0 +1,94 @@
+"""A closed run's robot that keeps breaking the world's bounds is lost, and the run goes on.
+
+Robot 1 here is this test's own Zenoh session with robot 1's file (its password and
+session id: the only session the router lets publish on robot 1's keys). It plays robot 1
+honestly (its pose, then a command, for every state) and besides sends five reports from
+the far future a tick. Past ``Intake.REJECTED_LOST_AFTER`` of them the world declares it lost with the
+reason; robots 2 and 3 (real processes of ``zswarm agents``) finish the run without it."""
+import json
+import os
+import queue
+import subprocess
+import sys
+import time
+
+import zenoh
+
+from tests.conftest import ROOT, SCENARIOS, load_summary
+from tests.test_spoofing import rogue_config
+from zswarm.protocol.keys import Keys
+from zswarm.protocol.messages import Command, Pose, Report, RobotState, decode, encode
+from zswarm.protocol.session import free_tcp_endpoint
+from zswarm.world.intake import Intake
+
+PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
+CLI = [sys.executable, "-m", "zswarm.cli"]
+SET = ["--set", "max_time_s=12"]
+
+
+def test_a_robot_that_keeps_breaking_the_bounds_is_lost_and_the_run_goes_on(tmp_path):
+    endpoint, out = free_tcp_endpoint(), tmp_path / "closed"
+    world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
+                              "--no-replay", *SET], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    creds = out / "credentials"
+    deadline = time.monotonic() + 60
+    while not (creds / "robot-1.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    bundle = json.loads((creds / "robot-1.json").read_text())
+    keys = Keys(bundle["run_id"])
+    agents = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "2,3", "--connect", endpoint,
+                               "--credentials", str(creds), *SET], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    states: queue.Queue = queue.Queue()
+    flood = Intake.REJECTED_LOST_AFTER + 20
+    sent = answered = 0
+    try:
+        conf = rogue_config(endpoint, "robot1", bundle["users"]["robot1"], bundle["zids"]["robot1"],
+                            timeout_ms=20000)
+        with zenoh.open(conf) as s:
+            sub = s.declare_subscriber(keys.state(1), lambda smp: states.put(smp.payload.to_bytes()))
+            pose, cmd = s.declare_publisher(keys.pose(1)), s.declare_publisher(keys.cmd(1))
+            report = s.declare_publisher(keys.report(1))
+            token = s.liveliness().declare_token(keys.alive_robot(1))
+            deadline = time.monotonic() + 120
+            while world.poll() is None and time.monotonic() < deadline:
+                try:
+                    st = decode(states.get(timeout=0.5), RobotState)
+                except queue.Empty:
+                    continue
+                if st.final:
+                    break
+                pose.put(encode(Pose(robot_id=1, tick=st.tick, t_s=st.t_s, x_m=st.x_m, y_m=st.y_m,
+                                     theta_rad=st.theta_rad, v_mps=st.v_mps,
+                                     omega_radps=st.omega_radps)))
+                for _ in range(min(5, flood - sent)):   # reports no robot could have made
+                    report.put(encode(Report(robot_id=1, tick=10**9 + sent)))
+                    sent += 1
+                cmd.put(encode(Command(robot_id=1, tick=st.tick, alpha_mps2=0.0, beta_radps2=0.0,
+                                       scenario_fp=st.scenario_fp)))
+                answered += 1
+            token.undeclare()
+            sub.undeclare()
+        world_out, world_err = world.communicate(timeout=120)
+        agents.communicate(timeout=60)
+    finally:
+        for p in (world, agents):
+            if p.poll() is None:
+                p.kill()
+    assert world.returncode == 0, world_err[-2000:]
+    assert agents.returncode == 0
+    s = load_summary(str(out))
+    assert s["status"] in ("arrived", "timeout")
+    (lost,) = s["lost_robots"]
+    assert lost["robot"] == 1 and lost["cause"] == "broke-bounds", lost
+    # it played robot 1 until the 100th bad report (5 a tick), and got no state after
+    per_tick = 5
+    assert Intake.REJECTED_LOST_AFTER // per_tick - 3 <= answered <= lost["tick"] + 1, (answered, lost)
+    assert f"{Intake.REJECTED_LOST_AFTER} of the messages on its keys" in lost["reason"]
+    assert "beyond the world's tick" in lost["reason"]
+    counted = s["rejected_by_robot"]["1"]["report tick N beyond the world's tick N"]
+    assert Intake.REJECTED_LOST_AFTER <= counted <= flood
+    assert "robot 1 lost" in world_out
+    final = {int(k): v for k, v in s["final_states"].items()}
+    assert final[2]["x_m"] > 5.0 and final[3]["x_m"] > 5.0           # the others went on
