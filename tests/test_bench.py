@@ -40,3 +40,17 @@ def test_trace_prints_where_a_tick_goes():
                     "recording", "tick"):
         p50, p99 = map(float, lines[segment])
         assert 0 < p50 <= p99, segment
+
+
+def test_the_plain_loop_on_a_wall_clock_measures_what_a_realtime_run_does():
+    """The realtime baseline (plain_realtime_10hz_n100 of a full bench), small: at 10 Hz a
+    robot decides before its neighbours' poses of the same tick come, so the pose it holds
+    is one tick old; the transport takes milliseconds; robots keep up."""
+    from zswarm.benches import bench
+    fig = bench.plain_realtime(3, 0.1, 2.0)
+    assert fig["n"] == 3 and fig["ticks"] == 20
+    assert 80.0 <= fig["pose_age_ms_p50"] <= 200.0, fig
+    assert fig["pose_age_ms_p50"] <= fig["pose_age_ms_p99"]
+    assert 0.0 < fig["transit_ms_p50"] < 50.0 and fig["transit_ms_p50"] <= fig["transit_ms_p99"]
+    assert 0.0 <= fig["late_command_share"] <= 0.2 and fig["tick_overruns"] >= 0
+    assert fig["cpu_cores"] > 0 and fig["pss_mb_per_robot"] > 1.0

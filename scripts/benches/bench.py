@@ -13,7 +13,9 @@ cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder inclu
 N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n; both sides in
 the steady state, after 20 ticks (the plain loop's warm-up; the run's summary ``steady``
 from the end of its first report flush, runtime.flush_every_ticks = 20 here). Full runs
-only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) and soak_n30 (12,000 ticks of swarm_30 with loss and delay:
+only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) beside plain_realtime_10hz_n100 (the plain
+loop on the same wall clock, zswarm.benches.bench_plain_realtime; their pose-age p99 ratio
+rt10_pose_age_p99_over_plain) and soak_n30 (12,000 ticks of swarm_30 with loss and delay:
 memory growth of the world and the recorder fitted from tick 4,000 on, replay bytes per
 robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
 """
@@ -183,6 +185,29 @@ def scenario_for(n: int) -> str:
     return os.path.join(SCEN, "paper_potential.toml" if n == 3 else f"swarm_{n}.toml")
 
 
+def plain_realtime(n: int, dt_s: float, seconds: float) -> dict:
+    """The plain loop on a wall clock (zswarm.benches.bench_plain_realtime), in this run, with
+    its robots' PSS sampled as ``run`` samples a swarm's; every tick from the first counts,
+    as a zswarm run's realtime summary counts them (no warm-up left out)."""
+    env = dict(os.environ, PYTHONPATH=HERE)
+    proc = subprocess.Popen([sys.executable, "-m", "zswarm.benches.bench_plain_realtime", scenario_for(n),
+                             "--dt", str(dt_s), "--seconds", str(seconds), "--warm", "0"], cwd=HERE, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pss: dict = {}
+    rounds = 0
+    while proc.poll() is None:
+        for pid in procstat.children(proc.pid):
+            _sample(pid, pss, {}, {}, with_pss=rounds % 4 == 0 or pid not in pss)
+        rounds += 1
+        time.sleep(0.25)
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise RuntimeError(f"plain realtime loop N={n} failed: {err.strip().splitlines()[-1:]}")
+    fig = json.loads(out.strip().splitlines()[-1])
+    fig["pss_mb_per_robot"] = statistics.mean(pss.values()) if pss else None
+    return fig
+
+
 def pooled(summary: dict, key: str, how) -> float | None:
     vals = [link[key] for link in summary.get("links", {}).values() if link.get(key) is not None]
     return how(vals) if vals else None
@@ -302,6 +327,10 @@ def measure(quick: bool) -> dict:
     if not quick:
         s = run(scenario_for(100), ['clock="realtime"', "dt_s=0.1", "max_time_s=10.0"], replay=True)
         fig["realtime_10hz_n100"] = realtime_row(s)
+        plain_rt = plain_realtime(100, 0.1, 10.0)
+        fig["plain_realtime_10hz_n100"] = {k: plain_rt[k] for k in fig["realtime_10hz_n100"]}
+        ages = fig["realtime_10hz_n100"]["pose_age_ms_p99"], plain_rt["pose_age_ms_p99"]
+        fig["rt10_pose_age_p99_over_plain"] = ages[0] / ages[1] if None not in ages else None
         fig["soak_n30"] = soak(SOAK_TICKS)
     holds = [int(n) for n, r in rt.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
              and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
@@ -312,6 +341,7 @@ def measure(quick: bool) -> dict:
 
 TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
            "rt10_pose_age_ms_p99": "<= 110 (one tick + 10 ms)", "rt10_late_command_share": "< 0.001",
+           "rt10_pose_age_p99_over_plain": "<= 1.3 (the plain loop's, same run)",
            "soak_world_rss_growth_mb_per_1000_ticks": "<= 1",
            "soak_recorder_rss_growth_mb_per_1000_ticks": "<= 1",
            "soak_replay_bytes_per_robot_tick": "<= 250",
@@ -342,6 +372,11 @@ def print_table(fig: dict) -> None:
             rows.append((f"realtime N={n} {k}", v, ""))
     for k, v in (fig.get("realtime_10hz_n100") or {}).items():
         rows.append((f"realtime 10 Hz N=100 {k}", v, TARGETS.get(f"rt10_{k}", "")))
+    for k, v in (fig.get("plain_realtime_10hz_n100") or {}).items():
+        rows.append((f"plain realtime 10 Hz N=100 {k}", v, "the plain loop, same run"))
+    if fig.get("rt10_pose_age_p99_over_plain") is not None:
+        rows.append(("rt10_pose_age_p99_over_plain", fig["rt10_pose_age_p99_over_plain"],
+                     TARGETS["rt10_pose_age_p99_over_plain"]))
     for k, v in (fig.get("soak_n30") or {}).items():
         rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v,
                      TARGETS.get(f"soak_{k}", "")))
