@@ -77,7 +77,6 @@ class Clock:
         else:
             with sh.blocking():
                 sample = self.state_sub.recv()
-        sh.state_ns = time.monotonic_ns()
         return self.state_of(sample)
 
     def state_of(self, sample: zenoh.Sample) -> RobotState | None:
@@ -89,7 +88,6 @@ class Clock:
         except ProtocolError as exc:
             sh.reject(str(sample.key_expr), str(exc))
             return None
-        sh.world_seen = True
         return sh.accept_state(msg)
 
     def answer(self, state: RobotState, pubs: Publishers, now_ns: int = 0) -> None:
@@ -106,28 +104,11 @@ class Clock:
         if core.report_due(state.tick):
             sh.send_report(state.tick)
         pubs.cmd.put(data)
-        with sh.lock:
-            sh.last_tick = state.tick
+        sh.answered(state.tick)
 
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
+        """This clock's part of one tick: the pose out, the neighbours' poses in, the answer."""
         raise NotImplementedError
-
-    def run(self, session: zenoh.Session, pubs: Publishers) -> None:
-        sh = self.shell
-        deadline = time.monotonic() + sh.config.runtime.ready_timeout_s
-        while True:
-            sh.check_stop()
-            state = self.next_state(deadline)
-            if state is None:
-                continue
-            sh.check_scenario(state, pubs.cmd)
-            if sh.cpu0_s is None:
-                sh.cpu0_s = time.process_time()
-            if state.final:
-                self.drain_poses()            # the last poses count in the final report
-                sh.finish(state)
-                continue
-            self.tick(session, state, pubs)
 
 
 class Lockstep(Clock):
@@ -156,8 +137,7 @@ class Lockstep(Clock):
 
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         sh, core = self.shell, self.shell.core
-        sh.pending_tick = state.tick
-        core.note_state(state)
+        sh.begin(state)
         pubs.pose.put(encode(core.pose_of(state)))
         self.drain_poses()
         if core.missing(state.tick, sh.live):          # not in a healthy run (see above)
@@ -213,9 +193,7 @@ class Realtime(Clock):
             if newer is not None and newer.tick > state.tick:
                 state = newer
             sample = self.state_sub.try_recv()
-        with sh.lock:
-            sh.pending_tick = state.tick
-            sh.core.note_state(state)
+        sh.begin(state)
         ts = session.new_timestamp()
         stamp_ns = int(ts.get_time().timestamp() * 1e9)
         pubs.pose.put(encode(sh.core.pose_of(state, stamp_ns)), timestamp=ts)

@@ -142,6 +142,7 @@ class AgentShell:
                 self.live.discard(rid)
 
     def accept_state(self, msg: RobotState) -> RobotState | None:
+        self.world_seen = True
         floor = max(self.last_tick, self.pending_tick)
         if msg.tick <= floor:
             self.reject(self.keys.state(self.robot_id), f"stale tick {msg.tick}")
@@ -185,6 +186,18 @@ class AgentShell:
         assert self.pub_report is not None, "the report publisher is declared before the first state"
         self.pub_report.put(encode(rep))
 
+    def begin(self, state: RobotState) -> None:
+        """The clock began a tick on ``state`` (under the lock: realtime poses come on Zenoh's
+        thread and are checked against the tick)."""
+        with self.lock:
+            self.pending_tick = state.tick
+            self.core.note_state(state)
+
+    def answered(self, tick: int) -> None:
+        """The clock put this tick's command."""
+        with self.lock:
+            self.last_tick = tick
+
     def finish(self, state: RobotState) -> None:
         """The run ended at ``state.tick``: the final report, no command."""
         self.send_report(state.tick - 1, final=True)
@@ -210,7 +223,21 @@ class AgentShell:
                           cmd=publisher(self.keys.cmd(self.robot_id)),
                           report=publisher(self.keys.report(self.robot_id)))
         self.pub_report = pubs.report
-        self.clock.run(session, pubs)
+        deadline = time.monotonic() + self.config.runtime.ready_timeout_s
+        while True:              # the loop is the shell's; the clock does its part of a tick
+            self.check_stop()
+            state = self.clock.next_state(deadline)
+            if state is None:
+                continue
+            self.state_ns = time.monotonic_ns()
+            self.check_scenario(state, pubs.cmd)
+            if self.cpu0_s is None:
+                self.cpu0_s = time.process_time()
+            if state.final:
+                self.clock.drain_poses()      # the last poses count in the final report
+                self.finish(state)
+                continue
+            self.clock.tick(session, state, pubs)
 
 
 WAKE = signal.SIGUSR1      # the world's token went: wakes a main thread blocked on its state
