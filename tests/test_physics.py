@@ -36,3 +36,26 @@ def test_limits_are_applied_and_speed_reached_exactly():
     assert s2[0, 4] == pytest.approx(3.0)
     s3, a, b = physics.step(np.zeros((1, 5)), [-100.0], [-100.0], 0.05, LIM)
     assert a[0] == pytest.approx(-2.0) and b[0] == pytest.approx(-6.0)
+
+
+def test_the_scalar_step_is_the_array_step_bit_for_bit():
+    """Up to SCALAR_UP_TO robots the step runs on Python floats; its result (state, applied
+    accelerations) is the numpy step's, bit for bit: headings across the wrap, speeds and
+    accelerations beyond the limits, robots at rest."""
+    import numpy as np
+
+    from zswarm.protocol.config import Limits, with_defaults
+    from zswarm.world import physics
+    lim = with_defaults(Limits)
+    rng = np.random.default_rng(11)
+    for _ in range(3000):
+        n = int(rng.integers(1, physics.SCALAR_UP_TO + 1))
+        state = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-50, 50, n),
+                                 rng.uniform(-3.2, 3.2, n), rng.uniform(-2, 2, n), rng.uniform(-4, 4, n)])
+        state[rng.random(n) < 0.2, 3:] = 0.0
+        alpha, beta = rng.uniform(-6, 6, n), rng.uniform(-12, 12, n)
+        for got, want in zip(physics.step_scalar(state, alpha, beta, 0.05, lim),
+                             physics.step_arrays(state, alpha, beta, 0.05, lim), strict=True):
+            assert got.shape == want.shape and np.array_equal(got, want)
+    big = np.zeros((physics.SCALAR_UP_TO + 1, 5))
+    assert physics.step(big, np.ones(len(big)), np.ones(len(big)), 0.05, lim)[0].shape == big.shape

@@ -42,10 +42,24 @@ def limit_inputs(state: Arr, alpha: Arr, beta: Arr, dt_s: float, limits: Limits)
     return (v_next - state[:, V]) / dt_s, (w_next - state[:, W]) / dt_s
 
 
+# up to this many robots the step runs on Python floats (numpy's cost per call, about 50 us
+# for the whole step, is most of it for a few robots); the same operations in the same
+# order: bit for bit the numpy step's result (tests/test_physics.py)
+SCALAR_UP_TO = 12
+
+
 def step(state: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: float,
          limits: Limits) -> tuple[Arr, Arr, Arr]:
     """(new_state, applied_alpha, applied_beta) one step of dt_s later."""
     state = np.asarray(state, dtype=float)
+    if len(state) <= SCALAR_UP_TO:
+        return step_scalar(state, alpha, beta, dt_s, limits)
+    return step_arrays(state, alpha, beta, dt_s, limits)
+
+
+def step_arrays(state: Arr, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: float,
+                limits: Limits) -> tuple[Arr, Arr, Arr]:
+    """``step`` on arrays of robots."""
     a, b = limit_inputs(state, np.asarray(alpha, float), np.asarray(beta, float), dt_s, limits)
     x, y, th, v, w = state.T
     # v and omega are linear in time over the step: at its middle and end they are known
@@ -70,3 +84,34 @@ def step(state: npt.ArrayLike, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: 
     if out.any():
         new[out, TH] = [wrap_rad(t) for t in new[out, TH]]
     return new, a, b
+
+
+def step_scalar(state: Arr, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: float,
+                limits: Limits) -> tuple[Arr, Arr, Arr]:
+    """``step`` robot by robot on Python floats: ``step_arrays``' operations in its order."""
+    amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
+    vmax, wmax = limits.max_speed_mps, limits.max_omega_radps
+    al = np.asarray(alpha, float).tolist()
+    be = np.asarray(beta, float).tolist()
+    rows, out_a, out_b = [], [], []
+    k, h = dt_s / 6.0, 0.5 * dt_s
+    for (x, y, th, v, w), a0, b0 in zip(state.tolist(), al, be, strict=True):
+        a0 = min(max(a0, -amax), amax)
+        b0 = min(max(b0, -bmax), bmax)
+        a = (min(max(v + a0 * dt_s, -vmax), vmax) - v) / dt_s
+        b = (min(max(w + b0 * dt_s, -wmax), wmax) - w) / dt_s
+        v_mid, v_end = v + h * a, v + dt_s * a
+        w_mid, w_end = w + h * b, w + dt_s * b
+        th2, th3, th4 = th + h * w, th + h * w_mid, th + dt_s * w_mid
+        c1, s1 = math.cos(th), math.sin(th)
+        c2, s2 = math.cos(th2), math.sin(th2)
+        c3, s3 = math.cos(th3), math.sin(th3)
+        c4, s4 = math.cos(th4), math.sin(th4)
+        nth = th + k * (w + 2 * w_mid + 2 * w_mid + w_end)
+        rows.append((x + k * (v * c1 + 2 * (v_mid * c2) + 2 * (v_mid * c3) + v_end * c4),
+                     y + k * (v * s1 + 2 * (v_mid * s2) + 2 * (v_mid * s3) + v_end * s4),
+                     wrap_rad(nth) if abs(nth) >= math.pi else nth, v_end, w_end))
+        out_a.append(a)
+        out_b.append(b)
+    return (np.array(rows, dtype=float).reshape(len(rows), 5), np.array(out_a, dtype=float),
+            np.array(out_b, dtype=float))
