@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
 import sys
 import threading
 import time
@@ -30,15 +28,12 @@ from typing import Any
 import msgpack
 import zenoh
 
-from zswarm import IMPORT_ROOT
-from zswarm.benches.bench_plain import BLOCK, RUN_ID, Inbox
+from zswarm.benches.bench_plain import Hub, Inbox, RobotLinks, neighbours_of, robot_arguments
 from zswarm.protocol.faults import percentile
-from zswarm.protocol.keys import Keys
 
 
 def robot(rid: int, neighbours: list[int], endpoint: str, warm: int) -> None:
     from zswarm.protocol.session import client_config
-    keys = Keys(RUN_ID)
     states = Inbox()
     lock = threading.Lock()
     held: dict[int, tuple[int, float, float]] = {}          # j -> (stamp ns, x, y)
@@ -60,12 +55,8 @@ def robot(rid: int, neighbours: list[int], endpoint: str, warm: int) -> None:
                 transits[j].append((now - stamp) / 1e6)
 
     with zenoh.open(client_config([endpoint])) as session:
-        subs = [session.declare_subscriber(keys.state(rid), on_state)]
-        subs += [session.declare_subscriber(keys.pose(j), on_pose) for j in neighbours]
-        pub_pose = session.declare_publisher(keys.pose(rid), congestion_control=BLOCK)
-        pub_cmd = session.declare_publisher(keys.cmd(rid), congestion_control=BLOCK)
-        pub_report = session.declare_publisher(keys.report(rid), congestion_control=BLOCK)
-        token = session.liveliness().declare_token(keys.alive_robot(rid))
+        links_out = RobotLinks.open(session, rid, neighbours, on_state, on_pose)
+        pub_pose, pub_cmd = links_out.pose, links_out.cmd
         cpu0, seen = 0.0, -1
         while True:
             states.wait_all([0], seen + 1, timeout_s=60.0)
@@ -88,83 +79,36 @@ def robot(rid: int, neighbours: list[int], endpoint: str, warm: int) -> None:
             pub_cmd.put(msgpack.packb([k, rid, fx, fy]))
         links = {j: [percentile(ages[j], 50), percentile(ages[j], 99),
                      percentile(transits[j], 50), percentile(transits[j], 99)] for j in neighbours}
-        pub_report.put(msgpack.packb([rid, time.process_time() - cpu0, list(links.values())]))
-        time.sleep(0.5)          # let the report out before the session closes
-        token.undeclare()
-        for s in subs:
-            s.undeclare()
+        links_out.close(msgpack.packb([rid, time.process_time() - cpu0, list(links.values())]))
 
 
 def world(scenario: str, dt_s: float, seconds: float, warm: int) -> dict[str, Any]:
-    from zswarm.protocol import formation
-    from zswarm.protocol import scenario as scn
-    from zswarm.protocol.session import free_tcp_endpoint, hub_config
-    sc = scn.load(scenario)
-    ids = scn.robot_ids(sc)
-    keys = Keys(RUN_ID)
-    endpoint = free_tcp_endpoint()
-    cmds, reports, ready = Inbox(), Inbox(), Inbox()
     ticks = warm + int(round(seconds / dt_s))
-
-    def on_cmd(sample: zenoh.Sample) -> None:
-        body = msgpack.unpackb(sample.payload.to_bytes())
-        cmds.put(body[1], body[0])
-
-    def on_report(sample: zenoh.Sample) -> None:
-        rid, cpu_s, links = msgpack.unpackb(sample.payload.to_bytes())
-        reports.put(rid, 0, (cpu_s, links))
-
-    def on_alive(sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            ready.put(keys.robot_id_of(str(sample.key_expr)), 0)
-
-    env = dict(os.environ, PYTHONPATH=IMPORT_ROOT, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    procs = []
-    with zenoh.open(hub_config([endpoint])) as session:
-        subs = [session.declare_subscriber(keys.cmd_all, on_cmd),
-                session.declare_subscriber(keys.report_all, on_report),
-                session.liveliness().declare_subscriber(keys.alive_robot_all, on_alive, history=True)]
-        pubs = {rid: session.declare_publisher(keys.state(rid), congestion_control=BLOCK) for rid in ids}
-        try:
+    with Hub(scenario, "zswarm.benches.bench_plain_realtime", ["--warm", str(warm)]) as hub:
+        ids, pubs, cmds = hub.ids, hub.pubs, hub.cmds
+        start = {rid: (float(r["start_m"][0]), float(r["start_m"][1])) for rid, r in
+                 zip(ids, hub.sc["robots"], strict=True)}
+        late = overruns = 0
+        cpu0 = t_start = 0.0
+        t0 = time.monotonic()
+        for k in range(ticks + 1):
+            wait = t0 + k * dt_s - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            elif -wait > dt_s:
+                overruns += k > warm
+            if k > warm:                  # the previous tick's commands: in by now, or late
+                with cmds.cond:
+                    late += sum(1 for rid in ids if cmds.got.get(rid, -2) < k - 1)
+            if k == warm:
+                cpu0, t_start = time.process_time(), time.monotonic()
+            final = k == ticks
             for rid in ids:
-                nb = sorted(formation.neighbours(sc, rid))
-                procs.append(subprocess.Popen(
-                    [sys.executable, "-m", "zswarm.benches.bench_plain_realtime", "--robot", str(rid),
-                     "--neighbours", ",".join(map(str, nb)), "--connect", endpoint,
-                     "--warm", str(warm)], env=env))
-            ready.wait_all(ids, 0, timeout_s=120.0)
-            start = {rid: (float(r["start_m"][0]), float(r["start_m"][1])) for rid, r in
-                     zip(ids, sc["robots"], strict=True)}
-            late = overruns = 0
-            cpu0 = t_start = 0.0
-            t0 = time.monotonic()
-            for k in range(ticks + 1):
-                due = t0 + k * dt_s
-                wait = due - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-                elif -wait > dt_s:
-                    overruns += k > warm
-                if k > warm:              # the previous tick's commands: in by now, or late
-                    with cmds.cond:
-                        late += sum(1 for rid in ids if cmds.got.get(rid, -2) < k - 1)
-                if k == warm:
-                    cpu0, t_start = time.process_time(), time.monotonic()
-                final = k == ticks
-                for rid in ids:
-                    pubs[rid].put(msgpack.packb([k, rid, *start[rid], k * dt_s, final]))
-            wall_s = time.monotonic() - t_start
-            world_cpu = time.process_time() - cpu0
-            reports.wait_all(ids, 0)
-        finally:
-            for p in procs:
-                try:
-                    p.wait(10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-            for s in subs:
-                s.undeclare()
-    got = list(reports.extra.values())
+                pubs[rid].put(msgpack.packb([k, rid, *start[rid], k * dt_s, final]))
+        wall_s = time.monotonic() - t_start
+        world_cpu = time.process_time() - cpu0
+        hub.reports.wait_all(ids, 0)
+        got = list(hub.reports.extra.values())      # [cpu s, link rows] each
     links = [row for _, rows in got for row in rows if row[0] is not None]
     measured = ticks - warm
     return {"n": len(ids), "dt_s": dt_s, "ticks": measured,
@@ -180,16 +124,12 @@ def world(scenario: str, dt_s: float, seconds: float, warm: int) -> dict[str, An
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="zswarm.benches.bench_plain_realtime",
                                  description=__doc__.splitlines()[0])
-    ap.add_argument("scenario", nargs="?")
+    robot_arguments(ap)
     ap.add_argument("--dt", type=float, default=0.1)
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--warm", type=int, default=20)
-    ap.add_argument("--robot", type=int)
-    ap.add_argument("--neighbours", default="")
-    ap.add_argument("--connect")
     args = ap.parse_args(argv)
     if args.robot is not None:
-        robot(args.robot, [int(j) for j in args.neighbours.split(",") if j], args.connect, args.warm)
+        robot(args.robot, neighbours_of(args), args.connect, args.warm)
         return 0
     print(json.dumps(world(args.scenario, args.dt, args.seconds, args.warm)))
     return 0
