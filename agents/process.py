@@ -269,9 +269,18 @@ def main(argv: list[str] | None = None) -> int:
     except (scn.ScenarioError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr)
         return 2
-    # the session opens while the robot builds its part (the slot assignment, the law):
-    # a refusal is said that much sooner
-    opening = OpeningClient(conf, args.connect)
+    def refused(why: str) -> None:          # said from the opening thread, at once
+        what = ("its credentials (--credentials: this run's file for robot "
+                f"{args.robot})" if args.credentials else
+                "credentials: the world runs a closed run (give --credentials)")
+        print(f"robot {args.robot}: error: refused: {why}; check {what}, the run id "
+              f"({args.run_id}), TLS certificates, and that no other process runs as robot "
+              f"{args.robot}", file=sys.stderr, flush=True)
+        os._exit(1)                  # the main thread may be anywhere in its start-up
+
+    # the session opens while the robot builds its part (the slot assignment, the law), and
+    # a refusal is said as soon as the router gives it
+    opening = OpeningClient(conf, args.connect, on_refused=refused)
     try:
         # parsed once; the robot keeps only its own slice of the scenario
         shell = AgentShell(robot_config(sc, args.robot), keys)
@@ -288,14 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[robot {args.robot}] connecting to {' '.join(args.connect)}", flush=True)
     try:
         session = opening.wait(stopped=lambda: shell.stop)
-    except Refused as exc:
-        what = ("its credentials (--credentials: this run's file for robot "
-                f"{args.robot})" if args.credentials else
-                "credentials: the world runs a closed run (give --credentials)")
-        print(f"robot {args.robot}: error: refused: {exc}; check {what}, the run id "
-              f"({args.run_id}), TLS certificates, and that no other process runs as robot "
-              f"{args.robot}", file=sys.stderr, flush=True)
-        os._exit(1)                  # the connecting thread cannot be joined
+    except Refused as exc:           # an endpoint that takes TCP and answers nothing
+        refused(str(exc))
     if session is None:
         print(f"[robot {args.robot}] stopped before it reached its world", flush=True)
         sys.stdout.flush()

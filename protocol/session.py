@@ -12,7 +12,9 @@ Keys we set and why:
   is slow or broken on many networks; never depend on it.
 - ``connect/timeout_ms`` = -1, ``connect/exit_on_failure`` = false, ``connect/retry``
   (20 ms first, 200 ms at most): a client may start before its hub; ``zenoh.open`` then
-  waits for it instead of failing.
+  waits for it instead of failing. Our own processes open through ``OpeningClient``
+  instead, which makes single attempts with the same back-off, to tell a refusal from a
+  hub not up yet.
 - ``transport/link/tx/lease`` (robots only, when given): a short lease so that a hung
   process is seen as gone quickly.
 - ``transport/shared_memory/enabled`` = false: with it on (Zenoh's default), every process
@@ -24,6 +26,8 @@ from __future__ import annotations
 
 import json
 import socket
+import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -152,59 +156,105 @@ def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
         return False
 
 
-# A healthy open takes milliseconds once the router is up (101 processes of a 100-robot
-# run open theirs within 4 s in all, started together on 2 cores): an endpoint that accepts
-# TCP for this long and still opens no session refuses this client
-REFUSED_AFTER_S = 2.0
+# A refused client is told so by its first attempt: the router closes the handshake (no
+# or wrong credentials, another run's, a session id taken, a certificate not the swarm's),
+# so one attempt fails while the endpoint accepts TCP. Such failures over half a second,
+# three at least, say it (one may have raced a router that was still starting, or met a
+# router holding its most pending handshakes, 100, at a 100-robot start). A healthy open takes
+# milliseconds (101 processes of a 100-robot run open theirs within 4 s in all, started
+# together on 2 cores); an endpoint that accepts TCP for this long and completes no
+# handshake at all (not a Zenoh router, or one that hangs) refuses this client too
+REFUSED_ATTEMPTS = 3
+REFUSED_OVER_S = 0.5
+SILENT_AFTER_S = 8.0
+RETRY_S = (0.02, 0.2)          # the back-off between attempts, first and at most
+
+
+def one_attempt(conf: zenoh.Config) -> zenoh.Config:
+    """``conf`` for a single connection attempt: ``zenoh.open`` fails at once when no
+    endpoint takes the session, instead of retrying for ever (a user's connect timeout is
+    then this loop's: it retries until the caller stops it)."""
+    attempt = zenoh.Config.from_json5(str(conf))
+    attempt.insert_json5("connect/timeout_ms", "0")
+    attempt.insert_json5("connect/exit_on_failure", "true")
+    return attempt
 
 
 class OpeningClient:
-    """A client session being opened on a helper thread from the moment this is made
-    (Zenoh's open blocks in native code and retries for ever), so that the caller can go on
-    with its own start-up meanwhile, then ``wait`` for it while answering signals."""
+    """A client session being opened on a helper thread from the moment this is made, so
+    that the caller can go on with its own start-up meanwhile, then ``wait`` for it while
+    answering signals. The thread makes single attempts with back-off (the hub may start
+    after its clients) and tells a refusal from a hub not up yet: an attempt that fails
+    while an endpoint accepts TCP was refused by the router."""
 
-    def __init__(self, conf: zenoh.Config, endpoints: list[str]) -> None:
-        import threading
-        import time
+    def __init__(self, conf: zenoh.Config, endpoints: list[str], *,
+                 on_refused: Callable[[str], None] | None = None) -> None:
+        """``on_refused``, if given, is called on the helper thread with the reason as soon
+        as the router has refused the session, whatever the caller is doing then (a robot
+        says it and exits: its start-up need not finish first); ``wait`` raises Refused
+        otherwise."""
         self.endpoints = endpoints
         self.box: dict[str, Any] = {}
         self.started = time.monotonic()
+        self.given_up = threading.Event()
+        attempt = one_attempt(conf)
 
         def opener() -> None:
-            try:
-                self.box["session"] = zenoh.open(conf)
-            except Exception as exc:          # told to the main thread
-                self.box["error"] = exc
+            refusals, since, pause_s = 0, 0.0, RETRY_S[0]
+            while not self.given_up.is_set():
+                try:
+                    self.box["session"] = zenoh.open(attempt)
+                    return
+                except zenoh.ZError:
+                    pass
+                except Exception as exc:          # told to the main thread
+                    self.box["error"] = exc
+                    return
+                if any(_reachable(e, 0.2) for e in endpoints):
+                    refusals, since = refusals + 1, since if refusals else time.monotonic()
+                else:
+                    refusals = 0
+                if refusals >= REFUSED_ATTEMPTS and time.monotonic() - since >= REFUSED_OVER_S:
+                    self.box["refused"] = (f"the world at {' '.join(endpoints)} accepts connections "
+                                           "but refused this session")
+                    if on_refused is not None:
+                        on_refused(self.box["refused"])
+                    return
+                self.given_up.wait(pause_s)
+                pause_s = min(2 * pause_s, RETRY_S[1])
         self.thread = threading.Thread(target=opener, name="zenoh-open", daemon=True)
         self.thread.start()
 
-    def wait(self, *, stopped: Callable[[], bool], refused_after_s: float = REFUSED_AFTER_S,
+    def wait(self, *, stopped: Callable[[], bool], silent_after_s: float = SILENT_AFTER_S,
              poll_s: float = 0.05) -> zenoh.Session | None:
-        """The session, or None once ``stopped()`` is true first (the helper thread is then
-        still connecting: the caller leaves with ``os._exit``, having nothing to clean
-        up); ``stopped`` may also raise, to give up with its own error. Raises Refused when
-        an endpoint has accepted TCP connections for ``refused_after_s`` and still no
-        session opened: the router refuses this client (credentials, TLS certificates, or
-        another run)."""
-        import time
-        endpoints = self.endpoints
+        """The session, or None once ``stopped()`` is true first (the helper thread may
+        then be inside an attempt: the caller leaves with ``os._exit``, having nothing to
+        clean up); ``stopped`` may also raise, to give up with its own error. Raises Refused
+        when the router refused the session (credentials, TLS certificates, another run, a
+        session id taken), or when an endpoint has accepted TCP connections for
+        ``silent_after_s`` and no session opened."""
         reachable_since = None
-        next_probe = self.started + 0.25          # a healthy open takes milliseconds
-        while self.thread.is_alive():
-            self.thread.join(poll_s)
-            if stopped():
-                return None
-            now = time.monotonic()
-            if not self.thread.is_alive() or now < next_probe:
-                continue
-            next_probe = now + 0.25
-            if any(_reachable(e, 0.2) for e in endpoints):
-                reachable_since = reachable_since or now
-                if now - reachable_since >= refused_after_s:
-                    raise Refused(f"the world at {' '.join(endpoints)} accepts connections but "
-                                  f"refused this session for {refused_after_s:g} s")
-            else:
-                reachable_since = None
+        next_probe = self.started + 1.0
+        try:
+            while self.thread.is_alive():
+                self.thread.join(poll_s)
+                if stopped():
+                    return None
+                now = time.monotonic()
+                if not self.thread.is_alive() or now < next_probe:
+                    continue
+                next_probe = now + 0.5
+                if any(_reachable(e, 0.2) for e in self.endpoints):
+                    reachable_since = reachable_since or now
+                    if now - reachable_since >= silent_after_s:
+                        raise Refused(f"the world at {' '.join(self.endpoints)} accepts connections "
+                                      f"but opened no session for {silent_after_s:g} s")
+                else:
+                    reachable_since = None
+        finally:
+            self.given_up.set()
+        if "refused" in self.box:
+            raise Refused(self.box["refused"])
         if "error" in self.box:
             raise self.box["error"]
         session: zenoh.Session = self.box["session"]
@@ -212,7 +262,6 @@ class OpeningClient:
 
 
 def open_client(conf: zenoh.Config, endpoints: list[str], *, stopped: Callable[[], bool],
-                refused_after_s: float = REFUSED_AFTER_S, poll_s: float = 0.05) -> zenoh.Session | None:
+                poll_s: float = 0.05) -> zenoh.Session | None:
     """Open a client session while answering signals (``OpeningClient.wait``)."""
-    return OpeningClient(conf, endpoints).wait(stopped=stopped, refused_after_s=refused_after_s,
-                                               poll_s=poll_s)
+    return OpeningClient(conf, endpoints).wait(stopped=stopped, poll_s=poll_s)
