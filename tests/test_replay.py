@@ -1,4 +1,5 @@
 """The replay (.rrd) read back, its determinism, `zswarm replay --check` and the figures."""
+import csv
 import os
 import shutil
 import struct
@@ -30,8 +31,23 @@ def test_rrd_holds_every_robot_every_tick_and_the_events(paper_lphi_only_run):
     assert ids == [s["recording_id"]]
     for rid in ("1", "2", "3"):
         assert rows[f"/map/robots/{rid}"] == s["ticks"]
-        assert rows[f"/map/robots/{rid}/force"] == s["ticks"]
         assert rows[f"/series/speed/{rid}"] == s["ticks"]
+    # the force F_i is the robot's third arrow (no entity of its own): the leader's reported force
+    arrows = {}
+    for chunk in rr.chunk.RrdReader(os.path.join(out, "replay.rrd")).stream():
+        if chunk.entity_path == "/map/robots/1" and chunk.num_rows:
+            batch = chunk.to_record_batch()
+            if "Arrows2D:vectors" in batch.schema.names:
+                arrows.update(zip(batch.column("tick").to_pylist(),
+                                  batch.column("Arrows2D:vectors").to_pylist(), strict=True))
+    assert len(arrows) == s["ticks"] and all(len(a) == 3 for a in arrows.values())
+    with open(os.path.join(out, "diagnostics.csv"), newline="") as fh:
+        force = {int(r["tick"]): (float(r["force_x"]), float(r["force_y"]))
+                 for r in csv.DictReader(fh) if r["robot_id"] == "1" and r["active"] == "1"}
+    assert len(force) > s["ticks"] // 2
+    for tick, (fx, fy) in force.items():
+        assert abs(arrows[tick][2][0] - fx) <= 1e-5 * max(1.0, abs(fx))
+        assert abs(arrows[tick][2][1] - fy) <= 1e-5 * max(1.0, abs(fy))
     assert "/series/lyapunov" not in rows      # eq. (12) is not the l-phi law's function
     collisions = [t for t in texts if t.startswith("collision:")]
     assert len(collisions) == len(s["collisions"]) >= 1

@@ -248,6 +248,9 @@ class Recorder:
     def _lost(self) -> None:
         self.proc.join(1.0)
         code = self.proc.exitcode
+        # its last word: a recorder told to go (SIGTERM) writes what it holds and says so
+        # before it exits; read to the end of the pipe once it has (only what waits, if not)
+        self._acks(None if code is not None else 0.0)
         how = ("is still running" if code is None else f"was killed by signal {-code}"
                if code < 0 else f"exited with code {code}")
         self.failed = f"the recorder process {how} before the run ended"

@@ -4,13 +4,12 @@
 Timelines: ``tick`` (sequence) and ``sim_time`` (duration, seconds). Entities:
 
 - ``/map/obstacles``, ``/map/target`` (static)
-- ``/map/robots/<id>`` position (a circle of the robot's radius) and two arrows, its
-  heading and its desired heading phi (a unit arrow; zero length while it reported none),
-  one row a tick; ``.../force`` the resultant force F_i,
-  ``.../trail`` the path so far: one segment every ``TRAIL_EVERY`` ticks, shown from the
-  start up to the time cursor by the blueprint's visible time range on that entity (the
-  path is never logged again in full). Colours, radii and labels are static: only what
-  moves is logged per tick.
+- ``/map/robots/<id>`` position (a circle of the robot's radius) and three arrows: its
+  heading, its desired heading phi (a unit arrow) and the resultant force F_i (the last
+  two of zero length while it reported none), one row a tick; ``.../trail`` the path so
+  far: one segment every ``TRAIL_EVERY`` ticks, shown from the start up to the time cursor
+  by the blueprint's visible time range on that entity (the path is never logged again in
+  full). Colours, radii and labels are static: only what moves is logged per tick.
 - ``/map/edges`` the desired formation edges, coloured green (exact) to red (>= 0.5 m off)
 - ``/events`` text log: collisions, arrival, robot lost, rejected messages
 - ``/series/orientation_error/<id>`` e_i (only while |F_i| is above the dead band),
@@ -124,8 +123,7 @@ class Replay:
             base = f"/map/robots/{rid}"
             self.rec.log(base, rr.Points2D.from_fields(radii=[self.radius], colors=[col],
                                                        labels=[f"robot {rid}"]),
-                         rr.Arrows2D.from_fields(colors=[col, (60, 60, 230)]), static=True)
-            self.rec.log(f"{base}/force", rr.Arrows2D.from_fields(colors=[(230, 60, 60)]), static=True)
+                         rr.Arrows2D.from_fields(colors=[col, (60, 60, 230), (230, 60, 60)]), static=True)
             self.rec.log(f"{base}/trail", rr.LineStrips2D.from_fields(colors=[col], radii=[0.03]),
                          static=True)
             links = [f"{j}->{rid}" for j in self.senders[rid]]
@@ -166,18 +164,18 @@ class Replay:
             for k, rid in enumerate(self.ids):
                 xy, th = st[:, k, :2], st[:, k, 2]
                 has = dg[:, k, 5] == 1.0
-                # one entity, one row a tick: the robot's disc and two arrows, its heading
-                # and its desired heading phi (zero length when it reported none)
+                # one entity, one row a tick: the robot's disc and three arrows, its
+                # heading, its desired heading phi and its force F_i (the last two of zero
+                # length when it reported none): one time index for all of them
                 phi = np.where(has, dg[:, k, 2], 0.0)
                 arrows = np.stack([0.6 * np.column_stack([np.cos(th), np.sin(th)]),
-                                   np.where(has[:, None], np.column_stack([np.cos(phi), np.sin(phi)]), 0.0)],
+                                   np.where(has[:, None], np.column_stack([np.cos(phi), np.sin(phi)]), 0.0),
+                                   np.where(has[:, None], dg[:, k, :2], 0.0)],
                                   axis=1).reshape(-1, 2)
                 self._send(f"/map/robots/{rid}", every, [
                     *rr.Points2D.columns(positions=xy),
-                    *rr.Arrows2D.columns(origins=np.repeat(xy, 2, axis=0),
-                                         vectors=arrows).partition([2] * n)])
-                self._send(f"/map/robots/{rid}/force", has, rr.Arrows2D.columns(
-                    origins=xy[has], vectors=dg[has, k, :2]))
+                    *rr.Arrows2D.columns(origins=np.repeat(xy, 3, axis=0),
+                                         vectors=arrows).partition([3] * n)])
                 self._send(f"/series/speed/{rid}", every, rr.Scalars.columns(scalars=st[:, k, 3]))
                 active = has & ~np.isnan(dg[:, k, 3])
                 self._send(f"/series/orientation_error/{rid}", active,
