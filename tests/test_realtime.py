@@ -20,6 +20,9 @@ def test_realtime_run_measures_pose_age_and_late_commands(tmp_path):
     late = sum(rt["commands_late_by_ticks"].values())
     late_events = [e for e in s["events"] if e["kind"] == "late-command"]
     assert len(late_events) == min(late, 200)      # each late command logged, up to a cap
+    # tick 0 is the start-up round: the world waits for every first command, and its wall
+    # clock starts when the last is in, so no command of tick 0 is ever late
+    assert not [e for e in late_events if "for tick 0 came" in e["text"]], late_events[:3]
     for link in s["links"].values():
         # the pose used is at least the emulated 20 ms old, plus real transport time
         assert link["age_ms_p50"] > 20.0 and link["transit_ms_p50"] > 0.0

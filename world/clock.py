@@ -7,7 +7,11 @@ owns the intake, the physics and the files; a clock decides only these.
   lost. The next tick's states go out before this tick is recorded.
 - ``Realtime``: the world steps at wall rate 1/dt; each robot's newest command (of this
   tick, or late from an earlier one) is applied, a robot with none new holds its last one;
-  late commands and overruns are counted.
+  late commands and overruns are counted. Tick 0 is the start-up round: the world waits
+  for every robot's first command, as lockstep does, and the wall clock starts when the
+  last is in. (A robot's first answer carries its one-time costs, and 100 robots ready at
+  once answer their first state together on 2 cores: counted against the wall clock, 13
+  of them came late, the run's only late commands.)
 """
 from __future__ import annotations
 
@@ -21,6 +25,23 @@ from zswarm.world.intake import LostCause
 
 if TYPE_CHECKING:
     from zswarm.world.process import WorldShell
+
+
+def every_command(sh: WorldShell, liveness_s: float) -> dict[int, Command]:
+    """Every live robot's command for the current tick (the clock's ``take`` files them); a
+    robot silent for ``liveness_s`` is lost."""
+    cmds: dict[int, Command] = {}
+    last_progress = time.monotonic()
+    while not sh.core.live <= set(cmds):
+        sh.check_stop()
+        before = len(cmds)
+        sh.pump(cmds, 0.05)
+        if len(cmds) > before:
+            last_progress = time.monotonic()
+        elif time.monotonic() - last_progress > liveness_s:
+            for rid in sorted(sh.core.live - set(cmds)):
+                sh.mark_lost(rid, f"no command for {liveness_s:g} s", cause=LostCause.SILENT)
+    return cmds
 
 
 class Lockstep:
@@ -39,19 +60,7 @@ class Lockstep:
 
     def collect(self, held: dict[int, Command], liveness_s: float) -> dict[int, Command]:
         """Every live robot's command for this tick."""
-        sh = self.shell
-        cmds: dict[int, Command] = {}
-        last_progress = time.monotonic()
-        while not sh.core.live <= set(cmds):
-            sh.check_stop()
-            before = len(cmds)
-            sh.pump(cmds, 0.05)
-            if len(cmds) > before:
-                last_progress = time.monotonic()
-            elif time.monotonic() - last_progress > liveness_s:
-                for rid in sorted(sh.core.live - set(cmds)):
-                    sh.mark_lost(rid, f"no command for {liveness_s:g} s", cause=LostCause.SILENT)
-        return cmds
+        return every_command(self.shell, liveness_s)
 
     def take(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         sh = self.shell
@@ -89,12 +98,17 @@ class Realtime:
         sys.setswitchinterval(0.001)   # the recorder's sender thread holds the GIL at most 1 ms
 
     def start(self) -> None:
-        """The tick loop begins: the wall clock's origin of every tick's deadline."""
+        """The tick loop begins (the wall clock's origin is set again at the end of tick 0)."""
         self.t0 = time.monotonic()
 
     def collect(self, held: dict[int, Command], liveness_s: float) -> dict[int, Command]:
-        """Commands until this tick's wall deadline."""
+        """Commands until this tick's wall deadline; at tick 0, every robot's first command,
+        and the wall clock starts when the last is in (tick 0 ends then)."""
         sh = self.shell
+        if sh.core.tick == 0:
+            cmds = every_command(sh, liveness_s)
+            self.t0 = time.monotonic() - sh.core.dt_s
+            return cmds
         deadline = self.t0 + (sh.core.tick + 1) * sh.core.dt_s
         cmds = dict(held)
         fresh_before = {rid: c.tick for rid, c in cmds.items()}

@@ -2,14 +2,16 @@
 wall clock, as a zswarm realtime run does it.
 
 The world puts ``state/i`` to each of N robot processes every ``dt`` seconds of wall time
-and waits for nothing; a robot answers each state at once with the poses it holds (its
-formation neighbours'), puts ``pose/i`` (stamped with the wall time in ns) and ``cmd/i``.
-What it measures, with the fields of zswarm's ``realtime`` summary as ``zswarm bench``
-pools them: the age of each held pose when a robot decides (now - its stamp) and its
-transit (arrival - stamp), per link p50 and p99, pooled as the median of the p50s and the
-largest p99; ``late_command_share``, the robot-ticks whose command had not come when the
-next tick began; ``tick_overruns``, the ticks the world began later than one period after
-their time; and ``cpu_cores``, the CPU of every process over the wall time measured.
+and waits for nothing (but tick 0, the start-up round: it waits for every first command
+before its wall clock starts, as a zswarm realtime run does); a robot answers each state
+at once with the poses it holds (its formation neighbours'), puts ``pose/i`` (stamped with
+the wall time in ns) and ``cmd/i``. What it measures, with the fields of zswarm's
+``realtime`` summary as ``zswarm bench`` pools them: the age of each held pose when a
+robot decides (now - its stamp) and its transit (arrival - stamp), per link p50 and p99,
+pooled as the median of the p50s and the largest p99; ``late_command_share``, the
+robot-ticks whose command had not come when the next tick began; ``tick_overruns``, the
+ticks the world began later than one period after their time; and ``cpu_cores``, the CPU
+of every process over the wall time measured.
 
     python -m zswarm.benches.bench_plain_realtime SCENARIO --dt 0.1 --seconds 10 [--warm W]
 
@@ -105,6 +107,9 @@ def world(scenario: str, dt_s: float, seconds: float, warm: int) -> dict[str, An
             final = k == ticks
             for rid in ids:
                 pubs[rid].put(msgpack.packb([k, rid, *start[rid], k * dt_s, final]))
+            if k == 0:                    # the start-up round, as a zswarm realtime run's
+                cmds.wait_all(ids, 0, timeout_s=60.0)
+                t0 = time.monotonic() - dt_s
         wall_s = time.monotonic() - t_start
         world_cpu = time.process_time() - cpu0
         hub.reports.wait_all(ids, 0)
