@@ -17,6 +17,9 @@ import numpy as np
 
 from zswarm.protocol import geometry
 from zswarm.protocol.config import Obstacle
+from zswarm.world.physics import SCALAR_UP_TO
+
+Contact = tuple[str, int, int | None, int | None]
 
 
 @dataclass
@@ -26,7 +29,7 @@ class Monitor:
     edges: list[tuple[int, int, float]]  # [(i, j, d_ij)]
     robot_radius_m: float
     target: tuple[float, float]
-    contacts: set[tuple[str, int, int | None, int | None]] = field(default_factory=set)
+    contacts: set[Contact] = field(default_factory=set)
     collisions: list[dict[str, Any]] = field(default_factory=list)
     min_clearance_m: float = math.inf
     min_clearance_by_robot: dict[int, float] = field(default_factory=dict)
@@ -50,16 +53,85 @@ class Monitor:
             self._ei = np.array([index[i] for i, _, _ in known], dtype=np.int64)
             self._ej = np.array([index[j] for _, j, _ in known], dtype=np.int64)
             self._ed = np.array([d for _, _, d in known], dtype=float)
+            self._edges_k = [(index[i], index[j], float(d)) for i, j, d in known]
+            self._obstacles = [(float(o.center_m[0]), float(o.center_m[1]), float(o.radius_m))
+                               for o in self.obstacles]
             self._geo_edges = self.edges
         return self._iu
 
     def observe(self, tick: int, t_s: float, state: np.ndarray, live: Collection[int] | None = None
                 ) -> list[dict[str, Any]]:
-        """Update metrics with the state of one tick; return the collisions that began."""
+        """Update metrics with the state of one tick; return the collisions that began.
+        Up to SCALAR_UP_TO robots on Python floats (``observe_floats``), else on arrays:
+        the same result bit for bit (tests/test_checks.py)."""
+        if len(self.ids) <= SCALAR_UP_TO:
+            return self.observe_floats(tick, t_s, state, live)
+        return self.observe_arrays(tick, t_s, state, live)
+
+    def _began(self, tick: int, t_s: float, now: set[Contact]) -> list[dict[str, Any]]:
+        began = []
+        for contact in sorted(now - self.contacts, key=str):
+            kind, i, j, o_idx = contact
+            began.append({"kind": kind, "t_s": t_s, "tick": tick,
+                          "robots": [i] if j is None else [i, j], "obstacle": o_idx})
+        self.collisions.extend(began)
+        self.contacts = now
+        return began
+
+    def _edge_errors(self, errs: list[float]) -> None:
+        if errs:
+            self.last_formation_error_m = max(errs)
+            self.sq_err_sum += float(np.dot(errs, errs))      # numpy's summation, as ever
+            self.sq_err_count += len(errs)
+
+    def observe_floats(self, tick: int, t_s: float, state: np.ndarray,
+                       live: Collection[int] | None = None) -> list[dict[str, Any]]:
+        """``observe_arrays``' operations robot by robot on Python floats; a distance is
+        ``abs(complex(dx, dy))``, the C library's hypot as numpy's (math.hypot rounds
+        otherwise, in about 2 of 1,000 cases)."""
+        self._geometry()
+        pos = [(row[0], row[1]) for row in state.tolist()]
+        n, ids, contact_m = len(self.ids), self.ids, 2 * self.robot_radius_m
+        now: set[Contact] = set()
+        if n > 1:
+            least = math.inf
+            for a in range(n):
+                ax, ay = pos[a]
+                for b in range(a + 1, n):
+                    d = abs(complex(ax - pos[b][0], ay - pos[b][1]))
+                    least = min(least, d)
+                    if d < contact_m:
+                        now.add(("robot-robot", ids[a], ids[b], None))
+            self.min_pair_m = min(self.min_pair_m, least)
+        if self._obstacles:
+            r = self.robot_radius_m
+            least = math.inf
+            for a, (x, y) in enumerate(pos):
+                closest = math.inf
+                for o_idx, (cx, cy, radius) in enumerate(self._obstacles):
+                    g = abs(complex(x - cx, y - cy)) - radius - r
+                    closest = min(closest, g)
+                    if g < 0:
+                        now.add(("robot-obstacle", ids[a], None, o_idx))
+                least = min(least, closest)
+                if closest < self.min_clearance_by_robot.get(ids[a], math.inf):
+                    self.min_clearance_by_robot[ids[a]] = closest
+            self.min_clearance_m = min(self.min_clearance_m, least)
+        began = self._began(tick, t_s, now)
+        if self._edges_k:
+            keep_all = live is None or len(live) >= n
+            self._edge_errors([abs(abs(complex(pos[a][0] - pos[b][0], pos[a][1] - pos[b][1])) - d)
+                               for (a, b, d), (i, j, _) in zip(self._edges_k, self._e_ids, strict=True)
+                               if keep_all or (live is not None and i in live and j in live)])
+        return began
+
+    def observe_arrays(self, tick: int, t_s: float, state: np.ndarray,
+                       live: Collection[int] | None = None) -> list[dict[str, Any]]:
+        """``observe`` on numpy arrays, every pair at once."""
         iu = self._geometry()
         pos = state[:, :2]
         n = len(self.ids)
-        now: set[tuple[str, int, int | None, int | None]] = set()
+        now: set[Contact] = set()
         if n > 1:
             dx = pos[iu[0], 0] - pos[iu[1], 0]
             dy = pos[iu[0], 1] - pos[iu[1], 1]
@@ -78,23 +150,14 @@ class Monitor:
                     self.min_clearance_by_robot[rid] = g
             for a, o_idx in zip(*np.nonzero(gaps < 0), strict=False):
                 now.add(("robot-obstacle", self.ids[a], None, int(o_idx)))
-        began = []
-        for contact in sorted(now - self.contacts, key=str):
-            kind, i, j, o_idx = contact
-            began.append({"kind": kind, "t_s": t_s, "tick": tick,
-                          "robots": [i] if j is None else [i, j], "obstacle": o_idx})
-        self.collisions.extend(began)
-        self.contacts = now
+        began = self._began(tick, t_s, now)
         if len(self._ed):
             errs = np.abs(np.hypot(pos[self._ei, 0] - pos[self._ej, 0],
                                    pos[self._ei, 1] - pos[self._ej, 1]) - self._ed)
             if live is not None and len(live) < n:
                 keep = [k for k, (i, j, _) in enumerate(self._e_ids) if i in live and j in live]
                 errs = errs[keep]
-            if len(errs):
-                self.last_formation_error_m = float(errs.max())
-                self.sq_err_sum += float(np.dot(errs, errs))
-                self.sq_err_count += len(errs)
+            self._edge_errors(errs.tolist())
         return began
 
     def observe_orientation(self, errors_rad: list[Any]) -> None:
@@ -114,6 +177,15 @@ def edge_errors(state: np.ndarray, ids: list[Any], edges: list[Any]) -> list[flo
 
 
 def centroid_distance(state: np.ndarray, target: Sequence[float]) -> float:
+    """The distance from the robots' centroid to the target (up to SCALAR_UP_TO robots on
+    Python floats: numpy's sum along rows, one by one, and its hypot, bit for bit)."""
+    if len(state) <= SCALAR_UP_TO:
+        sx = sy = 0.0
+        for row in state.tolist():
+            sx += row[0]
+            sy += row[1]
+        n = len(state)
+        return abs(complex(sx / n - float(target[0]), sy / n - float(target[1])))
     c = state[:, :2].mean(axis=0)
     return float(np.hypot(*(c - np.asarray(target, dtype=float))))
 
