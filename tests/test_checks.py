@@ -39,3 +39,16 @@ def test_the_float_checks_are_the_array_checks_bit_for_bit():
             target = rng.normal(0, 5, 2).tolist()
             with_floats = checks.centroid_distance(state, target)
             assert with_floats == float(np.hypot(*(state[:, :2].mean(axis=0) - np.asarray(target)))), trial
+
+
+def test_the_range_sensor_on_floats_is_the_one_on_arrays():
+    from zswarm.world.core import sensed_arrays, sensed_floats
+    rng = np.random.default_rng(11)
+    for trial in range(2000):
+        n = int(rng.integers(2, SCALAR_UP_TO + 1))
+        state = np.column_stack([rng.normal(0, float(rng.choice([0.5, 2.0, 6.0])), (n, 2)),
+                                 rng.normal(0, 1, (n, 3))])
+        sense = float(rng.choice([0.5, 2.0, 4.0]))
+        if trial % 7 == 0:                  # a robot exactly at the sensor's reach
+            state[1, :2] = state[0, :2] + (sense, 0.0)
+        assert sensed_floats(state.tolist(), sense) == sensed_arrays(state, sense), trial

@@ -20,6 +20,9 @@ from zswarm.protocol.config import Obstacle
 from zswarm.world.physics import SCALAR_UP_TO
 
 Contact = tuple[str, int, int | None, int | None]
+# the monitor's pairs grow as n^2: on floats it took 15 us against the arrays' 52 at 3
+# robots (3 obstacles, 3n edges), 43 against 55 at 8, even at 10, 67 against 57 at 12
+MONITOR_FLOATS_UP_TO = 8
 
 
 @dataclass
@@ -62,9 +65,9 @@ class Monitor:
     def observe(self, tick: int, t_s: float, state: np.ndarray, live: Collection[int] | None = None
                 ) -> list[dict[str, Any]]:
         """Update metrics with the state of one tick; return the collisions that began.
-        Up to SCALAR_UP_TO robots on Python floats (``observe_floats``), else on arrays:
-        the same result bit for bit (tests/test_checks.py)."""
-        if len(self.ids) <= SCALAR_UP_TO:
+        Up to MONITOR_FLOATS_UP_TO robots on Python floats (``observe_floats``), else on
+        arrays: the same result bit for bit (tests/test_checks.py)."""
+        if len(self.ids) <= MONITOR_FLOATS_UP_TO:
             return self.observe_floats(tick, t_s, state, live)
         return self.observe_arrays(tick, t_s, state, live)
 

@@ -35,6 +35,33 @@ def event_text(ev: dict[str, Any]) -> tuple[str, list[Any], str, int | None]:
     return ev["kind"], list(ev["robots"]), f"{ev['kind']} at t={ev['t_s']:.2f} s", None
 
 
+NEAR_MAX = 100          # robots a state names as seen by the range sensor, at most
+
+
+def sensed_arrays(state: np.ndarray, sense_m: float) -> list[list[int]]:
+    """For each robot row, the rows within ``sense_m`` of it (itself excluded, in row order,
+    at most NEAR_MAX): every pair at once."""
+    pos = state[:, :2]
+    within = np.hypot(pos[:, None, 0] - pos[None, :, 0], pos[:, None, 1] - pos[None, :, 1]) <= sense_m
+    np.fill_diagonal(within, False)
+    return [np.flatnonzero(row)[:NEAR_MAX].tolist() for row in within]
+
+
+def sensed_floats(rows: list[list[float]], sense_m: float) -> list[list[int]]:
+    """``sensed_arrays`` on Python floats (the C library's hypot, as numpy's): the same lists.
+    Each pair is measured once (|a - b| is |b - a| to the bit), and each row's list comes
+    out in row order: the rows before it as they are reached, then those after."""
+    out: list[list[int]] = [[] for _ in rows]
+    for a, (x, y, *_) in enumerate(rows):
+        seen = out[a]
+        for b in range(a + 1, len(rows)):
+            u, w = rows[b][0], rows[b][1]
+            if abs(complex(x - u, y - w)) <= sense_m:
+                seen.append(b)
+                out[b].append(a)
+    return [seen[:NEAR_MAX] for seen in out]
+
+
 class WorldCore:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
@@ -71,20 +98,20 @@ class WorldCore:
                         for v in self.state[k, :2])
         out = []
         sense = self.config.limits.sensing_radius_m
-        pos = self.state[:, :2]
-        sensed = None
-        if sense > 0 and len(self.ids) > 1:        # every robot's range sensor at once
-            sensed = np.hypot(pos[:, None, 0] - pos[None, :, 0],
-                              pos[:, None, 1] - pos[None, :, 1]) <= sense
-            np.fill_diagonal(sensed, False)
         rows = self.state.tolist()
+        sensed = None
+        if sense > 0 and len(self.ids) > 1:        # every robot's range sensor
+            sensed = (sensed_floats(rows, sense) if len(rows) <= physics.SCALAR_UP_TO
+                      else sensed_arrays(self.state, sense))
         t_s = self.t_s
         for k, rid in enumerate(self.ids):
             if rid not in self.live:
                 continue
-            near, near_xy, near_motion = (), (), ()
+            near: tuple[int, ...] = ()
+            near_xy: tuple[float, ...] = ()
+            near_motion: tuple[float, ...] = ()
             if sensed is not None:
-                idx = np.flatnonzero(sensed[k])[:100].tolist()
+                idx = sensed[k]
                 near = tuple(self.ids[m] for m in idx)
                 near_xy = tuple(v for m in idx for v in rows[m][:2])
                 near_motion = tuple(v for m in idx for v in rows[m][2:5])
