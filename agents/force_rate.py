@@ -19,6 +19,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from zswarm.agents.potential import log_cosh
+
 if TYPE_CHECKING:
     from zswarm.agents.laws import Setup
     from zswarm.protocol.config import Obstacle
@@ -120,11 +122,17 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     it knows, vel {id: (vx, vy)} their velocities; the terms and the conventions of
     ``zswarm.agents.potential.total_force`` with this robot's ``setup`` (its desired
     distances, triangles, gains, target, obstacles and the robots its sensor sees). F is
-    total_force's to the bit. ``found`` gets the centroid estimate ("centroid")."""
+    total_force's to the bit. ``found`` gets the centroid estimate ("centroid") and the
+    robot's share of the potential part of W (eq. 12, "potential"): half of each pair
+    potential it is in, a third of each of its triangles' area potentials, half of each
+    safety potential with a robot it knows, the target potential at its centroid estimate
+    and its obstacle potentials, from the same distances as the force (the law adds the
+    robot's own terms, ``zswarm.agents.laws.lyapunov_share``)."""
     gains, obstacles, r_robot = setup.gains, setup.obstacles, setup.robot_radius_m
     ox, oy = float(own[0]), float(own[1])
     vox, voy = vown
     fx = fy = dfx = dfy = 0.0
+    w_share = 0.0                      # the potential part of this robot's share of W
     occ = gains.occlusion_m if obstacles else 0.0
     seen: dict[int, tuple[float, float]] = {}
 
@@ -146,9 +154,10 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
             dx, dy = r[0] - ox, r[1] - oy
             wx, wy = vel[j][0] - vox, vel[j][1] - voy
             dist = math.hypot(dx, dy)
+            q = dist - d
+            a = math.asinh(q)
+            w_share += 0.5 * k * (q * a - math.sqrt(q * q + 1.0) + 1.0)
             if dist > 1e-9:
-                q = dist - d
-                a = math.asinh(q)
                 ddist = (dx * wx + dy * wy) / dist
                 m = k * a / dist
                 dm = k / dist * ddist * (1.0 / math.sqrt(1.0 + q * q) - a / dist)
@@ -169,6 +178,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
             wjx, wjy, wkx, wky = vj[0] - vox, vj[1] - voy, vk[0] - vox, vk[1] - voy
             area = 0.5 * (ajx * aky - akx * ajy)
             darea = 0.5 * (wjx * aky + ajx * wky - wkx * ajy - akx * wjy)
+            w_share += ka * scale * log_cosh((area - a_star) / scale) / 3.0
             th = math.tanh((area - a_star) / scale)
             m = -ka * th * 0.5
             dm = -ka * 0.5 * (1.0 - th * th) * darea / scale
@@ -186,11 +196,14 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     if ks > 0:
         reach = gains.safety_distance_m
         pts = [(r, vel[j]) for j, r in others.items()]
+        known = len(pts)               # W counts the robots it knows, not those only sensed
         if setup.near:
             pts += [(r, (0.0, 0.0)) for j, r in setup.near.items() if j not in others]
-        for r, v in pts:
+        for n_pt, (r, v) in enumerate(pts):
             dx, dy = ox - r[0], oy - r[1]
             dist = math.hypot(dx, dy)
+            if n_pt < known and dist < reach:
+                w_share += 0.5 * (ks * reach / 3.0 * ((reach - dist) / reach) ** 3)
             if 1e-9 < dist < reach:
                 wx, wy = vox - v[0], voy - v[1]
                 m, dm = _repulsion(ks, reach, dist, dist, (dx * wx + dy * wy) / dist)
@@ -206,6 +219,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
         soft = gains.target_soft_m
         n2 = dx * dx + dy * dy + soft * soft
         n = math.sqrt(n2)
+        w_share += gains.target_k * (n - soft)
         m = -gains.target_k / n
         dm = gains.target_k * (dx * dcx + dy * dcy) / (n2 * n)
         fx += m * dx
@@ -220,6 +234,8 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
         dx, dy = ox - c[0], oy - c[1]
         dist = math.hypot(dx, dy)
         gap = dist - o.radius_m - r_robot
+        if gap < reach:
+            w_share += ko * reach / 3.0 * ((reach - gap) / reach) ** 3
         if gap < reach and dist > 1e-9:
             m, dm = _repulsion(ko, reach, gap, dist, (dx * vox + dy * voy) / dist)
             fx += m * dx
@@ -235,4 +251,6 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
                 fy -= side * dx
                 dfx += dside * dy + side * voy
                 dfy -= dside * dx + side * vox
+    if found is not None:
+        found["potential"] = w_share
     return (fx, fy), (dfx, dfy)

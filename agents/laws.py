@@ -154,39 +154,16 @@ class Decision:
     lyapunov_share: float = 0.0
 
 
-def lyapunov_share(obs: Observation, setup: Setup, e_rad: float, phi_dot_radps: float,
-                   centroid: tuple[Any, ...] | None = None) -> float:
-    """This robot's share of W (eq. 12): half of each pair potential it is in, the target
-    potential at its centroid estimate, its obstacle potentials, and its own
+def lyapunov_share(obs: Observation, setup: Setup, potential: float, e_rad: float,
+                   phi_dot_radps: float) -> float:
+    """This robot's share of W (eq. 12): the potential part the force pass found (half of
+    each pair potential it is in, a third of each of its triangles', half of each safety
+    potential with a robot it knows, the target potential at its centroid estimate, its
+    obstacle potentials: ``zswarm.agents.force_rate.force_and_rate``) and its own
     k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
-    W with each pair counted once. (Plain floats: the scalar twins of zswarm.agents.potential.)"""
-    g = setup.gains
-    own = obs.own.xy
-    nb = obs.neighbours
-    share = 0.0
-    k = g.pair_k
-    for j, d in setup.desired.items():
-        if j in nb:
-            q = math.dist(own, nb[j].xy) - d
-            share += 0.5 * k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
-    for j, kk, a_star, scale in setup.triangles if g.area_k > 0 else ():
-        if j in nb and kk in nb:              # a third of each triangle's area potential
-            area = formation.signed_area(own, nb[j].xy, nb[kk].xy)
-            share += pot.area_potential(area, a_star, scale, g.area_k) / 3.0
-    if g.safety_k > 0:
-        for kin in nb.values():
-            share += 0.5 * pot.safety_potential(own, kin.xy, g.safety_k, g.safety_distance_m)
-    if g.target_k > 0:
-        cx, cy = centroid or centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
-        dx, dy = cx - setup.target[0], cy - setup.target[1]
-        soft = g.target_soft_m
-        share += g.target_k * (math.sqrt(dx * dx + dy * dy + soft * soft) - soft)
-    reach = g.obstacle_influence_m
-    for o in setup.obstacles:
-        gap = math.dist(own, o.center_m) - o.radius_m - setup.robot_radius_m
-        share += pot.cubic_repulsion(gap, reach, g.obstacle_k)[0]
+    W with each pair counted once."""
     e_dot = obs.own.omega_radps - phi_dot_radps
-    return share + 0.5 * g.k2 * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
+    return potential + 0.5 * setup.gains.k2 * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
 
 
 def advance(k: Kin, h_s: float) -> Kin:
@@ -207,8 +184,8 @@ def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict[str, Any] 
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') at this robot: F' is the directional derivative of F along the current
     velocities of this robot and its neighbours, by the chain rule in the same pass as F
-    (zswarm.agents.force_rate). ``centroids``: gets the centroid estimate ("centroid"),
-    the one W's share uses."""
+    (zswarm.agents.force_rate). ``centroids``: gets the centroid estimate ("centroid") and
+    the potential part of this robot's share of W ("potential")."""
     own, nb = obs.own, obs.neighbours
     others = {j: (k.x_m, k.y_m) for j, k in nb.items()}
     vel = {j: k.velocity for j, k in nb.items()}
@@ -218,14 +195,15 @@ def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict[str, Any] 
 
 def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force: pot.Point,
                    force_dot: pot.Point, mode: str, weight: float = 1.0, *,
-                   with_lyapunov: bool = False, centroid: tuple[float, float] | None = None) -> Decision:
+                   potential: float | None = None) -> Decision:
     """Law (11) on a force F (and its rate F'), as a Decision with its diagnostics
-    (``centroid``: the estimate W's share takes, if already found)."""
+    (``potential``: the potential part of this robot's share of W, eq. 12, when the law is
+    the potential law; the share is then reported)."""
     heading = memory.setdefault("heading", HeadingMemory())
     out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
                 force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
                 memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps)
-    w = lyapunov_share(obs, setup, out.e_rad, out.phi_dot_radps, centroid) if with_lyapunov else 0.0
+    w = 0.0 if potential is None else lyapunov_share(obs, setup, potential, out.e_rad, out.phi_dot_radps)
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
                     mode, weight, w)
@@ -233,10 +211,9 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force
 
 def potential_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     """Potential-function formation control with law (11)."""
-    centroids: dict[str, Any] = {}
-    force, force_dot = force_and_rate(obs, setup, centroids=centroids)
-    return law11_decision(obs, setup, memory, force, force_dot, "potential", with_lyapunov=True,
-                          centroid=centroids.get("centroid"))
+    found: dict[str, Any] = {}
+    force, force_dot = force_and_rate(obs, setup, centroids=found)
+    return law11_decision(obs, setup, memory, force, force_dot, "potential", potential=found["potential"])
 
 
 # a control law: (what it sees, its setup, its own memory) -> its command

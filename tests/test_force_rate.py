@@ -103,3 +103,50 @@ def test_the_terms_are_all_exercised():
     assert patch.gains.occlusion_m > 0
     cl = Setup.of(robot_config(scn.load(f"{SCENARIOS}/{CASES[4][0]}", CASES[4][1]), 3))
     assert cl.swirl_about[0] == cl.swirl_about[1] != cl.obstacles[0].center_m   # a cluster
+
+
+def potential_share(obs: Observation, setup: Setup) -> float:
+    """The potential part of a robot's share of W (eq. 12), term by term from
+    zswarm.agents.potential's functions (what the law computed apart before the force pass
+    took it over)."""
+    from zswarm.protocol import formation
+    g, own, nb = setup.gains, obs.own.xy, obs.neighbours
+    share = 0.0
+    for j, d in setup.desired.items():
+        if j in nb:
+            q = math.dist(own, nb[j].xy) - d
+            share += 0.5 * g.pair_k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
+    for j, kk, a_star, scale in setup.triangles if g.area_k > 0 else ():
+        if j in nb and kk in nb:
+            share += pot.area_potential(formation.signed_area(own, nb[j].xy, nb[kk].xy),
+                                        a_star, scale, g.area_k) / 3.0
+    if g.safety_k > 0:
+        for kin in nb.values():
+            share += 0.5 * pot.safety_potential(own, kin.xy, g.safety_k, g.safety_distance_m)
+    if g.target_k > 0:
+        cx, cy = centroid_estimate(setup, own, {j: kin.xy for j, kin in nb.items()})
+        dx, dy = cx - setup.target[0], cy - setup.target[1]
+        share += g.target_k * (math.sqrt(dx * dx + dy * dy + g.target_soft_m ** 2) - g.target_soft_m)
+    for o in setup.obstacles:
+        gap = math.dist(own, o.center_m) - o.radius_m - setup.robot_radius_m
+        share += pot.cubic_repulsion(gap, g.obstacle_influence_m, g.obstacle_k)[0]
+    return share
+
+
+@pytest.mark.parametrize("name,sets,rid", CASES)
+def test_the_pass_finds_the_robots_potential_share_of_w(name, sets, rid):
+    """The share of W the force pass gives the law is the potential functions' sum, bit for
+    bit, robots the sensor alone sees left out; near robots, overlaps and far ones alike."""
+    sc = scn.load(f"{SCENARIOS}/{name}", sets)
+    setup = Setup.of(robot_config(sc, rid))
+    rnd = random.Random(100 + rid)
+    reached = 0
+    for trial in range(80):
+        obs = jittered(setup, sc, rnd, spread_m=0.3 if trial % 2 else 2.0)
+        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        found = {}
+        force_and_rate(obs, setup, centroids=found)
+        want = potential_share(obs, setup)
+        assert found["potential"] == want, (trial, found["potential"], want)
+        reached += want > 0
+    assert reached == 80
