@@ -87,3 +87,13 @@ def test_world_hands_on_ticks_in_order_once_every_robot_reported():
     assert np.isnan(d[:, 6:]).all()                          # no filter rows: the filter was off
     assert active_errors(rows) == [0.04]
     assert set(world.links_summary()) == {"2->1", "1->2"}
+
+
+def test_a_run_directory_is_shown_as_the_user_reads_it(tmp_path, monkeypatch):
+    import os
+
+    from zswarm.reports.runtext import shown_path
+    monkeypatch.chdir(tmp_path)
+    assert shown_path(str(tmp_path / "runs" / "paper_potential")) == os.path.join("runs", "paper_potential")
+    outside = str(tmp_path.parent / "elsewhere")
+    assert shown_path(outside) == outside

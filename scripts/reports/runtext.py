@@ -2,6 +2,8 @@
 read (status, collisions, errors, the filter's work, motion, files)."""
 from __future__ import annotations
 
+import os
+
 
 def summary_text(s: dict, run_dir: str) -> str:
     """The lines, joined."""
@@ -72,5 +74,12 @@ def summary_text(s: dict, run_dir: str) -> str:
                      f"{'none' if held is None else held} (the run itself is whole)")
     for lost in s.get("lost_robots", []):
         lines.append(f"robot {lost['robot']} lost at t = {lost['t_s']:.2f} s ({lost['reason']})")
-    lines.append(f"files: {run_dir}")
+    lines.append(f"files: {shown_path(run_dir)}")
     return "\n".join(lines)
+
+
+def shown_path(path: str) -> str:
+    """A path as a user reads it: relative to the working directory when it lies below it
+    (``runs/paper_potential``), else absolute."""
+    rel = os.path.relpath(path)
+    return path if rel == ".." or rel.startswith(".." + os.sep) else rel
