@@ -19,7 +19,8 @@ ARGS = ["--set", "max_time_s=150", "--set", "target.position_m=[80, 70]", "--no-
 
 
 def rogue_config(endpoint, user=None, password=None, zid=None, timeout_ms=1500):
-    """A client that gives up after ``timeout_ms`` (a refused one fails within it)."""
+    """A client that gives up after ``timeout_ms`` (a refused one fails within it; 0: after
+    one attempt, which the router answers at once)."""
     conf = client_config([endpoint])
     if zid:
         conf.insert_json5("id", json.dumps(zid))
@@ -38,9 +39,10 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     out = str(tmp_path / "closed")
     run, endpoint, run_id = running_swarm(out, *ARGS)
     keys = Keys(run_id)
-    # without credentials: the router refuses the session
+    # without credentials: the router refuses the session (one attempt, answered at once:
+    # the run, some 2,300 ticks of about a millisecond, must outlast all three)
     with pytest.raises(zenoh.ZError):
-        zenoh.open(rogue_config(endpoint))
+        zenoh.open(rogue_config(endpoint, timeout_ms=0))
     # with robot 1's valid credentials: connected, but its puts on robot 2's key are dropped
     with open(os.path.join(out, "credentials", "robot-1.json")) as fh:
         bundle = json.load(fh)
@@ -48,7 +50,7 @@ def test_rogue_cannot_command_robot_2(tmp_path):
     # per id, and robot 1 is connected
     with pytest.raises(zenoh.ZError):
         zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"],
-                                bundle["zids"]["robot1"]))
+                                bundle["zids"]["robot1"], timeout_ms=0))
     sent = 0
     # the session that is let in (and can do nothing): time to connect on a loaded machine
     with zenoh.open(rogue_config(endpoint, "robot1", bundle["users"]["robot1"],
