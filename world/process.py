@@ -36,6 +36,7 @@ class RunFiles:
     """The run's two CSV files, open while it runs."""
 
     def __init__(self, out_dir: str, flush_every: int) -> None:
+        record.warm_csv_writer()          # its set-up, before the tick loop, not in it
         self.trajectory = record.TrajectoryWriter(os.path.join(out_dir, "trajectory.csv"),
                                                   flush_every)
         self.diagnostics = record.DiagnosticsWriter(os.path.join(out_dir, "diagnostics.csv"),

@@ -143,6 +143,17 @@ class CsvFile:
                 self.fd = None
 
 
+def warm_csv_writer() -> None:
+    """Import pyarrow and write one small table to memory: pyarrow's first CSV write takes
+    about 0.28 s of set-up (0.05 s more to import it), which the first flush would pay
+    inside the tick loop (a 50 Hz realtime run of 10 robots then stalled 11 ticks at its
+    first flush). The world calls this before its robots join."""
+    import pyarrow as pa
+    from pyarrow import csv as pacsv
+    pacsv.write_csv(pa.table({"tick": np.zeros(1, dtype=np.int64), "x_m": np.zeros(1)}), io.BytesIO(),
+                    _CSV_OPTIONS())
+
+
 def _CSV_OPTIONS() -> Any:
     from pyarrow import csv as pacsv
     return pacsv.WriteOptions(include_header=False, quoting_style="none")
