@@ -191,8 +191,8 @@ class OpeningClient:
                  on_refused: Callable[[str], None] | None = None) -> None:
         """``on_refused``, if given, is called on the helper thread with the reason as soon
         as the router has refused the session, whatever the caller is doing then (a robot
-        says it and exits: its start-up need not finish first); ``wait`` raises Refused
-        otherwise."""
+        says it and exits: its start-up need not finish first); should it return, ``wait``
+        raises Refused as it does without one."""
         self.endpoints = endpoints
         self.box: dict[str, Any] = {}
         self.started = time.monotonic()
