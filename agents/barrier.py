@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -40,9 +41,9 @@ CHANGED = 1
 INFEASIBLE = 2
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Other:
-    """Another robot as the filter sees it: its kinematics and the age of what it knows."""
+class Other(NamedTuple):
+    """Another robot as the filter sees it: its kinematics and the age of what it knows
+    (a named tuple: several are built every tick; build it by keyword)."""
     x_m: float
     y_m: float
     theta_rad: float
@@ -59,12 +60,6 @@ class Filtered:
     barrier_min_mps: float         # the smallest h over the constraints (inf: none)
 
 
-def point_ahead(x: float, y: float, theta: float, v: float, omega: float, d: float) -> tuple[XY, XY]:
-    """(p, p') of the point d ahead of the axle."""
-    c, s = math.cos(theta), math.sin(theta)
-    return (x + d * c, y + d * s), (v * c - d * omega * s, v * s + d * omega * c)
-
-
 def brake_mps2(safety: Safety, limits: Limits) -> float:
     """A_i: the braking a robot's point can give in any direction, as the barrier assumes:
     a share of the smaller of its linear and its lateral (d x angular) acceleration."""
@@ -72,55 +67,58 @@ def brake_mps2(safety: Safety, limits: Limits) -> float:
                                     safety.point_m * limits.max_angular_accel_radps2)
 
 
-def barrier_row(dp: XY, dv: XY, reach_m: float, brake_total: float, gamma_per_s: float
-                ) -> tuple[float, float]:
-    """(h, b) of one pair: ``-dp . du <= b`` keeps h' >= -gamma h (module text)."""
-    dist = math.hypot(dp[0], dp[1])
-    gap = dist - reach_m
-    # inside D_s the root is taken signed, so h < 0 there and the row pushes out; its
-    # slope A / sqrt(2 A |gap|) is floored at GAP_FLOOR_M (no infinity at the boundary)
-    root = math.copysign(math.sqrt(2.0 * brake_total * abs(gap)), gap)
-    slope = brake_total / math.sqrt(2.0 * brake_total * max(abs(gap), GAP_FLOOR_M))
-    pv = dp[0] * dv[0] + dp[1] * dv[1]
-    h = root + pv / dist
-    b = (gamma_per_s * h * dist + slope * pv + dv[0] * dv[0] + dv[1] * dv[1]
-         - pv * pv / (dist * dist))
-    return h, b
-
-
 def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
                 safety: Safety, limits: Limits) -> tuple[list[XY], list[float], list[float]]:
     """Rows (G, g, h): ``G @ (alpha, beta) <= g``, one for each other robot and each
-    obstacle, and the barrier value h of each."""
+    obstacle, and the barrier value h of each.
+
+    A pair's row (module text): with ``dist = |dp|`` and ``gap = dist - D_s``, h is the
+    root ``sqrt(2 A gap)`` plus ``dp . dv / dist``; inside D_s the root is taken signed, so
+    h < 0 there and the row pushes out, and the root's slope ``A / sqrt(2 A |gap|)`` is
+    floored at GAP_FLOOR_M (no infinity at the boundary). The robot's share of
+    ``-dp . du <= b`` is written in the command's coordinates,
+    ``u_i = R(theta) (alpha - d w^2, d beta + v w)``. One loop of plain floats: it runs for
+    every robot and obstacle every tick."""
     x, y, th, v, w = own
     d = safety.point_m
-    p, pdot = point_ahead(x, y, th, v, w, d)
     c, s = math.cos(th), math.sin(th)
+    px, py = x + d * c, y + d * s                            # the point ahead, and its velocity
+    pvx, pvy = v * c - d * w * s, v * s + d * w * c
     a_i = brake_mps2(safety, limits)
-    r = limits.radius_m
-    rows, rhs, hs = [], [], []
-
-    def add(dp: XY, dv: XY, reach: float, brake_total: float, share: float) -> None:
-        dist = math.hypot(dp[0], dp[1])
+    gamma = safety.gamma_per_s
+    sqrt, hypot, copysign = math.sqrt, math.hypot, math.copysign
+    rows: list[XY] = []
+    rhs: list[float] = []
+    hs: list[float] = []
+    pair_reach = 2.0 * limits.radius_m + 2.0 * d + safety.margin_m
+    vmax = limits.max_speed_mps
+    # (dp, dv, D_s, A of the pair, this robot's share): other robots, then obstacles
+    pairs: list[tuple[float, float, float, float, float, float, float]] = []
+    for o in others:
+        oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
+        pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
+                      pvx - (o.v_mps * oc - d * o.omega_radps * osin),
+                      pvy - (o.v_mps * osin + d * o.omega_radps * oc),
+                      pair_reach + vmax * o.age_s, 2.0 * a_i, 0.5))
+    for ob in obstacles:
+        cx, cy = ob.center_m
+        pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
+                      a_i, 1.0))
+    for dpx, dpy, dvx, dvy, reach, brake_total, share in pairs:
+        dist = hypot(dpx, dpy)
         if dist < 1e-9:
-            return
-        h, b = barrier_row(dp, dv, reach, brake_total, safety.gamma_per_s)
-        # -dp . u_i <= share b, u_i = R(theta) (alpha - d w^2, d beta + v w)
-        n1 = dp[0] * c + dp[1] * s              # R(theta)^T dp
-        n2 = -dp[0] * s + dp[1] * c
+            continue
+        gap = dist - reach
+        root = copysign(sqrt(2.0 * brake_total * abs(gap)), gap)
+        slope = brake_total / sqrt(2.0 * brake_total * max(abs(gap), GAP_FLOOR_M))
+        pv = dpx * dvx + dpy * dvy
+        h = root + pv / dist
+        b = gamma * h * dist + slope * pv + dvx * dvx + dvy * dvy - pv * pv / (dist * dist)
+        n1 = dpx * c + dpy * s              # R(theta)^T dp
+        n2 = -dpx * s + dpy * c
         rows.append((-n1, -n2 * d))
         rhs.append(share * b - n1 * d * w * w + n2 * v * w)
         hs.append(h)
-
-    for o in others:
-        q, qdot = point_ahead(o.x_m, o.y_m, o.theta_rad, o.v_mps, o.omega_radps, d)
-        reach = 2.0 * r + 2.0 * d + safety.margin_m + limits.max_speed_mps * o.age_s
-        add((p[0] - q[0], p[1] - q[1]), (pdot[0] - qdot[0], pdot[1] - qdot[1]), reach,
-            2.0 * a_i, 0.5)
-    for ob in obstacles:
-        cx, cy = ob.center_m
-        reach = ob.radius_m + r + d + safety.margin_m
-        add((p[0] - cx, p[1] - cy), pdot, reach, a_i, 1.0)
     return rows, rhs, hs
 
 
