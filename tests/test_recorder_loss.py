@@ -11,10 +11,15 @@ import time
 
 from tests.conftest import ROOT, SCENARIOS, load_summary
 from tests.test_interrupt import wait_for_ticks
+from zswarm.world.recorder import WRITE_EVERY_TICKS
 
 PAPER = os.path.join(SCENARIOS, "paper_potential.toml")
-# 2,400 ticks: the recorder writes every 1,000, so some are in the file before it dies
-LONG = ["--set", "max_time_s=120", "--set", "target.position_m=[1000,1000]", "--no-figures"]
+# the recorder writes every WRITE_EVERY_TICKS: killed 300 ticks after its first write, some
+# are in the file before it dies, and the run goes on 100 ticks after its second
+TICKS = 2 * WRITE_EVERY_TICKS + 100
+KILL_AT = WRITE_EVERY_TICKS + 300
+LONG = ["--set", f"max_time_s={TICKS * 0.05:g}", "--set", "target.position_m=[1000,1000]",
+        "--no-figures"]
 
 
 def recorder_of(out: str) -> int:
@@ -33,15 +38,15 @@ def start(out: str) -> subprocess.Popen:
 def test_a_recorder_killed_mid_run_is_said_and_the_run_goes_on(tmp_path):
     out = str(tmp_path / "run")
     run = start(out)
-    wait_for_ticks(out, 1300, timeout_s=120)
+    wait_for_ticks(out, KILL_AT, timeout_s=120)
     os.kill(recorder_of(out), signal.SIGKILL)
     stdout, stderr = run.communicate(timeout=300)
     assert run.returncode == 0, stderr[-2000:]
     s = load_summary(out)
-    assert s["status"] == "timeout" and s["ticks"] == 2400       # the run went on to its end
+    assert s["status"] == "timeout" and s["ticks"] == TICKS      # the run went on to its end
     replay = s["replay"]
     assert replay["complete"] is False and "killed by signal 9" in replay["reason"], replay
-    assert replay["last_tick"] is not None and 999 <= replay["last_tick"] < 2400
+    assert replay["last_tick"] is not None and WRITE_EVERY_TICKS - 1 <= replay["last_tick"] < KILL_AT
     lines = [ln for ln in stdout.splitlines() if ln.startswith("replay: incomplete")]
     assert len(lines) == 1 and "killed by signal 9" in lines[0], stdout[-2000:]
     check = subprocess.run([sys.executable, "-m", "zswarm.cli", "replay", out, "--check"],
@@ -53,7 +58,7 @@ def test_a_recorder_killed_mid_run_is_said_and_the_run_goes_on(tmp_path):
 def test_a_recorder_given_sigterm_writes_what_it_was_sent_and_goes(tmp_path):
     out = str(tmp_path / "run")
     run = start(out)
-    wait_for_ticks(out, 1300, timeout_s=120)
+    wait_for_ticks(out, KILL_AT, timeout_s=120)
     pid = recorder_of(out)
     os.kill(pid, signal.SIGTERM)
     deadline = time.monotonic() + 10

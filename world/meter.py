@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import encode
 from zswarm.world import procstat
+from zswarm.world.recorder import WRITE_EVERY_TICKS
 from zswarm.world.trace import TickTrace
 
 if TYPE_CHECKING:
@@ -20,12 +21,12 @@ if TYPE_CHECKING:
 
     from zswarm.protocol.messages import RobotState
 
-MEMORY_EVERY_TICKS = 1000
-# RSS is sampled ten times as often as it is kept: the recorder's memory rises and falls
-# within its write cycle (it holds 1000 ticks, then writes them), so a sample taken once
-# per 1000 ticks caught a random phase of it and a slope fitted to such samples moved by
-# several MB per 1000 ticks between equal runs. The peak of each window is the envelope
-# a long run needs. Two reads of /proc per 100 ticks.
+# one memory window per write cycle of the recorder (it holds that many ticks, then
+# writes them): its RSS rises and falls within the cycle, so each window's peak is the
+# envelope a long run needs. RSS is sampled twenty times a window: a sample taken once per
+# cycle caught a random phase of it, and a slope fitted to such samples moved by several
+# MB per 1000 ticks between equal runs. Two reads of /proc per 100 ticks.
+MEMORY_EVERY_TICKS = WRITE_EVERY_TICKS
 MEMORY_SAMPLE_TICKS = 100
 
 

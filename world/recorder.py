@@ -156,13 +156,14 @@ def _record(sc: Mapping[str, Any], path: str, recording_id: str, conn: Connectio
             os._exit(1)
 
 
-# rerun keeps about 1 kB for every chunk a recording has (its index), and each write makes
-# a chunk per entity: written every 1000 ticks instead of every batch of 100, a 30-robot
-# run's recorder grew about 1 instead of 2-5 MB per 1,000 ticks, and the file holds fewer
-# schemas (200 instead of 290 bytes per robot-tick). The world's batches still reach this
-# process every flush, so a world that dies loses nothing the pipe had carried: what is
-# held here is written at the end.
-WRITE_EVERY_TICKS = 1000
+# rerun keeps an index entry for every chunk a recording has (the footer's), and each
+# write makes a chunk per entity, so the recorder's memory grows with the writes, not the
+# ticks. Written every 100 ticks a 30-robot run's recorder grew 2-5 MB per 1,000 ticks;
+# every 1,000, about 0.6 (100,000 ticks of 30 robots' columns written alone); every 2,000,
+# about 0.2. The world's batches still reach this process every flush, so a world that
+# dies loses nothing the pipe had carried: what is held here (at most this many ticks,
+# about 6 MB for 30 robots) is written at the end.
+WRITE_EVERY_TICKS = 2000
 
 
 def merged(batches: list[tuple[Any, ...]]) -> tuple[Any, ...]:
