@@ -3,21 +3,23 @@ beside a baseline measured in the same run (these machines are shared and noisy)
 
 Figures: transport_rtt_us (Zenoh ping-pong between two processes, the world's and the
 robots' session settings), udp_rtt_us (raw UDP ping-pong on loopback), lockstep_ticks_per_s
-(paper scenario, full law, fault layer and recording on), lockstep_overhead_ratio
-(= 1e6 / (ticks/s x rtt)), centralized_ticks_per_s (same cores in one process) and its
-ratio, lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz
-(pose age, transport transit, late commands, CPU cores used, PSS per robot process),
-max_n_at_50hz and ready_s_n100; beside each lockstep figure the plain loop of the same
-message pattern (zswarm.benches.bench_plain): plain_tick_ms_by_n, tick_over_plain_by_n,
-cpu_ms_per_robot_tick_by_n (every process of the swarm, world and recorder included, over
-N x ticks, from the run's own summary) and plain_cpu_ms_per_robot_tick_by_n; both sides in
-the steady state, after 20 ticks (the plain loop's warm-up; the run's summary ``steady``
-from the end of its first report flush, runtime.flush_every_ticks = 20 here). Full runs
-only: realtime_10hz_n100 (N = 100 at dt = 0.1 s) beside plain_realtime_10hz_n100 (the plain
-loop on the same wall clock, zswarm.benches.bench_plain_realtime; their pose-age p99 ratio
-rt10_pose_age_p99_over_plain) and soak_n30 (12,000 ticks of swarm_30 with loss and delay:
-memory growth of the world and the recorder fitted from tick 4,000 on, replay bytes per
-robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
+(paper scenario, full law, fault layer and recording on), lockstep_overhead_ratio (= 1e6 /
+(ticks/s x rtt)), centralized_ticks_per_s (same cores in one process) and its ratio,
+lockstep_tick_ms_by_n and lockstep_growth_exponent, realtime_by_n at 50 Hz (pose age,
+transport transit, late commands, CPU cores used, PSS per robot process), max_n_at_50hz
+beside plain_realtime_by_n and plain_max_n_at_50hz (the plain loop on the same 50 Hz clock,
+N = 10 and 30: what the host carries at all), and ready_s_n100; beside each lockstep figure
+the plain loop of the same message pattern (zswarm.benches.bench_plain): plain_tick_ms_by_n,
+tick_over_plain_by_n, cpu_ms_per_robot_tick_by_n (every process of the swarm, world and
+recorder included, over N x ticks, from the run's own summary) and
+plain_cpu_ms_per_robot_tick_by_n; both sides in the steady state, after 20 ticks (the plain
+loop's warm-up; the run's summary ``steady`` from the end of its first report flush,
+runtime.flush_every_ticks = 20 here). Full runs only: realtime_10hz_n100 (N = 100 at dt =
+0.1 s) beside plain_realtime_10hz_n100 (the plain loop on the same wall clock,
+zswarm.benches.bench_plain_realtime; their pose-age p99 ratio rt10_pose_age_p99_over_plain)
+and soak_n30 (16,000 ticks of swarm_30 with loss and delay: memory growth of the world and
+the recorder fitted from tick 4,000 on, replay bytes per robot-tick). ``--trace`` prints
+where a tick goes (runtime.trace timestamps).
 """
 from __future__ import annotations
 
@@ -225,7 +227,14 @@ def realtime_row(s: dict) -> dict:
             "pss_mb_per_robot": b["pss_mb_per_robot"]}
 
 
-SOAK_TICKS = 12000
+def holds_50hz(rows: dict) -> int:
+    """The largest N whose 50 Hz row holds: < 0.1 % late, no overrun, transit p99 <= 10 ms."""
+    holds = [int(n) for n, r in rows.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
+             and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
+    return max(holds) if holds else 0
+
+
+SOAK_TICKS = 16000
 SOAK_STEADY_FROM = 4000
 
 
@@ -237,7 +246,7 @@ def soak(ticks: int) -> dict:
     m = s["memory"]
 
     def growth(series):
-        """Least-squares slope per 1000 ticks of the RSS peaks of each 1000 ticks
+        """Least-squares slope per 1000 ticks of the RSS peaks of each memory window
         (zswarm.world.meter) in the steady state: from tick SOAK_STEADY_FROM on (the
         recorder's first writes and the allocators' first growth are behind by then; a
         4,000-tick soak read its start-up: +4.3 MB per 1,000 ticks against +0.36 after
@@ -332,9 +341,13 @@ def measure(quick: bool) -> dict:
         ages = fig["realtime_10hz_n100"]["pose_age_ms_p99"], plain_rt["pose_age_ms_p99"]
         fig["rt10_pose_age_p99_over_plain"] = ages[0] / ages[1] if None not in ages else None
         fig["soak_n30"] = soak(SOAK_TICKS)
-    holds = [int(n) for n, r in rt.items() if r["late_command_share"] < 0.001 and r["tick_overruns"] == 0
-             and r["transit_ms_p99"] is not None and r["transit_ms_p99"] <= 10.0]
-    fig["max_n_at_50hz"] = max(holds) if holds else 0
+    fig["max_n_at_50hz"] = holds_50hz(rt)
+    # the plain loop on the same 50 Hz clock: how many robots this host's two hops carry
+    # at all (a zswarm run cannot hold more than the plain loop of its messages)
+    plain_rt50 = {str(n): plain_realtime(n, 0.02, 1.0 if quick else 4.0)
+                  for n in ((10,) if quick else (10, 30))}
+    fig["plain_realtime_by_n"] = {n: {k: r[k] for k in rt[n]} for n, r in plain_rt50.items()}
+    fig["plain_max_n_at_50hz"] = holds_50hz(plain_rt50)
     fig["quick"] = quick
     return fig
 
@@ -380,7 +393,11 @@ def print_table(fig: dict) -> None:
     for k, v in (fig.get("soak_n30") or {}).items():
         rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v,
                      TARGETS.get(f"soak_{k}", "")))
+    for n, r in fig.get("plain_realtime_by_n", {}).items():
+        for k, v in r.items():
+            rows.append((f"plain realtime N={n} {k}", v, "the plain loop, same run"))
     rows.append(("max_n_at_50hz", fig["max_n_at_50hz"], TARGETS["max_n_at_50hz"]))
+    rows.append(("plain_max_n_at_50hz", fig.get("plain_max_n_at_50hz"), "the plain loop, same run"))
     rows.append(("ready_s_n100", fig["ready_s_n100"], TARGETS["ready_s_n100"]))
     print(f"{'figure':40s} {'value':>12s}  note")
     for name, v, note in rows:

@@ -218,7 +218,9 @@ def world(scenario: str, ticks: int, warm: int) -> dict:
     measured = durations[warm:]
     return {"n": n, "ticks": ticks, "tick_ms": 1000.0 * loop_s / ticks,
             "tick_ms_median": 1000.0 * statistics.median(measured),
-            "cpu_ms_per_robot_tick": 1000.0 * (world_cpu + robots_cpu) / (n * ticks)}
+            "cpu_ms_per_robot_tick": 1000.0 * (world_cpu + robots_cpu) / (n * ticks),
+            "world_cpu_ms_per_tick": 1000.0 * world_cpu / ticks,
+            "robot_cpu_ms_per_robot_tick": 1000.0 * robots_cpu / (n * ticks)}
 
 
 def robot_arguments(ap: argparse.ArgumentParser) -> None:
