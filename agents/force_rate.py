@@ -229,7 +229,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
     target = setup.target
     swirl_about = setup.swirl_about
-    for k, o in enumerate(obstacles):
+    for k_ob, o in enumerate(obstacles):
         c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
         dist = math.hypot(dx, dy)
@@ -243,7 +243,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
             dfx += dm * dx + m * vox
             dfy += dm * dy + m * voy
             if swirl > 0.0:          # as in total_force: around it on this robot's side
-                sx, sy = swirl_about[k] if swirl_about else c
+                sx, sy = swirl_about[k_ob] if swirl_about else c
                 tx, ty = target[0] - sx, target[1] - sy
                 sign = swirl if tx * (oy - sy) - ty * (ox - sx) >= 0.0 else -swirl
                 side, dside = sign * m, sign * dm

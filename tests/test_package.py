@@ -51,11 +51,11 @@ def wheel(tmp_path_factory):
     root = os.path.dirname(SCENARIOS)
     src = tmp / "src"
     src.mkdir()
-    for part in ("pyproject.toml", "README.md", "LICENSE"):
+    for part in ("pyproject.toml", "setup.py", "README.md", "LICENSE"):
         shutil.copy(os.path.join(root, part), src / part)
     for part in PARTS + ("scenarios",):
         shutil.copytree(os.path.join(root, part), src / part,
-                        ignore=shutil.ignore_patterns("__pycache__", "*.png"))
+                        ignore=shutil.ignore_patterns("__pycache__", "*.png", "*.so"))
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
                            "--wheel-dir", str(tmp), str(src)], capture_output=True, text=True,
                           timeout=300)
@@ -74,6 +74,10 @@ def test_the_wheel_puts_zswarm_alone_into_site_packages(wheel):
     inside = {n for n in zipfile.ZipFile(wheel).namelist()}
     assert {"zswarm/agents/process.py", "zswarm/world/process.py", "zswarm/protocol/config.py",
             "zswarm/cli.py", "zswarm/api.py"} <= inside
+    if not os.environ.get("ZSWARM_PURE"):          # the robot's hot maths, compiled by mypyc
+        from zswarm.agents._compiled import HOT
+        for name in HOT:
+            assert any(n.startswith(f"zswarm/agents/{name}.cpython-") for n in inside), name
     top = metadata.distribution("zswarm").read_text("top_level.txt").split()
     assert top == ["zswarm"]
 
@@ -93,6 +97,11 @@ def test_the_wheel_alone_carries_the_scenarios_and_runs_them(wheel, tmp_path):
     where = subprocess.run([sys.executable, "-c", "import zswarm.benches.bench as b; print(b.SCEN)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert where.returncode == 0 and where.stdout.strip() == str(shipped), where.stderr[-2000:]
+    if not os.environ.get("ZSWARM_PURE"):          # its compiled modules are the ones in use
+        used = subprocess.run([sys.executable, "-c", "from zswarm.agents._compiled import HOT, compiled; "
+                               "print(all(compiled(n) for n in HOT))"], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=120)
+        assert used.stdout.split() == ["True"], used.stderr[-2000:]
     listed = subprocess.run([sys.executable, "-m", "zswarm.cli", "scenarios"], cwd=tmp_path,
                             env=env, capture_output=True, text=True, timeout=120)
     assert listed.returncode == 0, listed.stderr[-2000:]

@@ -1,0 +1,117 @@
+"""The robot's hot maths compiled by mypyc (setup.py): in use after the install, the same
+floats as their Python source to the bit, and never used once the source has changed
+(zswarm.agents._compiled)."""
+import importlib.util
+import math
+import os
+import random
+import shutil
+import subprocess
+import sys
+
+import pytest
+from conftest import SCENARIOS
+from test_force_rate import CASES, jittered
+
+from zswarm.agents import _compiled
+from zswarm.agents.laws import Setup
+from zswarm.protocol import scenario as scn
+from zswarm.protocol.config import robot_config
+
+ROOT = os.path.dirname(SCENARIOS)
+PURE = bool(os.environ.get("ZSWARM_PURE"))
+pytestmark = pytest.mark.skipif(PURE, reason="installed with ZSWARM_PURE=1: nothing compiled")
+
+
+def source_of(name: str):
+    """zswarm.agents.<name> loaded from its .py under another name (the Python it came from)."""
+    spec = importlib.util.spec_from_file_location(f"pure_{name}", os.path.join(ROOT, "agents", f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod           # its dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_install_compiled_the_hot_modules():
+    assert [name for name in _compiled.HOT if not _compiled.compiled(name)] == []
+
+
+@pytest.mark.parametrize("name,sets,rid", CASES)
+def test_the_compiled_force_pass_gives_the_sources_floats(name, sets, rid):
+    from zswarm.agents import force_rate
+    pure = source_of("force_rate")
+    sc = scn.load(f"{SCENARIOS}/{name}", sets)
+    setup = Setup.of(robot_config(sc, rid))
+    rnd = random.Random(rid + 100)
+    for _ in range(40):
+        obs = jittered(setup, sc, rnd, spread_m=0.8)
+        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        own, vown = obs.own.xy, obs.own.velocity
+        others = {j: k.xy for j, k in obs.neighbours.items()}
+        vel = {j: k.velocity for j, k in obs.neighbours.items()}
+        got, want = {}, {}
+        a = force_rate.force_and_rate(setup, own, vown, others, vel, found=got)
+        b = pure.force_and_rate(setup, own, vown, others, vel, found=want)
+        assert a == b and got == want
+
+
+def test_the_compiled_filter_gives_the_sources_commands():
+    from zswarm.agents import barrier
+    pure = source_of("barrier")
+    sc = scn.load(f"{SCENARIOS}/swarm_10.toml", ["obstacles=[{center_m=[1.0,1.0],radius_m=0.8}]"])
+    cfg = robot_config(sc, 1)
+    rnd = random.Random(7)
+    codes = set()
+    for _ in range(400):
+        own = (rnd.uniform(-3, 3), rnd.uniform(-3, 3), rnd.uniform(-math.pi, math.pi),
+               rnd.uniform(-0.5, 1.0), rnd.uniform(-1, 1))
+        rows = [dict(x_m=rnd.uniform(-3, 3), y_m=rnd.uniform(-3, 3), theta_rad=rnd.uniform(-3, 3),
+                     v_mps=rnd.uniform(-0.5, 1.0), omega_radps=rnd.uniform(-1, 1),
+                     age_s=rnd.choice([0.0, 0.05, 0.3])) for _ in range(rnd.randint(0, 8))]
+        alpha, beta = rnd.uniform(-3, 3), rnd.uniform(-3, 3)
+        kw = dict(safety=cfg.safety, limits=cfg.limits, dt_s=cfg.dt_s)
+        a = barrier.safe_command(own, alpha, beta, [barrier.Other(**r) for r in rows],
+                                 cfg.obstacles, **kw)
+        b = pure.safe_command(own, alpha, beta, [pure.Other(**r) for r in rows], cfg.obstacles, **kw)
+        assert (a.alpha_mps2, a.beta_radps2, a.code, a.barrier_min_mps) == \
+            (b.alpha_mps2, b.beta_radps2, b.code, b.barrier_min_mps)
+        codes.add(a.code)
+    assert codes == {barrier.UNCHANGED, barrier.CHANGED, barrier.INFEASIBLE}   # every branch
+
+
+def package_tree(tmp_path, edit: bool):
+    """zswarm laid out as installed (links to the repository's folders, as .ci/typecheck
+    does), with a copy of agents/ (its compiled modules too); ``edit``: barrier.py changed
+    after the compile. Which modules are compiled when core is imported."""
+    pkg = tmp_path / "tree" / "zswarm"
+    pkg.mkdir(parents=True)
+    for f in os.listdir(os.path.join(ROOT, "scripts")):
+        if f != "__pycache__":
+            os.symlink(os.path.join(ROOT, "scripts", f), pkg / f)
+    for part in ("world", "protocol", "scenarios"):
+        os.symlink(os.path.join(ROOT, part), pkg / part)
+    shutil.copytree(os.path.join(ROOT, "agents"), pkg / "agents",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    if edit:
+        with open(pkg / "agents" / "barrier.py", "a") as fh:
+            fh.write("\n# edited after the install\n")
+    code = ("import zswarm.agents.core as c\n"
+            "from zswarm.agents._compiled import HOT, compiled\n"
+            "print(c.__file__.rsplit('/', 1)[-1], *(compiled(n) for n in HOT))")
+    return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(tmp_path / "tree")), timeout=120)
+
+
+def test_an_edited_source_outranks_its_compiled_module(tmp_path):
+    proc = package_tree(tmp_path, edit=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == ["core.py"] + ["False"] * len(_compiled.HOT)   # all, not some
+    assert "compiled modules changed since they were compiled: using their sources" in proc.stderr
+
+
+def test_an_unedited_copy_keeps_its_compiled_modules(tmp_path):
+    proc = package_tree(tmp_path, edit=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    name, *flags = proc.stdout.split()
+    assert name.startswith("core.cpython-") and flags == ["True"] * len(_compiled.HOT)
+    assert "changed since" not in proc.stderr
