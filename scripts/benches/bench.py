@@ -17,8 +17,8 @@ loop's warm-up; the run's summary ``steady`` from the end of its first report fl
 runtime.flush_every_ticks = 20 here). Full runs only: realtime_10hz_n100 (N = 100 at dt =
 0.1 s) beside plain_realtime_10hz_n100 (the plain loop on the same wall clock,
 zswarm.benches.bench_plain_realtime; their pose-age p99 ratio rt10_pose_age_p99_over_plain)
-and soak_n30 (16,000 ticks of swarm_30 with loss and delay: memory growth of the world and
-the recorder fitted from tick 4,000 on, replay bytes per robot-tick). ``--trace`` prints
+and soak_n30 (20,000 ticks of swarm_30 with loss and delay: memory growth of the world and
+the recorder fitted from tick 8,000 on, replay bytes per robot-tick). ``--trace`` prints
 where a tick goes (runtime.trace timestamps).
 """
 from __future__ import annotations
@@ -234,8 +234,8 @@ def holds_50hz(rows: dict) -> int:
     return max(holds) if holds else 0
 
 
-SOAK_TICKS = 16000
-SOAK_STEADY_FROM = 4000
+SOAK_TICKS = 20000
+SOAK_STEADY_FROM = 8000
 
 
 def soak(ticks: int) -> dict:
@@ -247,10 +247,12 @@ def soak(ticks: int) -> dict:
 
     def growth(series):
         """Least-squares slope per 1000 ticks of the RSS peaks of each memory window
-        (zswarm.world.meter) in the steady state: from tick SOAK_STEADY_FROM on (the
-        recorder's first writes and the allocators' first growth are behind by then; a
-        4,000-tick soak read its start-up: +4.3 MB per 1,000 ticks against +0.36 after
-        tick 5,000 of a 20,000-tick run)."""
+        (zswarm.world.meter) in the steady state: from tick SOAK_STEADY_FROM on. The
+        recorder's first writes and the allocators' first growth are behind by then: a
+        4,000-tick soak read its start-up (+4.3 MB per 1,000 ticks against +0.36 after
+        tick 5,000 of a 20,000-tick run), and with the recorder's 2,000-tick cycle its
+        peaks read 201, 255, 239, 258, 265, 258, 259, 259 MB at ticks 2,000-16,000: a
+        plateau from tick 8,000 that a fit from 4,000 read as +0.9 MB per 1,000 ticks."""
         pts = [(t, v) for t, v in zip(m["ticks"], series, strict=False) if t >= SOAK_STEADY_FROM]
         if len(pts) < 2:
             return None
