@@ -255,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--credentials", help="credentials bundle of a closed run")
     ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
     args = ap.parse_args(argv)
+    lifetime.batch_scheduling()   # before any thread starts: they all inherit it
     try:
         sc = scn.load(args.scenario, args.overrides, args.seed)
         keys = Keys(args.run_id)

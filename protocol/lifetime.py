@@ -30,6 +30,33 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     return True
 
 
+def batch_scheduling() -> bool:
+    """Run this process as Linux's ``SCHED_BATCH``: its threads so far, and those it starts
+    later (Zenoh's among them), which inherit it; True if the kernel took it.
+
+    A batch process is not favoured when it wakes: it does not preempt the process that
+    woke it. In a swarm every robot wakes when the world puts its state, and each would
+    otherwise preempt the world in the middle of putting the next robot's, so the world's
+    tick drew out by every robot's wake-up. Paired lockstep runs on 2 cores: N = 30 0.72x
+    the tick (4 pairs), N = 3 0.92x, N = 10 0.98x; a 10 Hz 100-robot realtime run's late
+    commands 0, 0.4 and 0 % against 9.4, 0.9 and 0.3 % (docs/performance.md). No
+    privilege is needed. ``ZSWARM_ROBOT_SCHED=normal`` keeps the ordinary policy."""
+    if os.environ.get("ZSWARM_ROBOT_SCHED", "batch") == "normal" or not hasattr(os, "SCHED_BATCH"):
+        return False
+    try:           # its threads so far (a library's at import), then the ones to come
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    took = False
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_BATCH, os.sched_param(0))
+            took = True
+        except OSError:            # a thread that ended meanwhile
+            pass
+    return took
+
+
 class _LogStream:
     """A process's stdout or stderr that never raises: its log's disk may fill up (or its
     reader go away) mid-run, and a line that cannot be written must not end the process."""
