@@ -18,8 +18,8 @@ runtime.flush_every_ticks = 20 here). Full runs only: realtime_10hz_n100 (N = 10
 0.1 s) beside plain_realtime_10hz_n100 (the plain loop on the same wall clock,
 zswarm.benches.bench_plain_realtime; their pose-age p99 ratio rt10_pose_age_p99_over_plain)
 and soak_n30 (20,000 ticks of swarm_30 with loss and delay: memory growth of the world and
-the recorder fitted from tick 8,000 on, replay bytes per robot-tick). ``--trace`` prints
-where a tick goes (runtime.trace timestamps).
+the recorder fitted from tick 8,000 on, the RSS series fitted, replay bytes per
+robot-tick). ``--trace`` prints where a tick goes (runtime.trace timestamps).
 """
 from __future__ import annotations
 
@@ -262,7 +262,9 @@ def soak(ticks: int) -> dict:
     return {"ticks": s["ticks"], "world_rss_growth_mb_per_1000_ticks": growth(m["world_rss_mb"]),
             "recorder_rss_growth_mb_per_1000_ticks": growth(m["recorder_rss_mb"]),
             "world_rss_mb": m["world_rss_mb"][-1:], "recorder_rss_mb": m["recorder_rss_mb"][-1:],
-            "replay_bytes_per_robot_tick": s["_bench"]["replay_bytes"] / (30 * s["ticks"])}
+            "replay_bytes_per_robot_tick": s["_bench"]["replay_bytes"] / (30 * s["ticks"]),
+            # the windows' RSS peaks the slopes are fitted to (the JSON keeps them; not printed)
+            "memory": {k: m[k] for k in ("ticks", "world_rss_mb", "recorder_rss_mb")}}
 
 
 def trace(n: int = 10, ticks: int = 300) -> dict:
@@ -423,6 +425,8 @@ def print_table(fig: dict) -> None:
         rows.append(("rt10_pose_age_p99_over_plain", fig["rt10_pose_age_p99_over_plain"],
                      TARGETS["rt10_pose_age_p99_over_plain"]))
     for k, v in (fig.get("soak_n30") or {}).items():
+        if k == "memory":
+            continue
         rows.append((f"soak N=30 {k}", v[0] if isinstance(v, list) and v else v,
                      TARGETS.get(f"soak_{k}", "")))
     for n, r in fig.get("plain_realtime_by_n", {}).items():
