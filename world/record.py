@@ -4,7 +4,6 @@ Nothing here reads a wall clock into the trajectory: two equal runs give equal b
 """
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -78,6 +77,26 @@ def write_failed(path: str, exc: OSError) -> WriteFailed:
     return WriteFailed(f"cannot write {path}: {exc.strerror or exc}")
 
 
+class _RowSink:
+    """Where a CSV file's pyarrow writer puts its rows; each flush takes them out whole."""
+
+    closed = False
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+
+    def write(self, data: Any) -> int:
+        self.parts.append(bytes(data))
+        return len(data)
+
+    def flush(self) -> None:
+        pass
+
+    def take(self) -> bytes:
+        out, self.parts = b"".join(self.parts), []
+        return out
+
+
 class CsvFile:
     """A CSV file written in whole lines: each flush is one ``os.write`` of whole rows, so a
     world killed at any moment leaves a file that ends at a row boundary (Python's own file
@@ -92,6 +111,9 @@ class CsvFile:
         self.fd: int | None = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self.flush_every = flush_every
         self.rows = 0
+        self._sink = _RowSink()
+        self._writer: Any = None
+        self._schema: Any = None
         self._write((",".join(self.COLUMNS) + "\n").encode("utf-8"))
 
     def _write(self, data: bytes) -> None:
@@ -111,11 +133,17 @@ class CsvFile:
             raise write_failed(self.path, exc) from None
 
     def _write_table(self, columns: dict[str, Any]) -> None:
+        """The columns' rows through the file's one pyarrow CSV writer, made at the first
+        flush and kept (a ``write_csv`` per flush set one up each time: 363 against 179 us
+        for 60 rows of the trajectory, the same bytes), then out in one write."""
         import pyarrow as pa
         from pyarrow import csv as pacsv
-        buf = io.BytesIO()
-        pacsv.write_csv(pa.table(columns), buf, _CSV_OPTIONS())
-        self._write(buf.getvalue())
+        batch = pa.record_batch(list(columns.values()), names=list(columns))
+        if self._writer is None or not self._schema.equals(batch.schema):
+            self._schema = batch.schema
+            self._writer = pacsv.CSVWriter(self._sink, batch.schema, write_options=_CSV_OPTIONS())
+        self._writer.write_batch(batch)
+        self._write(self._sink.take())
 
     def _tick_done(self) -> None:
         self.rows += 1
@@ -150,8 +178,10 @@ def warm_csv_writer() -> None:
     first flush). The world calls this before its robots join."""
     import pyarrow as pa
     from pyarrow import csv as pacsv
-    pacsv.write_csv(pa.table({"tick": np.zeros(1, dtype=np.int64), "x_m": np.zeros(1)}), io.BytesIO(),
-                    _CSV_OPTIONS())
+    batch = pa.record_batch([np.zeros(1, dtype=np.int64), np.zeros(1)], names=["tick", "x_m"])
+    writer = pacsv.CSVWriter(_RowSink(), batch.schema, write_options=_CSV_OPTIONS())
+    writer.write_batch(batch)
+    writer.close()
 
 
 def _CSV_OPTIONS() -> Any:
