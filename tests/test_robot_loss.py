@@ -16,10 +16,11 @@ def start(out, scenario, *extra):
                             stderr=subprocess.PIPE, text=True)
 
 
-def signal_robot_mid_run(out, scenario, robot, sig, after_ticks):
-    """Start a run, let it pass ``after_ticks``, send ``sig`` to one robot's process;
-    returns (the run's process, the robot's pid, when the signal went)."""
-    proc = start(out, scenario)
+def signal_robot_mid_run(out, scenario, robot, sig, after_ticks, extra=()):
+    """Start a run (``extra``: more arguments of ``zswarm run``), let it pass
+    ``after_ticks``, send ``sig`` to one robot's process; returns (the run's process, the
+    robot's pid, when the signal went)."""
+    proc = start(out, scenario, *extra)
     wait_for_ticks(out, after_ticks)
     pid = robot_pid(out, robot)
     os.kill(pid, sig)
@@ -78,8 +79,11 @@ def test_hung_robot_is_lost_and_not_readmitted(tmp_path):
 
 def test_lost_leader_is_replaced_and_the_formation_still_arrives(tmp_path):
     out = str(tmp_path / "leader")
-    # past the obstacle, formation formed
-    proc, _, _ = signal_robot_mid_run(out, "paper_leader_follower.toml", 1, signal.SIGKILL, 400)
+    # past the obstacle, formation formed. With zswarm's default swirl: the paper's gains
+    # (no swirl) trap robot 3 behind the dead leader's body when the loss lands in ticks
+    # 438-468 (tests/test_loss_band.py), and under load the kill lands anywhere in 401-540
+    proc, _, _ = signal_robot_mid_run(out, "paper_leader_follower.toml", 1, signal.SIGKILL, 400,
+                                      extra=("--set", "gains.obstacle_swirl=1.0"))
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     s = load_summary(out)
