@@ -18,6 +18,10 @@ def test_realtime_run_measures_pose_age_and_late_commands(tmp_path):
              + rt["ticks_without_new_command"])
     assert total >= 3 * 59 and 0.0 <= rt["late_command_share"] < 0.5
     late = sum(rt["commands_late_by_ticks"].values())
+    # the share counts each robot-tick once: one that a late command missed, or none came for
+    assert rt["robot_ticks"] == 3 * 59
+    assert rt["ticks_without_own_command"] >= max(late, rt["ticks_without_new_command"])
+    assert rt["late_command_share"] == rt["ticks_without_own_command"] / rt["robot_ticks"]
     late_events = [e for e in s["events"] if e["kind"] == "late-command"]
     assert len(late_events) == min(late, 200)      # each late command logged, up to a cap
     # tick 0 is the start-up round: the world waits for every first command, and its wall

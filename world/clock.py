@@ -90,6 +90,8 @@ class Realtime:
         self.on_time = 0
         self.late_events = 0
         self.missed = 0                      # ticks a robot had no new command for
+        self.robot_ticks = 0                 # live robots' ticks after tick 0
+        self.stepped_without_own = 0         # of them, stepped without the tick's own command
         self.overruns = 0
         self.t0 = 0.0                        # the loop's start: tick k is due at t0 + k dt
 
@@ -121,8 +123,11 @@ class Realtime:
         if time.monotonic() - deadline > sh.core.dt_s:
             self.overruns += 1
         for rid in sh.core.live:
+            self.robot_ticks += 1
             if rid not in cmds or cmds[rid].tick == fresh_before.get(rid):
                 self.missed += 1
+            if rid not in cmds or cmds[rid].tick < sh.core.tick:
+                self.stepped_without_own += 1
         return cmds
 
     def take(self, msg: Command, cmds: dict[int, Command] | None) -> None:
@@ -150,11 +155,16 @@ class Realtime:
                                                     f"{late_by} tick(s) late{more}", quiet=True)
 
     def summary(self) -> dict[str, Any]:
-        n = self.on_time + sum(self.late.values()) + self.missed
+        """``late_command_share``: the share of live robots' ticks (after tick 0) the world
+        stepped without the robot's command for that tick, however late it came or if it
+        never did: each robot-tick counted once, as the plain loop's bench counts."""
+        n = self.robot_ticks
         return {"commands_on_time": self.on_time,
                 "commands_late_by_ticks": {str(k): v for k, v in sorted(self.late.items())},
                 "ticks_without_new_command": self.missed,
-                "late_command_share": (sum(self.late.values()) + self.missed) / n if n else 0.0,
+                "ticks_without_own_command": self.stepped_without_own,
+                "robot_ticks": n,
+                "late_command_share": self.stepped_without_own / n if n else 0.0,
                 "tick_overruns": self.overruns}
 
 
