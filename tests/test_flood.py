@@ -153,10 +153,15 @@ def test_a_flood_of_big_far_future_reports_is_bounded_and_counted(tmp_path):
     payloads = [big_report(rng, k) for k in range(40)]
     before = rss_mb(pid)
     peak, sent = before, 0
+    # the flood ends before the run does: a world's RSS rises by some 30 MB as it finishes,
+    # flood or not; the trajectory's size says how far it is
+    traj = os.path.join(out, "trajectory.csv")
+    clean_bytes = os.path.getsize(os.path.join(clean, "trajectory.csv"))
     t0 = time.monotonic()
     with zenoh.open(client_config([endpoint])) as rogue:
         pub = rogue.declare_publisher(keys.report(1))
-        while run.poll() is None and time.monotonic() - t0 < 10.0:
+        while (run.poll() is None and time.monotonic() - t0 < 10.0
+               and os.path.getsize(traj) < 0.8 * clean_bytes):
             for data in payloads[:10]:
                 pub.put(data)
                 sent += 1
