@@ -21,10 +21,22 @@ Keys we set and why:
   that once puts a message above 3 KB (a robot's report) makes a 16 MB shared-memory pool
   that the router maps: the world held 530 MB of shared pages in a 30-robot run. Our
   messages are small; TCP on loopback carries them.
+
+And one setting that is not a key: Zenoh's thread layout (``ZENOH_RUNTIME``, read when the
+first session of a process opens). Zenoh runs its tasks on five tokio runtimes, each with
+its own threads (app 1, acc 1, rx 2, tx 1, net 1). A swarm runs a dozen such processes on a
+few cores, and each message wakes a receiving thread that hands it on to another. A client
+(a robot, the launcher) runs its receiving, accepting and network tasks on the application
+runtime's one thread (``CLIENT_RUNTIME``, Zenoh's ``handover``) and keeps the transmitting
+runtime apart (a put that waits for room in a full queue never waits on the thread that
+would drain it). The hub keeps Zenoh's layout: it routes every robot's messages, and
+with one receiving thread a 30-robot 50 Hz run fell further behind. A layout the user set
+is kept. Paired runs in docs/performance.md.
 """
 from __future__ import annotations
 
 import json
+import os
 import socket
 import threading
 import time
@@ -36,6 +48,22 @@ import zenoh
 from zswarm.protocol.messages import MAX_REPORT_BYTES
 
 MAX_WIRE_BYTES = MAX_REPORT_BYTES + 4096      # a report, its key and Zenoh's headers
+
+
+CLIENT_RUNTIME = "(rx: (handover: app), acc: (handover: app), net: (handover: app))"
+
+
+def use_runtime_layout(role: str) -> None:
+    """Zenoh's threads laid out for ``role`` (see above), unless the user set a layout: a
+    client's is ``CLIENT_RUNTIME``; the hub's is Zenoh's own, also when it inherited the
+    client's from the process that started it (the launcher is a client)."""
+    current = os.environ.get("ZENOH_RUNTIME")
+    if current is not None and current != CLIENT_RUNTIME:
+        return
+    if role == "hub":
+        os.environ.pop("ZENOH_RUNTIME", None)
+    else:
+        os.environ["ZENOH_RUNTIME"] = CLIENT_RUNTIME
 
 
 class SessionConfigError(ValueError):
@@ -60,6 +88,7 @@ def merged_config(path: str | None, role: str, endpoints: list[str], *,
                   lease_ms: int | None = None) -> zenoh.Config:
     """A user's standard Zenoh JSON5 file (``--zenoh-config``) with our settings applied
     only where it sets nothing, then checked. role: "hub" (the world) or "client"."""
+    use_runtime_layout(role)
     if path:
         try:
             conf = zenoh.Config.from_file(path)

@@ -1,5 +1,7 @@
 """--zenoh-config: a user's standard JSON5 file under our settings, and the refusals."""
+import ast
 import json
+import os
 
 import pytest
 
@@ -48,3 +50,50 @@ def test_cli_refuses_a_bad_config_in_one_line(tmp_path):
                   "--zenoh-config", path)
     assert proc.returncode == 2 and "do not forward" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+# --- Zenoh's thread layout (protocol.session.use_runtime_layout) ------------------------
+CLIENT_THREADS = r"""
+import os, sys, time, zenoh
+from zswarm.protocol.session import client_config
+with zenoh.open(client_config([sys.argv[1]])) as s:
+    time.sleep(0.3)
+    print(sorted({open(f"/proc/self/task/{t}/comm").read().strip().split("-")[0]
+                  for t in os.listdir("/proc/self/task")}))
+"""
+
+
+@pytest.mark.parametrize("env, receiving_threads", [
+    ({}, False),                                         # ours: rx handed over to app
+    ({"ZENOH_RUNTIME": "(rx: (worker_threads: 2))"}, True),   # the user's layout is kept
+])
+def test_a_client_runs_its_receiving_tasks_on_the_app_thread(env, receiving_threads):
+    import os
+    import subprocess
+    import sys
+
+    import zenoh
+
+    from zswarm.protocol.session import free_tcp_endpoint, hub_config
+    ep = free_tcp_endpoint()
+    with zenoh.open(hub_config([ep])):
+        child_env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"} | env
+        out = subprocess.run([sys.executable, "-c", CLIENT_THREADS, ep], env=child_env,
+                             capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    names = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert "app" in names and "tx" in names          # a session opened, with a link
+    assert ("rx" in names) is receiving_threads
+
+
+def test_the_hub_keeps_zenohs_layout_even_when_it_inherits_the_clients(monkeypatch):
+    from zswarm.protocol.session import CLIENT_RUNTIME, use_runtime_layout
+    monkeypatch.setenv("ZENOH_RUNTIME", CLIENT_RUNTIME)     # from the launcher, a client
+    use_runtime_layout("hub")
+    assert "ZENOH_RUNTIME" not in os.environ
+    use_runtime_layout("client")
+    assert os.environ["ZENOH_RUNTIME"] == CLIENT_RUNTIME
+    monkeypatch.setenv("ZENOH_RUNTIME", "(app: (worker_threads: 2))")
+    use_runtime_layout("hub")
+    use_runtime_layout("client")
+    assert os.environ["ZENOH_RUNTIME"] == "(app: (worker_threads: 2))"
