@@ -286,7 +286,7 @@ def print_trace(t: dict) -> None:
 # lockstep runs against the plain loop: ticks per run (steady from tick 20) and rounds, each
 # round a zswarm run and a plain-loop run side by side; a ratio is the median of the rounds'
 LOCKSTEP_TICKS = {3: 1000, 10: 600, 30: 200, 100: 60}
-LOCKSTEP_ROUNDS = {3: 3, 10: 3, 30: 3, 100: 1}
+LOCKSTEP_ROUNDS = {3: 5, 10: 5, 30: 3, 100: 1}
 
 
 def measure(quick: bool) -> dict:
