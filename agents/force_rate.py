@@ -115,6 +115,30 @@ def _repulsion(k: float, reach: float, gap: float, dist: float, ddist: float) ->
     return m, k * (2.0 * u * du / dist - u * u * ddist / (dist * dist))
 
 
+Acc = tuple[float, float, float, float, float]     # (Fx, Fy, Fx', Fy', this robot's share of W)
+
+
+class _Sight:
+    """The sight weights and rates of this robot's edges, each taken once (an edge and the
+    triangles on it ask for the same one)."""
+
+    def __init__(self, ox: float, oy: float, vox: float, voy: float, others: XYs, vel: XYs,
+                 obstacles: Sequence[Obstacle], robot_radius_m: float, occlusion_m: float) -> None:
+        self.ox, self.oy, self.vox, self.voy = ox, oy, vox, voy
+        self.others, self.vel, self.obstacles = others, vel, obstacles
+        self.robot_radius_m, self.occlusion_m = robot_radius_m, occlusion_m
+        self.seen: dict[int, tuple[float, float]] = {}
+
+    def of(self, j: int) -> tuple[float, float]:
+        got = self.seen.get(j)
+        if got is None:
+            r, v = self.others[j], self.vel[j]
+            got = self.seen[j] = sight_weight_and_rate(self.ox, self.oy, r[0], r[1], self.vox, self.voy,
+                                                       v[0], v[1], self.obstacles, self.robot_radius_m,
+                                                       self.occlusion_m)
+        return got
+
+
 def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], others: XYs, vel: XYs, *,
                    formation: bool = True, use_target: bool = True, found: dict[str, Any] | None = None
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -127,109 +151,145 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     potential it is in, a third of each of its triangles' area potentials, half of each
     safety potential with a robot it knows, the target potential at its centroid estimate
     and its obstacle potentials, from the same distances as the force (the law adds the
-    robot's own terms, ``zswarm.agents.laws.lyapunov_share``)."""
-    gains, obstacles, r_robot = setup.gains, setup.obstacles, setup.robot_radius_m
-    ox, oy = float(own[0]), float(own[1])
-    vox, voy = vown
-    fx = fy = dfx = dfy = 0.0
-    w_share = 0.0                      # the potential part of this robot's share of W
-    occ = gains.occlusion_m if obstacles else 0.0
-    seen: dict[int, tuple[float, float]] = {}
+    robot's own terms, ``zswarm.agents.laws.lyapunov_share``).
 
-    def sight(j: int) -> tuple[float, float]:
-        """The sight weight and its rate of the edge to j (an edge and the triangles on it
-        ask for the same one: taken once)."""
-        got = seen.get(j)
-        if got is None:
-            r, v = others[j], vel[j]
-            got = seen[j] = sight_weight_and_rate(ox, oy, r[0], r[1], vox, voy, v[0], v[1],
-                                                  obstacles, r_robot, occ)
-        return got
+    The terms are summed in one accumulator, in the order of total_force: each term's
+    function takes it and returns it added to (the same additions in the same order)."""
+    gains = setup.gains
+    ox, oy = float(own[0]), float(own[1])
+    vox, voy = float(vown[0]), float(vown[1])
+    acc: Acc = (0.0, 0.0, 0.0, 0.0, 0.0)
+    occ = gains.occlusion_m if setup.obstacles else 0.0
+    sight = _Sight(ox, oy, vox, voy, others, vel, setup.obstacles, setup.robot_radius_m, occ)
     if formation:
-        k = gains.pair_k
-        for j, d in setup.desired.items():
-            r = others.get(j)
-            if r is None:
-                continue
-            dx, dy = r[0] - ox, r[1] - oy
-            wx, wy = vel[j][0] - vox, vel[j][1] - voy
-            dist = math.hypot(dx, dy)
-            q = dist - d
-            a = math.asinh(q)
-            w_share += 0.5 * k * (q * a - math.sqrt(q * q + 1.0) + 1.0)
-            if dist > 1e-9:
-                ddist = (dx * wx + dy * wy) / dist
-                m = k * a / dist
-                dm = k / dist * ddist * (1.0 / math.sqrt(1.0 + q * q) - a / dist)
-                if occ > 0.0:
-                    sw, dsw = sight(j)
-                    m, dm = m * sw, dm * sw + m * dsw
-                fx += m * dx
-                fy += m * dy
-                dfx += dm * dx + m * wx
-                dfy += dm * dy + m * wy
-        ka = gains.area_k
-        for j, kk, a_star, scale in setup.triangles if ka > 0 else ():
-            rj, rk = others.get(j), others.get(kk)
-            if rj is None or rk is None:
-                continue
-            vj, vk = vel[j], vel[kk]
-            ajx, ajy, akx, aky = rj[0] - ox, rj[1] - oy, rk[0] - ox, rk[1] - oy
-            wjx, wjy, wkx, wky = vj[0] - vox, vj[1] - voy, vk[0] - vox, vk[1] - voy
-            area = 0.5 * (ajx * aky - akx * ajy)
-            darea = 0.5 * (wjx * aky + ajx * wky - wkx * ajy - akx * wjy)
-            w_share += ka * scale * log_cosh((area - a_star) / scale) / 3.0
-            th = math.tanh((area - a_star) / scale)
-            m = -ka * th * 0.5
-            dm = -ka * 0.5 * (1.0 - th * th) * darea / scale
-            if occ > 0.0:
-                sj, dsj = sight(j)
-                sk, dsk = sight(kk)
-                m, dm = m * (sj * sk), dm * (sj * sk) + m * (dsj * sk + sj * dsk)
-            gx, gy = rj[1] - rk[1], rk[0] - rj[0]            # grad_own A, times 2
-            dgx, dgy = vj[1] - vk[1], vk[0] - vj[0]
-            fx += m * gx
-            fy += m * gy
-            dfx += dm * gx + m * dgx
-            dfy += dm * gy + m * dgy
-    ks = gains.safety_k
-    if ks > 0:
-        reach = gains.safety_distance_m
-        pts = [(r, vel[j]) for j, r in others.items()]
-        known = len(pts)               # W counts the robots it knows, not those only sensed
-        if setup.near:
-            pts += [(r, (0.0, 0.0)) for j, r in setup.near.items() if j not in others]
-        for n_pt, (r, v) in enumerate(pts):
-            dx, dy = ox - r[0], oy - r[1]
-            dist = math.hypot(dx, dy)
-            if n_pt < known and dist < reach:
-                w_share += 0.5 * (ks * reach / 3.0 * ((reach - dist) / reach) ** 3)
-            if 1e-9 < dist < reach:
-                wx, wy = vox - v[0], voy - v[1]
-                m, dm = _repulsion(ks, reach, dist, dist, (dx * wx + dy * wy) / dist)
-                fx += m * dx
-                fy += m * dy
-                dfx += dm * dx + m * wx
-                dfy += dm * dy + m * wy
+        acc = _pair_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
+        if gains.area_k > 0:
+            acc = _triangle_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
+    if gains.safety_k > 0:
+        acc = _safety_terms(setup, ox, oy, vox, voy, others, vel, acc)
     if use_target and gains.target_k > 0:
-        cx, cy, dcx, dcy = centroid_and_rate(setup, (ox, oy), vown, others, vel)
-        if found is not None:
-            found["centroid"] = (cx, cy)
-        dx, dy = cx - setup.target[0], cy - setup.target[1]
-        soft = gains.target_soft_m
-        n2 = dx * dx + dy * dy + soft * soft
-        n = math.sqrt(n2)
-        w_share += gains.target_k * (n - soft)
-        m = -gains.target_k / n
-        dm = gains.target_k * (dx * dcx + dy * dcy) / (n2 * n)
-        fx += m * dx
-        fy += m * dy
-        dfx += dm * dx + m * dcx
-        dfy += dm * dy + m * dcy
+        acc = _target_term(setup, ox, oy, vown, others, vel, found, acc)
+    acc = _obstacle_terms(setup, ox, oy, vox, voy, acc)
+    fx, fy, dfx, dfy, w_share = acc
+    if found is not None:
+        found["potential"] = w_share
+    return (fx, fy), (dfx, dfy)
+
+
+def _pair_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs, vel: XYs,
+                sight: _Sight, acc: Acc) -> Acc:
+    """Eq. (8)'s pair forces k asinh(|r| - d) r / |r| (times the edge's sight weight)."""
+    fx, fy, dfx, dfy, w_share = acc
+    k, occ = setup.gains.pair_k, sight.occlusion_m
+    for j, d in setup.desired.items():
+        r = others.get(j)
+        if r is None:
+            continue
+        dx, dy = r[0] - ox, r[1] - oy
+        wx, wy = vel[j][0] - vox, vel[j][1] - voy
+        dist = math.hypot(dx, dy)
+        q = dist - d
+        a = math.asinh(q)
+        w_share += 0.5 * k * (q * a - math.sqrt(q * q + 1.0) + 1.0)
+        if dist > 1e-9:
+            ddist = (dx * wx + dy * wy) / dist
+            m = k * a / dist
+            dm = k / dist * ddist * (1.0 / math.sqrt(1.0 + q * q) - a / dist)
+            if occ > 0.0:
+                sw, dsw = sight.of(j)
+                m, dm = m * sw, dm * sw + m * dsw
+            fx += m * dx
+            fy += m * dy
+            dfx += dm * dx + m * wx
+            dfy += dm * dy + m * wy
+    return fx, fy, dfx, dfy, w_share
+
+
+def _triangle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs,
+                    vel: XYs, sight: _Sight, acc: Acc) -> Acc:
+    """The area terms of the triangles (own, j, k) (times both edges' sight weights)."""
+    fx, fy, dfx, dfy, w_share = acc
+    ka, occ = setup.gains.area_k, sight.occlusion_m
+    for j, kk, a_star, scale in setup.triangles:
+        rj, rk = others.get(j), others.get(kk)
+        if rj is None or rk is None:
+            continue
+        vj, vk = vel[j], vel[kk]
+        ajx, ajy, akx, aky = rj[0] - ox, rj[1] - oy, rk[0] - ox, rk[1] - oy
+        wjx, wjy, wkx, wky = vj[0] - vox, vj[1] - voy, vk[0] - vox, vk[1] - voy
+        area = 0.5 * (ajx * aky - akx * ajy)
+        darea = 0.5 * (wjx * aky + ajx * wky - wkx * ajy - akx * wjy)
+        w_share += ka * scale * log_cosh((area - a_star) / scale) / 3.0
+        th = math.tanh((area - a_star) / scale)
+        m = -ka * th * 0.5
+        dm = -ka * 0.5 * (1.0 - th * th) * darea / scale
+        if occ > 0.0:
+            sj, dsj = sight.of(j)
+            sk, dsk = sight.of(kk)
+            m, dm = m * (sj * sk), dm * (sj * sk) + m * (dsj * sk + sj * dsk)
+        gx, gy = rj[1] - rk[1], rk[0] - rj[0]            # grad_own A, times 2
+        dgx, dgy = vj[1] - vk[1], vk[0] - vj[0]
+        fx += m * gx
+        fy += m * gy
+        dfx += dm * gx + m * dgx
+        dfy += dm * gy + m * dgy
+    return fx, fy, dfx, dfy, w_share
+
+
+def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs,
+                  vel: XYs, acc: Acc) -> Acc:
+    """The safety repulsion from every robot it knows and every one its sensor sees (those
+    as still); W counts the robots it knows, not those only sensed."""
+    fx, fy, dfx, dfy, w_share = acc
+    ks, reach = setup.gains.safety_k, setup.gains.safety_distance_m
+    pts = [(r, vel[j]) for j, r in others.items()]
+    known = len(pts)
+    if setup.near:
+        pts += [(r, (0.0, 0.0)) for j, r in setup.near.items() if j not in others]
+    for n_pt, (r, v) in enumerate(pts):
+        dx, dy = ox - r[0], oy - r[1]
+        dist = math.hypot(dx, dy)
+        if n_pt < known and dist < reach:
+            w_share += 0.5 * (ks * reach / 3.0 * ((reach - dist) / reach) ** 3)
+        if 1e-9 < dist < reach:
+            wx, wy = vox - v[0], voy - v[1]
+            m, dm = _repulsion(ks, reach, dist, dist, (dx * wx + dy * wy) / dist)
+            fx += m * dx
+            fy += m * dy
+            dfx += dm * dx + m * wx
+            dfy += dm * dy + m * wy
+    return fx, fy, dfx, dfy, w_share
+
+
+def _target_term(setup: Setup, ox: float, oy: float, vown: Sequence[float], others: XYs, vel: XYs,
+                 found: dict[str, Any] | None, acc: Acc) -> Acc:
+    """The target's pull at the centroid estimate (``found["centroid"]``), through its rate."""
+    fx, fy, dfx, dfy, w_share = acc
+    gains = setup.gains
+    cx, cy, dcx, dcy = centroid_and_rate(setup, (ox, oy), vown, others, vel)
+    if found is not None:
+        found["centroid"] = (cx, cy)
+    dx, dy = cx - setup.target[0], cy - setup.target[1]
+    soft = gains.target_soft_m
+    n2 = dx * dx + dy * dy + soft * soft
+    n = math.sqrt(n2)
+    w_share += gains.target_k * (n - soft)
+    m = -gains.target_k / n
+    dm = gains.target_k * (dx * dcx + dy * dcy) / (n2 * n)
+    fx += m * dx
+    fy += m * dy
+    dfx += dm * dx + m * dcx
+    dfy += dm * dy + m * dcy
+    return fx, fy, dfx, dfy, w_share
+
+
+def _obstacle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, acc: Acc) -> Acc:
+    """Each obstacle's repulsion and, as in total_force, its swirl around it on this
+    robot's side."""
+    fx, fy, dfx, dfy, w_share = acc
+    gains, r_robot, target, swirl_about = setup.gains, setup.robot_radius_m, setup.target, setup.swirl_about
     ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
-    target = setup.target
-    swirl_about = setup.swirl_about
-    for k_ob, o in enumerate(obstacles):
+    for k_ob, o in enumerate(setup.obstacles):
         c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
         dist = math.hypot(dx, dy)
@@ -242,7 +302,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
             fy += m * dy
             dfx += dm * dx + m * vox
             dfy += dm * dy + m * voy
-            if swirl > 0.0:          # as in total_force: around it on this robot's side
+            if swirl > 0.0:
                 sx, sy = swirl_about[k_ob] if swirl_about else c
                 tx, ty = target[0] - sx, target[1] - sy
                 sign = swirl if tx * (oy - sy) - ty * (ox - sx) >= 0.0 else -swirl
@@ -251,6 +311,4 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
                 fy -= side * dx
                 dfx += dside * dy + side * voy
                 dfy -= dside * dx + side * vox
-    if found is not None:
-        found["potential"] = w_share
-    return (fx, fy), (dfx, dfy)
+    return fx, fy, dfx, dfy, w_share

@@ -195,51 +195,18 @@ def total_force(own: Point, others: Mapping[int, Point], desired: Mapping[int, f
     triangles (own, j, k); swirl_about: ``swirl_centres`` of the obstacles (default: each
     its own centre). The target pulls at ``centroid_of(own, others)``, by
     default the centroid of own + others. Plain floats: this runs several times per tick
-    per robot, where numpy's per-call cost on 2-vectors dominates.
+    per robot, where numpy's per-call cost on 2-vectors dominates. The terms add into one
+    (Fx, Fy) in this order (each term's function takes it and returns it added to).
     """
     ox, oy = float(own[0]), float(own[1])
-    fx = fy = 0.0
+    f = (0.0, 0.0)
     occ = gains.occlusion_m if obstacles else 0.0
     if formation:
-        k = gains.pair_k
-        for j, d in desired.items():
-            r = others.get(j)
-            if r is None:
-                continue
-            dx, dy = r[0] - ox, r[1] - oy
-            dist = math.hypot(dx, dy)
-            if dist > 1e-9:
-                m = k * math.asinh(dist - d) / dist
-                if occ > 0.0:
-                    m *= sight_weight(ox, oy, r[0], r[1], obstacles, robot_radius_m, occ)
-                fx += m * dx
-                fy += m * dy
-        ka = gains.area_k
-        for j, k_, a_star, scale in triangles if ka > 0 else ():
-            rj, rk = others.get(j), others.get(k_)
-            if rj is None or rk is None:
-                continue
-            area = 0.5 * ((rj[0] - ox) * (rk[1] - oy) - (rk[0] - ox) * (rj[1] - oy))
-            m = -ka * math.tanh((area - a_star) / scale) * 0.5
-            if occ > 0.0:                      # a triangle split by an obstacle lets go too
-                m *= (sight_weight(ox, oy, rj[0], rj[1], obstacles, robot_radius_m, occ)
-                      * sight_weight(ox, oy, rk[0], rk[1], obstacles, robot_radius_m, occ))
-            fx += m * (rj[1] - rk[1])          # grad_own A = (y_j - y_k, x_k - x_j) / 2
-            fy += m * (rk[0] - rj[0])
-    ks = gains.safety_k
-    if ks > 0:
-        reach = gains.safety_distance_m
-        pts = list(others.values())
-        if near:
-            pts += [r for j, r in near.items() if j not in others]
-        for r in pts:
-            dx, dy = ox - r[0], oy - r[1]
-            dist = math.hypot(dx, dy)
-            if 1e-9 < dist < reach:
-                u = (reach - dist) / reach
-                m = ks * u * u / dist
-                fx += m * dx
-                fy += m * dy
+        f = _pair_forces(ox, oy, others, desired, gains.pair_k, obstacles, robot_radius_m, occ, f)
+        if gains.area_k > 0:
+            f = _area_forces(ox, oy, others, triangles, gains.area_k, obstacles, robot_radius_m, occ, f)
+    if gains.safety_k > 0:
+        f = _safety_forces(ox, oy, others, near, gains, f)
     if use_target and gains.target_k > 0:
         if centroid_of is not None:
             cx, cy = centroid_of(own, others)
@@ -250,8 +217,80 @@ def total_force(own: Point, others: Mapping[int, Point], desired: Mapping[int, f
         dx, dy = cx - target[0], cy - target[1]
         soft = gains.target_soft_m
         m = -gains.target_k / math.sqrt(dx * dx + dy * dy + soft * soft)
-        fx += m * dx
-        fy += m * dy
+        f = (f[0] + m * dx, f[1] + m * dy)
+    f = _obstacle_forces(ox, oy, target, obstacles, gains, robot_radius_m, swirl_about, f)
+    return np.array(f)
+
+
+def _pair_forces(ox: float, oy: float, others: Mapping[int, Point], desired: Mapping[int, float],
+                 k: float, obstacles: Sequence[Obstacle], robot_radius_m: float, occ: float,
+                 f: tuple[float, float]) -> tuple[float, float]:
+    """Eq. (8)'s pair forces k asinh(|r| - d) r / |r| (times the edge's sight weight)."""
+    fx, fy = f
+    for j, d in desired.items():
+        r = others.get(j)
+        if r is None:
+            continue
+        dx, dy = r[0] - ox, r[1] - oy
+        dist = math.hypot(dx, dy)
+        if dist > 1e-9:
+            m = k * math.asinh(dist - d) / dist
+            if occ > 0.0:
+                m *= sight_weight(ox, oy, r[0], r[1], obstacles, robot_radius_m, occ)
+            fx += m * dx
+            fy += m * dy
+    return fx, fy
+
+
+def _area_forces(ox: float, oy: float, others: Mapping[int, Point],
+                 triangles: Sequence[tuple[int, int, float, float]], ka: float,
+                 obstacles: Sequence[Obstacle], robot_radius_m: float, occ: float,
+                 f: tuple[float, float]) -> tuple[float, float]:
+    """The area terms of the triangles (own, j, k); a triangle split by an obstacle lets go
+    too (both edges' sight weights)."""
+    fx, fy = f
+    for j, k_, a_star, scale in triangles:
+        rj, rk = others.get(j), others.get(k_)
+        if rj is None or rk is None:
+            continue
+        area = 0.5 * ((rj[0] - ox) * (rk[1] - oy) - (rk[0] - ox) * (rj[1] - oy))
+        m = -ka * math.tanh((area - a_star) / scale) * 0.5
+        if occ > 0.0:
+            m *= (sight_weight(ox, oy, rj[0], rj[1], obstacles, robot_radius_m, occ)
+                  * sight_weight(ox, oy, rk[0], rk[1], obstacles, robot_radius_m, occ))
+        fx += m * (rj[1] - rk[1])          # grad_own A = (y_j - y_k, x_k - x_j) / 2
+        fy += m * (rk[0] - rj[0])
+    return fx, fy
+
+
+def _safety_forces(ox: float, oy: float, others: Mapping[int, Point], near: Mapping[int, Point] | None,
+                   gains: Gains, f: tuple[float, float]) -> tuple[float, float]:
+    """The safety repulsion from every robot it knows and every other one its sensor sees."""
+    fx, fy = f
+    ks, reach = gains.safety_k, gains.safety_distance_m
+    pts = list(others.values())
+    if near:
+        pts += [r for j, r in near.items() if j not in others]
+    for r in pts:
+        dx, dy = ox - r[0], oy - r[1]
+        dist = math.hypot(dx, dy)
+        if 1e-9 < dist < reach:
+            u = (reach - dist) / reach
+            m = ks * u * u / dist
+            fx += m * dx
+            fy += m * dy
+    return fx, fy
+
+
+def _obstacle_forces(ox: float, oy: float, target: Point, obstacles: Sequence[Obstacle], gains: Gains,
+                     robot_radius_m: float, swirl_about: Sequence[tuple[float, float]],
+                     f: tuple[float, float]) -> tuple[float, float]:
+    """Each obstacle's repulsion, and its swirl: around the obstacle on the side this robot
+    is on, seen from the obstacle toward the target (on the line itself: the left); behind
+    it, the same turn brings it back toward the line (of a cluster of obstacles too close
+    to pass between: about its centre, so that every disc of it turns the robot the same
+    way round)."""
+    fx, fy = f
     ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
     for k, o in enumerate(obstacles):
         c = o.center_m
@@ -264,17 +303,12 @@ def total_force(own: Point, others: Mapping[int, Point], desired: Mapping[int, f
             fx += m * dx
             fy += m * dy
             if swirl > 0.0:
-                # around the obstacle on the side this robot is on, seen from the obstacle
-                # toward the target (on the line itself: the left); behind it, the same
-                # turn brings it back toward the line
-                # (of a cluster of obstacles too close to pass between: its centre, so
-                # that every disc of it turns the robot the same way round)
                 sx, sy = swirl_about[k] if swirl_about else c
                 tx, ty = target[0] - sx, target[1] - sy
                 side = swirl * m if tx * (oy - sy) - ty * (ox - sx) >= 0.0 else -swirl * m
                 fx += side * dy
                 fy -= side * dx
-    return np.array([fx, fy])
+    return fx, fy
 
 
 def potential_energy(positions: Mapping[int, Point], edges: Sequence[tuple[int, int, float]], *,
