@@ -1,26 +1,34 @@
 """The safety filter: decentralised safety barrier certificates (Wang, Ames & Egerstedt,
 "Safety Barrier Certificates for Collisions-Free Multirobot Systems", IEEE T-RO 33(3),
-2017) on the paper's own I/O linearisation. Pure maths; the QP is DAQP's.
+2017) on the paper's own I/O linearisation, made robust to the poses a robot actually
+holds. Pure maths; the QP is DAQP's. The theorem, its assumptions and the test of each:
+docs/design.md section 7.
 
 The point ``p = (x + d cos theta, y + d sin theta)`` a distance d ahead of the axle is a
 double integrator of the second-order unicycle (eq. 1):
 ``p'' = R(theta) (alpha - d omega^2, d beta + v omega)``, an affine map of the command
 (alpha, beta) with determinant d, so every point acceleration u has one command.
 
-For two points a distance D_s apart at the least (the discs' contact distance, with the
-offsets d of both points and a margin), with ``dp = p_i - p_j``, ``dv = p_i' - p_j'`` and
-A the braking both can give along dp, the barrier
+For two points a distance D_s apart at the least, with ``dp = p_i - p_j``,
+``dv = p_i' - p_j'`` and A = 2a the braking both give along dp, the barrier
 ``h = sqrt(2 A (|dp| - D_s)) + dp . dv / |dp|`` is >= 0 exactly when braking at A stops
-the pair before D_s. Asking ``h' >= -gamma h`` gives one linear constraint on the pair's
-accelerations, ``-dp . (u_i - u_j) <= b`` with
-``b = gamma h |dp| + A (dp . dv) / sqrt(2 A (|dp| - D_s)) + |dv|^2 - (dp . dv)^2 / |dp|^2``;
-each robot takes its share, ``-dp . u_i <= b A_i / A`` (half, robots being alike), so the
-two together satisfy the pair's. An obstacle is a still robot that takes no share.
+the pair before D_s, and ``h' >= -gamma h`` is ``-dp . (u_i - u_j) <= b`` with
+``b = gamma h |dp| + A (dp . dv) / sqrt(2 A (|dp| - D_s)) + |dv|^2 - (dp . dv)^2 / |dp|^2``.
+Robot i keeps its half, ``-dp . u_i <= b / 2``, of the pair's *true* row: it knows its own
+state, and the other's point only within ``E`` (position) and ``W`` (velocity) of its
+estimate (``pose_error``: the error bounds of the dead-reckoned pose it holds, 0 for a
+robot the range sensor sees now). So it asks ``-dp_est . u_i + E |u_i|max <= b_lo / 2``
+with ``b_lo`` the least b over every true (dp, dv) within those bounds. Each robot's half
+holds for the true pair whatever age the other robot's view has, so the two halves add
+up to the true row. An obstacle is a still robot that takes no share (E = W = 0).
 
-Each robot solves ``min |u - u_law|^2`` over these constraints and its actuator limits
-(|alpha|, |beta| and the speed limits one tick ahead, the clip the world applies), in the
-command's coordinates. A pose that is ``age`` old widens D_s by ``speed bound x age``.
-An infeasible QP brakes at the limits (the command a lost robot gets) and says so.
+Each robot solves ``min |u - u_law|^2`` over these rows and a box: the actuator limits,
+the speed limits one tick ahead (the clip the world applies), and the admitted states
+(zswarm.protocol.envelope) in which the box still holds the braking disc of radius a.
+When no command keeps every row (several neighbours, a start inside D_s, h < 0, poses
+too old for the distance), the relaxed QP takes the command of least violation, the rows
+on exact knowledge (obstacles, robots sensed now) before those on stale poses, and says
+so (code RELAXED).
 """
 from __future__ import annotations
 
@@ -31,19 +39,21 @@ from typing import NamedTuple
 
 import numpy as np
 
+from zswarm.protocol import envelope
 from zswarm.protocol.config import Limits, Obstacle, Safety
 
 XY = tuple[float, float]
 
 GAP_FLOOR_M = 1e-3          # the slope of h in |dp| is taken at |gap| >= this
+SLACK_WEIGHT = 1e6          # the relaxed QP: violation^2 weighs this much more than the change
 UNCHANGED = 0
 CHANGED = 1
-INFEASIBLE = 2
+RELAXED = 2                 # no command keeps every row: the least violation
 
 
 class Other(NamedTuple):
-    """Another robot as the filter sees it: its kinematics and the age of what it knows
-    (a named tuple: several are built every tick; build it by keyword)."""
+    """Another robot as the filter sees it: its kinematics dead-reckoned to now and how
+    old the pose it was reckoned from is (0: sensed now). Build it by keyword."""
     x_m: float
     y_m: float
     theta_rad: float
@@ -56,29 +66,92 @@ class Other(NamedTuple):
 class Filtered:
     alpha_mps2: float
     beta_radps2: float
-    code: int                      # UNCHANGED, CHANGED or INFEASIBLE
+    code: int                      # UNCHANGED, CHANGED or RELAXED
     barrier_min_mps: float         # the smallest h over the constraints (inf: none)
 
 
 def brake_mps2(safety: Safety, limits: Limits) -> float:
-    """A_i: the braking a robot's point can give in any direction, as the barrier assumes:
-    a share of the smaller of its linear and its lateral (d x angular) acceleration."""
-    return safety.brake_share * min(limits.max_accel_mps2,
-                                    safety.point_m * limits.max_angular_accel_radps2)
+    """a: the braking a robot's point keeps in any direction (zswarm.protocol.envelope)."""
+    return envelope.brake_mps2(safety.brake_share, limits.max_accel_mps2,
+                               limits.max_angular_accel_radps2, safety.point_m)
+
+
+def pose_error(age_s: float, v_mps: float, omega_radps: float, *, safety: Safety,
+               limits: Limits) -> XY:
+    """(E, W): how far the true point of a robot can be from the point of its pose
+    dead-reckoned by ``age_s`` (zswarm.agents.laws.dead_reckon: along the arc of the pose's
+    v and omega, the velocity read at the reckoned heading), in position and velocity.
+
+    The truth leaves the pose's tangent line by at most ``a_p t^2 / 2`` and moves at most
+    ``s_p t`` (a_p, s_p: the point's acceleration and speed bounds); the reckoned point
+    leaves it by at most ``|omega| t^2 (|v| + d |omega|) / 2`` and moves at most
+    ``|v| t + d min(|omega| t, 2)``. Velocities: the truth's changes by at most
+    ``min(a_p t, s_p + s)``, the reckoned one turns by ``min(|omega| t, 2)`` of its speed s."""
+    if age_s <= 0.0:
+        return 0.0, 0.0
+    d = safety.point_m
+    t, v, w = age_s, abs(v_mps), abs(omega_radps)
+    s_p = envelope.point_speed_bound_mps(limits.max_speed_mps, limits.max_omega_radps, d)
+    a_p = envelope.point_accel_bound_mps2(limits.max_speed_mps, limits.max_omega_radps,
+                                          limits.max_accel_mps2, limits.max_angular_accel_radps2, d)
+    s = math.hypot(v, d * w)
+    turn = min(w * t, 2.0)
+    e = min(0.5 * a_p * t * t + 0.5 * w * t * t * (v + d * w), s_p * t + v * t + d * turn)
+    return e, min(a_p * t, s_p + s) + turn * s
+
+
+def _root(gap: float, brake_total: float) -> float:
+    return math.copysign(math.sqrt(2.0 * brake_total * abs(gap)), gap)
+
+
+def _slope(gap: float, brake_total: float) -> float:
+    return brake_total / math.sqrt(2.0 * brake_total * max(abs(gap), GAP_FLOOR_M))
+
+
+def pair_bound(dist: float, pv: float, dv2: float, reach: float, brake_total: float,
+               gamma: float, e_m: float, w_mps: float) -> XY:
+    """(b_lo, h_lo): the least ``b = gamma root |dp| + (gamma + slope) (dp . dv) + |dv_t|^2``
+    (the module text's b, ``gamma h |dp|`` split) and the least h over every true (dp, dv)
+    within ``e_m`` and ``w_mps`` of the estimate (|dp_est| = dist, dp_est . dv_est = pv,
+    |dv_est|^2 = dv2). Exact when both are 0. Inside D_s the root is taken signed (h < 0:
+    the row pushes out) and the slope floored at GAP_FLOOR_M."""
+    gap = dist - reach
+    g_lo, g_hi = gap - e_m, gap + e_m
+    r_lo = _root(g_lo, brake_total)
+    t_root = gamma * r_lo * (dist - e_m if r_lo >= 0.0 else dist + e_m)
+    if e_m == 0.0:
+        slope_lo = slope_hi = _slope(gap, brake_total)
+    else:
+        near_gap = 0.0 if g_lo <= 0.0 <= g_hi else min(abs(g_lo), abs(g_hi))
+        slope_hi = _slope(near_gap, brake_total)
+        slope_lo = _slope(max(abs(g_lo), abs(g_hi)), brake_total)
+    dvn = math.sqrt(dv2)
+    spread = e_m * dvn + dist * w_mps + e_m * w_mps
+    pv_lo = pv - spread
+    t_pv = (gamma + (slope_lo if pv_lo >= 0.0 else slope_hi)) * pv_lo
+    tang = math.sqrt(max(0.0, dv2 - pv * pv / (dist * dist)))
+    if e_m or w_mps:
+        tang = max(0.0, tang - w_mps - dvn * min(2.0, 2.0 * e_m / dist))
+    far = dist + e_m if pv_lo >= 0.0 else max(dist - e_m, GAP_FLOOR_M)
+    return t_root + t_pv + tang * tang, r_lo + pv_lo / far
+
+
+class Rows(NamedTuple):
+    """The filter's rows ``G @ (alpha, beta) <= g``, the (least) barrier value h of each,
+    and which rows rest on a stale pose (the relaxed QP gives those up first)."""
+    G: list[XY]
+    g: list[float]
+    h: list[float]
+    stale: list[bool]
 
 
 def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
-                safety: Safety, limits: Limits) -> tuple[list[XY], list[float], list[float]]:
-    """Rows (G, g, h): ``G @ (alpha, beta) <= g``, one for each other robot and each
-    obstacle, and the barrier value h of each.
+                safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0) -> Rows:
+    """Rows: one for each other robot and each obstacle. ``accel_bound_mps2``: the largest
+    |u| the command box allows, which the own term ``E |u|`` of a stale pose takes.
 
-    A pair's row (module text): with ``dist = |dp|`` and ``gap = dist - D_s``, h is the
-    root ``sqrt(2 A gap)`` plus ``dp . dv / dist``; inside D_s the root is taken signed, so
-    h < 0 there and the row pushes out, and the root's slope ``A / sqrt(2 A |gap|)`` is
-    floored at GAP_FLOOR_M (no infinity at the boundary). The robot's share of
-    ``-dp . du <= b`` is written in the command's coordinates,
-    ``u_i = R(theta) (alpha - d w^2, d beta + v w)``. One loop of plain floats: it runs for
-    every robot and obstacle every tick."""
+    A robot's row (module text) is its share of ``-dp . du <= b_lo``, less ``E |u|max``,
+    written in the command's coordinates ``u_i = R(theta) (alpha - d w^2, d beta + v w)``."""
     x, y, th, v, w = own
     d = safety.point_m
     c, s = math.cos(th), math.sin(th)
@@ -86,52 +159,87 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     pvx, pvy = v * c - d * w * s, v * s + d * w * c
     a_i = brake_mps2(safety, limits)
     gamma = safety.gamma_per_s
-    sqrt, hypot, copysign = math.sqrt, math.hypot, math.copysign
     rows: list[XY] = []
     rhs: list[float] = []
     hs: list[float] = []
-    pair_reach = 2.0 * limits.radius_m + 2.0 * d + safety.margin_m
-    vmax = limits.max_speed_mps
-    # (dp, dv, D_s, A of the pair, this robot's share): other robots, then obstacles
-    pairs: list[tuple[float, float, float, float, float, float, float]] = []
+    stale: list[bool] = []
+    pair_reach = envelope.pair_distance_m(limits.radius_m, d, safety.margin_m)
+    # (dp, dv, D_s, A of the pair, this robot's share, E, W): other robots, then obstacles
+    pairs: list[tuple[float, float, float, float, float, float, float, float, float]] = []
     for o in others:
         oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
+        e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits)
         pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
                       pvx - (o.v_mps * oc - d * o.omega_radps * osin),
                       pvy - (o.v_mps * osin + d * o.omega_radps * oc),
-                      pair_reach + vmax * o.age_s, 2.0 * a_i, 0.5))
+                      pair_reach, 2.0 * a_i, 0.5, e_m, w_mps))
     for ob in obstacles:
         cx, cy = ob.center_m
         pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
-                      a_i, 1.0))
-    for dpx, dpy, dvx, dvy, reach, brake_total, share in pairs:
-        dist = hypot(dpx, dpy)
+                      a_i, 1.0, 0.0, 0.0))
+    for dpx, dpy, dvx, dvy, reach, brake_total, share, e_m, w_mps in pairs:
+        dist = math.hypot(dpx, dpy)
         if dist < 1e-9:
             continue
-        gap = dist - reach
-        root = copysign(sqrt(2.0 * brake_total * abs(gap)), gap)
-        slope = brake_total / sqrt(2.0 * brake_total * max(abs(gap), GAP_FLOOR_M))
-        pv = dpx * dvx + dpy * dvy
-        h = root + pv / dist
-        b = gamma * h * dist + slope * pv + dvx * dvx + dvy * dvy - pv * pv / (dist * dist)
+        b, h = pair_bound(dist, dpx * dvx + dpy * dvy, dvx * dvx + dvy * dvy, reach, brake_total,
+                          gamma, e_m, w_mps)
         n1 = dpx * c + dpy * s              # R(theta)^T dp
         n2 = -dpx * s + dpy * c
         rows.append((-n1, -n2 * d))
-        rhs.append(share * b - n1 * d * w * w + n2 * v * w)
+        rhs.append(share * b - e_m * accel_bound_mps2 - n1 * d * w * w + n2 * v * w)
         hs.append(h)
-    return rows, rhs, hs
+        stale.append(e_m > 0.0 or w_mps > 0.0)
+    return Rows(G=rows, g=rhs, h=hs, stale=stale)
 
 
 def command_bounds(v: float, w: float, dt_s: float, limits: Limits) -> tuple[XY, XY]:
     """(lo, hi) of (alpha, beta): the actuator limits and the speed limits one tick on."""
+    a_lo, a_hi = _within(v, limits.max_speed_mps, limits.max_accel_mps2, dt_s)
+    b_lo, b_hi = _within(w, limits.max_omega_radps, limits.max_angular_accel_radps2, dt_s)
+    return (a_lo, b_lo), (a_hi, b_hi)
+
+
+def _within(now: float, bound: float, rate: float, dt_s: float) -> XY:
+    """The rates in [-rate, rate] that bring ``now`` within ``[-bound, bound]`` one tick on;
+    from outside, the rates toward it (the whole ±rate range if it is out of reach)."""
+    lo, hi = max(-rate, (-bound - now) / dt_s), min(rate, (bound - now) / dt_s)
+    if lo <= hi:
+        return lo, hi
+    return (-rate, max(-rate, hi)) if now > bound else (min(rate, lo), rate)
+
+
+def admitted_bounds(v: float, w: float, dt_s: float, safety: Safety, limits: Limits
+                    ) -> tuple[XY, XY]:
+    """(lo, hi) of (alpha, beta) as the filter allows: within the actuator limits, and
+    bringing (v, omega) one tick on into the admitted states, where the world's box holds
+    the braking disc of radius a (zswarm.protocol.envelope). Read as (alpha lo, beta lo),
+    (alpha hi, beta hi)."""
     amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
-    vmax, wmax = limits.max_speed_mps, limits.max_omega_radps
-    lo = (max(-amax, (-vmax - v) / dt_s), max(-bmax, (-wmax - w) / dt_s))
-    hi = (min(amax, (vmax - v) / dt_s), min(bmax, (wmax - w) / dt_s))
-    return (min(lo[0], hi[0]), min(lo[1], hi[1])), (max(lo[0], hi[0]), max(lo[1], hi[1]))
+    a, d = brake_mps2(safety, limits), safety.point_m
+    v_next = min(limits.max_speed_mps, abs(v) + amax * dt_s)
+    omega_ok = envelope.admitted_omega_radps(
+        v_next, max_omega_radps=limits.max_omega_radps, max_accel_mps2=amax,
+        max_angular_accel_radps2=bmax, point_m=d, brake_mps2=a, dt_s=dt_s)
+    b_lo, b_hi = _within(w, omega_ok, bmax, dt_s)
+    w_reach = min(omega_ok, max(abs(w + b_lo * dt_s), abs(w + b_hi * dt_s)))
+    speed_ok = envelope.admitted_speed_mps(w_reach, max_speed_mps=limits.max_speed_mps,
+                                           point_m=d, brake_mps2=a, dt_s=dt_s)
+    w_low = 0.0 if w + b_lo * dt_s <= 0.0 <= w + b_hi * dt_s else \
+        min(abs(w + b_lo * dt_s), abs(w + b_hi * dt_s))
+    if w_low > 0.0:              # the lateral room at the slowest turn one tick on
+        speed_ok = min(speed_ok, (d * bmax - a) / w_low)
+    a_lo, a_hi = _within(v, speed_ok, amax, dt_s)
+    return (a_lo, b_lo), (a_hi, b_hi)
 
 
-def brake(v: float, w: float, dt_s: float, limits: Limits) -> tuple[float, float]:
+def accel_bound_mps2(v: float, w: float, lo: XY, hi: XY, d: float) -> float:
+    """The largest |u| = |(alpha - d w^2, d beta + v w)| over the box (lo, hi)."""
+    ux = max(abs(lo[0] - d * w * w), abs(hi[0] - d * w * w))
+    uy = max(abs(d * lo[1] + v * w), abs(d * hi[1] + v * w))
+    return math.hypot(ux, uy)
+
+
+def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
     """To rest at the limits (what the world gives a lost robot)."""
     amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
@@ -140,39 +248,64 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> tuple[float, float
 def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Other],
                  obstacles: Iterable[Obstacle], *,
                  safety: Safety, limits: Limits, dt_s: float) -> Filtered:
-    """The command nearest the law's ``(alpha, beta)`` that keeps every barrier (module
-    text). ``own``: (x, y, theta, v, omega); ``others``: ``Other`` records; ``obstacles``:
-    discs with ``center_m`` and ``radius_m``."""
-    rows, rhs, hs = constraints(own, others, obstacles, safety=safety, limits=limits)
+    """The command nearest the law's ``(alpha, beta)`` that keeps every row within the
+    admitted box (module text). ``own``: (x, y, theta, v, omega); ``others``: ``Other``
+    records; ``obstacles``: discs with ``center_m`` and ``radius_m``."""
     v, w = own[3], own[4]
-    lo, hi = command_bounds(v, w, dt_s, limits)
+    lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
+    found = constraints(own, others, obstacles, safety=safety, limits=limits,
+                        accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m))
+    rows, rhs, hs = found.G, found.g, found.h
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))
+    (wa_lo, wb_lo), (wa_hi, wb_hi) = command_bounds(v, w, dt_s, limits)
     h_min = min(hs) if hs else math.inf
-    if all(ga * a0 + gb * b0 <= g + 1e-9 for (ga, gb), g in zip(rows, rhs, strict=False)):
+    # unchanged: the world's own clip of the law's command is in the admitted box and
+    # keeps every row (the world applies the same command either way)
+    if a0 == min(wa_hi, max(wa_lo, alpha_mps2)) and b0 == min(wb_hi, max(wb_lo, beta_radps2)) and all(
+            ga * a0 + gb * b0 <= g + 1e-9 for (ga, gb), g in zip(rows, rhs, strict=False)):
         return Filtered(alpha_mps2=alpha_mps2, beta_radps2=beta_radps2, code=UNCHANGED,
                         barrier_min_mps=h_min)
+    if not rows:
+        return Filtered(alpha_mps2=a0, beta_radps2=b0, code=CHANGED, barrier_min_mps=h_min)
     x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m)
     if x is None:
-        a, b = brake(v, w, dt_s, limits)
-        return Filtered(alpha_mps2=a, beta_radps2=b, code=INFEASIBLE, barrier_min_mps=h_min)
+        x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m, stale=found.stale)
+        if x is None:                      # not reached: the relaxed QP is always feasible
+            x = brake(v, w, dt_s, limits)
+        return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=RELAXED, barrier_min_mps=h_min)
     return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=CHANGED, barrier_min_mps=h_min)
 
 
 def _solve(alpha: float, beta: float, rows: Sequence[XY], rhs: Sequence[float], lo: XY, hi: XY,
-           d: float) -> XY | None:
+           d: float, *, stale: Sequence[bool] | None = None) -> XY | None:
     """min (da)^2 + d^2 (db)^2 (the point acceleration's change) within the bounds and
     rows, by DAQP (a dual active-set solver: exact on these small problems, and it says
-    infeasibility as an exit flag rather than an exception). None when infeasible."""
+    infeasibility as an exit flag rather than an exception). None when infeasible.
+    ``stale`` given: the relaxed QP. The rows on exact knowledge (obstacles, robots sensed
+    now) may be exceeded by one slack, the rows on stale poses by another, each >= 0 and
+    costing its weight x slack^2 (SLACK_WEIGHT, and that / 1e3 for the stale rows): the
+    least violation of what is known for sure comes first, then of the rest, then the
+    nearest command."""
     import daqp
     m = len(rows)
     wb = max(d * d, 1e-6)
-    H = np.array([[1.0, 0.0], [0.0, wb]])
-    f = np.array([-alpha, -wb * beta])
-    A = np.array(rows, dtype=float)
-    upper = np.array([hi[0], hi[1], *rhs], dtype=float)
-    lower = np.array([lo[0], lo[1], *([-1e30] * m)], dtype=float)
-    sense = np.zeros(m + 2, dtype=np.intc)     # DAQP writes the active set into it
+    if stale is not None:
+        H = np.diag([1.0, wb, SLACK_WEIGHT, SLACK_WEIGHT * 1e-3])
+        f = np.array([-alpha, -wb * beta, 0.0, 0.0])
+        A = np.array([(ga, gb, 0.0 if is_stale else -1.0, -1.0 if is_stale else 0.0)
+                      for (ga, gb), is_stale in zip(rows, stale, strict=True)], dtype=float)
+        upper = np.array([hi[0], hi[1], 1e30, 1e30, *rhs], dtype=float)
+        lower = np.array([lo[0], lo[1], 0.0, 0.0, *([-1e30] * m)], dtype=float)
+        bounds = 4
+    else:
+        H = np.array([[1.0, 0.0], [0.0, wb]])
+        f = np.array([-alpha, -wb * beta])
+        A = np.array(rows, dtype=float)
+        upper = np.array([hi[0], hi[1], *rhs], dtype=float)
+        lower = np.array([lo[0], lo[1], *([-1e30] * m)], dtype=float)
+        bounds = 2
+    sense = np.zeros(m + bounds, dtype=np.intc)     # DAQP writes the active set into it
     x, _, exitflag, _ = daqp.solve(H, f, A, upper, lower, sense)
     if exitflag < 1:
         return None

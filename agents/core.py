@@ -49,6 +49,7 @@ class AgentCore:
         # whose poses it subscribes to: its formation neighbours (all robots for the
         # leader-follower laws, whose leader may change); others near it it senses
         self.watch = list(config.watch)
+        self.law_watch = set(config.law_watch)
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
         # {neighbour: {tick: (usable from (tick, or ns in realtime), Kin, its stamp ns)}}
         self.inbox: dict[int, dict[int, tuple[int, Kin, int]]] = {}
@@ -199,8 +200,10 @@ class AgentCore:
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
                       for j, k in self.known.items()
                       if (live is None or j in live) and j not in self.lost}
+        law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
+                  {j: k for j, k in neighbours.items() if j in self.law_watch})
         obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,
-                          own=Kin.of(state), neighbours=neighbours)
+                          own=Kin.of(state), neighbours=law_nb)
         d = self.law(obs, self.setup, self.memory)
         order = [j for j in self.watch if j in neighbours]
         ages = [self.age_ms(j, state, now_ns) for j in order]
@@ -220,15 +223,16 @@ class AgentCore:
     def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict[int, Kin],
                  ages_ms: dict[int, float]) -> barrier.Filtered:
         """The law's command through the safety filter (zswarm.agents.barrier): every robot
-        the range sensor sees now (age 0), every other neighbour it holds a pose of (its
-        dead-reckoned pose, the distance widened by the speed bound x the pose's age), and
-        every obstacle it knows (the lost robots' discs among them)."""
+        the range sensor sees now (age 0), every other robot it holds a pose of (dead-reckoned
+        by the pose's age, whose error bounds its row takes), and every obstacle it knows
+        (the lost robots' discs among them)."""
         others = list(self.sensed.values())
-        for j, k in neighbours.items():
+        for j in neighbours:
             if j not in self.sensed:
-                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,
-                                            v_mps=k.v_mps, omega_radps=k.omega_radps,
-                                            age_s=ages_ms.get(j, 0.0) / 1000.0))
+                age_s = ages_ms.get(j, 0.0) / 1000.0
+                k = dead_reckon(self.known[j], age_s)     # reckoned by the age the filter's
+                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,  # bounds take
+                                            v_mps=k.v_mps, omega_radps=k.omega_radps, age_s=age_s))
         own = (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps)
         return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,

@@ -29,7 +29,7 @@ from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
 from zswarm.protocol import lifetime
 from zswarm.protocol import scenario as scn
-from zswarm.protocol.config import RobotConfig, robot_config
+from zswarm.protocol.config import RobotConfig, mismatch, robot_config
 from zswarm.protocol.keys import KeyError_, Keys
 from zswarm.protocol.messages import Command, Pose, ProtocolError, RobotState, encode
 from zswarm.protocol.session import OpeningClient, Refused, client_config
@@ -211,10 +211,7 @@ class AgentShell:
         if state.scenario_fp and state.scenario_fp != mine:
             pub_cmd.put(encode(Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=0.0,
                                        beta_radps2=0.0, scenario_fp=mine)))
-            raise ScenarioMismatch(
-                f"this robot's scenario (fingerprint {mine}) differs from the world's "
-                f"({state.scenario_fp}): start every process with the same scenario file, "
-                "--set and --seed")
+            raise ScenarioMismatch(f"the world runs {mismatch(mine, state.scenario_fp)}")
 
     def run(self, session: zenoh.Session) -> None:
         def publisher(key: str) -> zenoh.Publisher:

@@ -168,7 +168,8 @@ class RobotConfig:
     safety: Safety
     target_m: tuple[float, float]
     obstacles: tuple[Obstacle, ...]
-    watch: tuple[int, ...]              # whose poses it takes
+    watch: tuple[int, ...]              # whose poses it takes (the law's and the filter's)
+    law_watch: tuple[int, ...]          # whose poses its law reads (formation.law_neighbours)
     starts: Mapping[int, Kin]           # the watched robots' scenario starts (tick -1)
     seed: int
     link_faults: Mapping[int, LinkFaults]   # {source robot: faults of source -> this robot}
@@ -278,6 +279,24 @@ def team_of(sc: Mapping[str, Any]) -> Mapping[str, Any]:
                              "target": {"position_m": sc["target"]["position_m"]}})
 
 
+def run_fingerprint(sc: Mapping[str, Any]) -> str:
+    """What every process of a run must agree on: the resolved scenario's fingerprint and,
+    after a "/", the digest of the slot map it computed (formation.slots_digest)."""
+    from zswarm.protocol import formation
+    from zswarm.protocol import scenario as scn
+    return f"{scn.fingerprint(sc)}/{formation.slots_digest(sc)}"
+
+
+def mismatch(mine: str, theirs: str) -> str:
+    """Why two run fingerprints differ, in words: another scenario, or the same scenario
+    with another slot map (another version of zswarm or of its assignment solver)."""
+    if mine.split("/")[0] == theirs.split("/")[0]:
+        return (f"the same scenario but another formation slot map (digest {theirs.partition('/')[2]}, "
+                f"against {mine.partition('/')[2]}): install the same zswarm and scipy on every host")
+    return (f"another scenario (fingerprint {theirs.split('/')[0]}, against {mine.split('/')[0]}): "
+            "start every process with the same scenario file, --set and --seed")
+
+
 def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
     """Robot ``robot_id``'s slice of a validated scenario (ScenarioError: no such robot)."""
     from zswarm.protocol import formation
@@ -290,11 +309,12 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
         starts[rid] = Kin(x_m=r["start_m"][0], y_m=r["start_m"][1], theta_rad=r["heading_rad"],
                           v_mps=0.0, omega_radps=0.0, tick=-1)
     return RobotConfig(
-        robot_id=robot_id, fingerprint=scn.fingerprint(sc), dt_s=sc["dt_s"], clock=sc["clock"],
+        robot_id=robot_id, fingerprint=run_fingerprint(sc), dt_s=sc["dt_s"], clock=sc["clock"],
         law=sc["formation"]["law"], gains=gains_of(sc), limits=limits_of(sc),
         safety=record(Safety, sc["safety"]),
         target_m=(float(sc["target"]["position_m"][0]), float(sc["target"]["position_m"][1])),
-        obstacles=obstacles_of(sc), watch=watch, starts=MappingProxyType(starts),
+        obstacles=obstacles_of(sc), watch=watch,
+        law_watch=tuple(formation.law_neighbours(sc, robot_id)), starts=MappingProxyType(starts),
         seed=sc["seed"],
         link_faults=MappingProxyType({src: link_faults(sc, src, robot_id) for src in watch}),
         partitions=partitions_of(sc), runtime=record(Runtime, sc["runtime"]),
@@ -304,7 +324,7 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
 def world_config(sc: Mapping[str, Any]) -> WorldConfig:
     from zswarm.protocol import scenario as scn
     return WorldConfig(
-        fingerprint=scn.fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
+        fingerprint=run_fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
         max_time_s=sc["max_time_s"], clock=sc["clock"], seed=sc["seed"],
         law=sc["formation"]["law"], robot_ids=tuple(scn.robot_ids(sc)),
         starts=tuple((r["start_m"][0], r["start_m"][1], r["heading_rad"]) for r in sc["robots"]),

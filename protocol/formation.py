@@ -43,12 +43,27 @@ def leader_follower_shape(form: dict[str, Any]) -> bool:
     return form["shape"] == "lphi" or leader_follower_law(form)
 
 
-def watched_by(sc: Mapping[str, Any], robot_id: int) -> list[int]:
-    """Whose poses a robot subscribes to: its formation neighbours, or every other robot
+def law_neighbours(sc: Mapping[str, Any], robot_id: int) -> list[int]:
+    """Whose poses a robot's law reads: its formation neighbours, or every other robot
     under a leader-follower law (whose leader may change)."""
     if leader_follower_law(sc["formation"]):
         return [r["id"] for r in sc["robots"] if r["id"] != robot_id]
     return sorted(neighbours(sc, robot_id))
+
+
+def hears_everyone(sc: Mapping[str, Any]) -> bool:
+    """The safety filter on without a range sensor: it can keep a robot away from another
+    only if it knows where that one is, so every robot takes every robot's pose."""
+    safety, robot = sc.get("safety") or {}, sc.get("robot") or {}
+    return bool(safety.get("filter", "barrier") == "barrier" and robot.get("sensing_radius_m", 1.0) == 0)
+
+
+def watched_by(sc: Mapping[str, Any], robot_id: int) -> list[int]:
+    """Whose poses a robot subscribes to: its law's (``law_neighbours``), and every other
+    robot's when its filter has no range sensor to find them (``hears_everyone``)."""
+    if hears_everyone(sc):
+        return [r["id"] for r in sc["robots"] if r["id"] != robot_id]
+    return law_neighbours(sc, robot_id)
 
 
 def slots(sc: Mapping[str, Any]) -> dict[int, tuple[float, float]]:
@@ -80,15 +95,24 @@ def assignment(sc: Mapping[str, Any]) -> dict[int, int]:
     scipy's linear_sum_assignment on costs rounded to 1e-9 m^2, so every process finds
     the same one from the scenario alone. Otherwise the k-th robot takes slot k."""
     form = sc["formation"]
-    robots = sc["robots"]
+    robots = sorted(sc["robots"], key=lambda r: r["id"])    # the file's order never matters
     if not assigns_optimally(form) or len(robots) < 2:
-        return {r["id"]: k for k, r in enumerate(robots)}
+        return {r["id"]: k for k, r in enumerate(sc["robots"])}
     starts = tuple((float(r["start_m"][0]), float(r["start_m"][1])) for r in robots)
     target = sc.get("target", {}).get("position_m")
     key = (form["shape"], len(robots), float(form["side_m"]), form.get("columns"), starts,
            None if target is None else (float(target[0]), float(target[1])))
     order = _assign(*key)
     return {r["id"]: order[k] for k, r in enumerate(robots)}
+
+
+def slots_digest(sc: Mapping[str, Any]) -> str:
+    """8 hex digits of the slot map every process computed (robot id -> slot, to 1e-9 m):
+    equal scenarios on two hosts whose libraries assign differently give other digests,
+    and the world refuses the robot whose map is not its own."""
+    import hashlib
+    text = ";".join(f"{rid}:{x:.9f},{y:.9f}" for rid, (x, y) in sorted(slots(sc).items()))
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
 def frame_heading(sc: Mapping[str, Any]) -> float | None:
@@ -98,7 +122,8 @@ def frame_heading(sc: Mapping[str, Any]) -> float | None:
     form = sc["formation"]
     if not assigns_optimally(form) or len(sc["robots"]) < 2:
         return None
-    starts = tuple((float(r["start_m"][0]), float(r["start_m"][1])) for r in sc["robots"])
+    starts = tuple((float(r["start_m"][0]), float(r["start_m"][1]))
+                   for r in sorted(sc["robots"], key=lambda r: r["id"]))
     return _heading(starts, tuple(float(v) for v in sc["target"]["position_m"]))
 
 

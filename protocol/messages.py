@@ -59,9 +59,9 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     time since it took its first state; trace bytes (int64, rows of TRACE_COLUMNS: tick,
     then CLOCK_MONOTONIC ns when the robot had the state, its law began, ended, and it put
     the command; only with ``runtime.trace``); filter_rows bytes (float64, two per decided
-    tick, default empty: the safety filter's code, 0 unchanged, 1 changed, 2 infeasible
-    (braked), and the smallest barrier value h [m/s] of that tick, or a value of 1e300
-    or more when no constraint was near).
+    tick, default empty: the safety filter's code, 0 unchanged, 1 changed, 2 relaxed (no
+    command kept every row: the least violation), and the smallest barrier value h [m/s]
+    of that tick, or a value of 1e300 or more when no constraint was near).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.

@@ -47,6 +47,10 @@ def unit_interval(x: float) -> str | None:
     return None if 0 <= x <= 1 else "a value in [0, 1]"
 
 
+def share(x: float) -> str | None:
+    return None if 0 < x <= 1 else "a value in (0, 1]"
+
+
 ROBOT = {
     "id": F("int", REQUIRED, positive),
     "start_m": F("vec2", REQUIRED),
@@ -80,7 +84,8 @@ SCHEMA = {
         "max_omega_radps": F("float", 3.0, positive),
         "max_accel_mps2": F("float", 2.0, positive),
         "max_angular_accel_radps2": F("float", 6.0, positive),
-        "sensing_radius_m": F("float", 2.0, non_negative),
+        # default: the safety filter's first-sight range (protocol.envelope), 2 m without it
+        "sensing_radius_m": F("float", None, non_negative),
     }),
     "robots": F("tables", REQUIRED, sub=ROBOT),
     "formation": F("table", REQUIRED, sub={
@@ -132,7 +137,7 @@ SCHEMA = {
         "gamma_per_s": F("float", 4.0, positive),
         "margin_m": F("float", 0.1, non_negative),
         "point_m": F("float", 0.2, positive),
-        "brake_share": F("float", 0.5, unit_interval),
+        "brake_share": F("float", 0.5, share),
     }),
     "network": F("table", {}, sub={
         **{k: spec for k, spec in (
@@ -186,6 +191,8 @@ def validate(raw: dict[str, Any]) -> dict[str, Any]:
     """A complete scenario (defaults filled in) from a parsed TOML table, or ScenarioError."""
     out = _table(raw, SCHEMA, "")
     _check_semantics(out)
+    from zswarm.protocol import safety_checks
+    safety_checks.fill_and_check(out)
     return out
 
 

@@ -18,7 +18,7 @@ from zswarm.protocol import scenario as scn
 from zswarm.protocol.scenario_meanings import MEANINGS, unit_of
 
 _BOUNDS: dict[Any, str] = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.non_positive: "<= 0",
-           scn.unit_interval: "in [0, 1]"}
+           scn.unit_interval: "in [0, 1]", scn.share: "in (0, 1]"}
 _KINDS = {"vec2": "[x, y] (numbers)", "tables": "array of tables", "table": "table",
           "float": "number", "int": "integer", "bool": "boolean", "str": "string",
           "any": "any TOML value"}
@@ -97,7 +97,8 @@ def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
     bounds: dict[Any, dict[str, int]] = {scn.positive: {"exclusiveMinimum": 0},
                                          scn.non_negative: {"minimum": 0},
                                          scn.non_positive: {"maximum": 0},
-                                         scn.unit_interval: {"minimum": 0, "maximum": 1}}
+                                         scn.unit_interval: {"minimum": 0, "maximum": 1},
+                                         scn.share: {"exclusiveMinimum": 0, "maximum": 1}}
     bound = bounds.get(spec.check, {})
     if spec.kind == "vec2" and bound:
         out["items"] = {**out["items"], **bound}

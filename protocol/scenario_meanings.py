@@ -34,7 +34,9 @@ MEANINGS = {
     "robot.max_omega_radps": "turn-rate limit |omega|, applied by the world",
     "robot.max_accel_mps2": "limit on |alpha|, the commanded translational acceleration",
     "robot.max_angular_accel_radps2": "limit on |beta|, the commanded angular acceleration",
-    "robot.sensing_radius_m": "range sensor: other robots within it are reported to a robot (0: off)",
+    "robot.sensing_radius_m": ("range sensor: other robots within it are reported to a robot (0: off, and "
+                               "with the safety filter on every robot then hears every pose); unset: "
+                               "the filter's first-sight range (refused shorter), 2 m without the filter"),
     "robots": "the robots, one table each",
     "robots.N.id": "robot id (a positive integer, unique)",
     "robots.N.start_m": "start position",
@@ -97,8 +99,9 @@ MEANINGS = {
     "safety.margin_m": "distance kept beyond contact by the barrier",
     "safety.point_m": ("the I/O linearisation point this far ahead of the axle is the barrier's double "
                        "integrator"),
-    "safety.brake_share": ("share of the smaller of max_accel and point_m x max_angular_accel the barrier "
-                           "assumes each robot can brake with"),
+    "safety.brake_share": ("in (0, 1]: share of the smaller of max_accel and point_m x max_angular_accel "
+                           "each robot keeps for braking in any direction (the filter keeps it in the "
+                           "states where its actuators can)"),
     **{f"network.{k}": v + " (every link)" for k, v in LINK.items()},
     "network.links": "per-link overrides of the [network] faults",
     "network.links.N.from": "the link's sender",

@@ -1,15 +1,24 @@
-"""The safety filter (zswarm.agents.barrier) on the world's own physics: pure functions."""
+"""The safety filter (zswarm.agents.barrier) on the world's own physics: pure functions.
+Each assumption of the certificate (docs/design.md section 7) has its test here."""
 import math
+import random
 
 import numpy as np
+import pytest
 
 from zswarm.agents import barrier
+from zswarm.agents.laws import Kin, dead_reckon
+from zswarm.protocol import envelope
 from zswarm.protocol.config import Limits, Obstacle, Safety, with_defaults
 from zswarm.world import physics
 
 LIMITS = with_defaults(Limits)
 SAFETY = with_defaults(Safety)
 DT = 0.05
+D = SAFETY.point_m
+D_S = envelope.pair_distance_m(LIMITS.radius_m, D, SAFETY.margin_m)
+A = barrier.brake_mps2(SAFETY, LIMITS)
+TOL_HOLD_M = 2e-3     # the command is held for a tick: h may dip by O(a dt^2) below its bound
 
 
 def other_of(row, age_s=0.0):
@@ -17,7 +26,23 @@ def other_of(row, age_s=0.0):
     return barrier.Other(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, age_s=age_s)
 
 
-def drive(state, law, *, ticks, obstacles=(), seen=None, ages=None, safety=SAFETY):
+def point(row):
+    x, y, th = float(row[0]), float(row[1]), float(row[2])
+    return np.array([x + D * math.cos(th), y + D * math.sin(th)])
+
+
+def point_velocity(row):
+    th, v, w = float(row[2]), float(row[3]), float(row[4])
+    return np.array([v * math.cos(th) - D * w * math.sin(th), v * math.sin(th) + D * w * math.cos(th)])
+
+
+def point_accel(row, alpha, beta):
+    th, v, w = float(row[2]), float(row[3]), float(row[4])
+    bx, by = alpha - D * w * w, D * beta + v * w
+    return np.array([bx * math.cos(th) - by * math.sin(th), bx * math.sin(th) + by * math.cos(th)])
+
+
+def drive(state, law, *, ticks, obstacles=(), seen=None, safety=SAFETY):
     """Step robots under ``law(k, row) -> (alpha, beta)`` through the filter; ``seen(k, t,
     history)`` what robot k knows of the others. Returns (states over time, codes)."""
     history = [state.copy()]
@@ -42,59 +67,232 @@ def full_ahead(k, row):
     return LIMITS.max_accel_mps2, 0.0
 
 
-def min_pair(history):
+def full_astern(k, row):
+    return -LIMITS.max_accel_mps2, 0.0
+
+
+def min_points(history):
+    return min(float(np.linalg.norm(point(s[0]) - point(s[1]))) for s in history)
+
+
+def min_centres(history):
     return min(math.dist(s[0, :2], s[1, :2]) for s in history)
 
 
-def test_head_on_at_full_speed_keeps_two_radii_plus_margin():
-    state = np.array([[0.0, 0.0, 0.0, 1.5, 0.0], [8.0, 0.0, math.pi, 1.5, 0.0]])
-    history, codes = drive(state, full_ahead, ticks=200)
-    assert min_pair(history) >= 2 * LIMITS.radius_m + SAFETY.margin_m
-    assert barrier.CHANGED in codes                     # the filter did the work
-    off, _ = drive(state, full_ahead, ticks=200, seen=lambda k, t, h: [])   # sees no one
-    assert min_pair(off) < 2 * LIMITS.radius_m          # the same drive unfiltered: contact
+def barrier_value(dp, dv, reach, brake_total):
+    dist = float(np.linalg.norm(dp))
+    gap = dist - reach
+    return math.copysign(math.sqrt(2 * brake_total * abs(gap)), gap) + float(dp @ dv) / dist
+
+
+def test_rows_are_dh_dt_plus_gamma_h_over_random_states():
+    """Over 10,000 random states with fresh poses, a robot's row is exactly its half of
+    ``-dp . du <= b = |dp| (h' + gamma h) - dp . du``: h' from a central difference of h along
+    the double integrators, the row read in the command's coordinates; obstacles too."""
+    rnd = random.Random(3)
+    gamma = SAFETY.gamma_per_s
+    worst = 0.0
+    for n in range(10_000):
+        own = (rnd.uniform(-3, 3), rnd.uniform(-3, 3), rnd.uniform(-math.pi, math.pi),
+               rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3))
+        is_obstacle = n % 4 == 0
+        if is_obstacle:
+            ob = Obstacle(center_m=(rnd.uniform(-6, 6), rnd.uniform(-6, 6)), radius_m=rnd.uniform(0.3, 1.5))
+            reach = ob.radius_m + LIMITS.radius_m + D + SAFETY.margin_m
+            pj, vj, uj, share, brake_total = np.array(ob.center_m), np.zeros(2), np.zeros(2), 1.0, A
+            rows, rhs, _, _ = barrier.constraints(own, [], [ob], safety=SAFETY, limits=LIMITS)
+        else:
+            o = (rnd.uniform(-6, 6), rnd.uniform(-6, 6), rnd.uniform(-math.pi, math.pi),
+                 rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3))
+            reach, share, brake_total = D_S, 0.5, 2 * A
+            pj, vj = point(o), point_velocity(o)
+            uj = point_accel(o, rnd.uniform(-2, 2), rnd.uniform(-6, 6))
+            rows, rhs, _, _ = barrier.constraints(own, [other_of(o)], [], safety=SAFETY, limits=LIMITS)
+        pi, vi = point(own), point_velocity(own)
+        if np.linalg.norm(pi - pj) - reach < 0.05:
+            continue                      # h's root has its kink at the boundary
+        alpha, beta = rnd.uniform(-2, 2), rnd.uniform(-6, 6)
+        ui = point_accel(own, alpha, beta)
+        du = ui - uj
+
+        def h_at(t, dp0=pi - pj, dv0=vi - vj, du=du, reach=reach, brake_total=brake_total):
+            return barrier_value(dp0 + dv0 * t + 0.5 * du * t * t, dv0 + du * t, reach, brake_total)
+        eps = 1e-5
+        h_dot = (h_at(eps) - h_at(-eps)) / (2 * eps)
+        dp = pi - pj
+        b = float(np.linalg.norm(dp)) * (h_dot + gamma * h_at(0.0)) - float(dp @ du)
+        (ga, gb), g = rows[0], rhs[0]
+        lhs_minus_rhs = ga * alpha + gb * beta - g          # the row: <= 0 when kept
+        want = -float(dp @ ui) - share * b                  # its half of the pair's row
+        worst = max(worst, abs(lhs_minus_rhs - want) / max(1.0, abs(want)))
+    assert worst < 1e-6
+
+
+def test_robust_bound_is_below_every_true_state_within_the_error():
+    """pair_bound's b_lo and h_lo lie below b and h of every true (dp, dv) within E and W
+    of the estimate (sampled on and inside the ball's edge)."""
+    rnd = random.Random(5)
+    gamma = SAFETY.gamma_per_s
+    for _ in range(3000):
+        dp = np.array([rnd.uniform(-5, 5), rnd.uniform(-5, 5)])
+        dv = np.array([rnd.uniform(-3, 3), rnd.uniform(-3, 3)])
+        e_m, w_mps = rnd.choice([0.0, 0.01, 0.2, 1.0]), rnd.choice([0.0, 0.1, 0.5, 3.0])
+        dist = float(np.linalg.norm(dp))
+        if dist - e_m < 0.2:
+            continue
+        b_lo, h_lo = barrier.pair_bound(dist, float(dp @ dv), float(dv @ dv), D_S, 2 * A, gamma,
+                                        e_m, w_mps)
+        for _ in range(20):
+            ang1, ang2 = rnd.uniform(0, 2 * math.pi), rnd.uniform(0, 2 * math.pi)
+            r1, r2 = e_m * math.sqrt(rnd.random()), w_mps * math.sqrt(rnd.random())
+            tp = dp + r1 * np.array([math.cos(ang1), math.sin(ang1)])
+            tv = dv + r2 * np.array([math.cos(ang2), math.sin(ang2)])
+            td = float(np.linalg.norm(tp))
+            b, h = barrier.pair_bound(td, float(tp @ tv), float(tv @ tv), D_S, 2 * A, gamma, 0.0, 0.0)
+            assert b_lo <= b + 1e-9
+            assert h_lo <= h + 1e-9
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_pose_error_bounds_the_dead_reckoned_pose(seed):
+    """A robot driven by random commands within its limits (the world's physics) is never
+    farther from its pose dead-reckoned by the core (laws.dead_reckon) than pose_error
+    says, in point position and velocity, at every age from 0 to 3 s."""
+    rnd = random.Random(seed)
+    for _ in range(20):
+        state = np.array([[0.0, 0.0, rnd.uniform(-3, 3), rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3)]])
+        start = state[0].copy()
+        pose = Kin(x_m=start[0], y_m=start[1], theta_rad=start[2], v_mps=start[3], omega_radps=start[4])
+        alpha, beta = rnd.uniform(-2, 2), rnd.uniform(-6, 6)
+        for tick in range(1, 61):
+            if rnd.random() < 0.2:
+                alpha, beta = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
+            state, _, _ = physics.step(state, np.array([alpha]), np.array([beta]), DT, LIMITS)
+            age = tick * DT
+            k = dead_reckon(pose, age)
+            est = (k.x_m, k.y_m, k.theta_rad, k.v_mps, k.omega_radps)
+            e_m, w_mps = barrier.pose_error(age, start[3], start[4], safety=SAFETY, limits=LIMITS)
+            assert np.linalg.norm(point(state[0]) - point(est)) <= e_m + 1e-9
+            assert np.linalg.norm(point_velocity(state[0]) - point_velocity(est)) <= w_mps + 1e-9
+
+
+def test_admitted_states_keep_the_braking_disc_in_the_worlds_box():
+    """In every state the filter admits, the world's box of commands (actuator limits and
+    speed limits one tick on) holds a point acceleration of ``a`` in every direction."""
+    rnd = random.Random(11)
+    checked = 0
+    for _ in range(20_000):
+        v, w = rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3)
+        ok_w = envelope.admitted_omega_radps(abs(v), max_omega_radps=LIMITS.max_omega_radps,
+                                             max_accel_mps2=LIMITS.max_accel_mps2,
+                                             max_angular_accel_radps2=LIMITS.max_angular_accel_radps2,
+                                             point_m=D, brake_mps2=A, dt_s=DT)
+        ok_v = envelope.admitted_speed_mps(w, max_speed_mps=LIMITS.max_speed_mps, point_m=D,
+                                           brake_mps2=A, dt_s=DT)
+        if abs(w) > ok_w or abs(v) > ok_v:
+            continue
+        checked += 1
+        (a_lo, b_lo), (a_hi, b_hi) = barrier.command_bounds(v, w, DT, LIMITS)
+        # the box of point accelerations in the body frame: [a_lo - d w^2, a_hi - d w^2] x
+        # [d b_lo + v w, d b_hi + v w]: it holds the disc of radius a about 0
+        assert a_hi - D * w * w >= A - 1e-9 and a_lo - D * w * w <= -A + 1e-9
+        assert D * b_hi + v * w >= A - 1e-9 and D * b_lo + v * w <= -A + 1e-9
+    assert checked > 2000
+
+
+def test_the_filter_keeps_a_robot_in_the_admitted_states():
+    """From rest, whatever the law asks, the filter's commands keep (v, omega) admitted."""
+    rnd = random.Random(2)
+    state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0]])
+    for _ in range(400):
+        a, b = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
+        f = barrier.safe_command(tuple(map(float, state[0])), a, b, [], (), safety=SAFETY,
+                                 limits=LIMITS, dt_s=DT)
+        state, _, _ = physics.step(state, np.array([f.alpha_mps2]), np.array([f.beta_radps2]), DT, LIMITS)
+        v, w = float(state[0, 3]), float(state[0, 4])
+        assert abs(w) <= envelope.admitted_omega_radps(
+            abs(v), max_omega_radps=LIMITS.max_omega_radps, max_accel_mps2=LIMITS.max_accel_mps2,
+            max_angular_accel_radps2=LIMITS.max_angular_accel_radps2, point_m=D, brake_mps2=A,
+            dt_s=DT) + 1e-9
+        assert abs(v) <= envelope.admitted_speed_mps(w, max_speed_mps=LIMITS.max_speed_mps,
+                                                     point_m=D, brake_mps2=A, dt_s=DT) + 1e-9
+
+
+def test_head_on_at_full_speed_keeps_the_certificates_distance():
+    """Both at top speed, head on: the points keep D_s = 2 r + 2 d + margin (0.9 m with
+    the defaults), less the held tick's allowance; the centres, within d of their points,
+    D_s - 2 d."""
+    state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [12.0, 0.0, math.pi, 0.0, 0.0]])
+    history, codes = drive(state, full_ahead, ticks=300)
+    assert max(abs(float(s[0, 3])) for s in history) > 1.3          # they got up to speed
+    assert min_points(history) >= D_S - TOL_HOLD_M
+    assert min_centres(history) >= D_S - 2 * D - TOL_HOLD_M
+    assert barrier.CHANGED in codes
+    off, _ = drive(state, full_ahead, ticks=300, seen=lambda k, t, h: [])   # sees no one
+    assert min_centres(off) < 2 * LIMITS.radius_m          # the same drive unfiltered: contact
 
 
 def test_robot_aimed_at_an_obstacle_stops_outside_it():
     obstacle = Obstacle(center_m=(6.0, 0.0), radius_m=1.0)
-    state = np.array([[0.0, 0.0, 0.0, 1.5, 0.0]])
+    state = np.array([[0.0, 0.0, 0.0, 1.4, 0.0]])
     history, codes = drive(state, full_ahead, ticks=200, obstacles=(obstacle,))
-    clearance = min(math.dist(s[0, :2], obstacle.center_m) - 1.0 - LIMITS.radius_m for s in history)
-    assert clearance >= SAFETY.margin_m
+    reach = obstacle.radius_m + LIMITS.radius_m + D + SAFETY.margin_m
+    clearance = min(float(np.linalg.norm(point(s[0]) - np.array(obstacle.center_m))) for s in history)
+    assert clearance >= reach - TOL_HOLD_M
     assert abs(history[-1][0, 3]) < 0.05                # it came to rest before it
-    assert barrier.INFEASIBLE not in codes
+    assert barrier.RELAXED not in codes
 
 
-def test_a_pose_200_ms_old_still_keeps_the_distance():
-    """Each robot sees the other as it was 4 ticks ago (not dead-reckoned): with the
-    distance widened by speed bound x age the pair keeps 2 r + margin, and keeps more
-    than when the same stale poses are taken as fresh."""
-    lag = 4
+@pytest.mark.parametrize("lag", [0, 1, 4, 10, 20, 30, 45, 60])
+def test_reversing_pair_on_dead_reckoned_poses_keeps_its_distance(lag):
+    """Two robots reversing toward each other at full power, each knowing the other only
+    by a pose ``lag`` ticks old dead-reckoned as the core does (no range sensor): the
+    points keep D_s at every age from 0 to 3 s."""
+    def seen(k, t, history):
+        old = history[max(0, len(history) - 1 - lag)][1 - k]
+        age = (len(history) - 1 - max(0, len(history) - 1 - lag)) * DT
+        kin = dead_reckon(Kin(*map(float, old)), age)
+        return [barrier.Other(x_m=kin.x_m, y_m=kin.y_m, theta_rad=kin.theta_rad, v_mps=kin.v_mps,
+                              omega_radps=kin.omega_radps, age_s=age)]
+    # facing away from each other, 14 m apart, both driving backwards
+    state = np.array([[0.0, 0.0, math.pi, 0.0, 0.0], [14.0, 0.0, 0.0, 0.0, 0.0]])
+    history, _ = drive(state, full_astern, ticks=400, seen=seen)
+    assert min_points(history) >= D_S - TOL_HOLD_M
+    assert min(float(s[0, 3]) for s in history) < -0.5      # they did reverse toward each other
 
-    def kept(age_s):
-        def seen(k, t, history):
-            old = history[max(0, len(history) - 1 - lag)]
-            return [other_of(old[1 - k], age_s=age_s)]
-        state = np.array([[0.0, 0.0, 0.0, 1.5, 0.0], [8.0, 0.2, math.pi, 1.5, 0.0]])
-        return min_pair(drive(state, full_ahead, ticks=200, seen=seen)[0])
-    inflated = kept(lag * DT)
-    assert inflated >= 2 * LIMITS.radius_m + SAFETY.margin_m
-    assert inflated > kept(0.0) + 0.5 * LIMITS.max_speed_mps * lag * DT
+
+def test_starts_inside_the_filters_distance_separate_without_contact():
+    """Two robots start 0.45 m apart facing each other (legal: more than 2 r), their
+    points well inside D_s (h < 0): the relaxed rows push them apart, with no contact,
+    until the barrier holds again."""
+    state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [0.45, 0.0, math.pi, 0.0, 0.0]])
+    history, codes = drive(state, full_ahead, ticks=200)
+    assert min_centres(history) > 2 * LIMITS.radius_m
+    assert barrier.RELAXED in codes or barrier.CHANGED in codes
+    assert float(np.linalg.norm(point(history[-1][0]) - point(history[-1][1]))) >= D_S - TOL_HOLD_M
 
 
-def test_infeasible_brakes_at_the_limits_and_says_so():
-    obstacle = Obstacle(center_m=(0.9, 0.0), radius_m=0.3)     # right in front, at full speed
-    own = (0.0, 0.0, 0.0, 1.5, 0.5)
+def test_relaxed_rows_take_the_least_violation_not_the_axle_brake():
+    """An obstacle right in front at full speed: no command keeps the row; the relaxed QP
+    pushes the point away as hard as the box allows (full braking, beta chosen for the
+    point, not -omega / dt), and says so."""
+    obstacle = Obstacle(center_m=(0.9, 0.0), radius_m=0.3)
+    own = (0.0, 0.0, 0.0, 1.4, 0.5)
     f = barrier.safe_command(own, 2.0, 0.0, [], (obstacle,), safety=SAFETY, limits=LIMITS, dt_s=DT)
-    assert f.code == barrier.INFEASIBLE
-    # to rest at the limits: alpha -2 (not -1.5 / dt), beta -6 (not -0.5 / dt)
-    assert (f.alpha_mps2, f.beta_radps2) == (-LIMITS.max_accel_mps2, -LIMITS.max_angular_accel_radps2)
+    assert f.code == barrier.RELAXED
     assert f.barrier_min_mps < 0
+    assert f.alpha_mps2 == pytest.approx(-LIMITS.max_accel_mps2)
+    rows, rhs, _, _ = barrier.constraints(own, [], (obstacle,), safety=SAFETY, limits=LIMITS)
+    (ga, gb), g = rows[0], rhs[0]
+    lo, hi = barrier.admitted_bounds(own[3], own[4], DT, SAFETY, LIMITS)
+    best = min(ga * a + gb * b - g for a in np.linspace(lo[0], hi[0], 41)
+               for b in np.linspace(lo[1], hi[1], 41))
+    assert ga * f.alpha_mps2 + gb * f.beta_radps2 - g <= best + 1e-6
 
 
 def test_command_far_from_everything_passes_unchanged():
     f = barrier.safe_command((0.0, 0.0, 0.0, 1.0, 0.0), 0.7, -0.3,
-                             [other_of((20.0, 0.0, 0.0, 0.0, 0.0))], (), safety=SAFETY,
+                             [other_of((30.0, 0.0, 0.0, 0.0, 0.0))], (), safety=SAFETY,
                              limits=LIMITS, dt_s=DT)
     assert (f.code, f.alpha_mps2, f.beta_radps2) == (barrier.UNCHANGED, 0.7, -0.3)
     assert f.barrier_min_mps > 0
@@ -107,15 +305,17 @@ def test_changed_command_is_the_nearest_safe_one():
     others = [other_of((3.0, 0.3, math.pi, 0.8, 0.0))]
     f = barrier.safe_command(own, 2.0, 0.0, others, (), safety=SAFETY, limits=LIMITS, dt_s=DT)
     assert f.code == barrier.CHANGED
-    rows, rhs, _ = barrier.constraints(own, others, (), safety=SAFETY, limits=LIMITS)
-    (lo_a, lo_b), (hi_a, hi_b) = barrier.command_bounds(own[3], own[4], DT, LIMITS)
+    lo, hi = barrier.admitted_bounds(own[3], own[4], DT, SAFETY, LIMITS)
+    u_bound = barrier.accel_bound_mps2(own[3], own[4], lo, hi, D)
+    rows, rhs, _, _ = barrier.constraints(own, others, (), safety=SAFETY, limits=LIMITS,
+                                          accel_bound_mps2=u_bound)
 
     def ok(a, b):
         return all(ga * a + gb * b <= g + 1e-7 for (ga, gb), g in zip(rows, rhs, strict=False))
 
     def cost(a, b):
-        return (a - 2.0) ** 2 + SAFETY.point_m ** 2 * b ** 2
+        return (a - 2.0) ** 2 + D ** 2 * b ** 2
     assert ok(f.alpha_mps2, f.beta_radps2)
-    best = min(cost(a, b) for a in np.linspace(lo_a, hi_a, 81) for b in np.linspace(lo_b, hi_b, 81)
+    best = min(cost(a, b) for a in np.linspace(lo[0], hi[0], 81) for b in np.linspace(lo[1], hi[1], 81)
                if ok(a, b))
     assert cost(f.alpha_mps2, f.beta_radps2) <= best + 1e-6

@@ -76,7 +76,7 @@ def test_the_compiled_filter_gives_the_sources_commands():
         assert (a.alpha_mps2, a.beta_radps2, a.code, a.barrier_min_mps) == \
             (b.alpha_mps2, b.beta_radps2, b.code, b.barrier_min_mps)
         codes.add(a.code)
-    assert codes == {barrier.UNCHANGED, barrier.CHANGED, barrier.INFEASIBLE}   # every branch
+    assert codes == {barrier.UNCHANGED, barrier.CHANGED, barrier.RELAXED}   # every branch
 
 
 def package_tree(tmp_path, edit: bool):

@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from zswarm.protocol import config
+from zswarm.protocol import config, formation
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import Arrival, Gains, Limits, Runtime
 
@@ -35,7 +35,7 @@ def test_a_robot_gets_its_own_links_and_neighbours_only():
                           for j in others)
     assert cfg.starts[2].tick == -1 and cfg.starts[2].x_m == scn.start_of(sc, 2)["start_m"][0]
     assert cfg.gains.k1 == sc["gains"]["k1"] and cfg.limits.radius_m == sc["robot"]["radius_m"]
-    assert cfg.fingerprint == scn.fingerprint(sc)
+    assert cfg.fingerprint == scn.fingerprint(sc) + "/" + formation.slots_digest(sc)
     assert config.robot_config(sc, 2).link_faults[1].loss == 0.1      # 2 -> 1 only
 
 

@@ -40,7 +40,7 @@ def mismatched_run(tmp_path, closed: bool):
                             capture_output=True, text=True, timeout=120)
     _, w_err = world.communicate(timeout=120)
     assert robots.returncode != 0
-    assert "differs from the world's" in robots.stderr, robots.stderr[-2000:]
+    assert "the world runs another scenario" in robots.stderr, robots.stderr[-2000:]
     assert world.returncode == 1, w_err[-2000:]
     errors = [ln for ln in w_err.splitlines() if ln.startswith("zswarm: error:")]
     assert len(errors) == 1, w_err[-2000:]
@@ -79,7 +79,7 @@ def test_one_robot_with_another_scenario_is_refused_and_the_run_goes_on(tmp_path
                          timeout=120)
     good.communicate(timeout=120)
     _, w_err = world.communicate(timeout=120)
-    assert odd.returncode != 0 and "differs from the world's" in odd.stderr, odd.stderr[-2000:]
+    assert odd.returncode != 0 and "the world runs another scenario" in odd.stderr, odd.stderr[-2000:]
     assert world.returncode == 0, w_err[-2000:]
     s = load_summary(out)
     assert s["status"] == "timeout" and s["ticks"] == 60       # the other two went on
@@ -98,3 +98,58 @@ def test_in_an_open_run_they_are_rejected_and_lost_with_the_reason(tmp_path):
     assert any("runs another scenario" in k or "runs another scenario" in str(v)
                for k, v in s["rejected_messages"].items()) or any(
         "runs another scenario" in e["text"] for e in s["events"])
+
+
+ODD_SLOTS = ("from zswarm.protocol import formation\n"
+             "formation.slots_digest = lambda sc: 'deadbeef'\n")
+
+
+def test_a_robot_that_computed_other_slots_is_refused_in_one_line(tmp_path):
+    """The same scenario, but one robot process computes another slot map (as another
+    version of zswarm or scipy would): the world refuses it, naming the slot map, and the
+    others go on."""
+    endpoint = free_tcp_endpoint()
+    out = str(tmp_path / "slots")
+    cli = [sys.executable, "-m", "zswarm.cli"]
+    short = ["--set", "max_time_s=3"]
+    world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
+                              "--run-id", "fps", "--no-replay", *short],
+                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    path = os.path.join(out, "credentials")
+    deadline = time.monotonic() + 60
+    while not os.path.exists(path) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    good = subprocess.Popen([*cli, "agents", PAPER, "--robots", "1,2", "--connect", endpoint,
+                             "--credentials", path, *short], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    site = tmp_path / "site"          # the robot process loads it at start
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(ODD_SLOTS)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    odd = subprocess.run([sys.executable, "-m", "zswarm.agents.process", "--scenario", PAPER,
+                          "--robot", "3", "--run-id", "fps", "--connect", endpoint,
+                          "--credentials", os.path.join(path, "robot-3.json"), *short], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120, env=env)
+    good.communicate(timeout=120)
+    _, w_err = world.communicate(timeout=120)
+    assert odd.returncode != 0 and "another formation slot map" in odd.stderr, odd.stderr[-2000:]
+    assert world.returncode == 0, w_err[-2000:]
+    s = load_summary(out)
+    (lost,) = s["lost_robots"]
+    assert lost["robot"] == 3 and lost["cause"] == "other-scenario", lost
+    assert "another formation slot map (digest deadbeef" in lost["reason"], lost
+
+
+def test_slots_do_not_depend_on_the_order_of_the_robot_list():
+    """Square-corner starts tie the assignment: the slots are the same with the robot list
+    reversed (and so is the digest every process sends)."""
+    raw = {"name": "ties", "dt_s": 0.05, "max_time_s": 10.0, "target": {"position_m": [-20.0, 1.0]},
+           "robots": [{"id": i + 1, "start_m": list(p)} for i, p in
+                      enumerate([(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0)])],
+           "formation": {"shape": "line", "side_m": 2.0}}
+    a = scn.validate(raw)
+    raw["robots"].reverse()
+    b = scn.validate(raw)
+    from zswarm.protocol import formation
+    assert formation.slots(a) == formation.slots(b)
+    assert formation.slots_digest(a) == formation.slots_digest(b)

@@ -127,3 +127,50 @@ def test_the_json_schema_takes_our_scenarios_and_refuses_what_run_refuses():
     bad["clock"] = "sometimes"
     messages = " ".join(e.message for e in check.iter_errors(bad))
     assert "'k9' was unexpected" in messages and "-0.1" in messages and "'sometimes'" in messages
+
+
+SWARM = os.path.join(SCENARIOS, "swarm_10.toml")
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["safety.brake_share=0"], "safety.brake_share: expected a value in (0, 1], got 0.0"),
+    (["robot.sensing_radius_m=2.0"],
+     "robot.sensing_radius_m: 2 m is shorter than the safety filter's first-sight range 5.80 m"),
+    (["target.position_m=[30.0, 0.0]", "obstacles=[{center_m=[30.5, 0.0], radius_m=1.0}]"],
+     "target.position_m: inside obstacles.0"),
+    (["formation.side_m=1.0"], "formation.side_m: the slots of robots"),
+])
+def test_what_breaks_the_certificate_is_refused_in_one_line(overrides, message):
+    with pytest.raises(scn.ScenarioError) as err:
+        scn.load(SWARM, overrides)
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_refusals_name_the_smallest_value_that_works():
+    """The spacing refusal names the side that works, and that side loads; the sensor's
+    default is the first-sight range, which loads, and 1 cm less does not."""
+    with pytest.raises(scn.ScenarioError) as err:
+        scn.load(SWARM, ["formation.side_m=1.0"])
+    text = str(err.value)
+    assert "closer than the safety filter lets two robots rest (1.30 m" in text
+    works = float(text.split("formation.side_m >= ")[1].split(" ")[0])
+    scn.load(SWARM, [f"formation.side_m={works}"])
+    sc = scn.load(SWARM)
+    assert sc["robot"]["sensing_radius_m"] == 5.8
+    with pytest.raises(scn.ScenarioError):
+        scn.load(SWARM, ["robot.sensing_radius_m=5.75"])
+    assert scn.load(SWARM, ["robot.sensing_radius_m=0"])["robot"]["sensing_radius_m"] == 0
+    # without the filter nothing of this applies: the paper's files keep their 2 m sensor
+    assert scn.load(PAPER)["robot"]["sensing_radius_m"] == 2.0
+    scn.load(SWARM, ["safety.filter=\"off\"", "formation.side_m=1.0", "robot.sensing_radius_m=2.0"])
+
+
+def test_without_a_range_sensor_the_filter_hears_every_robot():
+    from zswarm.protocol.config import robot_config
+    sc = scn.load(SWARM, ["robot.sensing_radius_m=0"])
+    cfg = robot_config(sc, 1)
+    assert set(cfg.watch) == set(scn.robot_ids(sc)) - {1}
+    assert set(cfg.law_watch) == set(formation.neighbours(sc, 1)) < set(cfg.watch)
+    on = robot_config(scn.load(SWARM), 1)
+    assert set(on.watch) == set(on.law_watch)

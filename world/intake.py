@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import zenoh
 
+from zswarm.protocol.config import mismatch
 from zswarm.protocol.keys import KeyError_
 from zswarm.protocol.messages import Command, Event, ProtocolError, R, Report, encode
 
@@ -256,18 +257,16 @@ class Intake:
         rid = msg.robot_id
         self._taken(msg)
         if msg.scenario_fp and msg.scenario_fp != self.core.fingerprint and rid in self.core.ids:
-            why = (f"robot {rid} runs another scenario (fingerprint {msg.scenario_fp:.16}, the "
-                   f"world's is {self.core.fingerprint}): start every process with the same "
-                   "scenario file, --set and --seed")
+            why = f"robot {rid} runs {mismatch(self.core.fingerprint, msg.scenario_fp)}"
             lost = self.lost.get(rid)
             if self.closed and lost is None:
                 # authenticated: that robot runs other maths. It is refused (lost, with the
                 # reason), not the run: the others go on without it
                 self.reject(self.keys.cmd(rid), why, robot=rid)
                 self.mark_lost(rid, why, cause=LostCause.OTHER_SCENARIO)
-                self.other_scenario[rid] = msg.scenario_fp[:16]
+                self.other_scenario[rid] = msg.scenario_fp[:25]
                 return
-            fp = self.other_scenario[rid] = msg.scenario_fp[:16]   # open: maybe a stranger
+            fp = self.other_scenario[rid] = msg.scenario_fp[:25]   # open: maybe a stranger
             if self.closed and lost is not None and msg.tick >= lost.tick:
                 # its token went before its command was handled (two callback threads): the
                 # command answers a state it had before, so that robot is why it was lost

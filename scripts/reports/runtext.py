@@ -47,7 +47,7 @@ def summary_text(s: dict, run_dir: str) -> str:
         changed = sum(v["active_share"] for v in filt.values()) / len(filt)
         infeasible = sum(v["infeasible_ticks"] for v in filt.values())
         lines.append(f"safety filter: changed {100 * changed:.1f} % of commands, "
-                     f"{infeasible} infeasible ticks (braked)")
+                     f"{infeasible} relaxed ticks (no command kept every row: the least violation)")
     if s.get("min_obstacle_clearance_m") is not None:
         lines.append(f"min obstacle clearance: {s['min_obstacle_clearance_m']:.3f} m  "
                      f"min pair distance: {s.get('min_pair_distance_m') or 0:.3f} m")

@@ -1,0 +1,90 @@
+"""What the safety certificate needs of a scenario, checked at load (one line per refusal,
+naming the key and the smallest value that works): zswarm.protocol.scenario calls
+``fill_and_check`` on every validated scenario. The numbers are zswarm.protocol.envelope's,
+the same the filter builds its rows from.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from zswarm.protocol import envelope, formation
+
+SENSING_WITHOUT_FILTER_M = 2.0      # the range sensor's default when the filter is off
+
+
+class _Refused(ValueError):
+    pass
+
+
+def first_sight_m(sc: dict[str, Any]) -> float:
+    """The shortest range sensor the certificate holds with (envelope.first_sight_range_m)."""
+    rob, saf = sc["robot"], sc["safety"]
+    return envelope.first_sight_range_m(
+        radius_m=rob["radius_m"], point_m=saf["point_m"], margin_m=saf["margin_m"],
+        brake_share=saf["brake_share"], max_speed_mps=rob["max_speed_mps"],
+        max_omega_radps=rob["max_omega_radps"], max_accel_mps2=rob["max_accel_mps2"],
+        max_angular_accel_radps2=rob["max_angular_accel_radps2"], dt_s=sc["dt_s"])
+
+
+def smallest_spacing_m(sc: dict[str, Any]) -> float:
+    saf = sc["safety"]
+    return envelope.smallest_spacing_m(sc["robot"]["radius_m"], saf["point_m"], saf["margin_m"])
+
+
+def fill_and_check(sc: dict[str, Any]) -> None:
+    """Fill the range sensor's default and refuse (ScenarioError) what breaks the
+    certificate or cannot come to rest: a sensor too short for the speeds, slots closer
+    than the filter lets robots rest, a target inside an obstacle."""
+    from zswarm.protocol.scenario import ScenarioError
+    rob = sc["robot"]
+    on = sc["safety"]["filter"] == "barrier"
+    if rob.get("sensing_radius_m") is None:
+        rob["sensing_radius_m"] = round(math.ceil(first_sight_m(sc) * 100.0) / 100.0, 2) if on \
+            else SENSING_WITHOUT_FILTER_M
+    sense = rob["sensing_radius_m"]
+    if on and 0 < sense < first_sight_m(sc) - 1e-9:
+        need = first_sight_m(sc)
+        raise ScenarioError(
+            f"robot.sensing_radius_m: {sense:g} m is shorter than the safety filter's first-sight "
+            f"range {need:.2f} m (a robot first sensed at the edge may close too fast to stop); "
+            f"expected >= {math.ceil(need * 100) / 100:.2f}, 0 (every robot hears every pose) "
+            f"or no value (the range is then {math.ceil(need * 100) / 100:.2f} m)")
+    target = sc["target"]["position_m"]
+    for j, o in enumerate(sc["obstacles"]):
+        gap = math.dist(target, o["center_m"]) - o["radius_m"] - rob["radius_m"]
+        if gap < 0:
+            raise ScenarioError(f"target.position_m: inside obstacles.{j} (a robot's disc there "
+                                f"overlaps it by {-gap:.3f} m)")
+    if on and len(sc["robots"]) > 1:
+        _check_spacing(sc, ScenarioError)
+
+
+def _check_spacing(sc: dict[str, Any], error: type[Exception]) -> None:
+    """Slots the filter lets two robots rest at: their points keep D_s whatever their
+    headings, so slots closer than D_s + 2 d are refused, naming the key that sets them."""
+    pts = formation.slots(sc)
+    ids = sorted(pts)
+    need = smallest_spacing_m(sc)
+    best = math.inf
+    pair = (0, 0)
+    xy = [pts[i] for i in ids]
+    for a in range(len(ids)):
+        for b in range(a):
+            dist = math.dist(xy[a], xy[b])
+            if dist < best:
+                best, pair = dist, (ids[b], ids[a])
+    if best >= need - 1e-9:
+        return
+    form = sc["formation"]
+    if form["shape"] == "offsets":
+        key = "robots.offset_m"
+    elif formation.leader_follower_shape(form):
+        key = "formation.followers"
+    else:
+        key = "formation.side_m"
+    scale = f"; formation.side_m >= {math.ceil(form['side_m'] * need / best * 100) / 100:.2f} works" \
+        if key == "formation.side_m" else ""
+    raise error(f"{key}: the slots of robots {pair[0]} and {pair[1]} are {best:.2f} m apart, closer "
+                f"than the safety filter lets two robots rest ({need:.2f} m: 2 x robot.radius_m + "
+                f"4 x safety.point_m + safety.margin_m){scale}")
