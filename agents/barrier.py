@@ -52,14 +52,16 @@ RELAXED = 2                 # no command keeps every row: the least violation
 
 
 class Other(NamedTuple):
-    """Another robot as the filter sees it: its kinematics dead-reckoned to now and how
-    old the pose it was reckoned from is (0: sensed now). Build it by keyword."""
+    """Another robot as the filter sees it: its kinematics dead-reckoned to now (or to
+    ``lag_s`` after now) and how old the pose it was reckoned from is (0: sensed now).
+    Build it by keyword."""
     x_m: float
     y_m: float
     theta_rad: float
     v_mps: float
     omega_radps: float
     age_s: float = 0.0
+    lag_s: float = 0.0      # reckoned this much further, to when the command applies
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -146,9 +148,12 @@ class Rows(NamedTuple):
 
 
 def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
-                safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0) -> Rows:
+                safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0,
+                own_error: XY = (0.0, 0.0)) -> Rows:
     """Rows: one for each other robot and each obstacle. ``accel_bound_mps2``: the largest
     |u| the command box allows, which the own term ``E |u|`` of a stale pose takes.
+    ``own_error``: (E, W) of the robot's own state where the command applies (realtime:
+    a command that applies a tick after its state), added to every row's.
 
     A robot's row (module text) is its share of ``-dp . du <= b_lo``, less ``E |u|max``,
     written in the command's coordinates ``u_i = R(theta) (alpha - d w^2, d beta + v w)``."""
@@ -169,14 +174,17 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     for o in others:
         oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
         e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits)
+        if o.lag_s:                    # position where the command applies; velocity: 6. (design)
+            e_m = pose_error(o.age_s + o.lag_s, o.v_mps, o.omega_radps, safety=safety,
+                             limits=limits)[0]
         pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
                       pvx - (o.v_mps * oc - d * o.omega_radps * osin),
                       pvy - (o.v_mps * osin + d * o.omega_radps * oc),
-                      pair_reach, 2.0 * a_i, 0.5, e_m, w_mps))
+                      pair_reach, 2.0 * a_i, 0.5, e_m + own_error[0], w_mps + own_error[1]))
     for ob in obstacles:
         cx, cy = ob.center_m
         pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
-                      a_i, 1.0, 0.0, 0.0))
+                      a_i, 1.0, own_error[0], own_error[1]))
     for dpx, dpy, dvx, dvy, reach, brake_total, share, e_m, w_mps in pairs:
         dist = math.hypot(dpx, dpy)
         if dist < 1e-9:
@@ -247,14 +255,16 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
 
 def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Other],
                  obstacles: Iterable[Obstacle], *,
-                 safety: Safety, limits: Limits, dt_s: float) -> Filtered:
+                 safety: Safety, limits: Limits, dt_s: float, own_error: XY = (0.0, 0.0)) -> Filtered:
     """The command nearest the law's ``(alpha, beta)`` that keeps every row within the
     admitted box (module text). ``own``: (x, y, theta, v, omega); ``others``: ``Other``
-    records; ``obstacles``: discs with ``center_m`` and ``radius_m``."""
+    records; ``obstacles``: discs with ``center_m`` and ``radius_m``; ``own_error``: as in
+    ``constraints``."""
     v, w = own[3], own[4]
     lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
     found = constraints(own, others, obstacles, safety=safety, limits=limits,
-                        accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m))
+                        accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m),
+                        own_error=own_error)
     rows, rhs, hs = found.G, found.g, found.h
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))

@@ -33,6 +33,9 @@ class AgentCore:
     """A robot's loop logic on the lockstep clock (simulated time: ticks);
     ``RealtimeCore`` is the same on wall time. ``core_for`` picks one, once."""
     realtime = False
+    # how much later than its state a command may apply, in the filter's rows: lockstep
+    # applies it at its own tick; realtime (RealtimeCore) up to a tick later
+    command_lag_s = 0.0
 
     def __init__(self, config: RobotConfig) -> None:
         self.config = config
@@ -226,17 +229,32 @@ class AgentCore:
         the range sensor sees now (age 0), every other robot it holds a pose of (dead-reckoned
         by the pose's age, whose error bounds its row takes), and every obstacle it knows
         (the lost robots' discs among them)."""
-        others = list(self.sensed.values())
+        lag = self.command_lag_s
+        others = [o if not lag else self.reckoned(o, lag) for o in self.sensed.values()]
         for j in neighbours:
             if j not in self.sensed:
                 age_s = ages_ms.get(j, 0.0) / 1000.0
-                k = dead_reckon(self.known[j], age_s)     # reckoned by the age the filter's
-                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,  # bounds take
-                                            v_mps=k.v_mps, omega_radps=k.omega_radps, age_s=age_s))
+                k = dead_reckon(self.known[j], age_s + lag)   # reckoned as the filter's bounds take
+                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,
+                                            v_mps=k.v_mps, omega_radps=k.omega_radps, age_s=age_s,
+                                            lag_s=lag))
         own = (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps)
+        own_error = (0.0, 0.0)
+        if lag:            # itself where the command applies: its position within E of that
+            me = dead_reckon(Kin.of(state), lag)
+            own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
+            own_error = (barrier.pose_error(lag, state.v_mps, state.omega_radps, safety=self.safety,
+                                            limits=self.config.limits)[0], 0.0)
         return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,
-                                    dt_s=self.dt_s)
+                                    dt_s=self.dt_s, own_error=own_error)
+
+    @staticmethod
+    def reckoned(o: barrier.Other, lag_s: float) -> barrier.Other:
+        k = dead_reckon(Kin(x_m=o.x_m, y_m=o.y_m, theta_rad=o.theta_rad, v_mps=o.v_mps,
+                            omega_radps=o.omega_radps), lag_s)
+        return barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad, v_mps=k.v_mps,
+                             omega_radps=k.omega_radps, age_s=o.age_s, lag_s=lag_s)
 
     @staticmethod
     def now(state: RobotState, now_ns: int) -> int:
@@ -260,6 +278,7 @@ class RealtimeCore(AgentCore):
     def __init__(self, config: RobotConfig) -> None:
         super().__init__(config)
         self._floor_ns: dict[int, int] = {}     # FIFO: the last usable time of each link
+        self.command_lag_s = config.dt_s       # a command the world takes late applies a tick on
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         if self.stamp_ns.get(j):

@@ -70,20 +70,29 @@ def slots(sc: Mapping[str, Any]) -> dict[int, tuple[float, float]]:
     """Slot of each robot id in the formation frame."""
     form = sc["formation"]
     robots = sc["robots"]
-    if form["shape"] == "offsets":
+    if form["shape"] == "offsets" and not assigns_optimally(form):
         return {r["id"]: tuple(r["offset_m"]) for r in robots}
     if leader_follower_shape(form):
         return lphi_slots(sc)
-    pts = shape_points(form["shape"], len(robots), form["side_m"], form.get("columns"))
+    pts = slot_points(sc)
     order = assignment(sc)
     return {r["id"]: pts[order[r["id"]]] for r in robots}
 
 
+def slot_points(sc: Mapping[str, Any]) -> list[Any]:
+    """The slots to assign: a named shape's points, or the ``offsets`` given (in the
+    order of the robots' ids)."""
+    form = sc["formation"]
+    if form["shape"] == "offsets":
+        return [tuple(r["offset_m"]) for r in sorted(sc["robots"], key=lambda r: r["id"])]
+    return shape_points(form["shape"], len(sc["robots"]), form["side_m"], form.get("columns"))
+
+
 def assigns_optimally(form: dict[str, Any]) -> bool:
-    """Slots by assignment (``formation.assign = "optimal"``): a named shape under a
-    potential law; leader-follower and pinned (``offsets``) slots keep their ids."""
-    return (form.get("assign", "ids") == "optimal" and form["shape"] != "offsets"
-            and not leader_follower_shape(form))
+    """Slots by assignment (``formation.assign = "optimal"``): a named shape's or the
+    ``offsets`` given, under a potential law; leader-follower slots keep their ids, and
+    so do offsets under ``assign = "ids"``."""
+    return form.get("assign", "ids") == "optimal" and not leader_follower_shape(form)
 
 
 def assignment(sc: Mapping[str, Any]) -> dict[int, int]:
@@ -100,9 +109,8 @@ def assignment(sc: Mapping[str, Any]) -> dict[int, int]:
         return {r["id"]: k for k, r in enumerate(sc["robots"])}
     starts = tuple((float(r["start_m"][0]), float(r["start_m"][1])) for r in robots)
     target = sc.get("target", {}).get("position_m")
-    key = (form["shape"], len(robots), float(form["side_m"]), form.get("columns"), starts,
-           None if target is None else (float(target[0]), float(target[1])))
-    order = _assign(*key)
+    pts = tuple((float(p[0]), float(p[1])) for p in slot_points(sc))
+    order = _assign(pts, starts, None if target is None else (float(target[0]), float(target[1])))
     return {r["id"]: order[k] for k, r in enumerate(robots)}
 
 
@@ -136,10 +144,11 @@ def _heading(starts: tuple[Any, ...], target: tuple[Any, ...] | None) -> float:
 
 
 @lru_cache(maxsize=64)
-def _assign(shape: str, n: int, side: float, columns: int | None, starts: tuple[tuple[float, float], ...],
+def _assign(points: tuple[tuple[float, float], ...], starts: tuple[tuple[float, float], ...],
             target: tuple[float, float] | None) -> tuple[int, ...]:
     from scipy.optimize import linear_sum_assignment
-    pts = np.array(shape_points(shape, n, side, columns), dtype=float)
+    n = len(points)
+    pts = np.array(points, dtype=float)
     p = np.array(starts, dtype=float)
     centre = p.mean(axis=0)
     heading = _heading(starts, target)
@@ -396,7 +405,7 @@ def reformed(sc: Mapping[str, Any], live: Collection[int]) -> dict[str, Any]:
         old = slots(sc)
         kept = [e for e in edges(sc) if e[0] in live and e[1] in live]
         out["robots"] = [dict(r, offset_m=list(old[r["id"]])) for r in out["robots"]]
-        out["formation"] = dict(form, shape="offsets", _edges=kept)
+        out["formation"] = dict(form, shape="offsets", assign="ids", _edges=kept)   # kept, not re-assigned
         return out
     d = sc["gains"]["lphi_d_m"]
     old = lphi_slots(sc)

@@ -50,7 +50,8 @@ MEANINGS = {
     "formation.leader": "the formation leader (leader-follower laws)",
     "formation.assign": ("optimal: each robot takes the slot of the assignment that minimises the sum of "
                          "squared start-to-slot distances (CAPT: straight paths do not cross), the slots "
-                         "placed at the starts' centroid facing the target; ids: robot N takes slot N"),
+                         "placed at the starts' centroid facing the target (a named shape's slots, or the "
+                         "offsets given); ids: robot N takes slot N, each robot its own offset_m"),
     "formation.reflection": ("forbid: an area term on the graph's triangles makes the shape, not its mirror "
                              "image, the formation's rest (potential law); allow: distances only, as in "
                              "the paper"),

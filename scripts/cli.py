@@ -148,8 +148,8 @@ def build_parser() -> Parser:
                                         "(in process; table and JSON)")
     fam.add_argument("--members", type=int, default=48, help="formations to draw (default 48)")
     fam.add_argument("--seed", type=int, default=1, help="the draw: equal seeds, equal members")
-    fam.add_argument("--n", default="5,10,20,50", metavar="N,N,...",
-                     help="robot counts the members cycle through (default 5,10,20,50)")
+    fam.add_argument("--n", default="5,10,20,50,100", metavar="N,N,...",
+                     help="robot counts the members cycle through (default 5,10,20,50,100)")
     fam.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="applied to every member")
     fam.add_argument("--jobs", type=int, default=2, help="members at once (default 2)")

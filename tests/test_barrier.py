@@ -319,3 +319,38 @@ def test_changed_command_is_the_nearest_safe_one():
     best = min(cost(a, b) for a in np.linspace(lo[0], hi[0], 81) for b in np.linspace(lo[1], hi[1], 81)
                if ok(a, b))
     assert cost(f.alpha_mps2, f.beta_radps2) <= best + 1e-6
+
+
+def test_a_command_applied_a_tick_late_keeps_the_distance_with_the_lag_in_the_rows():
+    """Realtime (assumption 7): the world applies each command a tick after the state it
+    was filtered for. With the lag in the rows (every robot reckoned a tick on, the
+    position error bounds of both added) the head-on pair keeps D_s; the same drive
+    without it does not."""
+    def run(lag_rows):
+        state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [12.0, 0.0, math.pi, 0.0, 0.0]])
+        pending = np.zeros((2, 2))
+        history = [state.copy()]
+        for _ in range(300):
+            cmd = np.zeros((2, 2))
+            for k in range(2):
+                row, other = state[k], state[1 - k]
+                own = tuple(map(float, row))
+                o = other_of(other)
+                err = (0.0, 0.0)
+                if lag_rows:
+                    me = dead_reckon(Kin(*own), DT)
+                    own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
+                    ko = dead_reckon(Kin(*map(float, other)), DT)
+                    o = barrier.Other(x_m=ko.x_m, y_m=ko.y_m, theta_rad=ko.theta_rad, v_mps=ko.v_mps,
+                                      omega_radps=ko.omega_radps, lag_s=DT)
+                    err = (barrier.pose_error(DT, float(row[3]), float(row[4]), safety=SAFETY,
+                                              limits=LIMITS)[0], 0.0)
+                f = barrier.safe_command(own, LIMITS.max_accel_mps2, 0.0, [o], (), safety=SAFETY,
+                                         limits=LIMITS, dt_s=DT, own_error=err)
+                cmd[k] = (f.alpha_mps2, f.beta_radps2)
+            state, _, _ = physics.step(state, pending[:, 0], pending[:, 1], DT, LIMITS)   # last tick's
+            pending = cmd
+            history.append(state.copy())
+        return min_points(history)
+    assert run(True) >= D_S - TOL_HOLD_M
+    assert run(False) < D_S - TOL_HOLD_M

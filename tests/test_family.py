@@ -16,21 +16,64 @@ def test_members_are_a_pure_function_of_seed_and_index():
     assert sorted(ids) == list(range(1, len(ids) + 1)) and ids != sorted(ids)   # shuffled
     assert len(a["robots"]) == family.SIZES[3 % len(family.SIZES)]
     assert 0 <= len(a["obstacles"]) <= 3
+    draws = [family.member(5, k) for k in range(60)]
+    assert {m["formation"]["shape"] for m in draws} == set(family.SHAPES)
+    assert min(m["formation"]["side_m"] for m in draws) < 1.2
+    assert {len(m["robots"]) for m in draws} == set(family.SIZES) and max(family.SIZES) == 100
+    radii = [m["robot"]["radius_m"] for m in draws]
+    assert min(radii) >= 0.2 and max(radii) <= 0.3 and max(radii) - min(radii) > 0.05
+    offsets = next(m for m in draws if m["formation"]["shape"] == "offsets")
+    assert all(len(r["offset_m"]) == 2 for r in offsets["robots"])
 
 
 @pytest.mark.slow
 def test_family_of_four_small_formations(tmp_path):
+    """Four 5-robot members of a seed the defaults were not chosen on (31): no contact,
+    at least three arrive, and the table says so."""
     out = tmp_path / "family.json"
-    proc = zswarm("family", "--members", "4", "--seed", "3", "--n", "5", "--jobs", "2",
+    proc = zswarm("family", "--members", "4", "--seed", "31", "--n", "5", "--jobs", "2",
                   "--json", str(out), timeout=900)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(out.read_text())
     assert doc["members"] == 4 and len(doc["runs"]) == 4 and set(doc["by_n"]) == {"5"}
     assert doc["contacts_total"] == 0
-    assert doc["success_rate"] == sum(r["success"] for r in doc["runs"]) / 4
-    assert doc["success_rate"] >= 0.75
+    assert sum(r["status"] == "arrived" for r in doc["runs"]) >= 3
     assert 0.0 < doc["filter_active_share"] < 1.0
     assert "success" in proc.stdout and "all" in proc.stdout
+
+
+@pytest.mark.slow
+def test_without_a_sensor_under_delay_and_loss_no_member_touches(tmp_path):
+    """The certificate on what it does not see: no range sensor, 500 ms delay and 20 %
+    loss (148 contacts in 8 members before the rows took the dead-reckoned pose's error
+    bounds). Members may stall; none may touch."""
+    out = tmp_path / "faults.json"
+    proc = zswarm("family", "--members", "4", "--seed", "31", "--n", "5", "--jobs", "2",
+                  "--set", "robot.sensing_radius_m=0", "--set", "network.delay_ms=500",
+                  "--set", "network.loss=0.2", "--json", str(out), timeout=1200)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    assert doc["refused"] < 4
+    assert doc["contacts_total"] == 0, [r for r in doc["runs"] if r["contacts"]]
+
+
+def test_refused_members_are_counted_apart_with_their_reason():
+    """A member whose spacing the filter cannot rest at is refused at load, as a user
+    would be, and counted apart from the runs (the success rate is of those that load)."""
+    seed = next(s for s in range(40) if _refused(s, 0))
+    row = family.run_member((seed, 0, family.SIZES, ()))
+    assert row["status"] == "refused" and "closer than the safety filter lets" in row["reason"]
+    t = family.tally([row, dict(row, status="arrived", success=True)])
+    assert t["refused"] == 1 and t["success_rate"] == 1.0
+
+
+def _refused(seed, index):
+    from zswarm.protocol import scenario as scn
+    try:
+        scn.validate(family.member(seed, index))
+    except scn.ScenarioError:
+        return True
+    return False
 
 
 def test_family_bad_set_is_one_line(tmp_path):

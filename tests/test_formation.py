@@ -94,3 +94,22 @@ def test_ids_assignment_and_pinned_slots_keep_the_file_order():
     assert formation.assignment(sc) == {r["id"]: k for k, r in enumerate(sc["robots"])}
     lf = scn.load(f"{SCENARIOS}/paper_leader_follower.toml", ["formation.assign=optimal"])
     assert formation.assignment(lf) == {1: 0, 2: 1, 3: 2}
+
+
+def test_offsets_are_assigned_like_a_shape_unless_ids_are_asked_for():
+    """The user's own slots: by default (assign = "optimal") the offsets given are the
+    shape's slots and robots take them by the cheapest assignment (ids in any order, no
+    crossing paths to a pinned slot); ``assign = "ids"`` keeps each robot's own; after a
+    loss the rest keep the slots they had."""
+    sc = _scattered(6, 4)
+    sc["formation"] = {"shape": "offsets", "law": "potential", "assign": "optimal"}
+    given = [(0.0, 0.0), (1.5, 0.0), (3.0, 0.0), (3.0, 1.5), (3.0, 3.0), (0.0, 1.5)]   # an L
+    for r, p in zip(reversed(sc["robots"]), given, strict=True):
+        r["offset_m"] = list(p)
+    slots = formation.slots(sc)
+    assert sorted(slots.values()) == sorted(given)
+    assert formation.slots(dict(sc, robots=list(reversed(sc["robots"])))) == slots
+    pinned = formation.slots(dict(sc, formation=dict(sc["formation"], assign="ids")))
+    assert pinned == {r["id"]: tuple(r["offset_m"]) for r in sc["robots"]}
+    kept = formation.slots(formation.reformed(sc, set(slots) - {3}))
+    assert all(kept[i] == pytest.approx(slots[i]) for i in kept)
