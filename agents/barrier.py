@@ -26,9 +26,9 @@ Each robot solves ``min |u - u_law|^2`` over these rows and a box: the actuator 
 the speed limits one tick ahead (the clip the world applies), and the admitted states
 (zswarm.protocol.envelope) in which the box still holds the braking disc of radius a.
 When no command keeps every row (several neighbours, a start inside D_s, h < 0, poses
-too old for the distance), the relaxed QP takes the command of least violation, the rows
-on exact knowledge (obstacles, robots sensed now) before those on stale poses, and says
-so (code RELAXED).
+too old for the distance), the relaxed QP takes the command of least violation (each row
+a slack of its own, the rows on exact knowledge, obstacles and robots sensed now,
+weighted above those on stale poses) and says so (code RELAXED).
 """
 from __future__ import annotations
 
@@ -46,6 +46,7 @@ XY = tuple[float, float]
 
 GAP_FLOOR_M = 1e-3          # the slope of h in |dp| is taken at |gap| >= this
 SLACK_WEIGHT = 1e6          # the relaxed QP: violation^2 weighs this much more than the change
+URGENT_H_MPS = 0.05         # ... divided by (h + this)^2: the row nearest to breaking weighs most
 UNCHANGED = 0
 CHANGED = 1
 RELAXED = 2                 # no command keeps every row: the least violation
@@ -280,7 +281,8 @@ def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, ot
         return Filtered(alpha_mps2=a0, beta_radps2=b0, code=CHANGED, barrier_min_mps=h_min)
     x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m)
     if x is None:
-        x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m, stale=found.stale)
+        x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m, stale=found.stale,
+                   hs=hs)
         if x is None:                      # not reached: the relaxed QP is always feasible
             x = brake(v, w, dt_s, limits)
         return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=RELAXED, barrier_min_mps=h_min)
@@ -288,26 +290,31 @@ def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, ot
 
 
 def _solve(alpha: float, beta: float, rows: Sequence[XY], rhs: Sequence[float], lo: XY, hi: XY,
-           d: float, *, stale: Sequence[bool] | None = None) -> XY | None:
+           d: float, *, stale: Sequence[bool] | None = None, hs: Sequence[float] = ()) -> XY | None:
     """min (da)^2 + d^2 (db)^2 (the point acceleration's change) within the bounds and
     rows, by DAQP (a dual active-set solver: exact on these small problems, and it says
     infeasibility as an exit flag rather than an exception). None when infeasible.
-    ``stale`` given: the relaxed QP. The rows on exact knowledge (obstacles, robots sensed
-    now) may be exceeded by one slack, the rows on stale poses by another, each >= 0 and
-    costing its weight x slack^2 (SLACK_WEIGHT, and that / 1e3 for the stale rows): the
-    least violation of what is known for sure comes first, then of the rest, then the
-    nearest command."""
+    ``stale`` given: the relaxed QP. Each row may be exceeded by a slack of its own, >= 0
+    and costing its weight x slack^2: SLACK_WEIGHT for rows on exact knowledge (obstacles,
+    robots sensed now), that / 1e3 for rows on stale poses, each divided by
+    ``(max(h, 0) + URGENT_H_MPS)^2`` (``hs``): every row's violation is kept small, the
+    pair nearest to breaking its barrier most (a robot between two closing neighbours
+    gives way toward the one with time left), then the nearest command."""
     import daqp
     m = len(rows)
     wb = max(d * d, 1e-6)
     if stale is not None:
-        H = np.diag([1.0, wb, SLACK_WEIGHT, SLACK_WEIGHT * 1e-3])
-        f = np.array([-alpha, -wb * beta, 0.0, 0.0])
-        A = np.array([(ga, gb, 0.0 if is_stale else -1.0, -1.0 if is_stale else 0.0)
-                      for (ga, gb), is_stale in zip(rows, stale, strict=True)], dtype=float)
-        upper = np.array([hi[0], hi[1], 1e30, 1e30, *rhs], dtype=float)
-        lower = np.array([lo[0], lo[1], 0.0, 0.0, *([-1e30] * m)], dtype=float)
-        bounds = 4
+        weights = [SLACK_WEIGHT * (1e-3 if is_stale else 1.0) / (max(h, 0.0) + URGENT_H_MPS) ** 2
+                   for is_stale, h in zip(stale, hs, strict=True)]
+        H = np.diag([1.0, wb, *weights])
+        f = np.zeros(m + 2)
+        f[0], f[1] = -alpha, -wb * beta
+        A = np.zeros((m, m + 2))
+        A[:, :2] = np.array(rows, dtype=float)
+        A[:, 2:] = -np.eye(m)
+        upper = np.array([hi[0], hi[1], *([1e30] * m), *rhs], dtype=float)
+        lower = np.array([lo[0], lo[1], *([0.0] * m), *([-1e30] * m)], dtype=float)
+        bounds = m + 2
     else:
         H = np.array([[1.0, 0.0], [0.0, wb]])
         f = np.array([-alpha, -wb * beta])

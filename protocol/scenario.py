@@ -134,7 +134,7 @@ SCHEMA = {
     }),
     "safety": F("table", {}, sub={
         "filter": F("enum", "barrier", choices=("barrier", "off")),
-        "gamma_per_s": F("float", 4.0, positive),
+        "gamma_per_s": F("float", 2.0, positive),
         "margin_m": F("float", 0.1, non_negative),
         "point_m": F("float", 0.2, positive),
         "brake_share": F("float", 0.5, share),
