@@ -58,23 +58,32 @@ def test_robots_with_another_scenario_are_refused_in_a_closed_run_on_both_sides(
                for lost in s["lost_robots"]), s["lost_robots"]
 
 
-def test_one_robot_with_another_scenario_is_refused_and_the_run_goes_on(tmp_path):
+CLI = [sys.executable, "-m", "zswarm.cli"]
+SHORT = ["--set", "max_time_s=3"]
+
+
+def world_and_two_robots(tmp_path, run_id):
+    """A closed paper run whose robots 1 and 2 are started well: (world, good, endpoint,
+    out, credentials folder); robot 3 is the test's."""
     endpoint = free_tcp_endpoint()
-    out = str(tmp_path / "one")
-    cli = [sys.executable, "-m", "zswarm.cli"]
-    short = ["--set", "max_time_s=3"]
-    world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
-                              "--run-id", "fp1", "--no-replay", *short],
+    out = str(tmp_path / run_id)
+    world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", out,
+                              "--run-id", run_id, "--no-replay", *SHORT],
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     path = os.path.join(out, "credentials")
     deadline = time.monotonic() + 60
     while not os.path.exists(path) and time.monotonic() < deadline:
         time.sleep(0.02)
-    good = subprocess.Popen([*cli, "agents", PAPER, "--robots", "1,2", "--connect", endpoint,
-                             "--credentials", path, *short], cwd=ROOT,
+    good = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "1,2", "--connect", endpoint,
+                             "--credentials", path, *SHORT], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    odd = subprocess.run([*cli, "agent", PAPER, "--robot", "3", "--connect", endpoint,
-                          "--credentials", os.path.join(path, "robot-3.json"), *short,
+    return world, good, endpoint, out, path
+
+
+def test_one_robot_with_another_scenario_is_refused_and_the_run_goes_on(tmp_path):
+    world, good, endpoint, out, path = world_and_two_robots(tmp_path, "fp1")
+    odd = subprocess.run([*CLI, "agent", PAPER, "--robot", "3", "--connect", endpoint,
+                          "--credentials", os.path.join(path, "robot-3.json"), *SHORT,
                           "--set", "gains.k1=2"], cwd=ROOT, capture_output=True, text=True,
                          timeout=120)
     good.communicate(timeout=120)
@@ -108,27 +117,14 @@ def test_a_robot_that_computed_other_slots_is_refused_in_one_line(tmp_path):
     """The same scenario, but one robot process computes another slot map (as another
     version of zswarm or scipy would): the world refuses it, naming the slot map, and the
     others go on."""
-    endpoint = free_tcp_endpoint()
-    out = str(tmp_path / "slots")
-    cli = [sys.executable, "-m", "zswarm.cli"]
-    short = ["--set", "max_time_s=3"]
-    world = subprocess.Popen([*cli, "world", PAPER, "--listen", endpoint, "--out", out,
-                              "--run-id", "fps", "--no-replay", *short],
-                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    path = os.path.join(out, "credentials")
-    deadline = time.monotonic() + 60
-    while not os.path.exists(path) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    good = subprocess.Popen([*cli, "agents", PAPER, "--robots", "1,2", "--connect", endpoint,
-                             "--credentials", path, *short], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    world, good, endpoint, out, path = world_and_two_robots(tmp_path, "fps")
     site = tmp_path / "site"          # the robot process loads it at start
     site.mkdir()
     (site / "sitecustomize.py").write_text(ODD_SLOTS)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
     odd = subprocess.run([sys.executable, "-m", "zswarm.agents.process", "--scenario", PAPER,
                           "--robot", "3", "--run-id", "fps", "--connect", endpoint,
-                          "--credentials", os.path.join(path, "robot-3.json"), *short], cwd=ROOT,
+                          "--credentials", os.path.join(path, "robot-3.json"), *SHORT], cwd=ROOT,
                          capture_output=True, text=True, timeout=120, env=env)
     good.communicate(timeout=120)
     _, w_err = world.communicate(timeout=120)
