@@ -230,11 +230,11 @@ def admitted_bounds(v: float, w: float, dt_s: float, safety: Safety, limits: Lim
         v_next, max_omega_radps=limits.max_omega_radps, max_accel_mps2=amax,
         max_angular_accel_radps2=bmax, point_m=d, brake_mps2=a, dt_s=dt_s)
     b_lo, b_hi = _within(w, omega_ok, bmax, dt_s)
-    w_reach = min(omega_ok, max(abs(w + b_lo * dt_s), abs(w + b_hi * dt_s)))
+    w_lo, w_hi = w + b_lo * dt_s, w + b_hi * dt_s         # omega one tick on, at either end
+    w_reach = min(omega_ok, max(abs(w_lo), abs(w_hi)))
     speed_ok = envelope.admitted_speed_mps(w_reach, max_speed_mps=limits.max_speed_mps,
                                            point_m=d, brake_mps2=a, dt_s=dt_s)
-    w_low = 0.0 if w + b_lo * dt_s <= 0.0 <= w + b_hi * dt_s else \
-        min(abs(w + b_lo * dt_s), abs(w + b_hi * dt_s))
+    w_low = 0.0 if w_lo <= 0.0 <= w_hi else min(abs(w_lo), abs(w_hi))
     if w_low > 0.0:              # the lateral room at the slowest turn one tick on
         speed_ok = min(speed_ok, (d * bmax - a) / w_low)
     a_lo, a_hi = _within(v, speed_ok, amax, dt_s)

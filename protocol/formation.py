@@ -51,11 +51,16 @@ def law_neighbours(sc: Mapping[str, Any], robot_id: int) -> list[int]:
     return sorted(neighbours(sc, robot_id))
 
 
+def filter_on(sc: Mapping[str, Any]) -> bool:
+    """The safety filter runs on every command (``safety.filter = "barrier"``, the default;
+    the record's ``Safety.on``)."""
+    return bool((sc.get("safety") or {}).get("filter", "barrier") == "barrier")
+
+
 def hears_everyone(sc: Mapping[str, Any]) -> bool:
     """The safety filter on without a range sensor: it can keep a robot away from another
     only if it knows where that one is, so every robot takes every robot's pose."""
-    safety, robot = sc.get("safety") or {}, sc.get("robot") or {}
-    return bool(safety.get("filter", "barrier") == "barrier" and robot.get("sensing_radius_m", 1.0) == 0)
+    return filter_on(sc) and (sc.get("robot") or {}).get("sensing_radius_m", 1.0) == 0
 
 
 def watched_by(sc: Mapping[str, Any], robot_id: int) -> list[int]:

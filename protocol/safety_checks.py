@@ -13,10 +13,6 @@ from zswarm.protocol import envelope, formation
 SENSING_WITHOUT_FILTER_M = 2.0      # the range sensor's default when the filter is off
 
 
-class _Refused(ValueError):
-    pass
-
-
 def first_sight_m(sc: dict[str, Any]) -> float:
     """The shortest range sensor the certificate holds with (envelope.first_sight_range_m)."""
     rob, saf = sc["robot"], sc["safety"]
@@ -38,18 +34,18 @@ def fill_and_check(sc: dict[str, Any]) -> None:
     than the filter lets robots rest, a target inside an obstacle."""
     from zswarm.protocol.scenario import ScenarioError
     rob = sc["robot"]
-    on = sc["safety"]["filter"] == "barrier"
+    on = formation.filter_on(sc)
+    need = first_sight_m(sc)
+    need_cm = math.ceil(need * 100.0) / 100.0          # said and filled to the centimetre up
     if rob.get("sensing_radius_m") is None:
-        rob["sensing_radius_m"] = round(math.ceil(first_sight_m(sc) * 100.0) / 100.0, 2) if on \
-            else SENSING_WITHOUT_FILTER_M
+        rob["sensing_radius_m"] = round(need_cm, 2) if on else SENSING_WITHOUT_FILTER_M
     sense = rob["sensing_radius_m"]
-    if on and 0 < sense < first_sight_m(sc) - 1e-9:
-        need = first_sight_m(sc)
+    if on and 0 < sense < need - 1e-9:
         raise ScenarioError(
             f"robot.sensing_radius_m: {sense:g} m is shorter than the safety filter's first-sight "
             f"range {need:.2f} m (a robot first sensed at the edge may close too fast to stop); "
-            f"expected >= {math.ceil(need * 100) / 100:.2f}, 0 (every robot hears every pose) "
-            f"or no value (the range is then {math.ceil(need * 100) / 100:.2f} m)")
+            f"expected >= {need_cm:.2f}, 0 (every robot hears every pose) "
+            f"or no value (the range is then {need_cm:.2f} m)")
     target = sc["target"]["position_m"]
     for j, o in enumerate(sc["obstacles"]):
         gap = math.dist(target, o["center_m"]) - o["radius_m"] - rob["radius_m"]

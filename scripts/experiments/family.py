@@ -129,12 +129,12 @@ def run_member(args) -> dict:
     raw = member(seed, index, sizes)
     for item in overrides:
         apply_override(raw, item)
+    drawn = {"index": index, "name": raw["name"], "n": len(raw["robots"]),
+             "shape": raw["formation"]["shape"], "obstacles": len(raw["obstacles"])}
     try:
         sc = scn.validate(raw)
     except scn.ScenarioError as exc:             # what a user would be told at load
-        return {"index": index, "name": raw["name"], "n": len(raw["robots"]),
-                "shape": raw["formation"]["shape"], "obstacles": len(raw["obstacles"]),
-                "status": "refused", "ticks": 0, "arrived": False, "contacts": 0,
+        return {**drawn, "status": "refused", "ticks": 0, "arrived": False, "contacts": 0,
                 "success": False, "arrival_s": None, "min_pair_distance_m": None,
                 "min_obstacle_clearance_m": None, "formation_error_final_m": None,
                 "filter_active_share": 0.0, "filter_infeasible_ticks": 0, "reason": str(exc)}
@@ -144,9 +144,7 @@ def run_member(args) -> dict:
     world = ref.world
     m = world.metrics()
     shares = [v["active_share"] for v in m["safety_filter"].values()]
-    return {"index": index, "name": sc["name"], "n": len(sc["robots"]),
-            "shape": sc["formation"]["shape"], "obstacles": len(sc["obstacles"]),
-            "status": world.status, "ticks": m["ticks"], "arrived": m["arrived"],
+    return {**drawn, "status": world.status, "ticks": m["ticks"], "arrived": m["arrived"],
             "contacts": len(m["collisions"]),
             "success": bool(m["arrived"] and not m["collisions"]),
             "arrival_s": m["arrival_time_s"], "min_pair_distance_m": m["min_pair_distance_m"],
