@@ -148,16 +148,32 @@ class Rows(NamedTuple):
     stale: list[bool]
 
 
+def least_push(q1: float, q2: float, v: float, w: float, lo: XY, hi: XY, d: float) -> float:
+    """The least ``q . u`` over the command box (lo, hi), with ``q = (q1, q2)`` in the
+    robot's frame and ``u = (alpha - d w^2, d beta + v w)``: how far a robot can push the
+    pair's row its way."""
+    alpha = lo[0] if q1 > 0.0 else hi[0]
+    beta = lo[1] if q2 > 0.0 else hi[1]
+    return q1 * alpha - q1 * d * w * w + q2 * d * beta + q2 * v * w
+
+
 def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
                 safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0,
-                own_error: XY = (0.0, 0.0)) -> Rows:
+                own_error: XY = (0.0, 0.0), box: tuple[XY, XY] | None = None,
+                dt_s: float = 0.0) -> Rows:
     """Rows: one for each other robot and each obstacle. ``accel_bound_mps2``: the largest
     |u| the command box allows, which the own term ``E |u|`` of a stale pose takes.
     ``own_error``: (E, W) of the robot's own state where the command applies (realtime:
     a command that applies a tick after its state), added to every row's.
 
     A robot's row (module text) is its share of ``-dp . du <= b_lo``, less ``E |u|max``,
-    written in the command's coordinates ``u_i = R(theta) (alpha - d w^2, d beta + v w)``."""
+    written in the command's coordinates ``u_i = R(theta) (alpha - d w^2, d beta + v w)``.
+    With ``box`` (this robot's command box) and ``dt_s``, a pair both robots know exactly
+    (the other sensed now, no lag) is split by capability: each robot takes the most it
+    can push (``least_push`` over its box, the other's box computed as the other computes
+    it, ``admitted_bounds``) plus half of what is left, so the two rows add up to the
+    pair's and both hold whenever the pair's row can (one robot at its limits leaves the
+    other to brake)."""
     x, y, th, v, w = own
     d = safety.point_m
     c, s = math.cos(th), math.sin(th)
@@ -170,8 +186,10 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     hs: list[float] = []
     stale: list[bool] = []
     pair_reach = envelope.pair_distance_m(limits.radius_m, d, safety.margin_m)
-    # (dp, dv, D_s, A of the pair, this robot's share, E, W): other robots, then obstacles
-    pairs: list[tuple[float, float, float, float, float, float, float, float, float]] = []
+    # (dp, dv, D_s, A of the pair, this robot's share, E, W, the other when exact): other
+    # robots, then obstacles
+    pairs: list[tuple[float, float, float, float, float, float, float, float, float, Other | None]] = []
+    split = box is not None and own_error == (0.0, 0.0)
     for o in others:
         oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
         e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits)
@@ -181,12 +199,13 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
         pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
                       pvx - (o.v_mps * oc - d * o.omega_radps * osin),
                       pvy - (o.v_mps * osin + d * o.omega_radps * oc),
-                      pair_reach, 2.0 * a_i, 0.5, e_m + own_error[0], w_mps + own_error[1]))
+                      pair_reach, 2.0 * a_i, 0.5, e_m + own_error[0], w_mps + own_error[1],
+                      o if split and not o.age_s and not o.lag_s else None))
     for ob in obstacles:
         cx, cy = ob.center_m
         pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
-                      a_i, 1.0, own_error[0], own_error[1]))
-    for dpx, dpy, dvx, dvy, reach, brake_total, share, e_m, w_mps in pairs:
+                      a_i, 1.0, own_error[0], own_error[1], None))
+    for dpx, dpy, dvx, dvy, reach, brake_total, share, e_m, w_mps, other in pairs:
         dist = math.hypot(dpx, dpy)
         if dist < 1e-9:
             continue
@@ -195,7 +214,15 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
         n1 = dpx * c + dpy * s              # R(theta)^T dp
         n2 = -dpx * s + dpy * c
         rows.append((-n1, -n2 * d))
-        rhs.append(share * b - e_m * accel_bound_mps2 - n1 * d * w * w + n2 * v * w)
+        if other is not None and box is not None:         # split by capability
+            oc, osin = math.cos(other.theta_rad), math.sin(other.theta_rad)
+            lo_j, hi_j = admitted_bounds(other.v_mps, other.omega_radps, dt_s, safety, limits)
+            m_i = least_push(-n1, -n2, v, w, box[0], box[1], d)
+            m_j = least_push(dpx * oc + dpy * osin, -dpx * osin + dpy * oc, other.v_mps,
+                             other.omega_radps, lo_j, hi_j, d)
+            rhs.append(0.5 * (b + m_i - m_j) - n1 * d * w * w + n2 * v * w)
+        else:
+            rhs.append(share * b - e_m * accel_bound_mps2 - n1 * d * w * w + n2 * v * w)
         hs.append(h)
         stale.append(e_m > 0.0 or w_mps > 0.0)
     return Rows(G=rows, g=rhs, h=hs, stale=stale)
@@ -265,7 +292,7 @@ def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, ot
     lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
     found = constraints(own, others, obstacles, safety=safety, limits=limits,
                         accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m),
-                        own_error=own_error)
+                        own_error=own_error, box=(lo, hi), dt_s=dt_s)
     rows, rhs, hs = found.G, found.g, found.h
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))

@@ -57,6 +57,8 @@ class AgentCore:
         # {neighbour: {tick: (usable from (tick, or ns in realtime), Kin, its stamp ns)}}
         self.inbox: dict[int, dict[int, tuple[int, Kin, int]]] = {}
         self.links = links_into(config)
+        # network.model a channel: poses that came before the world told their fate
+        self.parked: dict[int, dict[int, tuple[Pose, int]]] = {}
         self.reordering = {j for j, f in config.link_faults.items() if f.reorder}
         # a pose waits in the inbox for its emulated delay: room for that many ticks of
         # poses and more (a pose dropped here for room would be waited for for ever)
@@ -77,6 +79,8 @@ class AgentCore:
         if state is self._noted:
             return
         self._noted = state
+        if state.radio_from:
+            self.told(state)
         lost = set(state.lost)
         if lost != self.lost:
             self.lost = lost
@@ -84,6 +88,8 @@ class AgentCore:
             live = {r["id"] for r in team["robots"]} - lost
             self.setup = Setup.of(self.config, formation.reformed(team, live))
             self.memory.pop("heading", None)
+        if state.target_m and tuple(state.target_m[:2]) != self.setup.target:
+            self.setup.target = (state.target_m[0], state.target_m[1])   # a goal moved it
         near, nxy = state.near, state.near_xy_m
         self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
                            for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
@@ -99,6 +105,21 @@ class AgentCore:
             self.setup.set_obstacles(self.config.obstacles + tuple(
                 Obstacle(center_m=(xy[2 * k], xy[2 * k + 1]), radius_m=radius)
                 for k in range(min(len(state.lost), len(xy) // 2))))
+
+    def told(self, state: RobotState) -> None:
+        """The channel's decisions of the tick before ``state`` (decided then: usable from
+        this tick on), and the poses parked for them."""
+        tick = state.tick
+        for src, seq, delay_us in zip(state.radio_from, state.radio_seq, state.radio_delay_us,
+                                      strict=False):
+            link = self.links.get(src)
+            if link is None or seq >= tick:
+                continue
+            link.radio_decide(seq, None if delay_us < 0 else tick - 1 - seq, delay_us / 1000.0)
+            box = self.parked.get(src)
+            if box and seq in box:
+                pose, now_ns = box.pop(seq)
+                self.receive(pose, now_ns)
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         """Age of the pose held from j, in simulated time (the scenario stand-in counts
@@ -118,6 +139,12 @@ class AgentCore:
         if link is None:
             return False
         seq = pose.tick
+        if not link.decided(seq):           # the world has not told the channel's decision yet
+            box = self.parked.setdefault(pose.robot_id, {})
+            if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):
+                del box[next(iter(box))]
+            box[seq] = (pose, now_ns)
+            return False
         duplicated = link.duplicated(seq)
         if link.faulty:
             if link.lost(seq):
@@ -134,10 +161,14 @@ class AgentCore:
 
     def usable(self, link: Link, pose: Pose, now_ns: int) -> tuple[int, float]:
         """(when the pose may be used, its emulated delay in ms): the tick it becomes
-        usable at (never before the tick after it was taken)."""
+        usable at (never before the tick after it was taken); the delay in whole ticks,
+        but a channel's own part in its milliseconds (the ticks it adds are its rounding)."""
         seq = pose.tick
         usable = link.usable_from(seq) if link.faulty else seq + 1
-        return usable, (usable - seq - 1) * self.dt_s * 1000.0
+        ticks = usable - seq - 1
+        if link.radio is None:
+            return usable, ticks * self.dt_s * 1000.0
+        return usable, (ticks - link.radio_extra_ticks(seq)) * self.dt_s * 1000.0 + link.radio_delay_ms(seq)
 
     def offer(self, pose: Pose, usable_from_tick: int | None = None) -> bool:
         """Store a neighbour's pose; it may be used from ``usable_from_tick`` on (default:
@@ -286,7 +317,7 @@ class RealtimeCore(AgentCore):
         return super().age_ms(j, state, now_ns)
 
     def usable(self, link: Link, pose: Pose, now_ns: int) -> tuple[int, float]:
-        delay_ms = link.delay_ms(pose.tick) if link.faulty else 0.0
+        delay_ms = link.delay_ms(pose.tick) + link.radio_delay_ms(pose.tick) if link.faulty else 0.0
         usable = now_ns + int(delay_ms * 1e6)
         if not link.params.reorder:
             usable = max(usable, self._floor_ns.get(pose.robot_id, 0))

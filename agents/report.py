@@ -41,6 +41,7 @@ class ReportBook:
         self.counts: dict[int, list[float]] = {j: [0, 0, 0, 0, 0.0] for j in self.watch}
         self.pending: dict[int, dict[int, list[float]]] = {j: {} for j in self.watch}
         self.ages: dict[int, dict[float, int]] = {j: {} for j in self.watch}
+        self.delays: dict[int, dict[float, int]] = {j: {} for j in self.watch}   # delivered poses'
         self.transit: dict[int, dict[float, int]] = {j: {} for j in self.watch}
         self.block: dict[int, list[float]] = {}    # {j: [age sum, n]} of the current series block
         self.series: list[float] = []
@@ -57,6 +58,9 @@ class ReportBook:
             entry[3] += 1
         if delivered:
             entry[4] += delay_ms
+            key = round(delay_ms, 2)
+            hist = self.delays[j]
+            hist[key] = hist.get(key, 0) + 1
 
     def _fold(self, before_tick: int | None) -> None:
         """Move the counts of poses of ticks < before_tick (all: None) into the totals."""
@@ -128,6 +132,8 @@ class ReportBook:
             link_sent=tuple(int(x[0]) for x in c), link_delivered=tuple(int(x[1]) for x in c),
             link_dropped=tuple(int(x[2]) for x in c), link_duplicated=tuple(int(x[3]) for x in c),
             link_delay_ms_sum=tuple(float(x[4]) for x in c),
+            link_delay_ms_p50=tuple(_pct(self.delays[j], 50) for j in links),
+            link_delay_ms_p99=tuple(_pct(self.delays[j], 99) for j in links),
             link_age_ms_p50=tuple(_pct(self.ages[j], 50) for j in links),
             link_age_ms_p99=tuple(_pct(self.ages[j], 99) for j in links),
             link_transit_ms_p50=tuple(_pct(self.transit[j], 50) for j in links),

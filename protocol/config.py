@@ -174,6 +174,7 @@ class RobotConfig:
     seed: int
     link_faults: Mapping[int, LinkFaults]   # {source robot: faults of source -> this robot}
     partitions: tuple[Partition, ...]
+    network_model: str                  # "links" | a channel the world runs (protocol.channels)
     runtime: Runtime
     params: Mapping[str, Any]                     # the scenario's free [params] table, for user laws
     team: Mapping[str, Any]
@@ -203,6 +204,9 @@ class WorldConfig:
     arrival: Arrival
     runtime: Runtime
     team: Mapping[str, Any]
+    network_model: str
+    channel_table: Mapping[str, Any]             # [network.<model>] (empty for "links")
+    watched: Mapping[int, tuple[int, ...]]       # {robot: whose poses it takes}
 
     @property
     def realtime(self) -> bool:
@@ -317,11 +321,13 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
         law_watch=tuple(formation.law_neighbours(sc, robot_id)), starts=MappingProxyType(starts),
         seed=sc["seed"],
         link_faults=MappingProxyType({src: link_faults(sc, src, robot_id) for src in watch}),
-        partitions=partitions_of(sc), runtime=record(Runtime, sc["runtime"]),
+        partitions=partitions_of(sc), network_model=sc["network"]["model"],
+        runtime=record(Runtime, sc["runtime"]),
         params=MappingProxyType(dict(sc.get("params", {}))), team=team_of(sc))
 
 
 def world_config(sc: Mapping[str, Any]) -> WorldConfig:
+    from zswarm.protocol import channels, formation
     from zswarm.protocol import scenario as scn
     return WorldConfig(
         fingerprint=run_fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
@@ -332,4 +338,8 @@ def world_config(sc: Mapping[str, Any]) -> WorldConfig:
         target_m=(float(sc["target"]["position_m"][0]), float(sc["target"]["position_m"][1])),
         target_tolerance_m=sc["target"]["tolerance_m"], obstacles=obstacles_of(sc),
         arrival=record(Arrival, sc["arrival"]), runtime=record(Runtime, sc["runtime"]),
-        team=team_of(sc))
+        team=team_of(sc), network_model=sc["network"]["model"],
+        channel_table=MappingProxyType(
+            dict(sc["network"].get(channels.table_of(sc["network"]["model"]), {}))),
+        watched=MappingProxyType({rid: tuple(formation.watched_by(sc, rid))
+                                  for rid in scn.robot_ids(sc)}))

@@ -105,9 +105,37 @@ class Link:
         return uniform(self.seed, self.src, self.dst, seq, stream)
 
     faulty: bool = False            # any fault on this link (set from params: read every pose)
+    # a channel's decisions (network.model other than "links"): {seq: (extra ticks, delay
+    # ms) or None for lost}, told by the world; None: no channel
+    radio: dict[int, tuple[int, float] | None] | None = None
 
     def __post_init__(self) -> None:
-        self.faulty = self.params.any or bool(self.partitions)
+        self.faulty = self.params.any or bool(self.partitions) or self.radio is not None
+
+    RADIO_KEPT = 4096          # decisions kept per link
+
+    def decided(self, seq: int) -> bool:
+        """Whether the channel has decided the pose of tick seq (always, without one)."""
+        return self.radio is None or seq in self.radio
+
+    def radio_decide(self, seq: int, extra_ticks: int | None, delay_ms: float) -> None:
+        """The channel's decision on the pose of tick seq: usable ``extra_ticks`` after the
+        tick after it, and ``delay_ms`` after it was queued; None: lost."""
+        radio = self.radio
+        if radio is None:
+            return
+        radio[seq] = None if extra_ticks is None else (extra_ticks, delay_ms)
+        if len(radio) > 2 * self.RADIO_KEPT:
+            for old in sorted(radio)[:self.RADIO_KEPT]:
+                del radio[old]
+
+    def radio_extra_ticks(self, seq: int) -> int:
+        got = self.radio.get(seq) if self.radio is not None else None
+        return got[0] if got else 0
+
+    def radio_delay_ms(self, seq: int) -> float:
+        got = self.radio.get(seq) if self.radio is not None else None
+        return got[1] if got else 0.0
 
     def bad_state(self, seq: int) -> bool:
         """Gilbert-Elliott state for sequence number seq (the chain starts good at 0)."""
@@ -134,9 +162,11 @@ class Link:
         """Whether the pose of tick seq is lost. Asked several times for each pose (as it
         arrives, for the FIFO floor, and each tick for the pose the robot must hold), so the
         newest decisions are kept (drawn each time, they took 46 % of a lossy robot's
-        Python time)."""
+        Python time). With a channel, a pose it has not decided (or lost) counts as lost."""
         if seq < 0:
             return False
+        if self.radio is not None and self.radio.get(seq) is None:
+            return True
         cache = self._lost
         hit = cache.get(seq)
         if hit is None:
@@ -165,9 +195,10 @@ class Link:
         return p.delay_ms + (p.jitter_ms * self._u(seq, STREAM_DELAY) if p.jitter_ms else 0.0)
 
     def delay_ticks(self, seq: int) -> int:
-        """Emulated delay rounded up to whole ticks."""
+        """Emulated delay rounded up to whole ticks, plus the channel's extra ticks."""
         ms = self.delay_ms(seq)
-        return 0 if ms <= 0 else int(math.ceil(ms / (self.dt_s * 1000.0) - 1e-9))
+        ticks = 0 if ms <= 0 else int(math.ceil(ms / (self.dt_s * 1000.0) - 1e-9))
+        return self.radio_extra_ticks(seq) + ticks
 
     def usable_from(self, seq: int) -> int:
         """The first tick at which the pose of tick seq may be used (when it is not lost).
@@ -220,8 +251,11 @@ class Link:
 
 
 def links_into(config: RobotConfig) -> dict[int, Link]:
-    """The incoming links of a robot from each robot it watches."""
-    return {src: Link(config.seed, src, config.robot_id, faults, config.dt_s, config.partitions)
+    """The incoming links of a robot from each robot it watches (with the channel's
+    decisions when ``network.model`` is a channel)."""
+    channel = config.network_model != "links"
+    return {src: Link(config.seed, src, config.robot_id, faults, config.dt_s, config.partitions,
+                      radio={} if channel else None)
             for src, faults in config.link_faults.items()}
 
 

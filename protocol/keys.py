@@ -15,6 +15,10 @@ alive/world           liveliness token of the world
 alive/robot/<id>      liveliness token of agent <id>
 alive/launcher        liveliness token of the launcher
 ====================  =========================  ===================================
+
+The ROS 2 side (``zswarm run --ros2``, zswarm.world.ros2) speaks rmw_zenoh's layout
+instead, built by ``Ros2Keys``: data on ``<domain>/<topic>/<pkg>::msg::dds_::<Type>_/<hash>``
+and liveliness tokens under ``@ros2_lv/<domain>/<zid>/...`` (rmw_zenoh's docs/design.md).
 """
 from __future__ import annotations
 
@@ -124,3 +128,52 @@ class Keys:
         if len(self._ids) < self.ID_CACHE:
             self._ids[key] = rid
         return rid
+
+
+ROS2_ADMIN = "@ros2_lv"
+# rmw_zenoh's encoding of the default QoS (reliable, volatile, keep last 10): every field
+# at its default is left empty but the depth
+ROS2_DEFAULT_QOS = "::,10:,:,:,,"
+
+
+def ros2_mangle(name: str) -> str:
+    """A name inside a liveliness token: every ``/`` as ``%`` (the empty name: ``%``)."""
+    return name.replace("/", "%") if name else "%"
+
+
+def ros2_dds_type(msg_type: str) -> str:
+    """``nav_msgs/msg/Odometry`` as rmw_zenoh names it: ``nav_msgs::msg::dds_::Odometry_``."""
+    pkg, kind, name = msg_type.split("/")
+    return f"{pkg}::{kind}::dds_::{name}_"
+
+
+class Ros2Keys:
+    """rmw_zenoh's keys for one node of one session: ``zid`` the session's Zenoh id (as
+    text), ``domain`` the ROS domain id."""
+
+    def __init__(self, domain: int, zid: str, *, namespace: str = "/", node: str = "zswarm",
+                 node_id: int = 0) -> None:
+        if not 0 <= domain <= 232:
+            raise ValueError(f"ROS domain id must be 0..232, got {domain}")
+        self.domain, self.zid, self.namespace, self.node, self.node_id = domain, zid, namespace, node, node_id
+
+    def topic(self, topic: str, msg_type: str, type_hash: str) -> str:
+        """The data key of a topic (``/robot1/odom``) of a type with its RIHS01 hash."""
+        return f"{self.domain}/{topic.strip('/')}/{ros2_dds_type(msg_type)}/{type_hash}"
+
+    def _entity(self, entity_id: int, kind: str) -> str:
+        return (f"{ROS2_ADMIN}/{self.domain}/{self.zid}/{self.node_id}/{entity_id}/{kind}/%/"
+                f"{ros2_mangle(self.namespace)}/{ros2_mangle(self.node)}")
+
+    def node_token(self) -> str:
+        """The node's liveliness token (``ros2 node list``)."""
+        return self._entity(self.node_id, "NN")
+
+    def endpoint_token(self, entity_id: int, kind: str, topic: str, msg_type: str, type_hash: str,
+                       qos: str = ROS2_DEFAULT_QOS) -> str:
+        """A publisher's (``MP``) or subscription's (``MS``) liveliness token (``ros2
+        topic list``)."""
+        if kind not in ("MP", "MS"):
+            raise ValueError(f"an endpoint is MP or MS, got {kind!r}")
+        return (f"{self._entity(entity_id, kind)}/{ros2_mangle(topic)}/{ros2_dds_type(msg_type)}/"
+                f"{type_hash}/{qos}")

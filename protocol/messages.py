@@ -23,7 +23,13 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     they are (its range sensor, simulated by the world: how a robot learns who is near
     without subscribing to everyone); near_motion list[float] (default empty) their
     theta_rad, v_mps and omega_radps, three per robot of ``near`` in its order (what the
-    safety filter needs of a sensed robot: where it is going).
+    safety filter needs of a sensed robot: where it is going); radio_from, radio_seq,
+    radio_delay_us list[int] (default empty; network.model = "radio"): what the world's
+    channel decided in the tick before this one for the poses sent to this robot: the
+    pose of tick radio_seq[k] from robot radio_from[k] arrived radio_delay_us[k] us after
+    it was queued, or was lost (-1) (zswarm.protocol.channels); target_m list[float]
+    (default empty: the scenario's) the target (x, y) [m] once a goal has moved it
+    (``zswarm run --ros2-goals`` or ``--goals FILE``).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
     same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
     epoch; 0 when not stamped).
@@ -48,7 +54,9 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     per incoming link, in the order of link_from list[int] (the sending robots), counted
     over the poses of ticks before the report's tick (all of them in a final report):
     link_sent, link_delivered, link_dropped, link_duplicated list[int] and
-    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses), the age of
+    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses) and
+    link_delay_ms_p50 / link_delay_ms_p99 list[float] [ms] (default empty; its
+    percentiles, -1 for none: what the robot's link emulation and channel delayed), the age of
     the pose used at each tick over the run so far, link_age_ms_p50 / link_age_ms_p99
     list[float] [ms], and (realtime; 0 in lockstep) the transport's own latency (arrival
     minus the publisher's stamp) link_transit_ms_p50 / link_transit_ms_p99 list[float] [ms];
@@ -135,6 +143,10 @@ class RobotState(_Kinematic, tag="state", frozen=True, kw_only=True):
     near_motion: NearFloats = ()
     scenario_fp: S = ""
     final: bool = False
+    radio_from: Ints = ()
+    radio_seq: Ints = ()
+    radio_delay_us: Ints = ()
+    target_m: Floats = ()
 
 
 class Pose(_Kinematic, tag="pose", frozen=True, kw_only=True):
@@ -167,6 +179,8 @@ class Report(_Record, tag="report", frozen=True, kw_only=True):
     link_delay_ms_sum: Floats = ()
     link_age_ms_p50: Floats = ()
     link_age_ms_p99: Floats = ()
+    link_delay_ms_p50: Floats = ()
+    link_delay_ms_p99: Floats = ()
     link_transit_ms_p50: Floats = ()
     link_transit_ms_p99: Floats = ()
     link_series: Bin = b""

@@ -7,48 +7,15 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-from zswarm.protocol import formation
+from zswarm.protocol import channels, formation
+from zswarm.protocol.schema import REQUIRED, F, non_negative, non_positive, positive, share, unit_interval  # noqa: F401 (re-exported: the schema's parts)
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names the key."""
-
-
-@dataclass(frozen=True)
-class F:
-    """One field of the schema: kind, default (``REQUIRED`` when none), extra check."""
-    kind: str
-    default: Any = None
-    check: Callable[[Any], str | None] | None = None
-    sub: dict[str, Any] | None = None
-    choices: tuple[Any, ...] = ()
-
-
-REQUIRED = object()
-
-
-def positive(x: float) -> str | None:
-    return None if x > 0 else "a value > 0"
-
-
-def non_negative(x: float) -> str | None:
-    return None if x >= 0 else "a value >= 0"
-
-
-def non_positive(x: float) -> str | None:
-    return None if x <= 0 else "a value <= 0"
-
-
-def unit_interval(x: float) -> str | None:
-    return None if 0 <= x <= 1 else "a value in [0, 1]"
-
-
-def share(x: float) -> str | None:
-    return None if 0 < x <= 1 else "a value in (0, 1]"
 
 
 ROBOT = {
@@ -140,6 +107,7 @@ SCHEMA = {
         "brake_share": F("float", 0.5, share),
     }),
     "network": F("table", {}, sub={
+        **channels.schema(),
         **{k: spec for k, spec in (
             ("delay_ms", F("float", 0.0, non_negative)),
             ("jitter_ms", F("float", 0.0, non_negative)),
@@ -282,6 +250,9 @@ def _check_semantics(sc: Mapping[str, Any]) -> None:
                 raise ScenarioError(f"robots.{i}.start_m: robot {r['id']} starts overlapping "
                                     f"robot {other['id']}")
     net = sc["network"]
+    problem = channels.problem(net)
+    if problem:
+        raise ScenarioError(problem)
     for i, link in enumerate(net["links"]):
         for key in ("from", "to"):
             if link[key] not in seen:

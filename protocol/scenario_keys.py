@@ -15,17 +15,18 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from zswarm.protocol import scenario as scn
+from zswarm.protocol import schema as sch
 from zswarm.protocol.scenario_meanings import MEANINGS, unit_of
 
-_BOUNDS: dict[Any, str] = {scn.positive: "> 0", scn.non_negative: ">= 0", scn.non_positive: "<= 0",
-           scn.unit_interval: "in [0, 1]", scn.share: "in (0, 1]"}
+_BOUNDS: dict[Any, str] = {sch.positive: "> 0", sch.non_negative: ">= 0", sch.non_positive: "<= 0",
+           sch.unit_interval: "in [0, 1]", sch.share: "in (0, 1]"}
 _KINDS = {"vec2": "[x, y] (numbers)", "tables": "array of tables", "table": "table",
           "float": "number", "int": "integer", "bool": "boolean", "str": "string",
           "any": "any TOML value"}
 
 
-def _default(spec: scn.F) -> str:
-    if spec.default is scn.REQUIRED:
+def _default(spec: sch.F) -> str:
+    if spec.default is sch.REQUIRED:
         return "required"
     if spec.default is None:
         return "unset"
@@ -36,13 +37,13 @@ def _default(spec: scn.F) -> str:
     return str(spec.default)
 
 
-def _kind(spec: scn.F) -> str:
+def _kind(spec: sch.F) -> str:
     if spec.kind == "enum":
         return "one of " + ", ".join(f'"{c}"' for c in spec.choices)
     return _KINDS.get(spec.kind, spec.kind)
 
 
-def _rows(schema: Mapping[str, scn.F], prefix: str) -> Iterator[tuple[str, str, str, str]]:
+def _rows(schema: Mapping[str, sch.F], prefix: str) -> Iterator[tuple[str, str, str, str]]:
     for name, spec in schema.items():
         key = f"{prefix}{name}"
         if spec.sub is not None:
@@ -80,13 +81,13 @@ _JSON_TYPES: dict[str, dict[str, Any]] = {
                "vec2": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}}
 
 
-def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
+def _json_of(spec: sch.F, key: str) -> dict[str, Any]:
     if spec.kind in ("table", "tables"):
         sub = spec.sub or {}
         prefix = f"{key}.N." if spec.kind == "tables" else f"{key}."
         obj: dict[str, Any] = {"type": "object", "additionalProperties": False,
                "properties": {name: _json_of(s, prefix + name) for name, s in sub.items()}}
-        required = [name for name, s in sub.items() if s.default is scn.REQUIRED]
+        required = [name for name, s in sub.items() if s.default is sch.REQUIRED]
         if required:
             obj["required"] = required
         out: dict[str, Any] = {"type": "array", "items": obj} if spec.kind == "tables" else obj
@@ -94,11 +95,11 @@ def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
         out = {"enum": list(spec.choices)}
     else:
         out = dict(_JSON_TYPES[spec.kind])
-    bounds: dict[Any, dict[str, int]] = {scn.positive: {"exclusiveMinimum": 0},
-                                         scn.non_negative: {"minimum": 0},
-                                         scn.non_positive: {"maximum": 0},
-                                         scn.unit_interval: {"minimum": 0, "maximum": 1},
-                                         scn.share: {"exclusiveMinimum": 0, "maximum": 1}}
+    bounds: dict[Any, dict[str, int]] = {sch.positive: {"exclusiveMinimum": 0},
+                                         sch.non_negative: {"minimum": 0},
+                                         sch.non_positive: {"maximum": 0},
+                                         sch.unit_interval: {"minimum": 0, "maximum": 1},
+                                         sch.share: {"exclusiveMinimum": 0, "maximum": 1}}
     bound = bounds.get(spec.check, {})
     if spec.kind == "vec2" and bound:
         out["items"] = {**out["items"], **bound}
@@ -108,7 +109,7 @@ def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
     unit = unit_of(key)
     if text:
         out["description"] = text + (f" [{unit}]" if unit else "")
-    if spec.default not in (scn.REQUIRED, None) and spec.kind not in ("table",):
+    if spec.default not in (sch.REQUIRED, None) and spec.kind not in ("table",):
         out["default"] = spec.default
     return out
 
@@ -116,7 +117,7 @@ def _json_of(spec: scn.F, key: str) -> dict[str, Any]:
 def json_schema() -> str:
     """A JSON Schema (draft 2020-12) of a scenario file, for editors (TOML language
     servers such as taplo and Even Better TOML read JSON Schemas)."""
-    root = _json_of(scn.F("table", sub=scn.SCHEMA), "")
+    root = _json_of(sch.F("table", sub=scn.SCHEMA), "")
     root["properties"] = {k: _json_of(s, k) for k, s in scn.SCHEMA.items()}
     schema = {"$schema": "https://json-schema.org/draft/2020-12/schema",
               "title": "zswarm scenario", **root}

@@ -2,6 +2,7 @@
 the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
 an array of tables. A test checks that every key of the schema has a meaning here and
 that nothing here names a key the schema does not have."""
+from zswarm.protocol import channels
 
 LINK = {
     "delay_ms": "fixed delay of a received pose (lockstep: simulated time, rounded up to whole ticks)",
@@ -112,6 +113,7 @@ MEANINGS = {
     "network.partitions.N.groups": "two or more lists of robot ids; links between groups are cut",
     "network.partitions.N.start_s": "poses taken from this simulated time on are cut",
     "network.partitions.N.end_s": "... until this one (exclusive)",
+    **channels.meanings(),
     "params": "a free table for a user's law (setup.params)",
     "runtime.liveness_timeout_s": "a robot silent this long is declared lost",
     "runtime.robot_lease_ms": "Zenoh lease of a robot's session (a hung robot's token goes after it)",
@@ -121,12 +123,15 @@ MEANINGS = {
     "runtime.trace": "keep timestamps along the tick (summary.json trace; zswarm bench --trace)",
 }
 
+_MODEL_UNITS = channels.units()
 UNITS = (("_radps2", "rad/s^2"), ("_mps2", "m/s^2"), ("_radps", "rad/s"), ("_mps", "m/s"),
          ("_rad", "rad"), ("_ms", "ms"), ("_m", "m"), ("_s", "s"))
 
 
 def unit_of(key: str) -> str:
-    """The unit a key's name carries ("" for none)."""
+    """The unit a key's name carries ("" for none); a link model's keys, the unit it names."""
+    if key in _MODEL_UNITS:
+        return _MODEL_UNITS[key]
     for suffix, unit in UNITS:
         if key.endswith(suffix):
             return unit

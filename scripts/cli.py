@@ -87,6 +87,19 @@ def build_parser() -> Parser:
     world.add_argument("--view-url", metavar="URL", help="stream live to a rerun viewer already running")
     world.add_argument("--open", action="store_true",
                        help="no credentials and access policy (anyone on the router may publish)")
+    for p in (run, world):
+        p.add_argument("--ros2", action="store_true",
+                       help="the run live on ROS 2: a node /zswarm on rmw_zenoh's wire (odometry, "
+                            "/tf, /clock, markers, events); see docs/running.md")
+        p.add_argument("--ros-domain", type=int, default=0, metavar="N", help="ROS domain id (default 0)")
+        p.add_argument("--ros-endpoint", metavar="ENDPOINT",
+                       help="where ROS 2 tools connect to it, as to rmw_zenohd (default tcp/localhost:7447)")
+        p.add_argument("--ros-connect", metavar="ENDPOINT",
+                       help="join an rmw_zenohd already running there instead of listening")
+        p.add_argument("--ros2-goals", action="store_true",
+                       help="take goals on /swarm/goal (geometry_msgs/msg/PoseStamped): the target moves")
+        p.add_argument("--goals", metavar="FILE",
+                       help="move the target at these ticks (a run's goals.csv: tick,x_m,y_m)")
     agent = sub.add_parser("agent", help="run one robot process that connects to a world")
     agent.add_argument("scenario")
     agent.add_argument("--robot", type=int, required=True)
@@ -336,6 +349,43 @@ def load_checked(args) -> dict:
     return sc
 
 
+def ros2_args_of(args, sc: dict) -> list[str]:
+    """--ros2 and its options, --goals: checked, as the world's arguments. Before the run
+    directory exists: a mistake leaves nothing behind."""
+    out: list[str] = []
+    if args.goals:
+        from zswarm.world.goals import GOAL_BOUND_M, GoalsError, check_goal, read_goals
+        try:
+            goals = read_goals(args.goals)
+        except GoalsError as exc:
+            raise UsageError(str(exc)) from None
+        obstacles = tuple((o["center_m"][0], o["center_m"][1], o["radius_m"]) for o in sc["obstacles"])
+        for g in goals:
+            why = check_goal(g.x_m, g.y_m, obstacles, GOAL_BOUND_M)
+            if why:
+                raise UsageError(f"--goals {args.goals}: tick {g.tick}: {why}")
+        out += ["--goals", os.path.abspath(args.goals)]
+    ros_flags = args.ros_endpoint or args.ros_connect or args.ros2_goals or args.ros_domain
+    if not args.ros2:
+        if ros_flags:
+            raise UsageError("--ros-domain, --ros-endpoint, --ros-connect and --ros2-goals need --ros2")
+        return out
+    if args.ros_endpoint and args.ros_connect:
+        raise UsageError("--ros-endpoint listens, --ros-connect joins an rmw_zenohd: give one of them")
+    if args.ros2_goals and not args.open:
+        raise UsageError("--ros2-goals: a closed run takes goals only from a session with its own "
+                         "credentials, which the ROS 2 side has not yet; add --open, or give the goals "
+                         "with --goals FILE")
+    from zswarm.world.ros2 import DEFAULT_ENDPOINT, Ros2Options
+    try:
+        opts = Ros2Options(domain=args.ros_domain, listen=None if args.ros_connect else
+                           (args.ros_endpoint or DEFAULT_ENDPOINT), connect=args.ros_connect,
+                           goals=args.ros2_goals)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return out + opts.argv()
+
+
 def view_url_of(args) -> str | None:
     """--view-url checked, or --view's own viewer started: the live view's URL (None: no
     live view). Before the run directory exists: a failure leaves nothing behind."""
@@ -359,6 +409,7 @@ def view_url_of(args) -> str | None:
 def cmd_run(args, argv) -> int:
     from zswarm.launching import launcher, rundir
     sc = load_checked(args)
+    world_extra = ros2_args_of(args, sc)
     view_url = view_url_of(args)
     try:
         run_dir = rundir.prepare(args.out, args.overwrite)
@@ -380,7 +431,8 @@ def cmd_run(args, argv) -> int:
     try:
         code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,
                                      command=command, closed=not args.open,
-                                     zenoh_config=args.zenoh_config, view_url=view_url)
+                                     zenoh_config=args.zenoh_config, view_url=view_url,
+                                     world_extra=world_extra)
     except WriteFailed as exc:          # before any process started: the folder is unusable
         print(f"zswarm: error: {exc}", file=sys.stderr)
         return 1

@@ -81,6 +81,8 @@ class Stepper:
         self.close()
         record.write_parquet(os.path.join(self.run_dir, "trajectory.csv"))
         self.ended = self.summary()
+        from zswarm.world.ledger import write_links_csv
+        write_links_csv(self.run_dir, self.ended["links"], self.ref.world.ledger)
         record.write_json_atomic(os.path.join(self.run_dir, "summary.json"), self.ended)
 
     def summary(self) -> dict:

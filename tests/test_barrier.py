@@ -354,3 +354,51 @@ def test_a_command_applied_a_tick_late_keeps_the_distance_with_the_lag_in_the_ro
         return min_points(history)
     assert run(True) >= D_S - TOL_HOLD_M
     assert run(False) < D_S - TOL_HOLD_M
+
+
+def test_exact_pairs_split_by_capability_add_up_to_the_pair_row_and_hold_when_it_can():
+    """Two robots that know each other exactly (sensed now) split the pair's row by what
+    each can push within its own command box (the filter's, ``admitted_bounds``): over
+    random pairs the two rows add up to the pair's row ``-dp . (u_i - u_j) <= b`` for any
+    commands, and whenever some commands within the two boxes keep the pair's row, each
+    robot can keep its own (even when one of them is at its limits)."""
+    rnd = random.Random(7)
+    gamma = SAFETY.gamma_per_s
+    feasible = one_sided = 0
+    for _ in range(5000):
+        ri = (rnd.uniform(-2, 2), rnd.uniform(-2, 2), rnd.uniform(-math.pi, math.pi),
+              rnd.uniform(-1.5, 1.5), rnd.uniform(-0.8, 0.8))
+        rj = (rnd.uniform(-2, 2), rnd.uniform(-2, 2), rnd.uniform(-math.pi, math.pi),
+              rnd.uniform(-1.5, 1.5), rnd.uniform(-0.8, 0.8))
+        dp = point(ri) - point(rj)
+        if np.linalg.norm(dp) < 0.05:
+            continue
+        boxes = [barrier.admitted_bounds(r[3], r[4], DT, SAFETY, LIMITS) for r in (ri, rj)]
+        (Gi, gi), (Gj, gj) = [
+            (rows.G[0], rows.g[0]) for rows in (
+                barrier.constraints(ri, [other_of(rj)], [], safety=SAFETY, limits=LIMITS, box=boxes[0],
+                                    dt_s=DT),
+                barrier.constraints(rj, [other_of(ri)], [], safety=SAFETY, limits=LIMITS, box=boxes[1],
+                                    dt_s=DT))]
+        dv = point_velocity(ri) - point_velocity(rj)
+        b = barrier.pair_bound(float(np.linalg.norm(dp)), float(dp @ dv), float(dv @ dv), D_S, 2 * A,
+                               gamma, 0.0, 0.0)[0]
+        for _ in range(3):                          # the two rows add up to the pair's row
+            xi = [rnd.uniform(boxes[0][0][k], boxes[0][1][k]) for k in (0, 1)]
+            xj = [rnd.uniform(boxes[1][0][k], boxes[1][1][k]) for k in (0, 1)]
+            ui, uj = point_accel(ri, *xi), point_accel(rj, *xj)
+            both = (Gi[0] * xi[0] + Gi[1] * xi[1] - gi) + (Gj[0] * xj[0] + Gj[1] * xj[1] - gj)
+            assert both == pytest.approx(-float(dp @ (ui - uj)) - b, abs=1e-9 * max(1.0, abs(b)))
+
+        def least(G, box):
+            return sum(G[k] * (box[0][k] if G[k] > 0 else box[1][k]) for k in (0, 1))
+        # the pair's row can be kept within the boxes: the least of its left side is <= b
+        pair_least = least(Gi, boxes[0]) - gi + least(Gj, boxes[1]) - gj + b
+        if pair_least <= b:
+            feasible += 1
+            assert least(Gi, boxes[0]) <= gi + 1e-9 and least(Gj, boxes[1]) <= gj + 1e-9
+            half_i = barrier.constraints(ri, [other_of(rj)], [], safety=SAFETY, limits=LIMITS)
+            half_j = barrier.constraints(rj, [other_of(ri)], [], safety=SAFETY, limits=LIMITS)
+            if (least(half_i.G[0], boxes[0]) > half_i.g[0]) or (least(half_j.G[0], boxes[1]) > half_j.g[0]):
+                one_sided += 1              # the even split would have left one robot unable
+    assert feasible > 2000 and one_sided > 20

@@ -85,3 +85,24 @@ def test_a_run_that_fails_inside_a_sweep_is_recorded_and_the_rest_go_on(tmp_path
     assert again.returncode == 0, again.stderr
     assert "1 already done, 1 to run (1 failed or unfinished before: run again)" in again.stderr
     assert os.path.getmtime(done) == mtime
+
+
+def test_a_sweep_over_n_on_the_radio_shows_the_channel_losing_more_with_more_robots(tmp_path):
+    """``base`` as a grid key varies N: each cell carries its robot count, and on the radio
+    at 1 Mbit/s the 10-robot swarm's frames are delivered less often than the paper's
+    3 robots' (the shared channel), with the pose age in every row."""
+    path = tmp_path / "n.toml"
+    path.write_text(f'seeds = [1]\nparallel = 2\nset = [\'network.model="radio"\', "max_time_s=2"]\n'
+                    f'[grid]\nbase = ["{os.path.join(SCENARIOS, "paper_potential.toml")}", '
+                    f'"{os.path.join(SCENARIOS, "swarm_10.toml")}"]\n"network.radio.rate_mbps" = [1.0]\n')
+    out = str(tmp_path / "sweep")
+    proc = zswarm("sweep", str(path), "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    with open(os.path.join(out, "results.csv")) as fh:
+        rows = {r["base"]: r for r in csv.DictReader(fh)}
+    assert set(rows) == {"paper_potential", "swarm_10"}
+    few, many = rows["paper_potential"], rows["swarm_10"]
+    assert int(few["robots"]) < int(many["robots"]) == 10
+    assert 0.0 < float(many["delivered_share"]) < float(few["delivered_share"]) <= 1.0
+    assert all(float(r["pose_age_ms_p50"]) >= 50.0 for r in rows.values())   # at least a tick
+    assert os.path.getsize(os.path.join(out, "plots", "delivered_share.png")) > 5000

@@ -14,6 +14,7 @@ from zswarm.protocol import formation
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command, RobotState
 from zswarm.world import checks, physics, reports
+from zswarm.world.ledger import Ledger
 from zswarm.world.motion import Motion
 from zswarm.world.progress import FilterBook, Progress
 
@@ -29,7 +30,7 @@ def event_text(ev: dict[str, Any]) -> tuple[str, list[Any], str, int | None]:
         return ev["kind"], list(ev["robots"]), (
             f"robot {ev['robots'][0]} at t={ev['t_s']:.2f} s: no command keeps every safety "
             "barrier; it brakes at its limits"), None
-    if ev["kind"] == "stalled":
+    if ev["kind"] in ("stalled", "goal"):
         return ev["kind"], list(ev["robots"]), ev["text"], None
     return ev["kind"], list(ev["robots"]), f"{ev['kind']} at t={ev['t_s']:.2f} s", None
 
@@ -73,6 +74,7 @@ class WorldCore:
         self.formation_now = config.team
         self.edges = formation.edges(config.team)
         self.target = config.target_m
+        self.moved_target: tuple[float, ...] = ()     # the target once a goal has moved it
         self.monitor = checks.Monitor(self.ids, config.obstacles, self.edges,
                                       config.limits.radius_m, self.target)
         self.leader_follower = config.leader_follower
@@ -84,6 +86,7 @@ class WorldCore:
         self.stalled = False
         self.filters = FilterBook(self.ids)
         self.monitor.observe(0, 0.0, self.state)
+        self.ledger = Ledger(config)
 
     @property
     def t_s(self) -> float:
@@ -115,11 +118,24 @@ class WorldCore:
                 near_xy = tuple(v for m in idx for v in rows[m][:2])
                 near_motion = tuple(v for m in idx for v in rows[m][2:5])
             x, y, th, v, w = rows[k]
+            told = self.ledger.told.get(rid, ((), (), ()))
             out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,
                                   v_mps=v, omega_radps=w, lost=lost, lost_xy_m=lost_xy, near=near,
                                   near_xy_m=near_xy, near_motion=near_motion,
-                                  scenario_fp=self.fingerprint, final=final))
+                                  scenario_fp=self.fingerprint, final=final,
+                                  radio_from=told[0], radio_seq=told[1], radio_delay_us=told[2],
+                                  target_m=self.moved_target))
         return out
+
+    def set_target(self, x_m: float, y_m: float) -> dict[str, Any]:
+        """A goal: the target moves to (x_m, y_m) from this tick on (the robots learn it
+        with their next state); the stall window starts again. Returns its event."""
+        self.target = (float(x_m), float(y_m))
+        self.moved_target = self.target
+        self.monitor.target = self.target
+        self.progress = Progress(self.config.arrival.stall_s, self.dt_s)
+        return {"kind": "goal", "t_s": self.t_s, "tick": self.tick, "robots": [], "obstacle": None,
+                "text": f"target moved to ({self.target[0]:.3f}, {self.target[1]:.3f}) m"}
 
     def lose(self, rid: int) -> list[dict[str, Any]]:
         """A robot is lost: it brakes to rest from now on, leaves the formation (the rest
@@ -153,6 +169,7 @@ class WorldCore:
                 alpha[k] = -self.state[k, physics.V] / self.dt_s
                 beta[k] = -self.state[k, physics.W] / self.dt_s
         before = self.state
+        self.ledger.sent(self.tick, before, self.live)
         self.state, a, b = physics.step(self.state, alpha, beta, self.dt_s, self.config.limits)
         self.motion.observe(before, self.state, a)
         self.tick += 1
@@ -249,6 +266,7 @@ class WorldCore:
             # robot id -> slot index of the formation's shape (formation.assign)
             "slots": {str(r): k for r, k in formation.assignment(self.config.team).items()},
             "safety_filter": self.filters.summary(),
+            "network": self.ledger.summary(),
             "stall_reason": self.progress.reason,
         }
         if self.leader_follower and self.live:

@@ -38,6 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--zenoh-config")
     ap.add_argument("--credentials", help="credentials bundle: a closed run")
     ap.add_argument("--tls", help="directory of zswarm certs: mutual TLS")
+    ap.add_argument("--ros2", action="store_true", help="the run live on ROS 2 (zswarm.world.ros2)")
+    ap.add_argument("--ros2-domain", type=int, default=0)
+    ap.add_argument("--ros2-listen")
+    ap.add_argument("--ros2-connect")
+    ap.add_argument("--ros2-goals", action="store_true")
+    ap.add_argument("--goals", help="a goals file (tick,x_m,y_m): the target moves at those ticks")
     args = ap.parse_args(argv)
     from zswarm.protocol import lifetime
     lifetime.die_with_parent()   # a launcher killed outright: the world ends its files and goes
@@ -48,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
                               f"{' '.join(sys.argv[1:] if argv is None else argv)})")
     dictionary = None
     try:
+        ros2, goals = _ros2_and_goals(args)
         sc = scn.load(args.scenario)
         keys = Keys(args.run_id)
         conf = hub_config(args.listen, args.zenoh_config)
@@ -63,9 +70,24 @@ def main(argv: list[str] | None = None) -> int:
         print(f"world: error: {exc}", file=sys.stderr)
         return 2
     try:
-        return _serve(args, sc, keys, conf, dictionary)
+        return _serve(args, sc, keys, conf, dictionary, ros2, goals)
     finally:
         _forget(dictionary)      # whatever ended the world (a SIGKILL aside: see _serve)
+
+
+def _ros2_and_goals(args: argparse.Namespace) -> tuple[Any, tuple[Any, ...]]:
+    """--ros2's options (None without it) and --goals' goals, checked; ValueError in one line."""
+    from zswarm.world.goals import read_goals
+    goals = read_goals(args.goals) if args.goals else ()
+    if not args.ros2:
+        return None, goals
+    from zswarm.world.ros2 import Ros2Options
+    if args.ros2_goals and args.credentials:
+        raise ValueError("--ros2-goals in a closed run: the ROS 2 side has no credentials of its own "
+                         "yet; give the goals with --goals FILE")
+    return Ros2Options(domain=args.ros2_domain, listen=None if args.ros2_connect else
+                       (args.ros2_listen or "tcp/localhost:7447"),
+                       connect=args.ros2_connect, goals=args.ros2_goals), goals
 
 
 def security_zids(path: str) -> list[str]:
@@ -83,11 +105,11 @@ def _forget(path: str | None) -> None:
 
 
 def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh.Config,
-           dictionary: str | None) -> int:
+           dictionary: str | None, ros2: Any, goals: tuple[Any, ...]) -> int:
     clock_for(world_config(sc)).prepare()
     try:
         shell = WorldShell(sc, keys, args.out, replay=not args.no_replay,
-                           closed=bool(args.credentials), view_url=args.view_url)
+                           closed=bool(args.credentials), view_url=args.view_url, ros2=ros2, goals=goals)
     except RuntimeError as exc:
         print(f"world: error: {exc}", file=sys.stderr)
         return 1

@@ -332,6 +332,8 @@ class Intake:
         self.events.append(ev)
         if self.replay:
             self.replay.log_event(ev)
+        if getattr(self, "ros2", None) is not None:
+            self.ros2.event(ev)
         if not quiet:
             log.info("t=%.2fs %s: %s", ev["t_s"], kind, text)
         self.publish_event(ev)

@@ -11,7 +11,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
@@ -21,9 +21,13 @@ from zswarm.protocol.messages import Command, Status, encode
 from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
+from zswarm.world.goals import GOAL_BOUND_M, Goal, GoalBook, check_goal
 from zswarm.world.intake import Intake, Lost
 from zswarm.world.meter import Meter
 from zswarm.world.reports import ReportsByTick, diag_block
+
+if TYPE_CHECKING:
+    from zswarm.world.ros2 import Ros2Options
 
 log = logging.getLogger("zswarm.world")      # the world's process shows it as "[world] ..."
 
@@ -49,9 +53,12 @@ class RunFiles:
 
 class WorldShell(Intake):
     def __init__(self, sc: Mapping[str, Any], keys: Keys, out_dir: str, *, replay: bool = True,
-                 closed: bool = False, view_url: str | None = None) -> None:
+                 closed: bool = False, view_url: str | None = None, ros2: Ros2Options | None = None,
+                 goals: tuple[Goal, ...] = ()) -> None:
         """``sc``, the validated scenario, is parsed here into the world's slice
-        (``self.config``); only the recorder's process is handed the whole of it."""
+        (``self.config``); only the recorder's process is handed the whole of it. ``ros2``:
+        the run live on ROS 2 (zswarm.world.ros2); ``goals``: targets to move to at their
+        ticks (zswarm.world.goals)."""
         self.config = config = world_config(sc)
         self.keys, self.out = keys, out_dir
         self.closed = closed                 # commands authenticated (per-robot credentials)
@@ -89,6 +96,11 @@ class WorldShell(Intake):
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
+        self.goal_book = GoalBook(goals)
+        self.ros2 = None
+        if ros2 is not None:            # a process of its own, up before the robots join
+            from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
+            self.ros2 = Ros2Bridge(BridgeSlice.of(config, self.core.edges), ros2)
 
     def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> None:
         try:
@@ -182,6 +194,7 @@ class WorldShell(Intake):
         a tick's deadline is the next one's start: the same moment). Returns the tick whose
         states went out (-1: none)."""
         tick, t_s = self.core.tick, self.core.t_s
+        self.take_goals(tick)
         state_before = self.core.state.copy()
         self.meter.stamp(tick, "step_start")
         a, b, events = self.core.step(cmds)
@@ -192,6 +205,8 @@ class WorldShell(Intake):
             published = self.core.tick
         self.meter.stamp(tick, "record_start")
         files.trajectory.write_tick(tick, t_s, self.core.ids, state_before, a, b)
+        if self.ros2 is not None:
+            self.ros2.tick(tick, state_before)
         self.pending_ticks.append((tick, t_s, state_before))
         for ev in events:
             self.record_core_event(ev)
@@ -199,6 +214,27 @@ class WorldShell(Intake):
         self.meter.stamp(tick, "record_end")
         self.meter.tick_done(tick, self.core.tick)
         return published
+
+    def take_goals(self, tick: int) -> None:
+        """The goals due at this tick boundary (a file's, and those ROS 2 sent since the
+        last tick) move the target, each recorded as an event; a goal the target cannot
+        be is refused and said."""
+        if self.ros2 is not None and self.ros2.opts.goals:
+            for x, y in self.ros2.goals():
+                why = check_goal(x, y, self.config_obstacles, GOAL_BOUND_M)
+                if why is None:
+                    self.goal_book.offer(x, y)
+                else:
+                    self.ros2.refused_goals += 1
+                    log.warning("a goal on /swarm/goal was refused: %s", why)
+        for x, y in self.goal_book.due(tick):
+            self.record_core_event(self.core.set_target(x, y))
+            if self.ros2 is not None:
+                self.ros2.target(x, y)
+
+    @property
+    def config_obstacles(self) -> tuple[tuple[float, float, float], ...]:
+        return tuple((o.center_m[0], o.center_m[1], o.radius_m) for o in self.config.obstacles)
 
     def all_lost(self) -> None:
         """Every robot is lost: take what they sent before they went, then fail."""
@@ -236,6 +272,9 @@ class WorldShell(Intake):
                 record.write_parquet(files.trajectory.path)
             except Exception as exc:     # the CSV is whole; the parquet copy is a convenience
                 log.warning("trajectory.parquet not written: %s", exc)
+        attempt(lambda: self.goal_book.write(self.out))
+        if self.ros2 is not None:
+            self.ros2.close()
         if self.replay:
             self.replay.close()
             rs = self.replay.status()
@@ -300,7 +339,10 @@ class WorldShell(Intake):
     def write_summary(self, status: str) -> None:
         self.refused_totals()
         from zswarm.world.summary import summary_of
-        record.write_json_atomic(os.path.join(self.out, "summary.json"), summary_of(self, status))
+        summary = summary_of(self, status)
+        from zswarm.world.ledger import write_links_csv
+        write_links_csv(self.out, summary["links"], self.core.ledger)
+        record.write_json_atomic(os.path.join(self.out, "summary.json"), summary)
 
 
 EXIT = {"arrived": 0, "timeout": 0, "stalled": 0, "interrupted": 130, "failed": 1}

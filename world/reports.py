@@ -152,8 +152,11 @@ class ReportsByTick:
                 rep.link_transit_ms_p50, rep.link_transit_ms_p99)
         if any(len(c) != n for c in cols):       # ragged: keep what came before
             return
+        p50 = rep.link_delay_ms_p50 if len(rep.link_delay_ms_p50) == n else (-1.0,) * n
+        p99 = rep.link_delay_ms_p99 if len(rep.link_delay_ms_p99) == n else (-1.0,) * n
         for k, j in enumerate(rep.link_from):
             self.links[f"{j}->{rid}"] = {
+                "delay_ms_p50": _none(p50[k]), "delay_ms_p99": _none(p99[k]),
                 "sent": rep.link_sent[k], "delivered": rep.link_delivered[k],
                 "dropped": rep.link_dropped[k], "duplicated": rep.link_duplicated[k],
                 "delay_ms_sum": rep.link_delay_ms_sum[k],
@@ -227,6 +230,7 @@ class ReportsByTick:
                         "duplicated": c["duplicated"],
                         "drop_ratio": c["dropped"] / sent if sent else 0.0,
                         "delay_ms_mean": c["delay_ms_sum"] / delivered if delivered else 0.0,
+                        "delay_ms_p50": c["delay_ms_p50"], "delay_ms_p99": c["delay_ms_p99"],
                         "age_ms_p50": c["age_ms_p50"], "age_ms_p99": c["age_ms_p99"]}
             if self.realtime:
                 out[key]["transit_ms_p50"] = c["transit_ms_p50"]

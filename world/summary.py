@@ -53,5 +53,7 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     # whether replay.rrd is whole; if not, why and the last tick it holds
     summary["replay"] = shell.replay.status() if shell.replay else None
+    if shell.ros2 is not None:
+        summary["ros2"] = shell.ros2.summary()
     summary["versions"] = record.versions()
     return summary

@@ -289,6 +289,31 @@ LOCKSTEP_TICKS = {3: 1000, 10: 600, 30: 200, 100: 60}
 LOCKSTEP_ROUNDS = {3: 5, 10: 5, 30: 3, 100: 1}
 
 
+def radio_cost(n: int, ticks: int) -> dict:
+    """network.model = "radio" at N robots: the world's channel and ledger time per tick
+    (timed in process, ``Ledger.sent``) beside the steady lockstep tick of the same
+    scenario through real processes, measured in the same bench run."""
+    from zswarm.centralized import InProcess
+    from zswarm.protocol import scenario as scn
+    sets = ['network.model="radio"', f"max_time_s={ticks * 0.05}", "target.position_m=[1000,1000]",
+            f"runtime.flush_every_ticks={PLAIN_WARM_TICKS}"]
+    ref = InProcess(scn.load(scenario_for(n), sets))
+    ledger, spent = ref.world.ledger, [0.0]
+    untimed = ledger.sent
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        untimed(*args)
+        spent[0] += time.perf_counter() - t0
+    ledger.sent = timed
+    ref.run()
+    channel_ms = 1000.0 * spent[0] / max(1, ref.world.tick)
+    steady = run(scenario_for(n), sets, replay=False).get("steady") or {}
+    tick_ms = steady.get("tick_ms")
+    return {"channel_ms_per_tick": channel_ms, "lockstep_tick_ms": tick_ms,
+            "share_of_tick": channel_ms / tick_ms if tick_ms else None}
+
+
 def measure(quick: bool) -> dict:
     from zswarm import centralized
     from zswarm.protocol import scenario as scn
@@ -375,6 +400,8 @@ def measure(quick: bool) -> dict:
                   for n in ((10,) if quick else (10, 30))}
     fig["plain_realtime_by_n"] = {n: {k: r[k] for k in rt[n]} for n, r in plain_rt50.items()}
     fig["plain_max_n_at_50hz"] = holds_50hz(plain_rt50)
+    if not quick:                        # two more swarm runs: the full bench's figure only
+        fig["radio_by_n"] = {str(n): radio_cost(n, 200) for n in (10, 30)}
     fig["quick"] = quick
     return fig
 
@@ -388,7 +415,8 @@ TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
            "lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
            "max_n_at_50hz": ">= 30 (p99 transit <= 10 ms, < 0.1 % late)",
-           "ready_s_n100": "<= 5 s"}
+           "ready_s_n100": "<= 5 s",
+           "radio_share_of_tick": "<= 0.10 (N = 30)"}
 
 
 def _rounds(fig: dict, key: str, n: str) -> str:
@@ -435,6 +463,10 @@ def print_table(fig: dict) -> None:
     rows.append(("max_n_at_50hz", fig["max_n_at_50hz"], TARGETS["max_n_at_50hz"]))
     rows.append(("plain_max_n_at_50hz", fig.get("plain_max_n_at_50hz"), "the plain loop, same run"))
     rows.append(("ready_s_n100", fig["ready_s_n100"], TARGETS["ready_s_n100"]))
+    for n, r in fig.get("radio_by_n", {}).items():
+        rows.append((f"radio channel_ms_per_tick (N={n})", r["channel_ms_per_tick"],
+                     f"lockstep tick {r['lockstep_tick_ms']:.3f} ms" if r["lockstep_tick_ms"] else ""))
+        rows.append((f"radio share_of_tick (N={n})", r["share_of_tick"], TARGETS["radio_share_of_tick"]))
     print(f"{'figure':40s} {'value':>12s}  note")
     for name, v, note in rows:
         val = "-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))

@@ -10,6 +10,13 @@ The sweep file::
     "network.loss" = [0.0, 0.1, 0.2, 0.4]
     "network.delay_ms" = [0, 50, 200]
 
+``base`` may also be a grid key (scenario files, relative to the sweep file): a sweep
+over N is a grid over ``swarm_10.toml``, ``swarm_30.toml``, ...; its cells carry the
+robot count (``robots``), the plots' x axis when ``base`` is the first key. Besides the
+outcome, each run gives the channel's delivered share (``delivered_share``: the channel's
+ledger with ``network.model = "radio"`` or ``"ns3"``, else the robots' counts) and the
+median over links of the pose age's median and 99th percentile.
+
 Writes DIR/runs/<cell>-seed<k>/ (each a normal run directory), DIR/results.csv (one row
 per run), DIR/aggregate.csv (per cell: mean and 95 % confidence interval) and
 DIR/plots/<metric>.png. A run that fails is recorded as failed with its reason and the
@@ -30,16 +37,18 @@ import numpy as np
 from zswarm.protocol import scenario as scn
 
 METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
-           "formation_error_final_m", "formation_error_rms_m", "drop_ratio", "wall_time_s")
+           "formation_error_final_m", "formation_error_rms_m", "drop_ratio", "delivered_share",
+           "pose_age_ms_p50", "pose_age_ms_p99", "wall_time_s")
 SWEEP_KEYS = {"base", "seeds", "parallel", "set", "grid", "name", "description"}
 # what each metric is, for the plots' axes and which interval it gets
 UNITS = {"arrived": "share of runs arrived", "arrival_time_s": "arrival time (s)",
          "collisions": "collisions per run", "min_obstacle_clearance_m": "min obstacle clearance (m)",
          "formation_error_final_m": "final formation error (m)",
          "formation_error_rms_m": "rms formation error (m)", "drop_ratio": "pose drop ratio",
-         "wall_time_s": "wall time (s)"}
+         "delivered_share": "delivered share of frames", "pose_age_ms_p50": "pose age, median (ms)",
+         "pose_age_ms_p99": "pose age, 99th percentile (ms)", "wall_time_s": "wall time (s)"}
 NON_NEGATIVE = {"arrival_time_s", "collisions", "formation_error_final_m", "formation_error_rms_m",
-                "drop_ratio", "wall_time_s"}
+                "drop_ratio", "delivered_share", "pose_age_ms_p50", "pose_age_ms_p99", "wall_time_s"}
 
 
 # the median and a tail figure of each metric per cell, with bootstrap intervals
@@ -59,20 +68,27 @@ def load_sweep(path: str) -> dict:
     for key in raw:
         if key not in SWEEP_KEYS:
             raise SweepError(f"unknown key '{key}' in sweep file (known: {', '.join(sorted(SWEEP_KEYS))})")
-    if "base" not in raw or not isinstance(raw["base"], str):
-        raise SweepError("missing required key 'base' (the scenario file, relative to the sweep file)")
-    base = os.path.join(os.path.dirname(os.path.abspath(path)), raw["base"])
+    here = os.path.dirname(os.path.abspath(path))
+    grid = dict(raw.get("grid", {}))
+    if isinstance(grid.get("base"), list):
+        if not grid["base"] or not all(isinstance(b, str) for b in grid["base"]):
+            raise SweepError("grid.base: expected a list of scenario files (relative to the sweep file)")
+        grid["base"] = [os.path.join(here, b) for b in grid["base"]]
+    elif "base" not in raw or not isinstance(raw["base"], str):
+        raise SweepError("missing required key 'base' (the scenario file, relative to the sweep file; "
+                         "or a list of them as grid.base)")
+    base = os.path.join(here, raw["base"]) if isinstance(raw.get("base"), str) else grid["base"][0]
     parallel = raw.get("parallel", max(1, (os.cpu_count() or 2)))
-    return spec(base, raw.get("grid", {}), raw.get("seeds", [1]), raw.get("set", []), parallel)
+    return spec(base, grid, raw.get("seeds", [1]), raw.get("set", []), parallel)
 
 
 def is_sweep_file(path: str) -> bool:
-    """A sweep file (it names its ``base`` scenario), not a scenario."""
+    """A sweep file (it names its ``base`` scenario, or its grid's), not a scenario."""
     try:
         raw = scn.read_toml(path, "sweep")
     except scn.ScenarioError:
         return False
-    return "base" in raw
+    return "base" in raw or "base" in (raw.get("grid") if isinstance(raw.get("grid"), dict) else {})
 
 
 def spec(base: str, grid, seeds, fixed, parallel) -> dict:
@@ -90,8 +106,8 @@ def spec(base: str, grid, seeds, fixed, parallel) -> dict:
     if type(parallel) is not int or parallel < 1:
         raise SweepError(f"parallel: expected an int >= 1, got {parallel!r}")
     for values in itertools.product(*grid.values()):
-        overrides = fixed + [f"{k}={_toml(v)}" for k, v in zip(grid, values, strict=False)]
-        scn.load(base, overrides)
+        cell = dict(zip(grid, values, strict=True))
+        scn.load(cell.pop("base", base), fixed + [f"{k}={_toml(v)}" for k, v in cell.items()])
     return {"base": base, "seeds": seeds, "grid": grid, "set": fixed, "parallel": parallel}
 
 
@@ -104,18 +120,30 @@ def _toml(v) -> str:
 
 
 def _cell_name(keys, values) -> str:
-    return "_".join(f"{k.split('.')[-1]}={v}" for k, v in zip(keys, values, strict=False)) or "base"
+    named = (f"{k.split('.')[-1]}={_shown(k, v)}" for k, v in zip(keys, values, strict=False))
+    return "_".join(named) or "base"
+
+
+def _shown(key: str, value):
+    """A cell's value as its name and tables show it (a base scenario: its file's stem)."""
+    return os.path.splitext(os.path.basename(value))[0] if key == "base" else value
 
 
 def plan(sw: dict) -> list[dict]:
     keys = list(sw["grid"])
+    robots = ({b: len(scn.robot_ids(scn.load(b, sw["set"]))) for b in sw["grid"]["base"]}
+              if "base" in keys else {})            # each base scenario's robot count, once
     out = []
     for values in itertools.product(*sw["grid"].values()):
+        cell = dict(zip(keys, values, strict=True))
+        base = cell.pop("base", sw["base"])
+        shown = {k: _shown(k, v) for k, v in zip(keys, values, strict=True)}
+        if "base" in keys:
+            shown["robots"] = robots[base]
         for seed in sw["seeds"]:
-            out.append({"cell": dict(zip(keys, values, strict=False)), "seed": seed,
+            out.append({"cell": shown, "seed": seed, "base": base,
                         "name": f"{_cell_name(keys, values)}-seed{seed}",
-                        "overrides": sw["set"] + [f"{k}={_toml(v)}"
-                                                  for k, v in zip(keys, values, strict=True)]})
+                        "overrides": sw["set"] + [f"{k}={_toml(v)}" for k, v in cell.items()]})
     return out
 
 
@@ -141,7 +169,13 @@ def row_of(job: dict, s: dict) -> dict:
     row["status"] = s.get("status")
     for m in METRICS:
         v = s.get(m)
-        row[m] = len(v) if m == "collisions" and isinstance(v, list) else v
+        row[m] = len(v) if m == "collisions" and isinstance(v, list) else v   # the rest: below
+    ages = [link for link in (s.get("links") or {}).values() if link.get("age_ms_p50") is not None]
+    row["delivered_share"] = ((s.get("network") or {}).get("watched_delivered_share")
+                              if (s.get("network") or {}).get("model", "links") != "links"
+                              else (None if s.get("drop_ratio") is None else 1.0 - s["drop_ratio"]))
+    for q in ("p50", "p99"):
+        row[f"pose_age_ms_{q}"] = float(np.median([a[f"age_ms_{q}"] for a in ages])) if ages else None
     row["reason"] = s.get("reason", "")
     return row
 
@@ -204,7 +238,9 @@ def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
     os.makedirs(os.path.join(out_dir, "plots"), exist_ok=True)
     paths = []
     x_key = keys[0] if keys else None
-    line_key = keys[1] if len(keys) > 1 else None
+    line_key = keys[1] if len(keys) > 1 and keys[1] != "robots" else None
+    if x_key == "base":                          # a sweep over N: against the robot count
+        x_key = "robots"
     for m in METRICS:
         fig, ax = plt.subplots(figsize=(7, 4.5))
         groups: dict = {}
@@ -244,7 +280,7 @@ def main(sweep_path: str, out_dir: str, parallel: int | None = None, *,
     code, agg = execute(sw, out_dir, parallel, scheduler=scheduler, collect=collect,
                         say=lambda text: print(text, file=sys.stderr), progress=True)
     if code == 0:
-        print_table(agg, list(sw["grid"]))
+        print_table(agg, list(sw["grid"]) + (["robots"] if "base" in sw["grid"] else []))
         print(f"files: {os.path.abspath(out_dir)} (results.csv, aggregate.csv, plots/)")
     return code
 
@@ -273,7 +309,7 @@ def execute(sw: dict, out_dir: str, parallel: int | None = None, *, scheduler: s
     engine = engine_for(scheduler, slots=parallel or sw["parallel"], collect=collect)
     try:
         with tqdm(total=len(todo), unit="run", file=sys.stderr, disable=not (todo and progress)) as bar:
-            futures = {engine.submit(sw["base"], j, runs_dir): j for j in todo}
+            futures = {engine.submit(j["base"], j, runs_dir): j for j in todo}
             try:
                 for fut in engine.as_completed(futures):
                     j = futures[fut]
@@ -293,7 +329,7 @@ def execute(sw: dict, out_dir: str, parallel: int | None = None, *, scheduler: s
         engine.close()
     rows = [row_of(j, results[j["name"]]) for j in jobs]
     write_csv(os.path.join(out_dir, "results.csv"), rows)
-    keys = list(sw["grid"])
+    keys = list(sw["grid"]) + (["robots"] if "base" in sw["grid"] else [])
     agg = aggregate(rows, keys)
     write_csv(os.path.join(out_dir, "aggregate.csv"), agg)
     plot(out_dir, agg, keys)
@@ -302,7 +338,7 @@ def execute(sw: dict, out_dir: str, parallel: int | None = None, *, scheduler: s
 
 def print_table(agg: list[dict], keys: list[str]) -> None:
     cols = [*keys, "runs", "arrived", "collisions", "min clearance m", "form. err final m",
-            "form. err rms m", "drop ratio"]
+            "form. err rms m", "drop ratio", "delivered", "pose age p50 ms"]
     print(" | ".join(cols))
     print(" | ".join("---" for _ in cols))
     for a in agg:
@@ -313,4 +349,5 @@ def print_table(agg: list[dict], keys: list[str]) -> None:
             return f"{v:.{digits}f}" + (f" [{lo:.{digits}f}, {hi:.{digits}f}]" if lo is not None else "")
         print(" | ".join([*(str(a[k]) for k in keys), str(a["runs"]), f("arrived", 2),
                           f("collisions", 2), f("min_obstacle_clearance_m"),
-                          f("formation_error_final_m"), f("formation_error_rms_m"), f("drop_ratio")]))
+                          f("formation_error_final_m"), f("formation_error_rms_m"), f("drop_ratio"),
+                          f("delivered_share"), f("pose_age_ms_p50", 1)]))

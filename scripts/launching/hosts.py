@@ -50,9 +50,10 @@ def agents_run_id(given: str | None, credentials: dict) -> str:
 
 
 def cmd_world(args, command: str) -> int:
-    from zswarm.cli import UsageError, print_summary, view_url_of
+    from zswarm.cli import UsageError, print_summary, ros2_args_of, view_url_of
     from zswarm.launching import launcher, rundir
     sc = scn.load(args.scenario, args.overrides, args.seed)
+    world_extra = ros2_args_of(args, sc)
     view_url = view_url_of(args)
     from zswarm.protocol import security
     try:
@@ -88,6 +89,7 @@ def cmd_world(args, command: str) -> int:
         cmd.append("--no-replay")
     if view_url:
         cmd += ["--view-url", view_url]
+    cmd += world_extra
     env = dict(os.environ, PYTHONPATH=HERE, ZSWARM_COMMAND=command)
     with open(os.path.join(run_dir, "logs", "world.log"), "wb") as log:
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,

@@ -41,10 +41,13 @@ ONE_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 class Launch:
     def __init__(self, sc: dict, run_dir: str, *, replay: bool = True, quiet: bool = False,
                  command: str = "", closed: bool = True, zenoh_config: str | None = None,
-                 silent: bool = False, view_url: str | None = None) -> None:
+                 silent: bool = False, view_url: str | None = None,
+                 world_extra: tuple[str, ...] = ()) -> None:
+        """``world_extra``: more arguments for the world (--ros2 and its options, --goals)."""
         self.sc, self.run_dir, self.replay, self.quiet = sc, run_dir, replay, quiet
         self.silent = silent
         self.view_url = view_url
+        self.world_extra = list(world_extra)
         self.run_id = f"{sc['name'][:40]}-{uuid.uuid4().hex[:8]}".replace(".", "-")
         self.keys = Keys("".join(c if c.isalnum() or c in "_-" else "-" for c in self.run_id))
         self.endpoint = free_tcp_endpoint()
@@ -103,6 +106,18 @@ class Launch:
         except OSError:
             return "(no log)"
 
+    WORLD_FAILED = "[world] run failed: "
+
+    def world_failure(self) -> str | None:
+        """The reason the world gave in its log for a failed run (its last word by Zenoh,
+        the done status, can be lost when it exits at once), or None."""
+        try:
+            with open(self.logs["world"], encoding="utf-8", errors="replace") as fh:
+                said = [ln.strip() for ln in fh if ln.startswith(self.WORLD_FAILED)]
+        except (OSError, KeyError):
+            return None
+        return said[-1][len(self.WORLD_FAILED):] if said else None
+
     # --- zenoh callbacks ---------------------------------------------------------------
     def on_alive(self, sample) -> None:
         key = str(sample.key_expr)
@@ -139,7 +154,7 @@ class Launch:
             world_args.append("--no-replay")
         if self.view_url:
             world_args += ["--view-url", self.view_url]
-        self.spawn("world", world_args)
+        self.spawn("world", world_args + self.world_extra)
         self.server = ForkServer(self.child_env())   # imports while the world starts
 
     def start_robots(self) -> None:
@@ -180,6 +195,8 @@ class Launch:
         t0 = self.t_start
         ready = False
         progress = Progress(self.sc, quiet=self.quiet, silent=self.silent)
+        if self.sc["network"]["model"] == "ns3":
+            progress.note("network.model = \"ns3\": the world is loading ns-3 (20 to 40 s)")
         while True:
             if self.interrupted:
                 return self.stop_world(progress)
@@ -346,12 +363,14 @@ class Progress:
 
 
 def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=True,
-        zenoh_config=None, silent=False, view_url=None) -> tuple[int, dict]:
+        zenoh_config=None, silent=False, view_url=None, world_extra=()) -> tuple[int, dict]:
     """Run a scenario; returns (exit status, summary). ``view_url``: also stream it live to
-    the rerun viewer there (it needs the replay)."""
+    the rerun viewer there (it needs the replay); ``world_extra``: more arguments for the
+    world (Launch)."""
     write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
     launch = Launch(sc, run_dir, replay=replay, quiet=quiet, command=command, closed=closed,
-                    zenoh_config=zenoh_config, silent=silent, view_url=view_url)
+                    zenoh_config=zenoh_config, silent=silent, view_url=view_url,
+                    world_extra=tuple(world_extra))
 
     def on_signal(signum, frame):
         launch.interrupted = True
@@ -385,7 +404,7 @@ def run(sc: dict, run_dir: str, *, replay=True, quiet=False, command="", closed=
     if world_code not in (None, 0, 130) and not failure:
         said = launch.last_status
         failure = (said.reason if said is not None and said.result == "failed" and said.reason
-                   else launch.describe_exit("world", world_code))
+                   else launch.world_failure() or launch.describe_exit("world", world_code))
     summary = launch.finish_summary(failure)
     if launch.interrupted:
         return EXIT_INTERRUPTED, summary

@@ -7,6 +7,7 @@
   unwrapped (a turn through +-pi is not a vertical line)
 - lphi_error.png (leader-follower laws): |l - l_d| and |phi - phi_d| of every follower
 - formation_error.png: each desired edge's |r_ij| - d_ij against time
+- links.png: the poses' delivered share against distance (zswarm.reports.links_figure)
 - lyapunov.png (potential law only: eq. 12 is law 11's Lyapunov function, not the
   leader-follower laws'): W of eq. (12) recomputed exactly from the trajectory (each pair once,
   target and obstacle potentials added), with its largest rise between ticks
@@ -313,6 +314,8 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
         lphi_figure(plt, sc, ser, save, colors)
 
     speed_figure(plt, _summary(run_dir).get("motion"), ser, save, colors, scale)
+    from zswarm.reports.links_figure import links_figure
+    links_figure(plt, run_dir, sc, save)
 
     # formation error
     fig, ax = plt.subplots(figsize=FIG_SIZE_IN)
