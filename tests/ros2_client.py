@@ -6,13 +6,14 @@ per process); it writes what it saw as JSON.
     python tests/ros2_client.py --port P --defs DIR --robots 1,2,3 --out OUT.json \
         [--goal X,Y --goal-after N] [--seconds S]
 
-It prints "subscribed" once its subscriptions are declared, and ends when it sees the
-run's final event on /swarm/events, after --seconds, or on SIGTERM.
+It prints "subscribed" once its subscriptions are declared, and ends once odometry has
+stopped coming for --idle seconds (the run has ended), after --seconds, or on SIGTERM.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -28,6 +29,7 @@ def main() -> int:
     ap.add_argument("--goal")
     ap.add_argument("--goal-after", type=int, default=50)
     ap.add_argument("--seconds", type=float, default=120.0)
+    ap.add_argument("--idle", type=float, default=3.0, help="end once odometry has stopped this long")
     args = ap.parse_args()
     from zenoh_ros2_sdk import ROS2Publisher, ROS2Subscriber
     from zenoh_ros2_sdk.discovery import get_topic_names_and_types
@@ -44,16 +46,17 @@ def main() -> int:
         def cb(msg) -> None:
             st = msg.header.stamp
             with lock:
-                seen["odom"][str(rid)].append([st.sec * 1_000_000_000 + st.nanosec, msg.pose.pose.position.x,
+                last[0] = time.monotonic()
+            seen["odom"][str(rid)].append([st.sec * 1_000_000_000 + st.nanosec, msg.pose.pose.position.x,
                                                msg.pose.pose.position.y, msg.child_frame_id,
                                                msg.header.frame_id])
         return cb
 
+    last = [0.0]                         # when the last odometry came (monotonic)
+
     def on_events(msg) -> None:
         with lock:
             seen["events"].append(msg.data)
-        if msg.data.startswith("run ended"):
-            done.set()
 
     def on_clock(msg) -> None:
         with lock:
@@ -81,6 +84,8 @@ def main() -> int:
             session = ZenohSession.get_instance(**common)
             seen["nodes"] = sorted({str(r.ok.key_expr) for r in session.liveliness.get(
                 "@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None})
+        if last[0] and time.monotonic() - last[0] > args.idle:     # the run has ended
+            break
         if goal_pub is not None and seen["goal_sent"] is None and first >= args.goal_after:
             x, y = (float(v) for v in args.goal.split(","))
             t = goal_pub.session_mgr.store.types
@@ -99,4 +104,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    sys.stdout.flush()
+    os._exit(code)           # the sdk's session threads would keep the process alive

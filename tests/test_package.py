@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import SCENARIOS
+from conftest import ROOT, SCENARIOS
 
 PARTS = ("agents", "world", "protocol", "scripts")
 
@@ -25,9 +25,17 @@ def test_every_module_imports_under_zswarm_only(tmp_path):
     count, stray = proc.stdout.split(" ", 1)
     assert int(count) > 40 and stray.strip() == "[]"
     for part in PARTS:
-        gone = subprocess.run([sys.executable, "-c", f"import {part}"], cwd=tmp_path,
+        # a module of that name may come from another distribution (zenoh-ros2-sdk, a test
+        # dependency, installs a top-level `scripts`): never from this repository
+        gone = subprocess.run([sys.executable, "-c", f"import {part} as m; print(*getattr(m, '__path__', "
+                               f"[getattr(m, '__file__', '')]), sep='\\n')"], cwd=tmp_path,
                               capture_output=True, text=True, timeout=60)
-        assert gone.returncode != 0 and "No module named" in gone.stderr
+        if gone.returncode == 0:
+            ours = os.path.join(ROOT, part)
+            assert all(p != ours and not p.startswith(ours + os.sep) for p in gone.stdout.split()), \
+                (part, gone.stdout)
+        else:
+            assert "No module named" in gone.stderr
 
 
 def test_a_run_from_another_directory(tmp_path):

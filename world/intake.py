@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from zswarm.world.meter import Meter
     from zswarm.world.recorder import Recorder
     from zswarm.world.reports import ReportsByTick
+    from zswarm.world.ros2 import Ros2Bridge
 
 log = logging.getLogger("zswarm.world")
 
@@ -89,6 +90,7 @@ class Intake:
     meter: Meter
     reports: ReportsByTick
     replay: Recorder | None
+    ros2: Ros2Bridge | None            # the run live on ROS 2 (zswarm.world.ros2)
     pub_events: Any                    # a zenoh Publisher
     inbox: queue.SimpleQueue[Any]
     closed: bool
@@ -332,8 +334,9 @@ class Intake:
         self.events.append(ev)
         if self.replay:
             self.replay.log_event(ev)
-        if getattr(self, "ros2", None) is not None:
-            self.ros2.event(ev)
+        bridge = getattr(self, "ros2", None)       # None until the shell has made it
+        if bridge is not None:
+            bridge.event(ev)
         if not quiet:
             log.info("t=%.2fs %s: %s", ev["t_s"], kind, text)
         self.publish_event(ev)

@@ -4,7 +4,8 @@
 session, apart from the swarm's router: by default a router listening on
 ``tcp/localhost:7447`` (where ROS 2's rmw_zenoh looks for ``rmw_zenohd``, so ROS 2 tools
 connect to it as to their router and no ROS process is needed), or with ``--ros-connect``
-a client of an ``rmw_zenohd`` already running. The ROS side never reaches the swarm's keys.
+a peer of an ``rmw_zenohd`` as rmw_zenoh's own sessions are (while it is not there, Zenoh
+keeps trying: the run does not wait for it). The ROS side never reaches the swarm's keys.
 
 The world hands the bridge each tick's state (the one trajectory.csv records), the events
 and moved targets, from its tick loop, without waiting: the handle's queue is bounded and
@@ -90,7 +91,9 @@ class BridgeSlice:
 
 def session_config(opts: Ros2Options) -> Any:
     """The bridge's session: a router on ``listen`` as ``rmw_zenohd`` is (gossip on, so
-    ROS 2 peers find one another through it; multicast off), or a client of ``connect``."""
+    ROS 2 peers find one another through it; multicast off), or a peer connecting to the
+    ``rmw_zenohd`` at ``connect`` as rmw_zenoh's own sessions do (it listens on an
+    ephemeral port, of loopback when the router is local, for the peers gossip sends)."""
     import zenoh
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
@@ -98,9 +101,14 @@ def session_config(opts: Ros2Options) -> Any:
     if opts.listen:
         conf.insert_json5("mode", '"router"')
         conf.insert_json5("listen/endpoints", json.dumps([opts.listen]))
-    else:
-        conf.insert_json5("mode", '"client"')
+    else:                 # a peer as rmw_zenoh's nodes are: gossip through the router
+        conf.insert_json5("mode", '"peer"')                    # finds them, they connect here
         conf.insert_json5("connect/endpoints", json.dumps([opts.connect]))
+        host = str(opts.connect).split("/", 1)[1].rsplit(":", 1)[0]
+        local = host in ("localhost", "127.0.0.1", "[::1]")
+        conf.insert_json5("listen/endpoints", json.dumps(["tcp/localhost:0" if local else "tcp/0.0.0.0:0"]))
+        conf.insert_json5("scouting/gossip/enabled", "true")
+        conf.insert_json5("connect/exit_on_failure", "false")
     return conf
 
 
@@ -182,6 +190,7 @@ def _bridge(view: BridgeSlice, opts: Ros2Options, conn: Connection) -> None:
     import setproctitle
     where = opts.listen or opts.connect
     setproctitle.setproctitle(f"zswarm ros2 bridge (domain {opts.domain}, {where})")
+    lifetime.log_lines("zswarm.world.ros2", "[ros2] ")
     import zenoh
     lock = threading.Lock()
 
@@ -196,12 +205,19 @@ def _bridge(view: BridgeSlice, opts: Ros2Options, conn: Connection) -> None:
             return
         with lock:
             conn.send(("goal", (x, y)))
+
+    def why(exc: Exception) -> str:
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        return f"{type(exc).__name__}: {text}"
     try:
         session = zenoh.open(session_config(opts))
         node = _Node(session, view, opts, goal_to if opts.goals else None)
     except Exception as exc:                          # told to the world in one line
-        conn.send(("error", f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"))
+        conn.send(("error", why(exc)))
         return
+    if opts.connect and not list(session.info.routers_zid()):
+        log.warning("no rmw_zenohd at %s yet: the run goes on, and the bridge joins it when it "
+                    "is there", opts.connect)
     with lock:
         conn.send(("ready", node.zid))
     try:
