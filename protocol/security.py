@@ -7,7 +7,9 @@ A credentials bundle is a JSON file ``{"run_id": ..., "users": {"robot2": "<pass
 ``credentials/`` into its run directory (``write_credentials``): ``world.json`` with every
 secret (the world's router checks them all), ``launcher.json`` with the launcher's, and
 ``robot-<id>.json`` with robot <id>'s secret alone, so a robot host given its own file
-cannot log in as any other robot or as the launcher.
+cannot log in as any other robot or as the launcher; and, for a run that takes goals from
+ROS 2, ``ros2.env`` with the ROS 2 side's secret (``ZENOH_CONFIG_OVERRIDE`` for its
+sessions; the bridge's router admits no other, the swarm's router not that one).
 """
 from __future__ import annotations
 
@@ -39,6 +41,23 @@ def make_bundle(run_id: str, robot_ids: Iterable[int]) -> dict[str, Any]:
     names = [robot_user(r) for r in robot_ids] + ["launcher"]
     return {"run_id": run_id, "users": {u: secrets.token_urlsafe(18) for u in names},
             "zids": {u: _zid() for u in names}}
+
+
+ROS2_USER = "ros2"
+ROS2_ENV = "ros2.env"
+
+
+def add_ros2(bundle: dict[str, Any]) -> None:
+    """A secret for the ROS 2 side of a closed run that takes goals (``--ros2-goals``):
+    kept apart from ``users``, so the swarm's router never admits it."""
+    bundle["ros2"] = secrets.token_urlsafe(18)
+
+
+def ros2_override(bundle: dict[str, Any]) -> str:
+    """The ``ZENOH_CONFIG_OVERRIDE`` a ROS 2 session (rmw_zenoh, zenoh-ros2-sdk) sets to log
+    in to the bridge of a closed run."""
+    return (f'transport/auth/usrpwd/user={json.dumps(ROS2_USER)};'
+            f'transport/auth/usrpwd/password={json.dumps(bundle["ros2"])}')
 
 
 def _zid() -> str:
@@ -105,6 +124,10 @@ def write_credentials(run_dir: str, bundle: dict[str, Any], robot_ids: Iterable[
         write_bundle(os.path.join(tmp, "launcher.json"), only(bundle, "launcher"))
         for rid in robot_ids:
             write_bundle(robot_file(tmp, rid), only(bundle, robot_user(rid)))
+        if "ros2" in bundle:              # for the ROS 2 side's shell: `. ros2.env`
+            fd = os.open(os.path.join(tmp, ROS2_ENV), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(f"export ZENOH_CONFIG_OVERRIDE='{ros2_override(bundle)}'\n")
         os.replace(tmp, final)
     except BaseException:
         import shutil

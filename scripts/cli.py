@@ -372,17 +372,17 @@ def ros2_args_of(args, sc: dict) -> list[str]:
         return out
     if args.ros_endpoint and args.ros_connect:
         raise UsageError("--ros-endpoint listens, --ros-connect joins an rmw_zenohd: give one of them")
-    if args.ros2_goals and not args.open:
-        raise UsageError("--ros2-goals: a closed run takes goals only from a session with its own "
-                         "credentials, which the ROS 2 side has not yet; add --open, or give the goals "
-                         "with --goals FILE")
     from zswarm.world.ros2 import DEFAULT_ENDPOINT, Ros2Options
     try:
+        closed_goals = args.ros2_goals and not args.open    # the secret comes with the world's bundle
         opts = Ros2Options(domain=args.ros_domain, listen=None if args.ros_connect else
                            (args.ros_endpoint or DEFAULT_ENDPOINT), connect=args.ros_connect,
-                           goals=args.ros2_goals)
+                           goals=args.ros2_goals, password="checked" if closed_goals else None)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    if closed_goals:
+        print("ROS 2: a closed run taking goals: every ROS 2 session logs in with "
+              "RUN/credentials/ros2.env (`. ros2.env` before ros2 commands)", file=sys.stderr)
     return out + opts.argv()
 
 

@@ -148,8 +148,9 @@ def test_the_cli_refuses_what_cannot_work_in_one_line_and_creates_nothing(tmp_pa
     paper = os.path.join(SCENARIOS, "paper_potential.toml")
     inside = tmp_path / "inside.csv"
     inside.write_text("tick,x_m,y_m\n10,7.0,9.0\n")
-    cases = [(["--ros2", "--ros2-goals"], "--ros2-goals: a closed run takes goals only from a session "
-                                           "with its own credentials"),
+    cases = [(["--ros2", "--ros2-goals", "--ros-connect", "tcp/127.0.0.1:1"],
+              "--ros-connect in a closed run that takes goals: the rmw_zenohd there decides who may "
+              "log in, not this run; give --ros-endpoint"),
              (["--ros-connect", "tcp/127.0.0.1:1"], "need --ros2"),
              (["--ros2", "--ros-endpoint", "tcp/127.0.0.1:1", "--ros-connect", "tcp/127.0.0.1:2"],
               "give one of them"),
@@ -272,3 +273,45 @@ def test_an_absent_rmw_zenohd_never_holds_the_run_and_a_taken_port_is_one_line(t
     assert len(errors) == 1 and f"the ROS 2 bridge could not start on tcp/127.0.0.1:{port}" in errors[0], \
         proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
+
+
+def test_a_closed_run_takes_goals_only_from_the_ros2_side_s_own_credentials(tmp_path, defs):
+    """A closed run with --ros2-goals: its bridge admits only sessions that log in with
+    credentials/ros2.env; a client without it gets nothing (and its goal is never
+    applied), one with it sends the goal the run reaches. The swarm's router never takes
+    that secret."""
+    port = free_port()
+    out = tmp_path / "closed"
+    paper = os.path.join(SCENARIOS, "paper_potential.toml")
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", paper, "--out", str(out),
+                            "--ros2", "--ros-endpoint", f"tcp/127.0.0.1:{port}", "--ros2-goals",
+                            "--set", "target.position_m=[60,50]", "--no-figures", "--no-mcap", "--quiet"],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env_file = out / "credentials" / "ros2.env"
+    deadline = time.monotonic() + 60
+    while not env_file.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    line = env_file.read_text().strip()
+    assert oct(env_file.stat().st_mode & 0o777) == "0o600"
+    assert line.startswith("export ZENOH_CONFIG_OVERRIDE='") and line.endswith("'")
+    override = line[len("export ZENOH_CONFIG_OVERRIDE='"):-1]
+    world = json.loads((out / "credentials" / "world.json").read_text())
+    assert "ros2" not in world["users"] and world["ros2"] in override
+    stranger = start_client(defs, port, [1, 2, 3], tmp_path / "stranger.json", "--goal", "20,15",
+                            "--goal-after", "0", "--seconds", "25")
+    os.environ["ZENOH_CONFIG_OVERRIDE"] = override
+    try:
+        ours = start_client(defs, port, [1, 2, 3], tmp_path / "ours.json", "--goal", "15,22",
+                            "--goal-after", "20", "--seconds", "150")
+    finally:
+        del os.environ["ZENOH_CONFIG_OVERRIDE"]
+    _, err = run.communicate(timeout=300)
+    assert run.returncode == 0, err[-3000:]
+    got = finish_client(ours, tmp_path / "ours.json")
+    stranger.send_signal(15)
+    seen = finish_client(stranger, tmp_path / "stranger.json")
+    assert all(len(v) == 0 for v in seen["odom"].values()) and seen["topics"] == []
+    assert got["goal_sent"] is not None
+    s = load_summary(out)
+    assert s["status"] == "arrived" and s["collisions"] == []
+    assert [e["text"] for e in s["events"] if e["kind"] == "goal"] == ["target moved to (15.000, 22.000) m"]

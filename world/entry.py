@@ -82,12 +82,16 @@ def _ros2_and_goals(args: argparse.Namespace) -> tuple[Any, tuple[Any, ...]]:
     if not args.ros2:
         return None, goals
     from zswarm.world.ros2 import Ros2Options
-    if args.ros2_goals and args.credentials:
-        raise ValueError("--ros2-goals in a closed run: the ROS 2 side has no credentials of its own "
-                         "yet; give the goals with --goals FILE")
+    password = None
+    if args.ros2_goals and args.credentials:      # a closed run: goals from its ROS 2 user only
+        from zswarm.protocol import security
+        password = security.read_bundle(args.credentials).get("ros2")
+        if not isinstance(password, str):
+            raise ValueError(f"--credentials {args.credentials}: no secret for the ROS 2 side, "
+                             "which a closed run that takes goals needs")
     return Ros2Options(domain=args.ros2_domain, listen=None if args.ros2_connect else
                        (args.ros2_listen or "tcp/localhost:7447"),
-                       connect=args.ros2_connect, goals=args.ros2_goals), goals
+                       connect=args.ros2_connect, goals=args.ros2_goals, password=password), goals
 
 
 def security_zids(path: str) -> list[str]:

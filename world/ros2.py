@@ -22,6 +22,7 @@ drop under congestion, and the world never waits on the bridge after it has star
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import multiprocessing
@@ -54,6 +55,9 @@ class Ros2Options:
     listen: str | None = DEFAULT_ENDPOINT
     connect: str | None = None
     goals: bool = False
+    # a closed run that takes goals: the password of the ROS 2 side (security.add_ros2);
+    # the bridge's router then admits only sessions that give it
+    password: str | None = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if not 0 <= self.domain <= 232:
@@ -61,6 +65,9 @@ class Ros2Options:
         if (self.listen is None) == (self.connect is None):
             raise ValueError("the ROS 2 bridge listens (--ros-endpoint) or connects (--ros-connect): "
                              "one of them")
+        if self.password is not None and self.connect:
+            raise ValueError("--ros-connect in a closed run that takes goals: the rmw_zenohd there "
+                             "decides who may log in, not this run; give --ros-endpoint")
         for ep in (self.listen, self.connect):
             if ep is not None and "/" not in ep:
                 raise ValueError(f"not a Zenoh endpoint: {ep!r} (expected e.g. tcp/localhost:7447)")
@@ -89,7 +96,7 @@ class BridgeSlice:
                    target_m=tuple(config.target_m), edges=tuple(tuple(e) for e in edges))
 
 
-def session_config(opts: Ros2Options) -> Any:
+def session_config(opts: Ros2Options, dictionary: str | None = None) -> Any:
     """The bridge's session: a router on ``listen`` as ``rmw_zenohd`` is (gossip on, so
     ROS 2 peers find one another through it; multicast off), or a peer connecting to the
     ``rmw_zenohd`` at ``connect`` as rmw_zenoh's own sessions do (it listens on an
@@ -101,6 +108,8 @@ def session_config(opts: Ros2Options) -> Any:
     if opts.listen:
         conf.insert_json5("mode", '"router"')
         conf.insert_json5("listen/endpoints", json.dumps([opts.listen]))
+        if dictionary is not None:              # a closed run's: one user, the ROS 2 side
+            conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(dictionary))
     else:                 # a peer as rmw_zenoh's nodes are: gossip through the router
         conf.insert_json5("mode", '"peer"')                    # finds them, they connect here
         conf.insert_json5("connect/endpoints", json.dumps([opts.connect]))
@@ -209,12 +218,21 @@ def _bridge(view: BridgeSlice, opts: Ros2Options, conn: Connection) -> None:
     def why(exc: Exception) -> str:
         text = str(exc).splitlines()[0] if str(exc) else ""
         return f"{type(exc).__name__}: {text}"
+    dictionary = None
+    if opts.password is not None:       # a private file, gone once the router has read it
+        import tempfile
+        fd, dictionary = tempfile.mkstemp(prefix="zswarm-ros2-users-", suffix=".txt")
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f"ros2:{opts.password}\n")
     try:
-        session = zenoh.open(session_config(opts))
+        session = zenoh.open(session_config(opts, dictionary))
         node = _Node(session, view, opts, goal_to if opts.goals else None)
     except Exception as exc:                          # told to the world in one line
         conn.send(("error", why(exc)))
         return
+    finally:
+        if dictionary is not None:
+            os.unlink(dictionary)
     if opts.connect and not list(session.info.routers_zid()):
         log.warning("no rmw_zenohd at %s yet: the run goes on, and the bridge joins it when it "
                     "is there", opts.connect)

@@ -115,18 +115,20 @@ def _sample(pid: int, pss: dict, cpu: dict, cmd: dict, with_pss: bool = True) ->
         cpu_now = procstat.cpu_s(pid)        # 0.0 once it is gone: its last reading stays
         if cpu_now:
             cpu[pid] = cpu_now
-        if pid not in cmd:
+        if not cmd.get(pid, "").startswith("zswarm "):     # until it has set its title
             with open(f"/proc/{pid}/cmdline", "rb") as fh:
                 cmd[pid] = fh.read().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         pass
 
 
-def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep=False) -> dict:
-    """One `zswarm run`, sampling its processes' PSS and CPU time while it runs."""
+def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep=False,
+        extra: tuple[str, ...] = ()) -> dict:
+    """One `zswarm run` (``extra``: more of its arguments), sampling its processes' PSS
+    and CPU time while it runs."""
     out = tempfile.mkdtemp(prefix="zswarm-bench-")
     cmd = [sys.executable, "-m", "zswarm.cli", "run", scenario, "--out", out, "--overwrite",
-           "--no-figures", "--quiet"] + [a for o in overrides for a in ("--set", o)]
+           "--no-figures", "--quiet", *extra] + [a for o in overrides for a in ("--set", o)]
     if not replay:
         cmd.append("--no-replay")
     t0 = time.monotonic()
@@ -164,6 +166,8 @@ def run(scenario: str, overrides: list[str], *, replay=True, timeout_s=900, keep
     agents = [p for p, c in cmds.items() if p not in direct and c.startswith("zswarm robot ")]
     summary["_bench"] = {"ready_s": ready_s[0], "total_s": time.monotonic() - t0,
                          "cpu_s": sum(cpu.values()), "replay_bytes": replay_bytes,
+                         "ros2_cpu_s": sum(v for p, v in cpu.items()
+                                           if cmds.get(p, "").startswith("zswarm ros2 bridge")),
                          "pss_mb_per_robot": statistics.mean(pss[p] for p in agents if p in pss)
                          if any(p in pss for p in agents) else None}
     return summary
@@ -314,6 +318,27 @@ def radio_cost(n: int, ticks: int) -> dict:
             "share_of_tick": channel_ms / tick_ms if tick_ms else None}
 
 
+def ros2_cost(n: int, ticks: int, rounds: int) -> dict:
+    """``zswarm run --ros2`` at N robots: the steady lockstep tick with the bridge over the
+    same run without it, in paired rounds of this bench run (without, with, alternating);
+    and the bridge process's own CPU per tick (it runs beside the tick: on a machine with
+    few cores it competes with the robots for them)."""
+    from zswarm.protocol.session import free_tcp_endpoint
+    sets = [f"max_time_s={ticks * 0.05}", "target.position_m=[1000,1000]",
+            f"runtime.flush_every_ticks={PLAIN_WARM_TICKS}"]
+    ratios, bridge_ms = [], []
+    for _ in range(rounds):
+        off = (run(scenario_for(n), sets, replay=False).get("steady") or {}).get("tick_ms")
+        s = run(scenario_for(n), sets, replay=False,
+                extra=("--ros2", "--ros-endpoint", free_tcp_endpoint()))
+        on = (s.get("steady") or {}).get("tick_ms")
+        if off and on:
+            ratios.append(on / off)
+        bridge_ms.append(1000.0 * s["_bench"]["ros2_cpu_s"] / max(1, s["ticks"]))
+    return {"tick_with_over_without": statistics.median(ratios) if ratios else None,
+            "rounds": ratios, "bridge_cpu_ms_per_tick": statistics.median(bridge_ms)}
+
+
 def measure(quick: bool) -> dict:
     from zswarm import centralized
     from zswarm.protocol import scenario as scn
@@ -402,6 +427,7 @@ def measure(quick: bool) -> dict:
     fig["plain_max_n_at_50hz"] = holds_50hz(plain_rt50)
     if not quick:                        # two more swarm runs: the full bench's figure only
         fig["radio_by_n"] = {str(n): radio_cost(n, 200) for n in (10, 30)}
+        fig["ros2_n30"] = ros2_cost(30, 300, 3)
     fig["quick"] = quick
     return fig
 
@@ -416,7 +442,8 @@ TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
            "max_n_at_50hz": ">= 30 (p99 transit <= 10 ms, < 0.1 % late)",
            "ready_s_n100": "<= 5 s",
-           "radio_share_of_tick": "<= 0.10 (N = 30)"}
+           "radio_share_of_tick": "<= 0.10 (N = 30)",
+           "ros2_tick_with_over_without": "<= 1.05 (N = 30)"}
 
 
 def _rounds(fig: dict, key: str, n: str) -> str:
@@ -467,6 +494,13 @@ def print_table(fig: dict) -> None:
         rows.append((f"radio channel_ms_per_tick (N={n})", r["channel_ms_per_tick"],
                      f"lockstep tick {r['lockstep_tick_ms']:.3f} ms" if r["lockstep_tick_ms"] else ""))
         rows.append((f"radio share_of_tick (N={n})", r["share_of_tick"], TARGETS["radio_share_of_tick"]))
+    r = fig.get("ros2_n30")
+    if r:
+        rows.append(("ros2 tick_with_over_without (N=30)", r["tick_with_over_without"],
+                     f"{TARGETS['ros2_tick_with_over_without']}; rounds "
+                     + ", ".join(f"{v:.3f}" for v in r["rounds"])))
+        rows.append(("ros2 bridge_cpu_ms_per_tick (N=30)", r["bridge_cpu_ms_per_tick"],
+                     "the bridge process, beside the tick"))
     print(f"{'figure':40s} {'value':>12s}  note")
     for name, v, note in rows:
         val = "-" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))

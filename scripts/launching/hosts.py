@@ -76,7 +76,10 @@ def cmd_world(args, command: str) -> int:
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
     if not args.open:
         ids = scn.robot_ids(sc)
-        where = security.write_credentials(run_dir, security.make_bundle(run_id, ids), ids)
+        bundle = security.make_bundle(run_id, ids)
+        if "--ros2-goals" in world_extra:             # the ROS 2 side's own secret
+            security.add_ros2(bundle)
+        where = security.write_credentials(run_dir, bundle, ids)
         cmd += ["--credentials", os.path.join(where, "world.json")]
         print(f"world: closed run; each robot host needs its robots' files of {where} "
               f"(robot-<id>.json, its own secret only): zswarm agent --credentials "

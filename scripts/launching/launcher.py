@@ -66,6 +66,8 @@ class Launch:
         if closed:
             from zswarm.protocol import security
             self.bundle = security.make_bundle(self.keys.run_id, scn.robot_ids(sc))
+            if "--ros2-goals" in self.world_extra:      # the ROS 2 side's own secret
+                security.add_ros2(self.bundle)
             self.credentials_dir = security.write_credentials(run_dir, self.bundle,
                                                               scn.robot_ids(sc))
 
