@@ -197,14 +197,46 @@ def access_policy(keys: Keys, robot_ids: Iterable[int], zids: dict[str, Any] | N
             "policies": policies}
 
 
+PROC_FD = "/proc/self/fd/"
+
+
+def private_file(text: str, prefix: str) -> str:
+    """A secret for Zenoh to read by path, that never outlives this process: written to a
+    private temporary file that is unlinked at once and read through its open descriptor
+    (``/proc/self/fd/N``, Linux), so no kill, SIGKILL included, leaves it on disk. Where
+    there is no /proc the file's own path (``forget`` removes it). ``forget`` closes it."""
+    fd, path = tempfile.mkstemp(prefix=prefix, suffix=".txt")
+    os.write(fd, text.encode())
+    if os.path.isdir(PROC_FD):
+        os.unlink(path)
+        return f"{PROC_FD}{fd}"
+    os.close(fd)
+    return path
+
+
+def forget(path: str | None) -> None:
+    """The secret of ``private_file`` gone: its descriptor closed, or its file removed."""
+    if not path:
+        return
+    if path.startswith(PROC_FD):
+        try:
+            os.close(int(path[len(PROC_FD):]))
+        except (OSError, ValueError):
+            pass
+        return
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
+
+
 def secure_hub(conf: zenoh.Config, bundle: dict[str, Any], robot_ids: Iterable[int], *,
                certificates: bool = False) -> str:
-    """Add authentication and the access policy to the world's config. Returns the path of
-    the password dictionary it wrote (a private temporary file; the caller removes it)."""
-    fd, path = tempfile.mkstemp(prefix="zswarm-users-", suffix=".txt")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        for user, pw in bundle["users"].items():
-            fh.write(f"{user}:{pw}\n")
+    """Add authentication and the access policy to the world's config. Returns the path
+    by which Zenoh reads the password dictionary (``private_file``: on no disk once this
+    returns; the caller ``forget``s it once the router has opened)."""
+    path = private_file("".join(f"{user}:{pw}\n" for user, pw in bundle["users"].items()),
+                        "zswarm-users-")
     conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(path))
     conf.insert_json5("access_control", json.dumps(access_policy(
         Keys(bundle["run_id"]), robot_ids, bundle.get("zids"), certificates=certificates)))

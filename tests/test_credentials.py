@@ -111,3 +111,22 @@ def test_each_start_of_a_world_has_its_own_run_id():
     with pytest.raises(UsageError, match="give the run id the world printed"):
         agents_run_id(None, {})
     assert agents_run_id("given", {}) == "given"
+
+
+def test_the_password_dictionary_is_on_no_disk_once_the_config_holds_it(tmp_path, monkeypatch):
+    """secure_hub's dictionary is read through an open descriptor of an unlinked file: a
+    world killed at any moment of its start-up, before its router has opened, leaves no
+    secret behind (the file used to stay until the router had read it)."""
+    import tempfile
+
+    import zenoh
+
+    from zswarm.protocol import security
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    bundle = security.make_bundle("disk", [1, 2])
+    path = security.secure_hub(zenoh.Config(), bundle, [1, 2])
+    assert os.listdir(tmp_path) == []
+    with open(path, encoding="utf-8") as fh:
+        assert sorted(fh.read().splitlines()) == sorted(f"{u}:{p}" for u, p in bundle["users"].items())
+    security.forget(path)
+    assert not os.path.exists(path)

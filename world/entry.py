@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import os
 import signal
 import sys
 from typing import Any
@@ -72,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _serve(args, sc, keys, conf, dictionary, ros2, goals)
     finally:
-        _forget(dictionary)      # whatever ended the world (a SIGKILL aside: see _serve)
+        _forget(dictionary)      # whatever ended the world (a SIGKILL too: security.private_file)
 
 
 def _ros2_and_goals(args: argparse.Namespace) -> tuple[Any, tuple[Any, ...]]:
@@ -101,11 +100,8 @@ def security_zids(path: str) -> list[str]:
 
 
 def _forget(path: str | None) -> None:
-    if path:
-        try:
-            os.unlink(path)
-        except FileNotFoundError:
-            pass
+    from zswarm.protocol import security
+    security.forget(path)
 
 
 def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh.Config,
@@ -123,8 +119,8 @@ def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     with zenoh.open(conf) as session:
-        # the router read its password dictionary as it opened: the file goes now, so no
-        # secret stays on disk whatever ends this process later, a SIGKILL included
+        # the router read its password dictionary as it opened: its descriptor closes now
+        # (it was never on disk after secure_hub: security.private_file)
         _forget(dictionary)
         if dictionary is not None and args.credentials:
             shell.known_zids = set(security_zids(args.credentials))

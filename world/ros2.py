@@ -219,11 +219,9 @@ def _bridge(view: BridgeSlice, opts: Ros2Options, conn: Connection) -> None:
         text = str(exc).splitlines()[0] if str(exc) else ""
         return f"{type(exc).__name__}: {text}"
     dictionary = None
-    if opts.password is not None:       # a private file, gone once the router has read it
-        import tempfile
-        fd, dictionary = tempfile.mkstemp(prefix="zswarm-ros2-users-", suffix=".txt")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(f"ros2:{opts.password}\n")
+    if opts.password is not None:       # on no disk (security.private_file)
+        from zswarm.protocol import security
+        dictionary = security.private_file(f"{security.ROS2_USER}:{opts.password}\n", "zswarm-ros2-users-")
     try:
         session = zenoh.open(session_config(opts, dictionary))
         node = _Node(session, view, opts, goal_to if opts.goals else None)
@@ -232,7 +230,8 @@ def _bridge(view: BridgeSlice, opts: Ros2Options, conn: Connection) -> None:
         return
     finally:
         if dictionary is not None:
-            os.unlink(dictionary)
+            from zswarm.protocol import security
+            security.forget(dictionary)
     if opts.connect and not list(session.info.routers_zid()):
         log.warning("no rmw_zenohd at %s yet: the run goes on, and the bridge joins it when it "
                     "is there", opts.connect)
