@@ -243,12 +243,24 @@ def secure_hub(conf: zenoh.Config, bundle: dict[str, Any], robot_ids: Iterable[i
     return path
 
 
+def check_closed_client(conf: zenoh.Config) -> None:
+    """A closed run's robot or launcher is a client of the world's router: a peer (with
+    gossip) reaches other sessions past the router's access policy. CredentialsError in
+    one line otherwise."""
+    mode = json.loads(conf.get_json("mode"))
+    if mode != "client":
+        raise CredentialsError(f"zenoh config: mode {mode!r} in a closed run: sessions other than "
+                               "clients of the world's router can reach one another past its access "
+                               "policy; use mode \"client\" (or --open for a run without one)")
+
+
 def secure_client(conf: zenoh.Config, bundle: dict[str, Any], user: str) -> None:
     if user not in bundle["users"]:
         held = ", ".join(sorted(bundle["users"])) or "none"
         raise CredentialsError(f"--credentials: this file holds no secret for {user!r} (it holds: "
                                f"{held}); give {user.replace('robot', 'robot-')}.json from the "
                                "world's credentials/")
+    check_closed_client(conf)
     conf.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
     conf.insert_json5("transport/auth/usrpwd/password", json.dumps(bundle["users"][user]))
     zid = bundle.get("zids", {}).get(user)
@@ -282,10 +294,21 @@ def _check_tls_endpoints(endpoints: Sequence[str], flag: str) -> None:
         raise CredentialsError(f"--tls: {flag} must be tls/HOST:PORT endpoints, got {' '.join(plain)}")
 
 
+def _merged_endpoints(conf: zenoh.Config, key: str) -> list[str]:
+    """The endpoints the session will use (a user's --zenoh-config may add to ours)."""
+    value = json.loads(conf.get_json(key))
+    if isinstance(value, dict):                    # per mode: {"router": [...], ...}
+        value = [e for v in value.values() for e in (v or [])]
+    return [str(e) for e in (value or [])]
+
+
 def tls_hub(conf: zenoh.Config, tls_dir: str, listen: Sequence[str]) -> None:
     """Mutual TLS on the world's router: its certificate, and robots' certificates checked
-    against the swarm's CA (``zswarm certs``)."""
+    against the swarm's CA (``zswarm certs``). Every endpoint it will listen on must be
+    TLS, the flags' and a --zenoh-config's alike."""
     _check_tls_endpoints(listen, "--listen")
+    _check_tls_endpoints(_merged_endpoints(conf, "listen/endpoints"),
+                         "the merged config's listen endpoints")
     ca, cert, key = _tls_files(host_folder(tls_dir, "world"), ("ca.pem", "world.pem", "world.key"))
     for name, value in (("root_ca_certificate", ca), ("listen_certificate", cert),
                         ("listen_private_key", key)):
@@ -297,6 +320,8 @@ def tls_client(conf: zenoh.Config, tls_dir: str, connect: Sequence[str], robot_i
     """Mutual TLS for robot ``robot_id``: the world's certificate checked against the CA and
     the name in the endpoint, and the robot's own certificate shown to the world."""
     _check_tls_endpoints(connect, "--connect")
+    _check_tls_endpoints(_merged_endpoints(conf, "connect/endpoints"),
+                         "the merged config's connect endpoints")
     ca, cert, key = _tls_files(host_folder(tls_dir, f"robot-{int(robot_id)}"),
                                ("ca.pem", f"robot-{int(robot_id)}.pem", f"robot-{int(robot_id)}.key"))
     for name, value in (("root_ca_certificate", ca), ("connect_certificate", cert),

@@ -145,6 +145,21 @@ def check_config(conf: zenoh.Config, role: str) -> None:
         raise SessionConfigError("zenoh config: a client needs connect endpoints (--connect)")
 
 
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
+
+
+def beyond_loopback(endpoints: list[str]) -> list[str]:
+    """The endpoints that listen on more than this host's loopback (``tcp/0.0.0.0:7447``,
+    ``tcp/192.168.1.5:7447``, ...)."""
+    out = []
+    for ep in endpoints:
+        where = ep.split("/", 1)[-1].split("#", 1)[0]
+        host = where.rsplit(":", 1)[0] if ":" in where else where
+        if host not in LOOPBACK_HOSTS and not host.startswith("127."):
+            out.append(ep)
+    return out
+
+
 def free_port(host: str = "127.0.0.1") -> int:
     """A TCP port on ``host`` that was free a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:

@@ -410,13 +410,8 @@ def cmd_run(args, argv) -> int:
     from zswarm.launching import launcher, rundir
     sc = load_checked(args)
     world_extra = ros2_args_of(args, sc)
-    view_url = view_url_of(args)
-    try:
-        run_dir = rundir.prepare(args.out, args.overwrite)
-    except rundir.RunDirError as exc:
-        raise UsageError(str(exc)) from None
-    command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
     if args.zenoh_config:
+        from zswarm.protocol import security
         from zswarm.protocol.session import (
             SessionConfigError,
             client_config,
@@ -424,9 +419,17 @@ def cmd_run(args, argv) -> int:
         )
         try:
             hub_config(["tcp/127.0.0.1:0"], args.zenoh_config)
-            client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
-        except SessionConfigError as exc:
+            conf = client_config(["tcp/127.0.0.1:0"], path=args.zenoh_config)
+            if not args.open:
+                security.check_closed_client(conf)
+        except (SessionConfigError, security.CredentialsError) as exc:
             raise UsageError(str(exc)) from None
+    view_url = view_url_of(args)
+    try:
+        run_dir = rundir.prepare(args.out, args.overwrite)
+    except rundir.RunDirError as exc:
+        raise UsageError(str(exc)) from None
+    command = "zswarm " + " ".join(shlex.quote(a) for a in argv)
     from zswarm.world.record import WriteFailed
     try:
         code, summary = launcher.run(sc, run_dir, replay=not args.no_replay, quiet=args.quiet,

@@ -130,3 +130,25 @@ def test_the_password_dictionary_is_on_no_disk_once_the_config_holds_it(tmp_path
         assert sorted(fh.read().splitlines()) == sorted(f"{u}:{p}" for u, p in bundle["users"].items())
     security.forget(path)
     assert not os.path.exists(path)
+
+
+def test_an_open_world_listening_beyond_loopback_says_so_once(tmp_path):
+    """`zswarm world --open` on an address other hosts reach warns once; on loopback, or
+    closed, it does not."""
+    from tests.conftest import free_port, zswarm
+    from zswarm.protocol.session import beyond_loopback
+    assert beyond_loopback(["tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/localhost:1",
+                            "tls/192.168.1.5:7447", "tcp/[::1]:7447"]) == ["tcp/0.0.0.0:7447",
+                                                                           "tls/192.168.1.5:7447"]
+    said = []
+    for k, (where, extra) in enumerate(((f"tcp/0.0.0.0:{free_port()}", ["--open"]),
+                                        (f"tcp/127.0.0.1:{free_port()}", ["--open"]),
+                                        (f"tcp/0.0.0.0:{free_port()}", []))):
+        proc = zswarm("world", PAPER, "--listen", where, "--out", str(tmp_path / f"w{k}"), *extra,
+                      "--set", "runtime.ready_timeout_s=0.5", "--no-replay", timeout=120)
+        assert proc.returncode == 1, proc.stderr[-2000:]          # no robot ever came
+        said.append([ln for ln in proc.stderr.splitlines() if "beyond loopback" in ln])
+    assert len(said[0]) == 1 and said[0][0].startswith("zswarm: warning: an open run listening beyond "
+                                                        "loopback (tcp/0.0.0.0:")
+    assert "any host that reaches it can publish as any robot" in said[0][0]
+    assert said[1] == [] and said[2] == []

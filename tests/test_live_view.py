@@ -162,3 +162,10 @@ def test_report_writes_vector_figures_with_text_kept(paper_potential_run):
     with open(pdf, "rb") as fh:
         data = fh.read()
     assert data.startswith(b"%PDF") and b"/FontFile2" in data     # TrueType: text stays text
+
+
+def test_the_viewer_view_starts_listens_on_loopback_only():
+    """rerun's viewer binds every interface unless told: --view's own binds loopback."""
+    from zswarm.world import live
+    cmd = live.viewer_command(9876)
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and cmd[cmd.index("--port") + 1] == "9876"

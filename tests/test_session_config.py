@@ -97,3 +97,26 @@ def test_the_hub_keeps_zenohs_layout_even_when_it_inherits_the_clients(monkeypat
     use_runtime_layout("hub")
     use_runtime_layout("client")
     assert os.environ["ZENOH_RUNTIME"] == "(app: (worker_threads: 2))"
+
+
+def test_a_config_cannot_weaken_a_closed_run_silently(tmp_path):
+    """Under --tls every endpoint of the merged config must be TLS (a --zenoh-config that
+    adds a plain TCP listener used to pass: the check read the flags only); a closed run's
+    sessions must be clients of the router (peers with gossip pass its access policy by)."""
+    from tests.conftest import SCENARIOS, zswarm
+    from zswarm.protocol import security
+    from zswarm.protocol.session import hub_config
+    path = write(tmp_path, '{ listen: { endpoints: ["tls/127.0.0.1:7447", "tcp/0.0.0.0:7448"] } }')
+    conf = hub_config(["tls/127.0.0.1:7447"], path)
+    with pytest.raises(security.CredentialsError,
+                       match="the merged config's listen endpoints must be tls/HOST:PORT endpoints, "
+                             "got tcp/0.0.0.0:7448"):
+        security.tls_hub(conf, str(tmp_path), ["tls/127.0.0.1:7447"])
+    peer = write(tmp_path, '{ mode: "peer", scouting: { gossip: { enabled: true } } }')
+    with pytest.raises(security.CredentialsError, match="mode 'peer' in a closed run"):
+        security.secure_client(client_config(["tcp/127.0.0.1:7447"], path=peer),
+                               security.make_bundle("x", [1]), "robot1")
+    proc = zswarm("run", f"{SCENARIOS}/paper_potential.toml", "--out", str(tmp_path / "x"),
+                  "--zenoh-config", peer)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "mode 'peer' in a closed run" in proc.stderr and not (tmp_path / "x").exists()

@@ -122,6 +122,13 @@ class LiveFeed:
         self.conn.close()
 
 
+def viewer_command(port: int) -> list[str]:
+    """The viewer ``--view`` starts: rerun's own, its server on loopback only (rerun's
+    default is every interface, which would let any host that reaches the port read the run)."""
+    import sys
+    return [sys.executable, "-m", "rerun_cli", "--bind", "127.0.0.1", "--port", str(port)]
+
+
 def spawn_viewer(*, wait_s: float = 15.0) -> tuple[str, object]:
     """Start a rerun viewer of its own (the binary rerun-sdk ships) on a free port, left
     running when the run ends: (its URL, its Popen). RuntimeError in one line if there is
@@ -137,7 +144,7 @@ def spawn_viewer(*, wait_s: float = 15.0) -> tuple[str, object]:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    proc = subprocess.Popen([sys.executable, "-m", "rerun_cli", "--port", str(port)],
+    proc = subprocess.Popen(viewer_command(port),
                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     deadline = time.monotonic() + wait_s

@@ -74,6 +74,12 @@ def cmd_world(args, command: str) -> int:
           f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
     cmd = [sys.executable, "-m", "zswarm.world.process", "--scenario", path, "--run-id", run_id,
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
+    from zswarm.protocol.session import beyond_loopback
+    wide = beyond_loopback(args.listen)
+    if args.open and wide:
+        print(f"zswarm: warning: an open run listening beyond loopback ({' '.join(wide)}): any host "
+              "that reaches it can publish as any robot; drop --open for a closed run",
+              file=sys.stderr, flush=True)
     if not args.open:
         ids = scn.robot_ids(sc)
         bundle = security.make_bundle(run_id, ids)
