@@ -11,14 +11,17 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
   router forwarded it before the world had that command, and the world sends state k only
   after every command of tick k-1, on the same link): the poses wait in FIFO channels and
   are drained at the tick, with no wake-up of their own. Should one still be missing (it
-  never is in a healthy run), the robot blocks on that neighbour's channel (no polling);
-  a robot's liveliness changing breaks the wait (``AgentShell.on_alive``).
+  never is in a healthy run), the robot polls that neighbour's channel for at most
+  ``POSE_WAIT_S``, then counts it as silent (a host withholding its pose takes no one down
+  with it). Each neighbour's channel is a ring: a flood overwrites the flooder's own poses,
+  never blocks the receiving thread, and what is over ``POSES_PER_TICK`` is counted.
 - ``Realtime``: poses are taken as they arrive, on Zenoh's receiving thread (their arrival
   time is what the emulated delay counts from), and the robot answers at once with what is
   usable.
 """
 from __future__ import annotations
 
+import logging
 import time
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -31,10 +34,7 @@ if TYPE_CHECKING:
     from zswarm.agents.process import AgentShell
 
 BLOCK = zenoh.CongestionControl.BLOCK
-
-
-class Woken(Exception):
-    """A wait for a neighbour's pose was broken: a robot's liveliness changed."""
+log = logging.getLogger("zswarm.robot")
 
 
 class Publishers(NamedTuple):
@@ -113,6 +113,14 @@ class Clock:
 
 class Lockstep(Clock):
     POSE_HORIZON_TICKS = 1
+    # a healthy neighbour puts one pose a tick (before its command: it is in by the time the
+    # state is); more than this many in one tick is a flood, and the rest are dropped and
+    # counted (``pose/<j>: flood`` in the report's rejected keys)
+    POSES_PER_TICK = 4
+    # how long a robot waits for a pose that should be in already (it never is missing in
+    # a healthy run); then the neighbour counts as silent, its last pose ages as under loss,
+    # and no tick waits for it again until it sends one
+    POSE_WAIT_S = 1.0
 
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:
         if tick != last_tick + 1:
@@ -122,18 +130,29 @@ class Lockstep(Clock):
     def subscribe(self, session: zenoh.Session) -> list[Any]:
         sh = self.shell
         subs = super().subscribe(session)
-        self.pose_subs = [(j, session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.FifoChannel(256)))
+        # ring channels: a flood on one neighbour's key overwrites its own oldest poses and
+        # never blocks the session's receiving thread (a FIFO channel's full queue did: the
+        # flooder's victims then never got their state)
+        self.pose_subs = [(j, session.declare_subscriber(sh.keys.pose(j), zenoh.handlers.RingChannel(256)))
                           for j in sh.core.watch]
         self.pose_sub_of = dict(self.pose_subs)
         return subs + [sub for _, sub in self.pose_subs]
 
     def drain_poses(self) -> None:
-        take = self.shell.on_pose
+        sh = self.shell
+        take, lost, most = sh.on_pose, sh.core.lost, self.POSES_PER_TICK
         for j, sub in self.pose_subs:
+            if j in lost:                 # its ring fills and overwrites itself: never read
+                continue
+            n = 0
             sample = sub.try_recv()
             while sample is not None:
-                take(sample, j)
+                n += 1
+                if n <= most:
+                    take(sample, j)
                 sample = sub.try_recv()
+            if n > most:
+                sh.reject(sh.keys.pose(j), f"flood: more than {most} poses in a tick", count=n - most)
 
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         sh, core = self.shell, self.shell.core
@@ -145,19 +164,27 @@ class Lockstep(Clock):
         self.answer(state, pubs)
 
     def wait_for_poses(self, tick: int) -> None:
-        """Block on a missing neighbour's channel until every pose tick ``tick`` needs is
-        in, or its sender is gone. The wait is marked before the liveliness changes are
-        read, so a change that comes after the read breaks the receive (Woken)."""
+        """Poll a missing neighbour's channel until every pose tick ``tick`` needs is in, its
+        sender is gone (the liveliness changes are read each round), or ``POSE_WAIT_S`` has
+        passed: then the neighbours still missing count as silent."""
         sh, core = self.shell, self.shell.core
+        deadline = time.monotonic() + self.POSE_WAIT_S
         while True:
-            try:
-                with sh.blocking("pose"):
-                    sh.drain_inbox()
-                    missing = core.missing(tick, sh.live)
-                    if not missing:
-                        return
-                    sample = self.pose_sub_of[missing[0]].recv()
-            except Woken:
+            sh.check_stop()
+            sh.drain_inbox()
+            missing = core.missing(tick, sh.live)
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                for j in missing:
+                    log.warning("no pose from robot %d for tick %d within %g s: it counts as silent "
+                                "(its last pose ages, as under loss) until it sends one", j, tick - 1,
+                                self.POSE_WAIT_S)
+                    core.silent.add(j)
+                return
+            sample = self.pose_sub_of[missing[0]].try_recv()
+            if sample is None:            # the wait of a run that is not healthy: a poll
+                time.sleep(0.001)
                 continue
             sh.on_pose(sample, missing[0])
             self.drain_poses()

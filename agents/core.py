@@ -47,6 +47,7 @@ class AgentCore:
         self.memory: dict[str, Any] = {}
         self.rejected: dict[str, int] = {}     # {key: count}, filled by the process shell
         self.lost: set[int] = set()
+        self.silent: set[int] = set()          # neighbours no tick waits for (zswarm.agents.clock)
         self.stamp_ns: dict[int, int] = {}  # publisher's stamp of the held pose (realtime)
         self.transit_ms: dict[int, float] = {}  # realtime: arrival - stamp of the held pose
         # whose poses it subscribes to: its formation neighbours (all robots for the
@@ -138,6 +139,7 @@ class AgentCore:
         link = self.links.get(pose.robot_id)
         if link is None:
             return False
+        self.silent.discard(pose.robot_id)     # it speaks again: waited for again
         seq = pose.tick
         if not link.decided(seq):           # the world has not told the channel's decision yet
             box = self.parked.setdefault(pose.robot_id, {})
@@ -226,7 +228,7 @@ class AgentCore:
         """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
         self._promote(tick)
         return [j for j in self.watch if (live is None or j in live) and j not in self.lost
-                and self.known[j].tick < self.expected_tick(j, tick)]
+                and j not in self.silent and self.known[j].tick < self.expected_tick(j, tick)]
 
     def decide(self, state: RobotState, live: set[Any] | None = None, now_ns: int = 0) -> Command:
         self.note_state(state)

@@ -24,7 +24,7 @@ from typing import Any
 
 import zenoh
 
-from zswarm.agents.clock import BLOCK, Publishers, Woken, clock_for
+from zswarm.agents.clock import BLOCK, Publishers, clock_for
 from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
 from zswarm.protocol import lifetime
@@ -66,7 +66,7 @@ class AgentShell:
         self.lock = threading.RLock()
         self.cpu0_s: float | None = None       # process CPU time at the first state
         self.pub_report: zenoh.Publisher | None = None
-        self._blocking: str | None = None      # what the main thread waits on: "state", "pose"
+        self._blocking: str | None = None      # what the main thread blocks on: "state"
         self.tracing = config.runtime.trace
         self.state_ns = 0                      # when the main thread had the current state
         self.main_ident = threading.get_ident()
@@ -75,7 +75,7 @@ class AgentShell:
     @contextlib.contextmanager
     def blocking(self, on: str = "state") -> Iterator[None]:
         """Around a blocking receive: a stop request or the world's loss raises Shutdown
-        there; waiting on a pose (``on="pose"``), a robot's liveliness change raises Woken."""
+        there."""
         self._blocking = on
         try:
             self.check_stop()
@@ -88,8 +88,6 @@ class AgentShell:
             self.stop = True
         if self._blocking and (self.stop or self.world_gone):
             raise Shutdown()
-        if self._blocking == "pose":
-            raise Woken()
 
     def wake(self) -> None:
         signal.pthread_kill(self.main_ident, WAKE)
@@ -129,8 +127,6 @@ class AgentShell:
             self.inbox.put((self.keys.robot_id_of(key), up))
         except KeyError_:
             return
-        if self._blocking == "pose":      # it may be the neighbour the main thread waits for
-            self.wake()
 
     def drain_inbox(self) -> None:
         while True:
@@ -169,11 +165,11 @@ class AgentShell:
             return
         self.reject(self.keys.pose(msg.robot_id), why)
 
-    def reject(self, key: str, why: str) -> None:
+    def reject(self, key: str, why: str, count: int = 1) -> None:
         with self.lock:
             if key not in self.rejected:
                 log.warning("rejected %s: %s", key, why)
-            self.rejected[key] = self.rejected.get(key, 0) + 1
+            self.rejected[key] = self.rejected.get(key, 0) + count
             self.core.rejected[key] = self.rejected[key]
 
     # --- what both clocks send ---------------------------------------------------------

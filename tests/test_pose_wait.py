@@ -1,6 +1,9 @@
-"""A lockstep robot missing a neighbour's pose blocks on that neighbour's channel (no
-polling sleep): the wait ends when the pose comes, or when the neighbour's liveliness token
-goes. Real Zenoh sessions on loopback (a router and two clients), the robot's own shell."""
+"""A lockstep robot missing a neighbour's pose waits on that neighbour's channel: the wait
+ends when the pose comes, when the neighbour's liveliness token goes, or after
+``Lockstep.POSE_WAIT_S`` (the neighbour then counts as silent: a host withholding its pose
+takes no one down with it); a flood on a neighbour's key is dropped and counted and never
+blocks the receiving thread. Real Zenoh sessions on loopback (a router and two clients),
+the robot's own shell."""
 import signal
 import threading
 import time
@@ -74,3 +77,45 @@ def test_a_neighbour_gone_breaks_the_wait(swarm):
     assert time.monotonic() - t0 < 3.0
     assert 3 not in shell.live and shell.core.missing(1, shell.live) == []
     assert shell.core.known[2].tick == 0 and shell.core.known[3].tick == -1
+
+
+def test_a_withheld_pose_is_waited_for_once_then_the_neighbour_is_silent(swarm):
+    shell, keys, peer, _ = swarm
+    peer.put(keys.pose(2), pose(2, 0))               # robot 3 withholds its pose
+    t0 = time.monotonic()
+    shell.clock.wait_for_poses(1)
+    waited = time.monotonic() - t0
+    wait_s = shell.clock.POSE_WAIT_S
+    assert wait_s <= waited < wait_s + 1.0, waited
+    assert shell.core.silent == {3} and shell.core.missing(1, shell.live) == []
+    assert 3 in shell.live                            # its token is there: not gone, silent
+    peer.put(keys.pose(2), pose(2, 1))
+    time.sleep(0.2)
+    shell.clock.drain_poses()
+    t0 = time.monotonic()
+    shell.clock.wait_for_poses(2)                     # the next tick does not wait for it
+    assert time.monotonic() - t0 < 0.2
+    peer.put(keys.pose(3), pose(3, 2))                # it speaks again: waited for again
+    time.sleep(0.2)
+    shell.clock.drain_poses()
+    assert shell.core.silent == set() and 3 not in shell.core.missing(3, shell.live)
+    assert shell.core.known[3].tick == 2
+
+
+def test_a_pose_flood_is_dropped_and_counted_and_the_state_still_comes(swarm):
+    shell, keys, peer, _ = swarm
+    for _ in range(1000):                             # robot 3 floods its key
+        peer.put(keys.pose(3), pose(3, 0))
+    peer.put(keys.state(1), b"not a state")           # what comes after the flood still comes
+    deadline = time.monotonic() + 3.0
+    got = None
+    while got is None and time.monotonic() < deadline:
+        got = shell.clock.state_sub.try_recv()
+        time.sleep(0.01)
+    assert got is not None and got.payload.to_bytes() == b"not a state"
+    time.sleep(0.3)
+    shell.clock.drain_poses()
+    most = shell.clock.POSES_PER_TICK
+    dropped = shell.rejected[keys.pose(3)]
+    assert 256 - most - 10 <= dropped <= 1000 - most       # the ring holds 256: the rest overwrote
+    assert shell.core.missing(1, shell.live) == [2] and shell.core.known[3].tick == 0

@@ -54,6 +54,8 @@ class LostCause(enum.Enum):
     SILENT = "silent"                    # no command for the liveness timeout
     OTHER_SCENARIO = "other-scenario"    # (closed run) its command carried another fingerprint
     BROKE_BOUNDS = "broke-bounds"        # (closed run) too many of its messages broke the bounds
+    WITHHELD_POSES = "withheld-poses"    # it answered states but put no pose (zswarm.world.poses)
+    POSE_FLOOD = "pose-flood"            # its pose key carried far more than one pose a tick
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -22,8 +22,9 @@ from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
 from zswarm.world.goals import GOAL_BOUND_M, Goal, GoalBook, check_goal
-from zswarm.world.intake import Intake, Lost
+from zswarm.world.intake import Intake, Lost, LostCause
 from zswarm.world.meter import Meter
+from zswarm.world.poses import PoseWatch
 from zswarm.world.reports import ReportsByTick, diag_block
 
 if TYPE_CHECKING:
@@ -97,6 +98,7 @@ class WorldShell(Intake):
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
         self.goal_book = GoalBook(goals)
+        self.pose_watch = PoseWatch(keys, self.core.ids, config.dt_s)
         self.ros2 = None
         if ros2 is not None:            # a process of its own, up before the robots join
             from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
@@ -198,6 +200,8 @@ class WorldShell(Intake):
         state_before = self.core.state.copy()
         self.meter.stamp(tick, "step_start")
         a, b, events = self.core.step(cmds)
+        for rid, cause, why in self.pose_watch.check(self.core.live, set(cmds)):
+            self.mark_lost(rid, why, cause=LostCause(cause))
         self.meter.stamp(tick, "step_end")
         published = -1
         if not self.core.finished and self.core.live:

@@ -1,0 +1,64 @@
+"""What each robot puts on its pose key, as the world sees it on its router: a robot
+whose host withholds its pose, or floods it, is lost for it, with the cause, and its
+neighbours are not (they stop waiting for a silent neighbour: zswarm.agents.clock).
+
+The world counts the samples on every ``pose/<id>`` (on Zenoh's thread, without decoding
+them: a count per robot) and, after each tick, asks ``check``: a live robot that has
+answered the last WITHHELD_S of ticks without one pose is ``withheld-poses``; one whose key
+carried more than FLOOD_PER_TICK poses a tick over FLOOD_TICKS ticks is ``pose-flood``. A
+healthy robot puts exactly one pose a tick, before its command."""
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any
+
+from zswarm.protocol.keys import KeyError_, Keys
+
+WITHHELD_S = 2.0          # simulated seconds of answered ticks without a pose
+FLOOD_PER_TICK = 8
+FLOOD_TICKS = 3
+
+
+class PoseWatch:
+    def __init__(self, keys: Keys, ids: list[int], dt_s: float) -> None:
+        self.keys = keys
+        self.lock = threading.Lock()
+        self.count = dict.fromkeys(ids, 0)          # poses since the last check
+        self.quiet_ticks = dict.fromkeys(ids, 0)    # ticks in a row without one
+        self.flood_ticks = dict.fromkeys(ids, 0)    # ticks in a row over the bound
+        self.withheld_after = max(20, math.ceil(WITHHELD_S / dt_s))
+
+    def subscribe(self, session: Any) -> Any:
+        import zenoh
+        return session.declare_subscriber(self.keys.pose_all,
+                                          zenoh.handlers.Callback(self.on_pose, indirect=False))
+
+    def on_pose(self, sample: Any) -> None:
+        try:
+            rid = self.keys.robot_id_of(str(sample.key_expr))
+        except KeyError_:
+            return
+        with self.lock:
+            if rid in self.count:
+                self.count[rid] += 1
+
+    def check(self, live: set[int], answered: set[int]) -> list[tuple[int, str, str]]:
+        """After a tick: (robot, cause, why) of each live robot to lose. ``answered``: the
+        robots whose command this tick used (a robot that sends nothing is the liveness
+        timeout's, not this)."""
+        with self.lock:
+            counts, self.count = self.count, dict.fromkeys(self.count, 0)
+        out = []
+        for rid, n in counts.items():
+            if rid not in live:
+                continue
+            self.quiet_ticks[rid] = self.quiet_ticks[rid] + 1 if n == 0 and rid in answered else 0
+            self.flood_ticks[rid] = self.flood_ticks[rid] + 1 if n > FLOOD_PER_TICK else 0
+            if self.quiet_ticks[rid] >= self.withheld_after:
+                out.append((rid, "withheld-poses", f"it answered {self.quiet_ticks[rid]} states in a row "
+                                                   "without putting its pose"))
+            elif self.flood_ticks[rid] >= FLOOD_TICKS:
+                out.append((rid, "pose-flood", f"its pose key carried {n} poses in a tick, over "
+                                               f"{FLOOD_PER_TICK} for {FLOOD_TICKS} ticks in a row"))
+        return out
