@@ -78,3 +78,36 @@ def test_a_recorder_given_sigterm_writes_what_it_was_sent_and_goes(tmp_path):
     info = contents(os.path.join(out, "replay.rrd"))
     assert info["entities"]["/map/robots/1"]["rows"] == replay["last_tick"] + 1
     assert json.loads(json.dumps(replay))          # plain JSON
+
+
+def test_a_stalled_recorder_cannot_grow_the_world_and_is_given_up_in_one_line(tmp_path):
+    """A recorder that stops reading (SIGSTOP) used to have the world queue every batch for
+    it without bound; now the world holds QUEUE_TICKS of them, then gives the replay up
+    (said, and in the summary) and runs to its end without waiting for the recorder."""
+    from zswarm.world.recorder import QUEUE_TICKS
+    out = str(tmp_path / "run")
+    ticks = QUEUE_TICKS + 1200
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", PAPER, "--out", out,
+                            "--set", f"max_time_s={ticks * 0.05:g}", "--set", "target.position_m=[1000,1000]",
+                            "--set", "runtime.flush_every_ticks=10", "--no-figures", "--no-mcap"],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_ticks(out, 200, timeout_s=120)
+    stopped = recorder_of(out)
+    os.kill(stopped, signal.SIGSTOP)
+    try:
+        stdout, stderr = run.communicate(timeout=300)
+    finally:
+        try:
+            os.kill(stopped, signal.SIGCONT)
+        except ProcessLookupError:
+            pass
+    assert run.returncode == 0, stderr[-2000:]
+    s = load_summary(out)
+    assert s["status"] == "timeout" and s["ticks"] == ticks
+    replay = s["replay"]
+    batches = QUEUE_TICKS // 10
+    assert replay["complete"] is False and replay["reason"] == (
+        f"the recorder fell {batches} batches behind (it stopped reading): the rest of the replay "
+        "was dropped"), replay
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("replay: incomplete")]
+    assert len(lines) == 1 and f"fell {batches} batches behind" in lines[0], stdout[-2000:]

@@ -164,6 +164,9 @@ def _record(sc: Mapping[str, Any], path: str, recording_id: str, conn: Connectio
 # dies loses nothing the pipe had carried: what is held here (at most this many ticks,
 # about 6 MB for 30 robots) is written at the end.
 WRITE_EVERY_TICKS = 2000
+# what the world holds for a recorder that is behind: two of its writes' worth of ticks
+# (about 40 MB for 100 robots), in batches of runtime.flush_every_ticks ticks
+QUEUE_TICKS = 2 * WRITE_EVERY_TICKS
 
 
 def merged(batches: list[tuple[Any, ...]]) -> tuple[Any, ...]:
@@ -205,8 +208,12 @@ class Recorder:
 
         # a sender thread packs and writes: a batch is a few hundred kB, more than the
         # pipe holds, and the tick loop must not wait for the recorder to read it
-        self.outbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        # bounded: a recorder that stops reading (SIGSTOP, a stalled disk) must not grow
+        # the world; past this many batches waiting the replay is given up (said)
+        self.queue_batches = max(8, -(-QUEUE_TICKS // self.flush_every))
+        self.outbox: queue.Queue[Any] = queue.Queue(maxsize=self.queue_batches)
         self.failed: str | None = None          # why the replay is incomplete
+        self.behind = False                     # the outbox overflowed: the replay given up
         self.written_tick: int | None = None    # the last tick the recorder says it wrote
         self.sender = threading.Thread(target=self._sender, name="recorder-sender", daemon=True)
         self.live = None
@@ -263,7 +270,20 @@ class Recorder:
         self.buffer.add(tick, t_s, state, diag)
         if (tick + 1) % self.flush_every == 0:
             self._send_events(tick + 1)
-            self.outbox.put(("batch", self.buffer.take(tick + 1)))
+            self._put(("batch", self.buffer.take(tick + 1)))
+
+    def _put(self, item: tuple[str, Any]) -> None:
+        """Into the bounded outbox without waiting; full, the replay is given up: the rest
+        of the run's batches and events are dropped, and the recorder is not waited for."""
+        if self.behind:
+            return
+        try:
+            self.outbox.put_nowait(item)
+        except queue.Full:
+            self.behind = True
+            self.failed = self.failed or (f"the recorder fell {self.queue_batches} batches behind (it "
+                                          "stopped reading): the rest of the replay was dropped")
+            log.warning("replay.rrd: %s; the run goes on", self.failed)
 
     def status(self) -> dict[str, Any]:
         """summary.json's ``replay``: complete, or why not and the last tick it holds."""
@@ -280,14 +300,21 @@ class Recorder:
         keep = []
         for ev in self.events:
             if upto is None or ev["tick"] < upto:
-                self.outbox.put(("event", ev))
+                self._put(("event", ev))
             else:
                 keep.append(ev)
         self.events = keep
 
     def close(self, timeout_s: float = 60.0) -> None:
         self._send_events(None)
-        self.outbox.put(("batch", self.buffer.take()))
+        self._put(("batch", self.buffer.take()))
+        if self.behind:           # it stopped reading: not waited for, and ended
+            self.proc.kill()
+            self.proc.join(5)
+            self.conn.close()
+            if self.live is not None:
+                self.live.close()
+            return
         self.outbox.put(("close", None))
         self.sender.join(timeout_s)
         self.proc.join(timeout_s)
