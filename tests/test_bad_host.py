@@ -26,12 +26,13 @@ CLI = [sys.executable, "-m", "zswarm.cli"]
 SET = ["--set", "max_time_s=8"]
 
 
-def play_robot_1(tmp_path, poses_per_state):
+def play_robot_1(tmp_path, poses_per_state, comebacks=0, sets=SET):
     """A closed run in which robot 1 answers every state with a command and puts
-    ``poses_per_state`` poses (0: withholds them). Returns the run's summary."""
+    ``poses_per_state`` poses (0: withholds them); once its states stop (it is lost), it
+    declares its liveliness token again ``comebacks`` times. Returns the run's summary."""
     endpoint, out = free_tcp_endpoint(), tmp_path / "closed"
     world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
-                              "--no-replay", *SET], cwd=ROOT, stdout=subprocess.PIPE,
+                              "--no-replay", *sets], cwd=ROOT, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     creds = out / "credentials"
     deadline = time.monotonic() + 60
@@ -40,9 +41,10 @@ def play_robot_1(tmp_path, poses_per_state):
     bundle = json.loads((creds / "robot-1.json").read_text())
     keys = Keys(bundle["run_id"])
     agents = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "2,3", "--connect", endpoint,
-                               "--credentials", str(creds), *SET], cwd=ROOT,
+                               "--credentials", str(creds), *sets], cwd=ROOT,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     states: queue.Queue = queue.Queue()
+    answered = 0
     try:
         conf = rogue_config(endpoint, "robot1", bundle["users"]["robot1"], bundle["zids"]["robot1"],
                             timeout_ms=20000)
@@ -55,6 +57,14 @@ def play_robot_1(tmp_path, poses_per_state):
                 try:
                     st = decode(states.get(timeout=0.5), RobotState)
                 except queue.Empty:
+                    if answered < 30:               # not lost yet: the run has not begun
+                        continue
+                    for _ in range(comebacks):      # lost: it tries to come back, again and again
+                        token.undeclare()
+                        time.sleep(0.02)
+                        token = s.liveliness().declare_token(keys.alive_robot(1))
+                        time.sleep(0.02)
+                    comebacks = 0
                     continue
                 if st.final:
                     break
@@ -64,6 +74,7 @@ def play_robot_1(tmp_path, poses_per_state):
                     pose.put(data)
                 cmd.put(encode(Command(robot_id=1, tick=st.tick, alpha_mps2=0.0, beta_radps2=0.0,
                                        scenario_fp=st.scenario_fp)))
+                answered += 1
             token.undeclare()
             sub.undeclare()
         _, world_err = world.communicate(timeout=120)
@@ -89,3 +100,16 @@ def test_the_offender_is_lost_never_its_victims(tmp_path, poses, cause):
     final = {int(k): v for k, v in s["final_states"].items()}
     assert final[2]["x_m"] > 2.0 and final[3]["x_m"] > 2.0           # the others went on
     assert s["ticks"] == 160                                          # to the end: 8 s
+
+
+def test_a_lost_robot_coming_back_again_and_again_is_counted_not_appended(tmp_path):
+    """Its repeated liveliness tokens used to add an event each (the events, the log and
+    the summary grew without bound): one event now, and a count."""
+    s = play_robot_1(tmp_path, 0, comebacks=30, sets=["--set", "max_time_s=60",
+                                                      "--set", "target.position_m=[1000,1000]"])
+    (lost,) = s["lost_robots"]
+    assert lost["robot"] == 1 and lost["cause"] == "withheld-poses"
+    back = [e for e in s["events"] if "came back after it was lost" in e["text"]]
+    assert len(back) == 1, back
+    key = [k for k in s["rejected_messages"] if k.endswith("/alive/robot/1")]
+    assert len(key) == 1 and 25 <= s["rejected_messages"][key[0]] <= 31, s["rejected_messages"]

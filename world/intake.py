@@ -246,9 +246,9 @@ class Intake:
         if rid not in self.core.ids:
             return
         if item.up:
-            if rid in self.lost:
-                self.event("rejected", [rid], f"robot {rid} came back after it was lost; "
-                                               "not re-admitted in this run")
+            if rid in self.lost:        # counted; said once (a token declared again and
+                self.reject(self.keys.alive_robot(rid), f"robot {rid} came back after it was "   # again
+                            "lost; not re-admitted in this run", robot=rid, strike=False)
             else:
                 self.alive.add(rid)
                 self.ever_alive.add(rid)
