@@ -26,10 +26,32 @@ CLI = [sys.executable, "-m", "zswarm.cli"]
 SET = ["--set", "max_time_s=12"]
 
 
-def test_a_robot_that_keeps_breaking_the_bounds_is_lost_and_the_run_goes_on(tmp_path):
-    endpoint, out = free_tcp_endpoint(), tmp_path / "closed"
+class Robot1:
+    """Robot 1's publishers and token, as the test's own session holds them."""
+
+    def __init__(self, session, keys):
+        self.session, self.keys = session, keys
+        self.pose, self.cmd = session.declare_publisher(keys.pose(1)), session.declare_publisher(keys.cmd(1))
+        self.report = session.declare_publisher(keys.report(1))
+        self.token = session.liveliness().declare_token(keys.alive_robot(1))
+
+    def pose_of(self, st):
+        return encode(Pose(robot_id=1, tick=st.tick, t_s=st.t_s, x_m=st.x_m, y_m=st.y_m,
+                           theta_rad=st.theta_rad, v_mps=st.v_mps, omega_radps=st.omega_radps))
+
+    def command(self, st):
+        self.cmd.put(encode(Command(robot_id=1, tick=st.tick, alpha_mps2=0.0, beta_radps2=0.0,
+                                    scenario_fp=st.scenario_fp)))
+
+
+def play_robot_1(out, sets, on_state, on_quiet=None):
+    """A closed paper run whose robots 2 and 3 are `zswarm agents` and robot 1 is played
+    by this process with robot 1's own file: ``on_state(robot, state)`` for each state it
+    gets, ``on_quiet(robot, answered)`` when none came for 0.5 s. Returns (the world's
+    stdout, the summary, the states answered)."""
+    endpoint = free_tcp_endpoint()
     world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
-                              "--no-replay", *SET], cwd=ROOT, stdout=subprocess.PIPE,
+                              "--no-replay", *sets], cwd=ROOT, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     creds = out / "credentials"
     deadline = time.monotonic() + 60
@@ -38,37 +60,29 @@ def test_a_robot_that_keeps_breaking_the_bounds_is_lost_and_the_run_goes_on(tmp_
     bundle = json.loads((creds / "robot-1.json").read_text())
     keys = Keys(bundle["run_id"])
     agents = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "2,3", "--connect", endpoint,
-                               "--credentials", str(creds), *SET], cwd=ROOT,
+                               "--credentials", str(creds), *sets], cwd=ROOT,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     states: queue.Queue = queue.Queue()
-    flood = Intake.REJECTED_LOST_AFTER + 20
-    sent = answered = 0
+    answered = 0
     try:
         conf = rogue_config(endpoint, "robot1", bundle["users"]["robot1"], bundle["zids"]["robot1"],
                             timeout_ms=20000)
         with zenoh.open(conf) as s:
             sub = s.declare_subscriber(keys.state(1), lambda smp: states.put(smp.payload.to_bytes()))
-            pose, cmd = s.declare_publisher(keys.pose(1)), s.declare_publisher(keys.cmd(1))
-            report = s.declare_publisher(keys.report(1))
-            token = s.liveliness().declare_token(keys.alive_robot(1))
+            robot = Robot1(s, keys)
             deadline = time.monotonic() + 120
             while world.poll() is None and time.monotonic() < deadline:
                 try:
                     st = decode(states.get(timeout=0.5), RobotState)
                 except queue.Empty:
+                    if on_quiet is not None:
+                        on_quiet(robot, answered)
                     continue
                 if st.final:
                     break
-                pose.put(encode(Pose(robot_id=1, tick=st.tick, t_s=st.t_s, x_m=st.x_m, y_m=st.y_m,
-                                     theta_rad=st.theta_rad, v_mps=st.v_mps,
-                                     omega_radps=st.omega_radps)))
-                for _ in range(min(5, flood - sent)):   # reports no robot could have made
-                    report.put(encode(Report(robot_id=1, tick=10**9 + sent)))
-                    sent += 1
-                cmd.put(encode(Command(robot_id=1, tick=st.tick, alpha_mps2=0.0, beta_radps2=0.0,
-                                       scenario_fp=st.scenario_fp)))
+                on_state(robot, st)
                 answered += 1
-            token.undeclare()
+            robot.token.undeclare()
             sub.undeclare()
         world_out, world_err = world.communicate(timeout=120)
         agents.communicate(timeout=60)
@@ -78,7 +92,20 @@ def test_a_robot_that_keeps_breaking_the_bounds_is_lost_and_the_run_goes_on(tmp_
                 p.kill()
     assert world.returncode == 0, world_err[-2000:]
     assert agents.returncode == 0
-    s = load_summary(str(out))
+    return world_out, load_summary(str(out)), answered
+
+
+def test_a_robot_that_keeps_breaking_the_bounds_is_lost_and_the_run_goes_on(tmp_path):
+    flood = Intake.REJECTED_LOST_AFTER + 20
+    sent = [0]
+
+    def honest_but_reports_from_the_future(robot, st):
+        robot.pose.put(robot.pose_of(st))
+        for _ in range(min(5, flood - sent[0])):     # reports no robot could have made
+            robot.report.put(encode(Report(robot_id=1, tick=10**9 + sent[0])))
+            sent[0] += 1
+        robot.command(st)
+    world_out, s, answered = play_robot_1(tmp_path / "closed", SET, honest_but_reports_from_the_future)
     assert s["status"] in ("arrived", "timeout")
     (lost,) = s["lost_robots"]
     assert lost["robot"] == 1 and lost["cause"] == "broke-bounds", lost

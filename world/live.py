@@ -105,21 +105,29 @@ class LiveFeed:
                 self.dropped_batches += 1
 
     def close(self) -> None:
-        while True:                                # the close always gets through
+        close_feed(self.outbox, self.sender, self.proc, self.conn, CLOSE_GRACE_S)
+
+
+def close_feed(outbox: queue.Queue[Any], sender: threading.Thread, proc: Any, conn: Connection,
+               grace_s: float) -> None:
+    """End a feeder process that is fed by a bounded outbox and a sender thread (the live
+    view's, the ROS 2 bridge's): the close always gets through (the oldest item makes room
+    for it), each part gets ``grace_s``, then the process is killed."""
+    while True:
+        try:
+            outbox.put(("close", None), timeout=0.1)
+            break
+        except queue.Full:
             try:
-                self.outbox.put(("close", None), timeout=0.1)
-                break
-            except queue.Full:
-                try:
-                    self.outbox.get_nowait()
-                except queue.Empty:
-                    pass
-        self.sender.join(CLOSE_GRACE_S)
-        self.proc.join(CLOSE_GRACE_S)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(2)
-        self.conn.close()
+                outbox.get_nowait()
+            except queue.Empty:
+                pass
+    sender.join(grace_s)
+    proc.join(grace_s)
+    if proc.is_alive():
+        proc.kill()
+        proc.join(2)
+    conn.close()
 
 
 def viewer_command(port: int) -> list[str]:

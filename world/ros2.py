@@ -346,21 +346,8 @@ class Ros2Bridge:
                 return out
 
     def close(self) -> None:
-        while True:                                # the close always gets through
-            try:
-                self.outbox.put(("close", None), timeout=0.1)
-                break
-            except queue.Full:
-                try:
-                    self.outbox.get_nowait()
-                except queue.Empty:
-                    pass
-        self.sender.join(CLOSE_GRACE_S)
-        self.proc.join(CLOSE_GRACE_S)
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(2)
-        self.conn.close()
+        from zswarm.world.live import close_feed
+        close_feed(self.outbox, self.sender, self.proc, self.conn, CLOSE_GRACE_S)
 
     def summary(self) -> dict[str, Any]:
         """summary.json's ``ros2``: where it was, what it sent and dropped."""
