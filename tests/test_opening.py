@@ -1,7 +1,6 @@
 """OpeningClient against a real router on loopback: a refusal is told by the router's
 answer (not by waiting out a silence), a hub that starts after its client is waited for,
 and a port that takes TCP but never answers is refused after the silence."""
-import os
 import socket
 import threading
 import time
@@ -40,7 +39,7 @@ def test_a_client_without_credentials_is_refused_by_the_routers_answer():
             assert session is not None
             session.close()
     finally:
-        os.unlink(path)
+        security.forget(path)
 
 
 def test_a_client_started_before_its_hub_waits_for_it():
