@@ -14,7 +14,7 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
   never is in a healthy run), the robot polls that neighbour's channel for at most
   ``POSE_WAIT_S``, then counts it as silent (a host withholding its pose takes no one down
   with it). Each neighbour's channel is a ring: a flood overwrites the flooder's own poses,
-  never blocks the receiving thread, and what is over ``POSES_PER_TICK`` is counted.
+  never blocks the receiving thread, and what is over ``POSES_PER_TICK`` a tick is counted.
 - ``Realtime``: poses are taken as they arrive, on Zenoh's receiving thread (their arrival
   time is what the emulated delay counts from), and the robot answers at once with what is
   usable.
@@ -114,8 +114,8 @@ class Clock:
 class Lockstep(Clock):
     POSE_HORIZON_TICKS = 1
     # a healthy neighbour puts one pose a tick (before its command: it is in by the time the
-    # state is); more than this many in one tick is a flood, and the rest are dropped and
-    # counted (``pose/<j>: flood`` in the report's rejected keys)
+    # state is); more samples than this in one tick are counted as a flood (``pose/<j>
+    # (flood)`` in the report's rejected keys); its ring of 256 bounds what is read
     POSES_PER_TICK = 4
     # how long a robot waits for a pose that should be in already (it never is missing in
     # a healthy run); then the neighbour counts as silent, its last pose ages as under loss,
@@ -146,13 +146,12 @@ class Lockstep(Clock):
                 continue
             n = 0
             sample = sub.try_recv()
-            while sample is not None:
-                n += 1
-                if n <= most:
-                    take(sample, j)
+            while sample is not None:     # all of them (the ring bounds them): junk among
+                n += 1                    # them must not push the real pose out
+                take(sample, j)
                 sample = sub.try_recv()
             if n > most:
-                sh.reject(sh.keys.pose(j), f"flood: more than {most} poses in a tick", count=n - most)
+                sh.reject(f"{sh.keys.pose(j)} (flood)", f"more than {most} samples in a tick", count=n - most)
 
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         sh, core = self.shell, self.shell.core

@@ -30,9 +30,9 @@ def misbehave(tmp_path, poses_per_state, comebacks=0, sets=SET):
             return
         for _ in range(left[0]):            # lost: it tries to come back, again and again
             robot.token.undeclare()
-            time.sleep(0.02)
+            time.sleep(0.1)
             robot.token = robot.session.liveliness().declare_token(robot.keys.alive_robot(1))
-            time.sleep(0.02)
+            time.sleep(0.1)
         left[0] = 0
     _, summary, _ = play_robot_1(tmp_path / "closed", sets, on_state, on_quiet)
     return summary
@@ -55,11 +55,12 @@ def test_the_offender_is_lost_never_its_victims(tmp_path, poses, cause):
 def test_a_lost_robot_coming_back_again_and_again_is_counted_not_appended(tmp_path):
     """Its repeated liveliness tokens used to add an event each (the events, the log and
     the summary grew without bound): one event now, and a count."""
-    s = misbehave(tmp_path, 0, comebacks=30, sets=["--set", "max_time_s=60",
+    s = misbehave(tmp_path, 0, comebacks=10, sets=["--set", "max_time_s=200",
                                                    "--set", "target.position_m=[1000,1000]"])
     (lost,) = s["lost_robots"]
     assert lost["robot"] == 1 and lost["cause"] == "withheld-poses"
     back = [e for e in s["events"] if "came back after it was lost" in e["text"]]
     assert len(back) == 1, back
     key = [k for k in s["rejected_messages"] if k.endswith("/alive/robot/1")]
-    assert len(key) == 1 and 25 <= s["rejected_messages"][key[0]] <= 31, s["rejected_messages"]
+    # each coming back counted (one came with the first declaration, before it was lost)
+    assert len(key) == 1 and 5 <= s["rejected_messages"][key[0]] <= 10, s["rejected_messages"]

@@ -116,6 +116,6 @@ def test_a_pose_flood_is_dropped_and_counted_and_the_state_still_comes(swarm):
     time.sleep(0.3)
     shell.clock.drain_poses()
     most = shell.clock.POSES_PER_TICK
-    dropped = shell.rejected[keys.pose(3)]
-    assert 256 - most - 10 <= dropped <= 1000 - most       # the ring holds 256: the rest overwrote
+    counted = shell.rejected[f"{keys.pose(3)} (flood)"]
+    assert 256 - most - 10 <= counted <= 256 - most       # the ring holds 256: the rest overwrote
     assert shell.core.missing(1, shell.live) == [2] and shell.core.known[3].tick == 0

@@ -86,10 +86,12 @@ def test_a_stalled_recorder_cannot_grow_the_world_and_is_given_up_in_one_line(tm
     (said, and in the summary) and runs to its end without waiting for the recorder."""
     from zswarm.world.recorder import QUEUE_TICKS
     out = str(tmp_path / "run")
-    ticks = QUEUE_TICKS + 1200
+    # past the queue, the pipe to the recorder holds some batches too (a socket pair's
+    # buffers, a few hundred kB: about 13 batches of 100 ticks of 3 robots)
+    ticks = QUEUE_TICKS + 3000
     run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", PAPER, "--out", out,
                             "--set", f"max_time_s={ticks * 0.05:g}", "--set", "target.position_m=[1000,1000]",
-                            "--set", "runtime.flush_every_ticks=10", "--no-figures", "--no-mcap"],
+                            "--no-figures", "--no-mcap"],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(out, 200, timeout_s=120)
     stopped = recorder_of(out)
@@ -105,7 +107,7 @@ def test_a_stalled_recorder_cannot_grow_the_world_and_is_given_up_in_one_line(tm
     s = load_summary(out)
     assert s["status"] == "timeout" and s["ticks"] == ticks
     replay = s["replay"]
-    batches = QUEUE_TICKS // 10
+    batches = QUEUE_TICKS // 100
     assert replay["complete"] is False and replay["reason"] == (
         f"the recorder fell {batches} batches behind (it stopped reading): the rest of the replay "
         "was dropped"), replay

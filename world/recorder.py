@@ -261,7 +261,7 @@ class Recorder:
         self._acks(None if code is not None else 0.0)
         how = ("is still running" if code is None else f"was killed by signal {-code}"
                if code < 0 else f"exited with code {code}")
-        self.failed = f"the recorder process {how} before the run ended"
+        self.failed = self.failed or f"the recorder process {how} before the run ended"
 
     def log_tick(self, tick: int, t_s: float, state: np.ndarray, diag: np.ndarray) -> None:
         """A tick whose robots have all reported (zswarm.world.reports), in tick order. Every
