@@ -64,3 +64,40 @@ def test_a_lost_robot_coming_back_again_and_again_is_counted_not_appended(tmp_pa
     key = [k for k in s["rejected_messages"] if k.endswith("/alive/robot/1")]
     # each coming back counted (one came with the first declaration, before it was lost)
     assert len(key) == 1 and 5 <= s["rejected_messages"][key[0]] <= 10, s["rejected_messages"]
+
+
+def _paused_world_run(tmp_path, name, *sets):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT, SCENARIOS, load_summary
+    from tests.test_interrupt import wait_for_ticks
+    out = str(tmp_path / name)
+    paper = os.path.join(SCENARIOS, "paper_potential.toml")
+    run = subprocess.Popen([sys.executable, "-m", "zswarm.cli", "run", paper, "--out", out,
+                            "--no-figures", "--no-mcap", "--no-replay", *sets],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_ticks(out, 100, timeout_s=120)
+    (world,) = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}"],
+                              capture_output=True, text=True).stdout.split()
+    os.kill(int(world), signal.SIGSTOP)
+    time.sleep(3.0)
+    os.kill(int(world), signal.SIGCONT)
+    run.communicate(timeout=300)
+    return load_summary(out)
+
+
+def test_a_paused_world_is_survived_on_a_lease_that_covers_it_and_said_when_not(tmp_path):
+    """The world SIGSTOPped for 3 s mid-run: on a robot lease of 6 s (runtime.robot_lease_ms)
+    no robot is lost and the run arrives, the pause recorded; on the default 1 s lease the
+    robots are lost (their sessions lapse) and the pause is said with the limit it crossed."""
+    kept = _paused_world_run(tmp_path, "kept", "--set", "runtime.robot_lease_ms=6000")
+    pauses = [e for e in kept["events"] if e["kind"] == "paused"]
+    assert len(pauses) == 1 and 2.5 <= float(pauses[0]["text"].split()[5]) <= 6.0, pauses
+    assert kept["status"] == "arrived" and kept["lost_robots"] == [], kept["lost_robots"]
+    lost = _paused_world_run(tmp_path, "lost")
+    said = [e["text"] for e in lost["events"] if e["kind"] == "paused"]
+    assert len(said) == 1 and "runtime.robot_lease_ms = 1000 ms" in said[0], said
+    assert lost["lost_robots"], "a 3 s pause on a 1 s lease loses the robots"

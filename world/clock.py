@@ -35,10 +35,11 @@ def every_command(sh: WorldShell, liveness_s: float) -> dict[int, Command]:
     while not sh.core.live <= set(cmds):
         sh.check_stop()
         before = len(cmds)
-        sh.pump(cmds, 0.05)
+        last_progress += sh.pump(cmds, 0.05)      # the world's own pause is not their silence
+        now = time.monotonic()
         if len(cmds) > before:
-            last_progress = time.monotonic()
-        elif time.monotonic() - last_progress > liveness_s:
+            last_progress = now
+        elif now - last_progress > liveness_s:
             for rid in sorted(sh.core.live - set(cmds)):
                 sh.mark_lost(rid, f"no command for {liveness_s:g} s", cause=LostCause.SILENT)
     return cmds

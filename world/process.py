@@ -90,7 +90,7 @@ class WorldShell(Intake):
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
         # (tick, t_s, state)
         self.pending_ticks: collections.deque[tuple[int, float, Any]] = collections.deque()
-        self.started_wall = time.monotonic()
+        self.started_wall = self.beat = time.monotonic()
         self.replay = None
         if replay:
             from zswarm.world.recorder import Recorder
@@ -104,17 +104,28 @@ class WorldShell(Intake):
             from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
             self.ros2 = Ros2Bridge(BridgeSlice.of(config, self.core.edges), ros2)
 
-    def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> None:
+    # the world's loop pumps its inbox several times a tick: a gap this long between two
+    # pumps means its own process was not running (SIGSTOP, a frozen VM)
+    PAUSE_S = 1.0
+
+    def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> float:
+        """Take what waits in the inbox (for up to ``timeout_s``). Returns how long the
+        world itself was stopped before this call (0.0: it was not; said when it was)."""
+        now = time.monotonic()
+        gap, self.beat = now - self.beat, now
+        paused = gap if gap > self.PAUSE_S and self.started else 0.0
+        if paused:
+            self.paused(paused)
         try:
             item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
         except queue.Empty:
-            return
+            return paused
         self.handle(item, cmds)
         while True:
             try:
                 self.handle(self.inbox.get_nowait(), cmds)
             except queue.Empty:
-                return
+                return paused
 
     def check_stop(self) -> None:
         if self.stop_requested:
@@ -239,6 +250,15 @@ class WorldShell(Intake):
     @property
     def config_obstacles(self) -> tuple[tuple[float, float, float], ...]:
         return tuple((o.center_m[0], o.center_m[1], o.radius_m) for o in self.config.obstacles)
+
+    def paused(self, gap_s: float) -> None:
+        """The world's own process was stopped for ``gap_s`` (zswarm.world.clock): said,
+        with the limit a pause must stay under for the robots to be kept."""
+        lease_ms = self.config.runtime.robot_lease_ms
+        self.event("paused", [], f"the world was stopped for {gap_s:.1f} s; robots whose sessions "
+                                 f"heard nothing for longer than their lease (runtime.robot_lease_ms = "
+                                 f"{lease_ms} ms) are lost, and the router's own lease (Zenoh's 10 s) ends "
+                                 "the robots' side")
 
     def all_lost(self) -> None:
         """Every robot is lost: take what they sent before they went, then fail."""
