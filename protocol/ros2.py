@@ -21,9 +21,12 @@ import math
 import struct
 from collections.abc import Iterable, Sequence
 from functools import cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from zswarm.protocol.config import Obstacle
 
 FRAME = "map"
 ODOM = "nav_msgs/msg/Odometry"
@@ -149,15 +152,14 @@ class Messages:
                                                                 data=np.zeros(0, dtype=np.uint8)),
                  mesh_use_embedded_materials=False)
 
-    def markers(self, ns: int, obstacles: Sequence[tuple[float, float, float]],
-                target_xy: Sequence[float], edges: Iterable[tuple[int, int, float]],
-                xy: dict[int, tuple[float, float]]) -> Any:
-        """``obstacles`` as (x, y, radius) [m]; the formation's edges drawn between the
-        robots' positions ``xy``."""
+    def markers(self, ns: int, obstacles: Sequence[Obstacle], target_xy: Sequence[float],
+                edges: Iterable[tuple[int, int, float]], xy: dict[int, tuple[float, float]]) -> Any:
+        """The obstacles, the target, and the formation's edges drawn between the robots'
+        positions ``xy``."""
         m = self.ts["visualization_msgs/msg/Marker"]
-        out = [self.marker(ns, space="obstacles", mid=k, kind=m.CYLINDER, xyz=(cx, cy, 0.25),
-                           scale=(2 * r, 2 * r, 0.5), rgba=(0.4, 0.4, 0.4, 0.8))
-               for k, (cx, cy, r) in enumerate(obstacles)]
+        out = [self.marker(ns, space="obstacles", mid=k, kind=m.CYLINDER, xyz=(*o.center_m, 0.25),
+                           scale=(2 * o.radius_m, 2 * o.radius_m, 0.5), rgba=(0.4, 0.4, 0.4, 0.8))
+               for k, o in enumerate(obstacles)]
         out.append(self.marker(ns, space="target", mid=0, kind=m.SPHERE,
                                xyz=(target_xy[0], target_xy[1], 0.0),
                                scale=(0.6, 0.6, 0.6), rgba=(0.86, 0.08, 0.24, 1.0)))

@@ -359,7 +359,8 @@ def ros2_args_of(args, sc: dict) -> list[str]:
             goals = read_goals(args.goals)
         except GoalsError as exc:
             raise UsageError(str(exc)) from None
-        obstacles = tuple((o["center_m"][0], o["center_m"][1], o["radius_m"]) for o in sc["obstacles"])
+        from zswarm.protocol.config import obstacles_of
+        obstacles = obstacles_of(sc)
         for g in goals:
             why = check_goal(g.x_m, g.y_m, obstacles, GOAL_BOUND_M)
             if why:

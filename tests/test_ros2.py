@@ -18,6 +18,7 @@ import pytest
 from tests.conftest import ROOT, SCENARIOS, free_port, load_summary, zswarm
 from tests.ros2_defs import write_definitions
 from zswarm.protocol import ros2
+from zswarm.protocol.config import Obstacle
 from zswarm.protocol.keys import Ros2Keys
 from zswarm.world.goals import Goal, GoalBook, GoalsError, check_goal, read_goals
 
@@ -121,8 +122,9 @@ def test_a_goal_decodes_or_is_refused_in_one_line():
         ros2.goal_xy(b"\x00\x01garbage")
     with pytest.raises(ros2.GoalError, match="not finite"):
         ros2.goal_xy(m.cdr(m.pose_stamped(0, float("nan"), 1.0), ros2.POSE_STAMPED))
-    assert check_goal(7.2, 9.1, ((7.0, 9.0, 1.0),), 1e6) == "goal (7.200, 9.100) is inside obstacle 0"
-    assert check_goal(9.0, 9.0, ((7.0, 9.0, 1.0),), 1e6) is None
+    disc = (Obstacle(center_m=(7.0, 9.0), radius_m=1.0),)
+    assert check_goal(7.2, 9.1, disc, 1e6) == "goal (7.200, 9.100) is inside obstacle 0"
+    assert check_goal(9.0, 9.0, disc, 1e6) is None
 
 
 def test_goals_files_are_read_or_refused_naming_the_line(tmp_path):

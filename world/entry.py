@@ -80,7 +80,7 @@ def _ros2_and_goals(args: argparse.Namespace) -> tuple[Any, tuple[Any, ...]]:
     goals = read_goals(args.goals) if args.goals else ()
     if not args.ros2:
         return None, goals
-    from zswarm.world.ros2 import Ros2Options
+    from zswarm.world.ros2 import DEFAULT_ENDPOINT, Ros2Options
     password = None
     if args.ros2_goals and args.credentials:      # a closed run: goals from its ROS 2 user only
         from zswarm.protocol import security
@@ -89,7 +89,7 @@ def _ros2_and_goals(args: argparse.Namespace) -> tuple[Any, tuple[Any, ...]]:
             raise ValueError(f"--credentials {args.credentials}: no secret for the ROS 2 side, "
                              "which a closed run that takes goals needs")
     return Ros2Options(domain=args.ros2_domain, listen=None if args.ros2_connect else
-                       (args.ros2_listen or "tcp/localhost:7447"),
+                       (args.ros2_listen or DEFAULT_ENDPOINT),
                        connect=args.ros2_connect, goals=args.ros2_goals, password=password), goals
 
 

@@ -13,7 +13,12 @@ from __future__ import annotations
 import csv
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from zswarm.protocol.config import Obstacle
 
 GOALS_FILE = "goals.csv"
 GOAL_BOUND_M = 1e6         # a goal farther from the origin is refused (a typo, not a place)
@@ -57,16 +62,15 @@ def read_goals(path: str) -> tuple[Goal, ...]:
     return tuple(out)
 
 
-def check_goal(x_m: float, y_m: float, obstacles: tuple[tuple[float, float, float], ...],
-               bound_m: float) -> str | None:
+def check_goal(x_m: float, y_m: float, obstacles: Sequence[Obstacle], bound_m: float) -> str | None:
     """Why a goal at (x_m, y_m) cannot be the target (None: it can): not finite, inside an
-    obstacle (x, y, radius), or farther than ``bound_m`` from the origin."""
+    obstacle, or farther than ``bound_m`` from the origin."""
     if not (math.isfinite(x_m) and math.isfinite(y_m)):
         return f"goal ({x_m}, {y_m}) is not finite"
     if math.hypot(x_m, y_m) > bound_m:
         return f"goal ({x_m:.3f}, {y_m:.3f}) is more than {bound_m:g} m from the origin"
-    for k, (cx, cy, r) in enumerate(obstacles):
-        if math.hypot(x_m - cx, y_m - cy) <= r:
+    for k, o in enumerate(obstacles):
+        if math.hypot(x_m - o.center_m[0], y_m - o.center_m[1]) <= o.radius_m:
             return f"goal ({x_m:.3f}, {y_m:.3f}) is inside obstacle {k}"
     return None
 

@@ -236,7 +236,7 @@ class WorldShell(Intake):
         be is refused and said."""
         if self.ros2 is not None and self.ros2.opts.goals:
             for x, y in self.ros2.goals():
-                why = check_goal(x, y, self.config_obstacles, GOAL_BOUND_M)
+                why = check_goal(x, y, self.config.obstacles, GOAL_BOUND_M)
                 if why is None:
                     self.goal_book.offer(x, y)
                 else:
@@ -246,10 +246,6 @@ class WorldShell(Intake):
             self.record_core_event(self.core.set_target(x, y))
             if self.ros2 is not None:
                 self.ros2.target(x, y)
-
-    @property
-    def config_obstacles(self) -> tuple[tuple[float, float, float], ...]:
-        return tuple((o.center_m[0], o.center_m[1], o.radius_m) for o in self.config.obstacles)
 
     def paused(self, gap_s: float) -> None:
         """The world's own process was stopped for ``gap_s`` (zswarm.world.clock): said,

@@ -38,6 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from zswarm.protocol.config import Obstacle
+
 log = logging.getLogger("zswarm.world.ros2")
 
 DEFAULT_ENDPOINT = "tcp/localhost:7447"
@@ -84,7 +86,7 @@ class BridgeSlice:
     """What the bridge is handed of the scenario: who, when, and what the markers draw."""
     ids: tuple[int, ...]
     dt_s: float
-    obstacles: tuple[tuple[float, float, float], ...]       # (x_m, y_m, radius_m)
+    obstacles: tuple[Obstacle, ...]
     target_m: tuple[float, float]
     edges: tuple[tuple[int, int, float], ...]
 
@@ -92,7 +94,7 @@ class BridgeSlice:
     def of(cls, config: Any, edges: Any) -> BridgeSlice:
         """From the world's slice (zswarm.protocol.config.WorldConfig) and its edges."""
         return cls(ids=tuple(config.robot_ids), dt_s=config.dt_s,
-                   obstacles=tuple((o.center_m[0], o.center_m[1], o.radius_m) for o in config.obstacles),
+                   obstacles=tuple(config.obstacles),
                    target_m=tuple(config.target_m), edges=tuple(tuple(e) for e in edges))
 
 
@@ -113,8 +115,8 @@ def session_config(opts: Ros2Options, dictionary: str | None = None) -> Any:
     else:                 # a peer as rmw_zenoh's nodes are: gossip through the router
         conf.insert_json5("mode", '"peer"')                    # finds them, they connect here
         conf.insert_json5("connect/endpoints", json.dumps([opts.connect]))
-        host = str(opts.connect).split("/", 1)[1].rsplit(":", 1)[0]
-        local = host in ("localhost", "127.0.0.1", "[::1]")
+        from zswarm.protocol.session import beyond_loopback
+        local = not beyond_loopback([str(opts.connect)])
         conf.insert_json5("listen/endpoints", json.dumps(["tcp/localhost:0" if local else "tcp/0.0.0.0:0"]))
         conf.insert_json5("scouting/gossip/enabled", "true")
         conf.insert_json5("connect/exit_on_failure", "false")

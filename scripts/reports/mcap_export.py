@@ -26,6 +26,7 @@ import numpy as np
 
 from zswarm.protocol import formation, ros2
 from zswarm.protocol import scenario as scn
+from zswarm.protocol.config import obstacles_of
 
 MARKER_EVERY_TICKS = 10
 TYPES = (ros2.ODOM, ros2.TF, ros2.MARKERS, ros2.STRING)
@@ -70,7 +71,7 @@ def write_mcap(run_dir: str, path: str | None = None) -> str:
         events = []
     msgs = ros2.Messages()
     ts = msgs.store
-    obstacles = tuple((o["center_m"][0], o["center_m"][1], o["radius_m"]) for o in sc["obstacles"])
+    obstacles = obstacles_of(sc)
     path = path or os.path.join(run_dir, "run.mcap")
     tmp = path + ".tmp"
     dt_ns = round(sc["dt_s"] * 1e9)
