@@ -28,7 +28,8 @@ the speed limits one tick ahead (the clip the world applies), and the admitted s
 When no command keeps every row (several neighbours, a start inside D_s, h < 0, poses
 too old for the distance), the relaxed QP takes the command of least violation (each row
 a slack of its own, the rows on exact knowledge, obstacles and robots sensed now,
-weighted above those on stale poses) and says so (code RELAXED).
+weighted above those on stale poses, each read per metre of |dp| and asking no more than
+the box can push) and says so (code RELAXED).
 """
 from __future__ import annotations
 
@@ -46,7 +47,7 @@ XY = tuple[float, float]
 
 GAP_FLOOR_M = 1e-3          # the slope of h in |dp| is taken at |gap| >= this
 SLACK_WEIGHT = 1e6          # the relaxed QP: violation^2 weighs this much more than the change
-URGENT_H_MPS = 0.05         # ... divided by (h + this)^2: the row nearest to breaking weighs most
+URGENT_H_MPS = 0.05         # ... times (1 + h-)^2 / (h+ + this)^2: the row nearest to breaking weighs most
 UNCHANGED = 0
 CHANGED = 1
 RELAXED = 2                 # no command keeps every row: the least violation
@@ -80,23 +81,36 @@ def brake_mps2(safety: Safety, limits: Limits) -> float:
 
 
 def pose_error(age_s: float, v_mps: float, omega_radps: float, *, safety: Safety,
-               limits: Limits) -> XY:
+               limits: Limits, dt_s: float = 0.0, admitted: bool = True) -> XY:
     """(E, W): how far the true point of a robot can be from the point of its pose
     dead-reckoned by ``age_s`` (zswarm.agents.laws.dead_reckon: along the arc of the pose's
     v and omega, the velocity read at the reckoned heading), in position and velocity.
 
     The truth leaves the pose's tangent line by at most ``a_p t^2 / 2`` and moves at most
-    ``s_p t`` (a_p, s_p: the point's acceleration and speed bounds); the reckoned point
-    leaves it by at most ``|omega| t^2 (|v| + d |omega|) / 2`` and moves at most
-    ``|v| t + d min(|omega| t, 2)``. Velocities: the truth's changes by at most
-    ``min(a_p t, s_p + s)``, the reckoned one turns by ``min(|omega| t, 2)`` of its speed s."""
+    ``s_p t`` (a_p, s_p: the point's acceleration and speed bounds: in the admitted states,
+    where every robot's filter keeps it in lockstep, with ``admitted``; else the actuator
+    limits'); the reckoned point leaves it by at most ``|omega| t^2 (|v| + d |omega|) / 2``
+    and moves at most ``|v| t + d min(|omega| t, 2)``. Velocities: the truth's changes by at
+    most ``min(a_p t, s_p + s)``, the reckoned one turns by ``min(|omega| t, 2)`` of its
+    speed s."""
     if age_s <= 0.0:
         return 0.0, 0.0
     d = safety.point_m
     t, v, w = age_s, abs(v_mps), abs(omega_radps)
-    s_p = envelope.point_speed_bound_mps(limits.max_speed_mps, limits.max_omega_radps, d)
-    a_p = envelope.point_accel_bound_mps2(limits.max_speed_mps, limits.max_omega_radps,
-                                          limits.max_accel_mps2, limits.max_angular_accel_radps2, d)
+    if admitted:
+        a = brake_mps2(safety, limits)
+        s_p = envelope.admitted_point_speed_bound_mps(
+            max_speed_mps=limits.max_speed_mps, max_omega_radps=limits.max_omega_radps,
+            max_accel_mps2=limits.max_accel_mps2, point_m=d, brake_mps2=a)
+        a_p = envelope.admitted_point_accel_bound_mps2(
+            max_speed_mps=limits.max_speed_mps, max_omega_radps=limits.max_omega_radps,
+            max_accel_mps2=limits.max_accel_mps2,
+            max_angular_accel_radps2=limits.max_angular_accel_radps2, point_m=d, brake_mps2=a,
+            dt_s=dt_s)
+    else:
+        s_p = envelope.point_speed_bound_mps(limits.max_speed_mps, limits.max_omega_radps, d)
+        a_p = envelope.point_accel_bound_mps2(limits.max_speed_mps, limits.max_omega_radps,
+                                              limits.max_accel_mps2, limits.max_angular_accel_radps2, d)
     s = math.hypot(v, d * w)
     turn = min(w * t, 2.0)
     e = min(0.5 * a_p * t * t + 0.5 * w * t * t * (v + d * w), s_p * t + v * t + d * turn)
@@ -136,7 +150,8 @@ def pair_bound(dist: float, pv: float, dv2: float, reach: float, brake_total: fl
     if e_m or w_mps:
         tang = max(0.0, tang - w_mps - dvn * min(2.0, 2.0 * e_m / dist))
     far = dist + e_m if pv_lo >= 0.0 else max(dist - e_m, GAP_FLOOR_M)
-    return t_root + t_pv + tang * tang, r_lo + pv_lo / far
+    # h's second term is dp . dv / |dp| >= -|dv| >= -(|dv_est| + W) as well
+    return t_root + t_pv + tang * tang, r_lo + max(pv_lo / far, -(dvn + w_mps))
 
 
 class Rows(NamedTuple):
@@ -192,10 +207,13 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     split = box is not None and own_error == (0.0, 0.0)
     for o in others:
         oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
-        e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits)
+        # a lagged command (realtime) may leave the admitted states by a tick: the limits' bounds
+        admitted = not o.lag_s
+        e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits,
+                                dt_s=dt_s, admitted=admitted)
         if o.lag_s:                    # position where the command applies; velocity: 6. (design)
             e_m = pose_error(o.age_s + o.lag_s, o.v_mps, o.omega_radps, safety=safety,
-                             limits=limits)[0]
+                             limits=limits, dt_s=dt_s, admitted=admitted)[0]
         pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
                       pvx - (o.v_mps * oc - d * o.omega_radps * osin),
                       pvy - (o.v_mps * osin + d * o.omega_radps * oc),
@@ -308,8 +326,17 @@ def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, ot
         return Filtered(alpha_mps2=a0, beta_radps2=b0, code=CHANGED, barrier_min_mps=h_min)
     x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m)
     if x is None:
-        x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m, stale=found.stale,
-                   hs=hs)
+        # each row per metre of |dp| (its violation an acceleration along dp, whatever the
+        # distance), and a row no command in the box keeps asks for the most the box can push
+        d = safety.point_m
+        unit: list[XY] = []
+        reachable: list[float] = []
+        for (ga, gb), g in zip(rows, rhs, strict=True):
+            scale = 1.0 / max(math.hypot(ga, gb / d), 1e-9)
+            least = ga * (lo[0] if ga > 0.0 else hi[0]) + gb * (lo[1] if gb > 0.0 else hi[1])
+            unit.append((ga * scale, gb * scale))
+            reachable.append(max(g, least) * scale)
+        x = _solve(alpha_mps2, beta_radps2, unit, reachable, lo, hi, d, stale=found.stale, hs=hs)
         if x is None:                      # not reached: the relaxed QP is always feasible
             x = brake(v, w, dt_s, limits)
         return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=RELAXED, barrier_min_mps=h_min)
@@ -323,16 +350,17 @@ def _solve(alpha: float, beta: float, rows: Sequence[XY], rhs: Sequence[float], 
     infeasibility as an exit flag rather than an exception). None when infeasible.
     ``stale`` given: the relaxed QP. Each row may be exceeded by a slack of its own, >= 0
     and costing its weight x slack^2: SLACK_WEIGHT for rows on exact knowledge (obstacles,
-    robots sensed now), that / 1e3 for rows on stale poses, each divided by
-    ``(max(h, 0) + URGENT_H_MPS)^2`` (``hs``): every row's violation is kept small, the
-    pair nearest to breaking its barrier most (a robot between two closing neighbours
-    gives way toward the one with time left), then the nearest command."""
+    robots sensed now), that / 1e3 for rows on stale poses, each times
+    ``(1 + max(-h, 0))^2 / (max(h, 0) + URGENT_H_MPS)^2`` (``hs``): every row's violation
+    is kept small, the pair nearest to breaking its barrier (or deepest past it) most (a
+    robot between two closing neighbours gives way toward the one with time left), then
+    the nearest command. The caller reads the rows per metre of |dp| for it."""
     import daqp
     m = len(rows)
     wb = max(d * d, 1e-6)
     if stale is not None:
-        weights = [SLACK_WEIGHT * (1e-3 if is_stale else 1.0) / (max(h, 0.0) + URGENT_H_MPS) ** 2
-                   for is_stale, h in zip(stale, hs, strict=True)]
+        weights = [SLACK_WEIGHT * (1e-3 if is_stale else 1.0) * (1.0 + max(-h, 0.0)) ** 2
+                   / (max(h, 0.0) + URGENT_H_MPS) ** 2 for is_stale, h in zip(stale, hs, strict=True)]
         H = np.diag([1.0, wb, *weights])
         f = np.zeros(m + 2)
         f[0], f[1] = -alpha, -wb * beta

@@ -19,7 +19,8 @@ from typing import Any
 import msgspec
 
 from zswarm.agents import barrier
-from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon, resolve
+from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon
+from zswarm.agents.registry import resolve
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
 from zswarm.protocol.config import Obstacle, RobotConfig
@@ -277,7 +278,7 @@ class AgentCore:
             me = dead_reckon(Kin.of(state), lag)
             own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
             own_error = (barrier.pose_error(lag, state.v_mps, state.omega_radps, safety=self.safety,
-                                            limits=self.config.limits)[0], 0.0)
+                                            limits=self.config.limits, admitted=False)[0], 0.0)
         return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,
                                     dt_s=self.dt_s, own_error=own_error)

@@ -26,7 +26,7 @@ import numpy as np
 
 from zswarm.agents import potential as pot
 from zswarm.agents.control import smoothstep, wrap
-from zswarm.agents.laws import REGISTRY, Decision, Observation, Setup, advance, law11_decision
+from zswarm.agents.laws import Decision, Observation, Setup, advance, law11_decision
 from zswarm.agents.potential import Vec
 from zswarm.protocol import geometry
 from zswarm.protocol.config import Follower, Gains, Limits
@@ -182,6 +182,3 @@ def combined_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Deci
         alpha = max(alpha, (floor - obs.own.v_mps) / obs.dt_s)
     return Decision(alpha, (1 - w) * b_l + w * p.beta_radps2, p.force,
                     p.phi_rad, p.phi_dot_radps, p.e_rad, p.active, "blend", w)
-
-
-REGISTRY.update({"lphi": lphi_law, "combined": combined_law})

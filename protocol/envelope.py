@@ -10,6 +10,11 @@ ahead of the axle, the double integrator of docs/design.md section 7:
   whatever its law (the world clips v and omega to their limits).
 - ``point_accel_bound_mps2``: ``|p''| <= hypot(a_max + d omega_max^2, d beta_max + v_max
   omega_max)``.
+- ``admitted_point_speed_bound_mps``, ``admitted_point_accel_bound_mps2``: the same bounds
+  for a robot whose filter keeps it in the admitted states (below): there ``|v omega| <=
+  d beta_max - a`` and ``d omega^2 <= a_max - a`` at every tick, so ``|p''| <= hypot(2 a_max
+  - a, 2 d beta_max - a + a_max beta_max dt^2 / 4)`` (the last term: v and omega are linear
+  over a tick, their product may bulge between two admitted ends by that much).
 - ``brake_mps2``: ``a``, the braking every robot keeps in any direction: ``brake_share x
   min(a_max, d beta_max)``; the filter keeps each robot in the states whose actuator box
   holds the disc of radius ``a`` (``admitted_omega_radps``, ``admitted_speed_mps``).
@@ -33,6 +38,30 @@ def point_accel_bound_mps2(max_speed_mps: float, max_omega_radps: float, max_acc
                            max_angular_accel_radps2: float, point_m: float) -> float:
     return math.hypot(max_accel_mps2 + point_m * max_omega_radps ** 2,
                       point_m * max_angular_accel_radps2 + max_speed_mps * max_omega_radps)
+
+
+def admitted_omega_bound_radps(*, max_omega_radps: float, max_accel_mps2: float, point_m: float,
+                               brake_mps2: float) -> float:
+    """The largest |omega| of an admitted state: the forward room ``a_max - d omega^2 >= a``."""
+    return min(max_omega_radps, math.sqrt(max(0.0, (max_accel_mps2 - brake_mps2) / point_m)))
+
+
+def admitted_point_speed_bound_mps(*, max_speed_mps: float, max_omega_radps: float,
+                                   max_accel_mps2: float, point_m: float, brake_mps2: float) -> float:
+    return math.hypot(max_speed_mps, point_m * admitted_omega_bound_radps(
+        max_omega_radps=max_omega_radps, max_accel_mps2=max_accel_mps2, point_m=point_m,
+        brake_mps2=brake_mps2))
+
+
+def admitted_point_accel_bound_mps2(*, max_speed_mps: float, max_omega_radps: float,
+                                    max_accel_mps2: float, max_angular_accel_radps2: float,
+                                    point_m: float, brake_mps2: float, dt_s: float) -> float:
+    """|p''| in the admitted states (module text), never above ``point_accel_bound_mps2``."""
+    d, a = point_m, brake_mps2
+    bulge = max_accel_mps2 * max_angular_accel_radps2 * dt_s * dt_s / 4.0
+    admitted = math.hypot(2.0 * max_accel_mps2 - a, 2.0 * d * max_angular_accel_radps2 - a + bulge)
+    return min(admitted, point_accel_bound_mps2(max_speed_mps, max_omega_radps, max_accel_mps2,
+                                                max_angular_accel_radps2, point_m))
 
 
 def brake_mps2(brake_share: float, max_accel_mps2: float, max_angular_accel_radps2: float,

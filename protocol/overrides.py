@@ -5,7 +5,7 @@ from __future__ import annotations
 import tomllib
 from typing import Any
 
-from zswarm.protocol.scenario import ScenarioError
+from zswarm.protocol.errors import ScenarioError
 
 
 def parse_value(text: str) -> Any:

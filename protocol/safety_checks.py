@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 from zswarm.protocol import envelope, formation
+from zswarm.protocol.errors import ScenarioError
 
 SENSING_WITHOUT_FILTER_M = 2.0      # the range sensor's default when the filter is off
 
@@ -31,8 +32,8 @@ def smallest_spacing_m(sc: dict[str, Any]) -> float:
 def fill_and_check(sc: dict[str, Any]) -> None:
     """Fill the range sensor's default and refuse (ScenarioError) what breaks the
     certificate or cannot come to rest: a sensor too short for the speeds, slots closer
-    than the filter lets robots rest, a target inside an obstacle."""
-    from zswarm.protocol.scenario import ScenarioError
+    than the filter lets robots rest, a target inside an obstacle, a formation that cannot
+    rest at the target clear of the obstacles."""
     rob = sc["robot"]
     on = formation.filter_on(sc)
     need = first_sight_m(sc)
@@ -54,6 +55,53 @@ def fill_and_check(sc: dict[str, Any]) -> None:
                                 f"overlaps it by {-gap:.3f} m)")
     if on and len(sc["robots"]) > 1:
         _check_spacing(sc, ScenarioError)
+    if sc["obstacles"] and not formation.leader_follower_shape(sc["formation"]):
+        _check_rest_at_target(sc, on)
+
+
+REST_STEPS = 720          # rotations of the formation tried about the target
+
+
+def _check_rest_at_target(sc: dict[str, Any], on: bool) -> None:
+    """The formation can come to rest at the target: its slots about their centroid (the
+    potential law brings the centroid to the target, in any rotation; mirrored too where
+    ``formation.reflection = "allow"``) clear every obstacle by the distance a robot rests
+    at (its radius; with the filter on, also 2 x safety.point_m + safety.margin_m: the
+    point keeps the filter's distance whatever the heading) in at least one rotation.
+    Refused only when none does even with the slack of the rotations' grid, so no
+    formation that can rest is refused."""
+    import numpy as np
+    pts = formation.slots(sc)
+    xy = np.array([pts[i] for i in sorted(pts)], dtype=float)
+    xy -= xy.mean(axis=0)
+    saf, rob = sc["safety"], sc["robot"]
+    extra = rob["radius_m"] + (2.0 * saf["point_m"] + saf["margin_m"] if on else 0.0)
+    centres = np.array([o["center_m"] for o in sc["obstacles"]], dtype=float)
+    need = np.array([o["radius_m"] for o in sc["obstacles"]], dtype=float) + extra
+    angle = np.linspace(0.0, 2.0 * math.pi, REST_STEPS, endpoint=False)
+    c, s = np.cos(angle), np.sin(angle)
+    shapes = [xy] + ([xy * np.array([1.0, -1.0])] if sc["formation"]["reflection"] == "allow" else [])
+    slack = float(np.hypot(xy[:, 0], xy[:, 1]).max()) * math.pi / REST_STEPS   # half a step's arc
+    best, worst_obstacle = -math.inf, 0
+    target = np.array(sc["target"]["position_m"], dtype=float)
+    for shape in shapes:
+        x = target[0] + c[:, None] * shape[None, :, 0] - s[:, None] * shape[None, :, 1]   # rot x slot
+        y = target[1] + s[:, None] * shape[None, :, 0] + c[:, None] * shape[None, :, 1]
+        gap = np.hypot(x[:, :, None] - centres[None, None, :, 0],
+                       y[:, :, None] - centres[None, None, :, 1]) - need[None, None, :]
+        per_rotation = gap.min(axis=(1, 2))
+        k = int(per_rotation.argmax())
+        if per_rotation[k] > best:
+            best, worst_obstacle = float(per_rotation[k]), int(gap[k].min(axis=0).argmin())
+    if best + slack >= 0.0:
+        return
+    o = sc["obstacles"][worst_obstacle]
+    clearance = "robot.radius_m + 2 x safety.point_m + safety.margin_m" if on else "robot.radius_m"
+    raise ScenarioError(
+        f"obstacles.{worst_obstacle}: the formation cannot rest at target.position_m: in every "
+        f"rotation about the target a slot lies within {o['radius_m'] + extra:.2f} m of this "
+        f"obstacle's centre (its radius + {clearance}); move the target or the obstacle, or "
+        "change the formation's size")
 
 
 def _check_spacing(sc: dict[str, Any], error: type[Exception]) -> None:

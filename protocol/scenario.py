@@ -11,12 +11,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from zswarm.protocol import channels, formation
+from zswarm.protocol.errors import ScenarioError as ScenarioError  # re-exported: scn.ScenarioError
 from zswarm.protocol.schema import REQUIRED, F, non_negative, non_positive, positive, share, unit_interval  # noqa: F401 (re-exported: the schema's parts)
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names the key."""
-
 
 ROBOT = {
     "id": F("int", REQUIRED, positive),

@@ -31,7 +31,8 @@ class RunError(RuntimeError):
 def check_law(sc: dict) -> None:
     """The law's name: ours, or a user's module that can be found (its code is not run
     here); ScenarioError otherwise."""
-    from zswarm.agents.laws import LawError, check_name
+    from zswarm.agents.laws import LawError
+    from zswarm.agents.registry import check_name
     try:
         check_name(sc["formation"]["law"])
     except LawError as exc:

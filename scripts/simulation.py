@@ -13,95 +13,12 @@ in_process=True)`` leaves, byte for byte, however its steps were cut.
 """
 from __future__ import annotations
 
-import os
-import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from zswarm.centralized import InProcess
-from zswarm.protocol import scenario as scn
-from zswarm.world import record
-from zswarm.world.core import event_text
-from zswarm.world.reports import drop_ratio
+from zswarm.centralized import Stepper
 
 POSE_COLUMNS = ("robot_id", "x_m", "y_m", "theta_rad", "v_mps", "omega_radps", "live")
-
-
-class Stepper:
-    """The in-process run writing its run directory as it steps: trajectory and diagnostics
-    as the world process writes them, the summary once the run has ended."""
-
-    def __init__(self, sc: dict, run_dir: str) -> None:
-        record.write_atomic(os.path.join(run_dir, "scenario.toml"), scn.dumps(sc))
-        self.sc, self.run_dir = sc, run_dir
-        flush = sc["runtime"]["flush_every_ticks"]
-        self.ref = InProcess(sc)
-        self.traj = record.TrajectoryWriter(os.path.join(run_dir, "trajectory.csv"), flush)
-        self.diag = record.DiagnosticsWriter(os.path.join(run_dir, "diagnostics.csv"), flush)
-        self.events: list[dict] = []
-        self.wall_s = 0.0
-        self.ended: dict | None = None
-
-    def _add(self, evs: list[dict]) -> None:
-        for ev in evs:
-            kind, robots, text, obstacle = event_text(ev)
-            self.events.append({"kind": kind, "t_s": ev["t_s"], "tick": ev["tick"], "robots": robots,
-                                "obstacle": obstacle, "text": text})
-
-    def _on_tick(self, world, states, commands, a, b, evs) -> None:
-        rows = [(s.x_m, s.y_m, s.theta_rad, s.v_mps, s.omega_radps) for s in states]
-        self.traj.write_tick(states[0].tick, states[0].t_s, world.ids, rows, a, b)
-        self._add(evs)
-
-    def _on_released(self, rel, evs: list[dict]) -> None:
-        self.diag.write_block(rel)
-        self._add(evs)
-
-    def step(self, n: int | None) -> int:
-        """Up to ``n`` ticks (``None``: to the end); the ticks stepped. The run's end writes
-        its files whole."""
-        start, k = time.perf_counter(), 0
-        world = self.ref.world
-        while not world.finished and (n is None or k < n):
-            self.ref.step(on_tick=self._on_tick, on_released=self._on_released)
-            k += 1
-        if world.finished and self.ended is None:
-            self.ref.finish(on_released=self._on_released)
-            self.wall_s += time.perf_counter() - start
-            self._end()
-        else:
-            self.wall_s += time.perf_counter() - start
-        return k
-
-    def close(self) -> None:
-        self.traj.close()
-        self.diag.close()
-
-    def _end(self) -> None:
-        self.close()
-        record.write_parquet(os.path.join(self.run_dir, "trajectory.csv"))
-        self.ended = self.summary()
-        from zswarm.world.ledger import write_links_csv
-        write_links_csv(self.run_dir, self.ended["links"], self.ref.world.ledger)
-        record.write_json_atomic(os.path.join(self.run_dir, "summary.json"), self.ended)
-
-    def summary(self) -> dict:
-        """summary.json's content: the run's outcome once it has ended, its figures so far
-        (status ``running``) before."""
-        if self.ended is not None:
-            return self.ended
-        world, wall, sc = self.ref.world, self.wall_s, self.sc
-        s = {"status": world.status if world.finished else "running",
-             "reason": world.progress.reason,
-             "scenario": sc["name"], "run_id": None, "clock": "lockstep", "seed": sc["seed"],
-             "law": sc["formation"]["law"], "in_process": True, **world.metrics(),
-             "wall_time_s": wall, "loop_wall_s": wall,
-             "ticks_per_wall_s": world.tick / wall if wall else None,
-             "events": list(self.events), "lost_robots": [],
-             "links": self.ref.reports.links_summary()}
-        s["drop_ratio"] = drop_ratio(s["links"])
-        s["versions"] = record.versions()
-        return s
 
 
 class Simulation:

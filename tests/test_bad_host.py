@@ -80,7 +80,7 @@ def _paused_world_run(tmp_path, name, *sets):
                             "--no-figures", "--no-mcap", "--no-replay", *sets],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for_ticks(out, 100, timeout_s=120)
-    (world,) = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}"],
+    (world,) = subprocess.run(["pgrep", "-f", f"zswarm.world.entry --scenario {out}"],
                               capture_output=True, text=True).stdout.split()
     os.kill(int(world), signal.SIGSTOP)
     time.sleep(3.0)
@@ -101,3 +101,62 @@ def test_a_paused_world_is_survived_on_a_lease_that_covers_it_and_said_when_not(
     said = [e["text"] for e in lost["events"] if e["kind"] == "paused"]
     assert len(said) == 1 and "runtime.robot_lease_ms = 1000 ms" in said[0], said
     assert lost["lost_robots"], "a 3 s pause on a 1 s lease loses the robots"
+
+
+def test_a_robot_that_dies_after_ready_before_the_start_is_lost_at_once(tmp_path):
+    """The leader of a closed leader-follower run, a real process of `zswarm agents`,
+    SIGKILLed once it printed "ready" and before its neighbours came: the world loses it
+    within a second (it used to wait out the 60 s join window and fail), its launcher says
+    how it died, and robots 2 and 3, started after, fly the run without it (robot 2 leads)."""
+    import math
+    import os
+    import signal
+    import subprocess
+
+    from tests.conftest import ROOT, SCENARIOS, load_summary
+    from tests.test_misbehaving import CLI
+    from zswarm.protocol.session import free_tcp_endpoint
+    scenario = os.path.join(SCENARIOS, "paper_leader_follower.toml")
+    sets = ["--set", "max_time_s=6"]
+    endpoint, out = free_tcp_endpoint(), tmp_path / "early"
+    world = subprocess.Popen([*CLI, "world", scenario, "--listen", endpoint, "--out", str(out),
+                              "--no-replay", *sets], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    creds = out / "credentials"
+    deadline = time.monotonic() + 60
+    while not (creds / "robot-1.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    first = subprocess.Popen([*CLI, "agents", scenario, "--robots", "1", "--connect", endpoint,
+                              "--credentials", str(creds), *sets], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    line = ""
+    while "ready" not in line and time.monotonic() < deadline:
+        line = first.stdout.readline()
+        assert line or first.poll() is None, first.stderr.read()[-2000:]
+    pid = int(line.split("pid ")[1].split()[0])
+    log = out / "logs" / "world.log"
+    while "robot 1 is up" not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.02)                     # the world has seen it
+    os.kill(pid, signal.SIGKILL)
+    t_kill = time.time()
+    _, first_err = first.communicate(timeout=30)
+    assert "agents: robot 1 process killed by SIGKILL" in first_err, first_err[-2000:]
+    rest = subprocess.Popen([*CLI, "agents", scenario, "--robots", "2,3", "--connect", endpoint,
+                             "--credentials", str(creds), *sets], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    world_out, world_err = world.communicate(timeout=120)
+    rest.communicate(timeout=60)
+    assert world.returncode == 0, world_err[-2000:]
+    s = load_summary(str(out))
+    (lost,) = s["lost_robots"]
+    assert lost["robot"] == 1 and lost["cause"] == "token-gone" and lost["tick"] == 0, lost
+    assert lost["detected_unix_s"] - t_kill < 1.0, (lost["detected_unix_s"] - t_kill, lost)
+    assert "before the run started" in lost["reason"]
+    assert any(e["kind"] == "leader-change" and e["robots"] == [2] for e in s["events"]), s["events"]
+    assert s["ticks"] == 120 and s["status"] in ("arrived", "timeout")
+    from zswarm.protocol import scenario as scn
+    starts = {r["id"]: r["start_m"] for r in scn.load(scenario, ["max_time_s=6"])["robots"]}
+    final = {int(k): v for k, v in s["final_states"].items()}
+    for rid in (2, 3):                                   # they flew it
+        assert math.dist(starts[rid], (final[rid]["x_m"], final[rid]["y_m"])) > 1.0, final[rid]
+    assert math.dist(starts[1], (final[1]["x_m"], final[1]["y_m"])) < 1e-9   # it never moved

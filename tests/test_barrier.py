@@ -130,7 +130,8 @@ def test_rows_are_dh_dt_plus_gamma_h_over_random_states():
 
 def test_robust_bound_is_below_every_true_state_within_the_error():
     """pair_bound's b_lo and h_lo lie below b and h of every true (dp, dv) within E and W
-    of the estimate (sampled on and inside the ball's edge)."""
+    of the estimate (sampled on and inside the ball's edge), balls that reach into D_s or
+    past the other point included."""
     rnd = random.Random(5)
     gamma = SAFETY.gamma_per_s
     for _ in range(3000):
@@ -138,7 +139,7 @@ def test_robust_bound_is_below_every_true_state_within_the_error():
         dv = np.array([rnd.uniform(-3, 3), rnd.uniform(-3, 3)])
         e_m, w_mps = rnd.choice([0.0, 0.01, 0.2, 1.0]), rnd.choice([0.0, 0.1, 0.5, 3.0])
         dist = float(np.linalg.norm(dp))
-        if dist - e_m < 0.2:
+        if dist < 0.05:
             continue
         b_lo, h_lo = barrier.pair_bound(dist, float(dp @ dv), float(dv @ dv), D_S, 2 * A, gamma,
                                         e_m, w_mps)
@@ -148,32 +149,94 @@ def test_robust_bound_is_below_every_true_state_within_the_error():
             tp = dp + r1 * np.array([math.cos(ang1), math.sin(ang1)])
             tv = dv + r2 * np.array([math.cos(ang2), math.sin(ang2)])
             td = float(np.linalg.norm(tp))
+            if td < 1e-3:
+                continue
             b, h = barrier.pair_bound(td, float(tp @ tv), float(tv @ tv), D_S, 2 * A, gamma, 0.0, 0.0)
             assert b_lo <= b + 1e-9
             assert h_lo <= h + 1e-9
 
 
+def _random_drive(rnd, *, filtered):
+    """A start and 60 ticks of random commands (bang-bang switches) through the world's
+    physics; ``filtered``: each command through the filter (no one near), as every robot's
+    is: it keeps the robot in the admitted states. Yields (age, state, start)."""
+    if filtered:                     # an admitted start: the filter keeps it there
+        while True:
+            v, w = rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3)
+            if (abs(w) <= envelope.admitted_omega_radps(
+                    abs(v), max_omega_radps=LIMITS.max_omega_radps, max_accel_mps2=LIMITS.max_accel_mps2,
+                    max_angular_accel_radps2=LIMITS.max_angular_accel_radps2, point_m=D, brake_mps2=A,
+                    dt_s=DT) and abs(v) <= envelope.admitted_speed_mps(
+                    w, max_speed_mps=LIMITS.max_speed_mps, point_m=D, brake_mps2=A, dt_s=DT)):
+                break
+    else:
+        v, w = rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3)
+    state = np.array([[0.0, 0.0, rnd.uniform(-3, 3), v, w]])
+    start = state[0].copy()
+    alpha, beta = rnd.uniform(-2, 2), rnd.uniform(-6, 6)
+    for tick in range(1, 61):
+        if rnd.random() < 0.2:
+            alpha, beta = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
+        a, b = alpha, beta
+        if filtered:
+            f = barrier.safe_command(tuple(map(float, state[0])), a, b, [], (), safety=SAFETY,
+                                     limits=LIMITS, dt_s=DT)
+            a, b = f.alpha_mps2, f.beta_radps2
+        state, _, _ = physics.step(state, np.array([a]), np.array([b]), DT, LIMITS)
+        yield tick * DT, state, start
+
+
+def _reckoning_error(age, state, start):
+    pose = Kin(x_m=start[0], y_m=start[1], theta_rad=start[2], v_mps=start[3], omega_radps=start[4])
+    k = dead_reckon(pose, age)
+    est = (k.x_m, k.y_m, k.theta_rad, k.v_mps, k.omega_radps)
+    return (float(np.linalg.norm(point(state[0]) - point(est))),
+            float(np.linalg.norm(point_velocity(state[0]) - point_velocity(est))))
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_pose_error_bounds_the_dead_reckoned_pose(seed):
-    """A robot driven by random commands within its limits (the world's physics) is never
-    farther from its pose dead-reckoned by the core (laws.dead_reckon) than pose_error
-    says, in point position and velocity, at every age from 0 to 3 s."""
+    """A robot driven by random commands through its filter (as every robot is: the
+    admitted states) is never farther from its pose dead-reckoned by the core
+    (laws.dead_reckon) than pose_error says, in point position and velocity, at every age
+    from 0 to 3 s; unfiltered, within the actuator limits only, never farther than the
+    limits' bound (``admitted=False``)."""
     rnd = random.Random(seed)
-    for _ in range(20):
-        state = np.array([[0.0, 0.0, rnd.uniform(-3, 3), rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3)]])
-        start = state[0].copy()
-        pose = Kin(x_m=start[0], y_m=start[1], theta_rad=start[2], v_mps=start[3], omega_radps=start[4])
-        alpha, beta = rnd.uniform(-2, 2), rnd.uniform(-6, 6)
-        for tick in range(1, 61):
-            if rnd.random() < 0.2:
-                alpha, beta = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
-            state, _, _ = physics.step(state, np.array([alpha]), np.array([beta]), DT, LIMITS)
-            age = tick * DT
-            k = dead_reckon(pose, age)
-            est = (k.x_m, k.y_m, k.theta_rad, k.v_mps, k.omega_radps)
-            e_m, w_mps = barrier.pose_error(age, start[3], start[4], safety=SAFETY, limits=LIMITS)
-            assert np.linalg.norm(point(state[0]) - point(est)) <= e_m + 1e-9
-            assert np.linalg.norm(point_velocity(state[0]) - point_velocity(est)) <= w_mps + 1e-9
+    for filtered in (True, False):
+        for _ in range(20):
+            for age, state, start in _random_drive(rnd, filtered=filtered):
+                e_m, w_mps = barrier.pose_error(age, start[3], start[4], safety=SAFETY, limits=LIMITS,
+                                                dt_s=DT, admitted=filtered)
+                err_p, err_v = _reckoning_error(age, state, start)
+                assert err_p <= e_m + 1e-9 and err_v <= w_mps + 1e-9
+
+
+def test_the_admitted_bound_rests_on_the_filter():
+    """The assumption under the admitted bound: every robot runs the filter. Over random
+    drives through the filter, the point's acceleration (its velocity's change over each
+    tick) stays within ``admitted_point_accel_bound_mps2``; without the filter, within the
+    actuator limits only, it leaves it. The bound is the smaller error: 0.58 m against
+    0.89 m from rest at 0.55 s with the defaults."""
+    bound = envelope.admitted_point_accel_bound_mps2(
+        max_speed_mps=LIMITS.max_speed_mps, max_omega_radps=LIMITS.max_omega_radps,
+        max_accel_mps2=LIMITS.max_accel_mps2, max_angular_accel_radps2=LIMITS.max_angular_accel_radps2,
+        point_m=D, brake_mps2=A, dt_s=DT)
+    rnd = random.Random(4)
+    worst = {}
+    for filtered in (True, False):
+        top = 0.0
+        for _ in range(40):
+            before = None
+            for _age, state, _start in _random_drive(rnd, filtered=filtered):
+                now = point_velocity(state[0])
+                if before is not None:
+                    top = max(top, float(np.linalg.norm(now - before)) / DT)
+                before = now
+        worst[filtered] = top
+    assert worst[True] <= bound + 1e-9 < worst[False]
+    admitted = barrier.pose_error(0.55, 0.0, 0.0, safety=SAFETY, limits=LIMITS, dt_s=DT)[0]
+    limits = barrier.pose_error(0.55, 0.0, 0.0, safety=SAFETY, limits=LIMITS, admitted=False)[0]
+    assert admitted == pytest.approx(0.58, abs=0.01) and limits == pytest.approx(0.89, abs=0.01)
 
 
 def test_admitted_states_keep_the_braking_disc_in_the_worlds_box():
@@ -402,3 +465,22 @@ def test_exact_pairs_split_by_capability_add_up_to_the_pair_row_and_hold_when_it
             if (least(half_i.G[0], boxes[0]) > half_i.g[0]) or (least(half_j.G[0], boxes[1]) > half_j.g[0]):
                 one_sided += 1              # the even split would have left one robot unable
     assert feasible > 2000 and one_sided > 20
+
+
+def test_relaxed_rows_give_way_to_the_nearest_not_to_the_crowd():
+    """No range sensor, poses half a second old: a robot 0.7 m behind a slower one and
+    with ten robots 3 to 4 m behind it has no command that keeps every row. The relaxed
+    QP weighs each row's violation as an acceleration along its dp (not scaled by the
+    distance) and the pair nearest to breaking most: the robot brakes away from the one
+    in front rather than being pushed into it by the many behind."""
+    age = 0.55
+    own = (0.0, 0.0, 0.0, 0.9, 0.0)
+    front = barrier.Other(x_m=0.7, y_m=0.05, theta_rad=0.0, v_mps=0.5, omega_radps=0.0, age_s=age)
+    crowd = [barrier.Other(x_m=-3.0 - 0.1 * k, y_m=-2.0 + 0.4 * k, theta_rad=0.0, v_mps=0.8,
+                           omega_radps=0.0, age_s=age) for k in range(10)]
+    f = barrier.safe_command(own, 1.0, 0.0, [front, *crowd], (), safety=SAFETY, limits=LIMITS,
+                             dt_s=DT)
+    assert f.code == barrier.RELAXED
+    u = point_accel(own, f.alpha_mps2, f.beta_radps2)
+    to_front = point((front.x_m, front.y_m, 0.0, 0.0, 0.0)) - point(own)
+    assert float(u @ to_front) < -0.5 * A * float(np.linalg.norm(to_front))   # away, firmly

@@ -1,6 +1,6 @@
-"""The robot's hot maths compiled by mypyc (setup.py): in use after the install, the same
-floats as their Python source to the bit, and never used once the source has changed
-(zswarm.agents._compiled)."""
+"""The per-tick maths compiled by mypyc (setup.py): the robot's hot modules and the radio's
+event loop, in use after the install, the same floats as their Python source to the bit,
+and never used once a source of their group has changed (zswarm.protocol.compiled)."""
 import importlib.util
 import math
 import os
@@ -15,6 +15,7 @@ from test_force_rate import CASES, jittered
 
 from zswarm.agents import _compiled
 from zswarm.agents.laws import Setup
+from zswarm.protocol import compiled as group
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config
 
@@ -23,9 +24,9 @@ PURE = bool(os.environ.get("ZSWARM_PURE"))
 pytestmark = pytest.mark.skipif(PURE, reason="installed with ZSWARM_PURE=1: nothing compiled")
 
 
-def source_of(name: str):
-    """zswarm.agents.<name> loaded from its .py under another name (the Python it came from)."""
-    spec = importlib.util.spec_from_file_location(f"pure_{name}", os.path.join(ROOT, "agents", f"{name}.py"))
+def source_of(name: str, folder: str = "agents"):
+    """zswarm.<folder>.<name> loaded from its .py under another name (the Python it came from)."""
+    spec = importlib.util.spec_from_file_location(f"pure_{name}", os.path.join(ROOT, folder, f"{name}.py"))
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod           # its dataclasses look their module up
     spec.loader.exec_module(mod)
@@ -34,6 +35,28 @@ def source_of(name: str):
 
 def test_the_install_compiled_the_hot_modules():
     assert [name for name in _compiled.HOT if not _compiled.compiled(name)] == []
+    assert group.compiled("zswarm.protocol.channels", "dcf")
+
+
+def test_the_compiled_radio_decides_as_its_source():
+    """The radio's event loop compiled and from source: on 30 robots at 1 Mbit/s (queues,
+    collisions, fading, shadowing) every frame's causes and delays equal to the bit."""
+    import numpy as np
+
+    from zswarm.protocol.channels import dcf, radio
+    pure = source_of("dcf", os.path.join("protocol", "channels"))
+    params = radio.RadioParams.of(dict(scn._table({}, radio.KEYS, "network.radio."), rate_mbps=1.0,
+                                       fading="nakagami", shadowing_db=4.0))
+    xy = np.random.default_rng(3).uniform(0, 40, (30, 2))
+    chans = [m.RadioChannel(params, 30, seed=9, dt_s=0.05) for m in (dcf, pure)]
+    got: list[list] = [[], []]
+    for tick in range(60):
+        live = np.arange(30) != tick % 7
+        for out, ch in zip(got, chans, strict=True):
+            out += [(d.src, d.seq, d.cause.tolist(), d.delay_s.tobytes())
+                    for d in ch.offer(tick, xy + 0.1 * tick, [110 + tick % 9] * 30, live) + ch.advance()]
+    assert len(got[0]) > 1000 and got[0] == got[1]
+    assert any(2 in c for _, _, c, _ in got[0])          # collisions among them
 
 
 @pytest.mark.parametrize("name,sets,rid", CASES)

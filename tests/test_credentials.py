@@ -69,7 +69,7 @@ def test_no_password_file_stays_after_the_world_is_killed(tmp_path):
     while time.monotonic() < deadline and not (out / "trajectory.csv").exists():
         time.sleep(0.05)
     time.sleep(1.0)                                   # the run is stepping
-    worlds = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}"],
+    worlds = subprocess.run(["pgrep", "-f", f"zswarm.world.entry --scenario {out}"],
                             capture_output=True, text=True).stdout.split()
     assert worlds, "no world process found"
     for pid in worlds:
@@ -97,8 +97,8 @@ def test_each_start_of_a_world_has_its_own_run_id():
     """Every key carries the run id, and zswarm world draws a new one at each start: a
     message captured in one run is on keys the next run's world never subscribes to.
     Robots take the id from their credentials (or --run-id); an open run's must be told."""
-    from zswarm.cli import UsageError
     from zswarm.launching.hosts import agents_run_id, world_run_id
+    from zswarm.launching.options import UsageError
     from zswarm.protocol import scenario as scn
     from zswarm.protocol.keys import Keys
     sc = scn.load(PAPER)

@@ -115,7 +115,7 @@ def test_a_worker_killed_mid_run_fails_only_its_run_and_resume_completes_it(clus
         deadline = time.monotonic() + 120
         while victim is None and time.monotonic() < deadline:       # a worker mid-run
             for w in cluster.workers:
-                if w.poll() is None and any("zswarm.world.process" in cmdline(p)
+                if w.poll() is None and any("zswarm.world.entry" in cmdline(p)
                                             for p in procstat.descendants(w.pid)):
                     victim = w
                     break

@@ -57,6 +57,22 @@ def test_without_a_sensor_under_delay_and_loss_no_member_touches(tmp_path):
     assert doc["contacts_total"] == 0, [r for r in doc["runs"] if r["contacts"]]
 
 
+def test_a_crowded_start_without_a_sensor_under_delay_and_loss_keeps_apart():
+    """Family seed 51, member 14 (a 20-robot line, scattered starts 1.2 m apart), no range
+    sensor, 500 ms delay and 20 % loss: every robot is inside its neighbours' possible
+    sets and the rows are jointly infeasible. The relaxed QP read the rows scaled by
+    |dp| and weighed every h < 0 alike, so robots behind pushed one into the robot in
+    front (contact at 2.15 s). Its first 6 s: no contact, the closest centres apart by
+    more than the bodies' 2 r."""
+    faults = ["robot.sensing_radius_m=0", "network.delay_ms=500", "network.loss=0.2", "max_time_s=6"]
+    row = family.run_member((51, 14, (5, 10, 20, 50), faults))
+    assert row["n"] == 20 and row["ticks"] >= 100
+    assert row["filter_infeasible_ticks"] > 500            # the crowd the test is about
+    assert row["contacts"] == 0
+    radius = family.member(51, 14, (5, 10, 20, 50))["robot"]["radius_m"]
+    assert row["min_pair_distance_m"] > 2 * radius
+
+
 def test_refused_members_are_counted_apart_with_their_reason():
     """A member whose spacing the filter cannot rest at is refused at load, as a user
     would be, and counted apart from the runs (the success rate is of those that load)."""

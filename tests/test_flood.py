@@ -144,7 +144,7 @@ def test_a_flood_of_big_far_future_reports_is_bounded_and_counted(tmp_path):
 
     out = str(tmp_path / "flooded")
     run, endpoint, run_id = running_swarm(out, *LONG)
-    world = subprocess.run(["pgrep", "-f", f"zswarm.world.process --scenario {out}/"],
+    world = subprocess.run(["pgrep", "-f", f"zswarm.world.entry --scenario {out}/"],
                            capture_output=True, text=True).stdout.split()
     assert len(world) == 1, world
     pid = int(world[0])

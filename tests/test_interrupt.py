@@ -86,7 +86,7 @@ def test_sigint_leaves_no_process_and_whole_files(tmp_path):
     proc = start_long_run(out)
     wait_for_ticks(out, 150)
     kids = descendants(proc.pid)
-    assert len([k for k, c in kids if "zswarm.world.process" in c]) == 1
+    assert len([k for k, c in kids if "zswarm.world.entry" in c]) == 1
     assert {robot_pid(out, r) for r in (1, 2, 3)} <= {k for k, _ in kids}
     titles = dict(kids)                           # ps and top tell the robots apart
     assert all(titles[robot_pid(out, r)].startswith(f"zswarm robot {r} run ") for r in (1, 2, 3))
@@ -112,7 +112,7 @@ def test_world_killed_robots_exit_and_run_is_reported_failed(tmp_path):
     proc = start_long_run(out)
     wait_for_ticks(out, 150)
     kids = children_of(proc.pid)
-    world = [pid for pid, cmd in kids if "zswarm.world.process" in cmd]
+    world = [pid for pid, cmd in kids if "zswarm.world.entry" in cmd]
     robots = [robot_pid(out, r) for r in (1, 2, 3)]
     assert len(world) == 1
     os.kill(world[0], signal.SIGKILL)

@@ -82,10 +82,11 @@ def test_the_wheel_puts_zswarm_alone_into_site_packages(wheel):
     inside = {n for n in zipfile.ZipFile(wheel).namelist()}
     assert {"zswarm/agents/process.py", "zswarm/world/process.py", "zswarm/protocol/config.py",
             "zswarm/cli.py", "zswarm/api.py"} <= inside
-    if not os.environ.get("ZSWARM_PURE"):          # the robot's hot maths, compiled by mypyc
-        from zswarm.agents._compiled import HOT
-        for name in HOT:
-            assert any(n.startswith(f"zswarm/agents/{name}.cpython-") for n in inside), name
+    if not os.environ.get("ZSWARM_PURE"):          # the per-tick maths, compiled by mypyc
+        from zswarm.protocol.compiled import GROUPS
+        for folder, names in GROUPS.values():
+            for name in names:
+                assert any(n.startswith(f"zswarm/{folder}/{name}.cpython-") for n in inside), name
     top = metadata.distribution("zswarm").read_text("top_level.txt").split()
     assert top == ["zswarm"]
 
@@ -106,8 +107,9 @@ def test_the_wheel_alone_carries_the_scenarios_and_runs_them(wheel, tmp_path):
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert where.returncode == 0 and where.stdout.strip() == str(shipped), where.stderr[-2000:]
     if not os.environ.get("ZSWARM_PURE"):          # its compiled modules are the ones in use
-        used = subprocess.run([sys.executable, "-c", "from zswarm.agents._compiled import HOT, compiled; "
-                               "print(all(compiled(n) for n in HOT))"], cwd=tmp_path,
+        used = subprocess.run([sys.executable, "-c", "from zswarm.protocol.compiled import GROUPS, compiled; "
+                               "print(all(compiled(p, n) for p, (_, ns) in GROUPS.items() for n in ns))"],
+                              cwd=tmp_path,
                               env=env, capture_output=True, text=True, timeout=120)
         assert used.stdout.split() == ["True"], used.stderr[-2000:]
     listed = subprocess.run([sys.executable, "-m", "zswarm.cli", "scenarios"], cwd=tmp_path,

@@ -65,7 +65,7 @@ def test_a_replay_that_cannot_be_written_stops_the_world_in_one_line(tmp_path):
     from tests.conftest import ROOT, SCENARIOS
     from zswarm.protocol.session import free_tcp_endpoint
     (tmp_path / "replay.rrd").mkdir()
-    proc = subprocess.run([sys.executable, "-m", "zswarm.world.process", "--scenario",
+    proc = subprocess.run([sys.executable, "-m", "zswarm.world.entry", "--scenario",
                            os.path.join(SCENARIOS, "paper_potential.toml"), "--listen",
                            free_tcp_endpoint(), "--out", str(tmp_path), "--run-id", "norrd"],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)

@@ -1,3 +1,4 @@
+import math
 import os
 
 import pytest
@@ -174,3 +175,27 @@ def test_without_a_range_sensor_the_filter_hears_every_robot():
     assert set(cfg.law_watch) == set(formation.neighbours(sc, 1)) < set(cfg.watch)
     on = robot_config(scn.load(SWARM), 1)
     assert set(on.watch) == set(on.law_watch)
+
+
+def test_a_formation_that_cannot_rest_at_the_target_is_refused_and_one_that_can_loads():
+    """A 10-robot ring (side 2 m: radius 3.24 m) about the target with a disc of 1 m on
+    the ring: in every rotation a slot lies within 1 + 0.2 + 2 x 0.2 + 0.1 = 1.7 m of the
+    disc's centre (slots 2 m apart leave at most 1.0 m to each side), so it cannot rest:
+    refused in one line naming the obstacle. The same disc inside the ring (1.3 m off the target) or 3 m
+    outside it loads, and so does a line through it (a rotation clears it)."""
+    ring = ["formation.shape=\"polygon\"", "formation.side_m=2.0", "target.position_m=[30, 15]"]
+    radius = 2.0 / (2 * math.sin(math.pi / 10))
+
+    def with_disc(dx, shape=()):
+        return ring + list(shape) + [f"obstacles=[{{center_m=[{30 + dx}, 15], radius_m=1.0}}]"]
+    with pytest.raises(scn.ScenarioError) as err:
+        scn.load(SWARM, with_disc(radius))
+    text = str(err.value)
+    assert text.startswith("obstacles.0: the formation cannot rest at target.position_m") and "1.70 m" in text
+    assert "\n" not in text
+    scn.load(SWARM, with_disc(1.3))
+    scn.load(SWARM, with_disc(radius + 3.0))
+    scn.load(SWARM, with_disc(4.0, ["formation.shape=\"line\""]))
+    # without the filter the bodies alone: 1 + 0.2 = 1.2 m, still more than a 1.0 m half-gap
+    with pytest.raises(scn.ScenarioError, match="its radius \\+ robot.radius_m\\)"):
+        scn.load(SWARM, with_disc(radius) + ["safety.filter=\"off\"", "robot.sensing_radius_m=2"])

@@ -1,7 +1,7 @@
 """The world process's entry point: arguments, its session (router, credentials, TLS), and
 the world shell (zswarm.world.process) run inside it.
 
-    python -m zswarm.world.process --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
+    python -m zswarm.world.entry --scenario RUN/scenario.toml --listen tcp/127.0.0.1:7447 \
         --out RUN --run-id ID
 
 Exit status: 0 the run completed (arrived or timed out), 1 it failed (robots never
@@ -27,7 +27,7 @@ from zswarm.world.process import EXIT, WorldShell
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="zswarm.world.process", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="zswarm.world.entry", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--listen", action="append", required=True)
     ap.add_argument("--out", required=True)
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     lifetime.logs_never_raise()  # its log's disk may fill up: the run's own files say so
     lifetime.log_lines("zswarm.world", "[world] ")   # the world's modules log; shown here
     import setproctitle  # ps and top name it, as they name the robots and recorder
-    setproctitle.setproctitle(f"zswarm world run {args.run_id} (zswarm.world.process "
+    setproctitle.setproctitle(f"zswarm world run {args.run_id} (zswarm.world.entry "
                               f"{' '.join(sys.argv[1:] if argv is None else argv)})")
     dictionary = None
     try:
@@ -138,3 +138,7 @@ def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh
         for s in subs:
             s.undeclare()
     return EXIT[status]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -250,6 +250,8 @@ class Intake:
                 self.reject(self.keys.alive_robot(rid), f"robot {rid} came back after it was "   # again
                             "lost; not re-admitted in this run", robot=rid, strike=False)
             else:
+                if not self.started and rid not in self.alive:
+                    log.info("robot %d is up (%d of %d)", rid, len(self.alive) + 1, len(self.core.ids))
                 self.alive.add(rid)
                 self.ever_alive.add(rid)
         elif rid in self.alive:

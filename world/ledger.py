@@ -92,14 +92,17 @@ class Ledger:
         idx = self.pair_of[src]                                           # frames x rows: link or -1
         told = (idx >= 0) & mask[None, :]
         np.add.at(self.causes, (idx[told], cause[told]), 1)
-        ids = np.array(self.ids)
-        for dst in np.flatnonzero(told.any(axis=0)).tolist():
-            k = np.flatnonzero(told[:, dst])
-            if len(k) > TOLD_MAX:
-                self.untold += len(k) - TOLD_MAX
-                k = k[:TOLD_MAX]
-            self.told[self.ids[dst]] = (tuple(ids[src[k]].tolist()), tuple(seq[k].tolist()),
-                                        tuple(delay_us[k, dst].tolist()))
+        dsts, ks = np.nonzero(told.T)            # by receiver, each's frames in order
+        if not len(dsts):
+            return
+        rows_to, froms = dsts.tolist(), np.array(self.ids)[src[ks]].tolist()
+        seqs, delays = seq[ks].tolist(), delay_us[ks, dsts].tolist()
+        cuts = (np.flatnonzero(np.diff(dsts)) + 1).tolist()
+        for a, b in zip([0, *cuts], [*cuts, len(rows_to)], strict=True):
+            if b - a > TOLD_MAX:
+                self.untold += b - a - TOLD_MAX
+                b = a + TOLD_MAX
+            self.told[self.ids[rows_to[a]]] = (tuple(froms[a:b]), tuple(seqs[a:b]), tuple(delays[a:b]))
 
     def distance_m(self, src: int, dst: int) -> float | None:
         k = self.pair_index.get((self.row.get(src, -1), self.row.get(dst, -1)))

@@ -7,7 +7,6 @@ import collections
 import logging
 import os
 import queue
-import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -107,6 +106,8 @@ class WorldShell(Intake):
     # the world's loop pumps its inbox several times a tick: a gap this long between two
     # pumps means its own process was not running (SIGSTOP, a frozen VM)
     PAUSE_S = 1.0
+    # before the start, a robot whose token went is waited for this long to come back
+    GONE_BEFORE_START_S = 0.25
 
     def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> float:
         """Take what waits in the inbox (for up to ``timeout_s``). Returns how long the
@@ -133,12 +134,28 @@ class WorldShell(Intake):
 
     # --- the run -----------------------------------------------------------------------
     def wait_ready(self) -> None:
+        """Every robot's liveliness token, or its loss: a robot whose token came and went
+        before the start (its process died after it was ready) and did not come back
+        within ``GONE_BEFORE_START_S`` is lost at once, and the run starts without it (every
+        law allows a loss: the rest close the formation); if every robot went, the run
+        fails in one line."""
         deadline = time.monotonic() + self.config.runtime.ready_timeout_s
         want = set(self.core.ids)
-        while not want <= self.alive:
+        gone_since: dict[int, float] = {}
+        while not want <= self.alive | set(self.lost):
             self.check_stop()
-            if time.monotonic() > deadline:
-                missing = sorted(want - self.alive)
+            now = time.monotonic()
+            for rid in sorted(self.ever_alive - self.alive - set(self.lost)):
+                if now - gone_since.setdefault(rid, now) >= self.GONE_BEFORE_START_S:
+                    self.mark_lost(rid, "its liveliness token went before the run started (its "
+                                        "process died or its link failed after it was ready)",
+                                   cause=LostCause.TOKEN_GONE)
+            for rid in [r for r in gone_since if r in self.alive]:
+                del gone_since[rid]
+            if want <= set(self.lost):
+                raise RuntimeError(f"every robot left before the run started (robots {sorted(want)})")
+            if now > deadline:
+                missing = sorted(want - self.alive - set(self.lost))
                 raise RuntimeError(f"robots {missing} never joined within "
                                    f"{self.config.runtime.ready_timeout_s:g} s")
             self.pump(None, 0.05)
@@ -157,7 +174,10 @@ class WorldShell(Intake):
         try:
             self.put_status(pub_status, "waiting")
             self.wait_ready()
-            self.event("start", [], f"all {len(self.core.ids)} robots joined")
+            gone = sorted(self.lost)
+            self.event("start", [], f"all {len(self.core.ids)} robots joined" if not gone else
+                       f"{len(self.core.ids) - len(gone)} of {len(self.core.ids)} robots joined "
+                       f"(lost before the start: {gone})")
             self.started = True
             self.loop_started = time.monotonic()
             self.loop(pubs, pub_status, files)
@@ -367,8 +387,3 @@ class WorldShell(Intake):
 
 EXIT = {"arrived": 0, "timeout": 0, "stalled": 0, "interrupted": 130, "failed": 1}
 
-
-if __name__ == "__main__":
-    # the entry point lives in zswarm.world.entry (this module stays the world's shell)
-    from zswarm.world.entry import main
-    sys.exit(main())

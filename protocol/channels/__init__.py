@@ -14,10 +14,16 @@ its event loop in ``dcf``; "ns3" reads the same ``[network.radio]`` table as "ra
 from __future__ import annotations
 
 import importlib
+import os
 from types import ModuleType
 from typing import Any
 
+from zswarm.protocol import compiled as _compiled
 from zswarm.protocol.schema import F
+
+# the radio's event loop (dcf) is compiled at install: its compiled module only while it is
+# its source's own (zswarm.protocol.compiled)
+_compiled.prefer_current(__name__, os.path.dirname(os.path.abspath(__file__)))
 
 MODELS = ("links", "radio", "ns3")
 

@@ -96,7 +96,7 @@ def measure() -> dict:
                                        before_stop=lambda: os.kill(victim, signal.SIGCONT))
 
     run, p = _started(base, "world")
-    world = _pid(p.pid, "zswarm.world.process")
+    world = _pid(p.pid, "zswarm.world.entry")
     robots = [_robot_pid(run, r) for r in (1, 2, 3)]
     t0 = time.monotonic()
     os.kill(world, signal.SIGKILL)

@@ -17,6 +17,7 @@ run is recorded as failed with the reason, and resuming the sweep runs it again.
 from __future__ import annotations
 
 import io
+import json
 import os
 import shutil
 import subprocess
@@ -43,6 +44,16 @@ class EngineError(RuntimeError):
     pass
 
 
+def ended_summary(run_dir: str):
+    """The run's summary if the run ended (arrived, timed out, stalled or failed), else None."""
+    try:
+        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
+            s = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return s if s.get("status") in ("arrived", "timeout", "stalled", "failed") else None
+
+
 def failed(run_dir: str, reason: str) -> dict:
     """A failed run's summary, written into ``run_dir`` (so that a resume runs it again)."""
     from zswarm.world.record import write_json_atomic
@@ -55,13 +66,12 @@ def failed(run_dir: str, reason: str) -> dict:
 def run_into(base: str, job: dict, run_dir: str) -> dict:
     """``zswarm run`` of one job (its seed and overrides) into ``run_dir``: its summary,
     or a failed one naming the reason."""
-    from zswarm.experiments.sweeps import _summary
     cmd = [sys.executable, "-c", BOUND_TO_PARENT, "run", base, "--out", run_dir, "--overwrite",
            "--seed", str(job["seed"]), "--no-figures", "--quiet"]
     for o in job["overrides"]:
         cmd += ["--set", o]
     proc = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True)
-    s = _summary(run_dir)
+    s = ended_summary(run_dir)
     if s is None:
         reason = "interrupted" if proc.returncode == 130 else \
             (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]

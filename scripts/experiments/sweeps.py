@@ -34,6 +34,7 @@ import sys
 
 import numpy as np
 
+from zswarm.experiments.engine import ended_summary
 from zswarm.protocol import scenario as scn
 
 METRICS = ("arrived", "arrival_time_s", "collisions", "min_obstacle_clearance_m",
@@ -147,19 +148,9 @@ def plan(sw: dict) -> list[dict]:
     return out
 
 
-def _summary(run_dir: str):
-    """The run's summary if the run ended (arrived, timed out or failed), else None."""
-    try:
-        with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
-            s = json.load(fh)
-    except (OSError, ValueError):
-        return None
-    return s if s.get("status") in ("arrived", "timeout", "stalled", "failed") else None
-
-
 def _done(run_dir: str):
     """The summary of a run a resumed sweep keeps (it completed), else None."""
-    s = _summary(run_dir)
+    s = ended_summary(run_dir)
     return s if s and s["status"] != "failed" else None
 
 

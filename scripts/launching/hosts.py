@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 from zswarm import IMPORT_ROOT
 from zswarm.protocol import scenario as scn
@@ -33,7 +34,7 @@ def agents_run_id(given: str | None, credentials: dict) -> str:
     """The run the robots join: ``--run-id``, or the one their credentials were made for
     (``credentials``: {robot: file}); an open run's robots must be told (the world prints
     it: each start of a world has its own)."""
-    from zswarm.cli import UsageError
+    from zswarm.launching.options import UsageError
     from zswarm.protocol import security
     if given:
         return given
@@ -50,8 +51,8 @@ def agents_run_id(given: str | None, credentials: dict) -> str:
 
 
 def cmd_world(args, command: str) -> int:
-    from zswarm.cli import UsageError, print_summary, ros2_args_of, view_url_of
     from zswarm.launching import launcher, rundir
+    from zswarm.launching.options import UsageError, print_summary, ros2_args_of, view_url_of
     sc = scn.load(args.scenario, args.overrides, args.seed)
     world_extra = ros2_args_of(args, sc)
     view_url = view_url_of(args)
@@ -72,7 +73,7 @@ def cmd_world(args, command: str) -> int:
     run_id = world_run_id(sc, args.run_id)
     print(f"world: run {run_id}, listening on {' '.join(args.listen)}; waiting for robots "
           f"{scn.robot_ids(sc)}", file=sys.stderr, flush=True)
-    cmd = [sys.executable, "-m", "zswarm.world.process", "--scenario", path, "--run-id", run_id,
+    cmd = [sys.executable, "-m", "zswarm.world.entry", "--scenario", path, "--run-id", run_id,
            "--out", run_dir] + [a for ep in args.listen for a in ("--listen", ep)]
     from zswarm.protocol.session import beyond_loopback
     wide = beyond_loopback(args.listen)
@@ -139,7 +140,7 @@ def _wait(proc: subprocess.Popen) -> tuple[int, bool]:
 def credentials_of(given: str, robot_id: int) -> str:
     """A robot's credentials file: ``given`` itself, or its robot-<id>.json when ``given``
     is a directory (`zswarm agents --credentials DIR` reads only its robots' files)."""
-    from zswarm.cli import UsageError
+    from zswarm.launching.options import UsageError
     from zswarm.protocol import security
     if os.path.isdir(given):
         path = security.robot_file(given, robot_id)
@@ -154,7 +155,7 @@ def credentials_of(given: str, robot_id: int) -> str:
 
 def cmd_agents(args, robots: list[int]) -> int:
     """Start robot processes on this host; wait for all of them; forward Ctrl-C."""
-    from zswarm.cli import UsageError
+    from zswarm.launching.options import UsageError
     sc = scn.load(args.scenario, args.overrides, args.seed)
     ids = scn.robot_ids(sc)
     for rid in robots:
@@ -201,7 +202,18 @@ def cmd_agents(args, robots: list[int]) -> int:
                 p.send_signal(signal.SIGTERM)
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        codes = {rid: p.wait() for rid, p in procs}
+        codes: dict[int, int] = {}
+        while len(codes) < len(procs):          # each exit said as it happens
+            for rid, p in procs:
+                code = p.poll()
+                if rid in codes or code is None:
+                    continue
+                codes[rid] = code
+                if code and not interrupted:
+                    how = (f"killed by {signal.Signals(-code).name}" if -code in signal.valid_signals()
+                           else f"exited with code {code}")
+                    print(f"agents: robot {rid} process {how}", file=sys.stderr, flush=True)
+            time.sleep(0.05)
     finally:
         for s, h in old.items():
             signal.signal(s, h)

@@ -150,7 +150,7 @@ class Launch:
         return common
 
     def start_world(self) -> None:
-        world_args = ["zswarm.world.process", *self.common_args("world.json"), "--listen", self.endpoint,
+        world_args = ["zswarm.world.entry", *self.common_args("world.json"), "--listen", self.endpoint,
                       "--out", self.run_dir]
         if not self.replay:
             world_args.append("--no-replay")
@@ -196,6 +196,8 @@ class Launch:
         ready_timeout = self.sc["runtime"]["ready_timeout_s"]
         t0 = self.t_start
         ready = False
+        was_ready: set[str] = set()          # processes whose token came once
+        said: set[str] = set()               # robot processes whose exit was said
         progress = Progress(self.sc, quiet=self.quiet, silent=self.silent)
         if self.sc["network"]["model"] == "ns3":
             progress.note("network.model = \"ns3\": the world is loading ns-3 (20 to 40 s)")
@@ -208,18 +210,31 @@ class Launch:
                 item = None
             if item and item[0] == "alive":
                 (self.alive.add if item[2] else self.alive.discard)(item[1])
+                if item[2]:
+                    was_ready.add(item[1])
             elif item and item[0] == "status":
                 self.last_status = item[1]
                 progress.show(item[1])
             if not ready and want <= self.alive:
                 ready = True
                 progress.note(f"all {len(want)} processes ready in {time.monotonic() - t0:.2f} s")
+            for name, proc in self.procs.items():
+                code = proc.poll()
+                if code is None or name in said or name == "world":
+                    continue
+                if name in was_ready:        # said at once; the world loses it and goes on
+                    if code != 0:
+                        said.add(name)
+                        progress.note(self.describe_exit(name, code)
+                                      + ("" if ready else " (after it was ready, before the start)"))
+                elif not ready:
+                    progress.clear()
+                    raise RuntimeError(self.describe_exit(name, code) + " (before it was ready)")
             if not ready:
-                for name, proc in self.procs.items():
-                    code = proc.poll()
-                    if code is not None and name not in self.alive:
-                        progress.clear()
-                        raise RuntimeError(self.describe_exit(name, code) + " (before it was ready)")
+                code = self.procs["world"].poll()
+                if code is not None and "world" not in self.alive:
+                    progress.clear()
+                    raise RuntimeError(self.describe_exit("world", code) + " (before it was ready)")
                 if time.monotonic() - t0 > ready_timeout:
                     missing = ", ".join(sorted(want - self.alive))
                     raise RuntimeError(f"{missing} did not become ready within {ready_timeout:g} s")
