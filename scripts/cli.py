@@ -196,10 +196,14 @@ def build_parser() -> Parser:
     rep.add_argument("run_dir")
     rep.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
                      help="figure formats (comma-separated; default png,svg)")
-    exp = sub.add_parser("export", help="write a run as MCAP for Foxglove and ROS 2 tools (RUN_DIR/run.mcap)")
+    from zswarm.reports import outputs
+    exp = sub.add_parser("export", help="write a run in another format (default MCAP for Foxglove and "
+                                        "ROS 2 tools: RUN_DIR/run.mcap)")
     exp.add_argument("run_dir")
-    exp.add_argument("--format", choices=("mcap",), default="mcap", help="the format (mcap)")
-    exp.add_argument("--out", metavar="FILE", help="where (default RUN_DIR/run.mcap)")
+    exp.add_argument("--format", default="mcap", metavar="NAME",
+                     help=f"the output: {', '.join(outputs.names())} (default mcap; each a module "
+                          "of zswarm.reports.outputs)")
+    exp.add_argument("--out", metavar="FILE", help="where (default RUN_DIR/ and the output's file name)")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
     play.add_argument("run_dir")
     play.add_argument("--check", action="store_true",
@@ -323,10 +327,10 @@ def _main(argv: list) -> int:
             from zswarm.reports import report
             return report.main(args.run_dir, args.format)
         if args.cmd == "export":
-            from zswarm.reports import mcap_export
+            from zswarm.reports import outputs
             try:
-                print(f"wrote {mcap_export.write_mcap(args.run_dir, args.out)}")
-            except (mcap_export.ExportError, OSError) as exc:
+                print(f"wrote {outputs.write(args.format, args.run_dir, args.out)}")
+            except (outputs.OutputError, OSError) as exc:
                 raise UsageError(str(exc)) from None
             return 0
         if args.cmd == "replay":

@@ -114,18 +114,12 @@ def test_a_robot_that_dies_after_ready_before_the_start_is_lost_at_once(tmp_path
     import subprocess
 
     from tests.conftest import ROOT, SCENARIOS, load_summary
-    from tests.test_misbehaving import CLI
-    from zswarm.protocol.session import free_tcp_endpoint
+    from tests.test_misbehaving import CLI, closed_world
     scenario = os.path.join(SCENARIOS, "paper_leader_follower.toml")
     sets = ["--set", "max_time_s=6"]
-    endpoint, out = free_tcp_endpoint(), tmp_path / "early"
-    world = subprocess.Popen([*CLI, "world", scenario, "--listen", endpoint, "--out", str(out),
-                              "--no-replay", *sets], cwd=ROOT, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-    creds = out / "credentials"
+    out = tmp_path / "early"
+    world, endpoint, creds = closed_world(out, scenario, sets)
     deadline = time.monotonic() + 60
-    while not (creds / "robot-1.json").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
     first = subprocess.Popen([*CLI, "agents", scenario, "--robots", "1", "--connect", endpoint,
                               "--credentials", str(creds), *sets], cwd=ROOT, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)

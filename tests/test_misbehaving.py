@@ -44,19 +44,26 @@ class Robot1:
                                     scenario_fp=st.scenario_fp)))
 
 
-def play_robot_1(out, sets, on_state, on_quiet=None):
-    """A closed paper run whose robots 2 and 3 are `zswarm agents` and robot 1 is played
-    by this process with robot 1's own file: ``on_state(robot, state)`` for each state it
-    gets, ``on_quiet(robot, answered)`` when none came for 0.5 s. Returns (the world's
-    stdout, the summary, the states answered)."""
+def closed_world(out, scenario, sets):
+    """`zswarm world` of a closed run on a free port, once its credentials are written:
+    (its process, its endpoint, the credentials folder)."""
     endpoint = free_tcp_endpoint()
-    world = subprocess.Popen([*CLI, "world", PAPER, "--listen", endpoint, "--out", str(out),
+    world = subprocess.Popen([*CLI, "world", scenario, "--listen", endpoint, "--out", str(out),
                               "--no-replay", *sets], cwd=ROOT, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     creds = out / "credentials"
     deadline = time.monotonic() + 60
     while not (creds / "robot-1.json").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
+    return world, endpoint, creds
+
+
+def play_robot_1(out, sets, on_state, on_quiet=None):
+    """A closed paper run whose robots 2 and 3 are `zswarm agents` and robot 1 is played
+    by this process with robot 1's own file: ``on_state(robot, state)`` for each state it
+    gets, ``on_quiet(robot, answered)`` when none came for 0.5 s. Returns (the world's
+    stdout, the summary, the states answered)."""
+    world, endpoint, creds = closed_world(out, PAPER, sets)
     bundle = json.loads((creds / "robot-1.json").read_text())
     keys = Keys(bundle["run_id"])
     agents = subprocess.Popen([*CLI, "agents", PAPER, "--robots", "2,3", "--connect", endpoint,

@@ -432,7 +432,7 @@ def measure(quick: bool) -> dict:
     return fig
 
 
-TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
+TARGETS = {"tick_over_plain": "<= 1.5 (N = 3), <= 1.3 (N >= 10)", "cpu_over_plain": "<= 1.2 (N >= 10)",
            "rt10_pose_age_ms_p99": "<= 110 (one tick + 10 ms)", "rt10_late_command_share": "< 0.001",
            "rt10_pose_age_p99_over_plain": "<= 1.3 (the plain loop's, same run)",
            "soak_world_rss_growth_mb_per_1000_ticks": "<= 1",
@@ -440,7 +440,7 @@ TARGETS = {"tick_over_plain": "<= 1.5", "cpu_over_plain": "<= 1.3",
            "soak_replay_bytes_per_robot_tick": "<= 250",
            "lockstep_overhead_ratio": "<= 2.5 (plain prototype 2.6-3.4)",
            "lockstep_growth_exponent": "<= 1.1 (N = 10..100)",
-           "max_n_at_50hz": ">= 30 (p99 transit <= 10 ms, < 0.1 % late)",
+           "max_n_at_50hz": ">= plain_max_n_at_50hz (p99 transit <= 10 ms, < 0.1 % late)",
            "ready_s_n100": "<= 5 s",
            "radio_share_of_tick": "<= 0.10 (N = 30)",
            "ros2_tick_with_over_without": "<= 1.05 (N = 30)"}

@@ -1,5 +1,5 @@
-"""What a run shows: figures, the MCAP export, the replay's checks, the CLI's text of a run,
-matplotlib without pyplot's global state."""
+"""What a run shows: figures, its outputs found by name (``outputs``: run.mcap, ...), the
+replay's checks, the CLI's text of a run, matplotlib without pyplot's global state."""
 from __future__ import annotations
 
 import logging
@@ -10,8 +10,9 @@ log = logging.getLogger("zswarm.reports")
 
 def after_run(run_dir: str, *, figures: tuple[str, ...] | None, mcap: bool) -> list[str]:
     """What a finished run adds to its files: its figures in ``figures``' formats (None:
-    none) and run.mcap. These are conveniences (the run's own files are whole already), so
-    a failure is returned as a warning line, never raised."""
+    none) and, with ``mcap``, output "mcap" (run.mcap; zswarm.reports.outputs). These are
+    conveniences (the run's own files are whole already), so a failure is returned as a
+    warning line, never raised."""
     warnings: list[str] = []
     if not os.path.exists(os.path.join(run_dir, "trajectory.csv")):
         return warnings
@@ -22,9 +23,9 @@ def after_run(run_dir: str, *, figures: tuple[str, ...] | None, mcap: bool) -> l
         except Exception as exc:
             warnings.append(f"figures not written: {exc}")
     if mcap:
-        from zswarm.reports import mcap_export
+        from zswarm.reports import outputs
         try:
-            mcap_export.write_mcap(run_dir)
+            outputs.write("mcap", run_dir)
         except Exception as exc:
             warnings.append(f"run.mcap not written: {exc}")
     for w in warnings:

@@ -27,13 +27,14 @@ import numpy as np
 from zswarm.protocol import formation, ros2
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import obstacles_of
+from zswarm.reports.outputs import OutputError
 
 MARKER_EVERY_TICKS = 10
 TYPES = (ros2.ODOM, ros2.TF, ros2.MARKERS, ros2.STRING)
 
 
-class ExportError(RuntimeError):
-    """A run directory that cannot be exported (named in the message)."""
+FILE = "run.mcap"
+DESCRIPTION = "MCAP for Foxglove and ROS 2 tools (ros2 bag): odometry, tf, markers, events"
 
 
 def _columns(run_dir: str) -> dict[str, np.ndarray]:
@@ -46,13 +47,13 @@ def _columns(run_dir: str) -> dict[str, np.ndarray]:
     elif os.path.exists(csv_path) and os.path.getsize(csv_path):
         table = pacsv.read_csv(csv_path)
     else:
-        raise ExportError(f"{run_dir}: no trajectory (not a run directory, or the run never started)")
+        raise OutputError(f"{run_dir}: no trajectory (not a run directory, or the run never started)")
     cols = {name: table.column(name).to_numpy() for name in table.column_names}
     order = np.lexsort((cols["robot_id"], cols["tick"]))
     return {k: v[order] for k, v in cols.items()}
 
 
-def write_mcap(run_dir: str, path: str | None = None) -> str:
+def write(run_dir: str, path: str | None = None) -> str:
     """Write ``run_dir``'s run as MCAP (default ``run_dir/run.mcap``), whole or not at
     all (a temporary file, then a rename); returns its path."""
     import json
@@ -62,7 +63,7 @@ def write_mcap(run_dir: str, path: str | None = None) -> str:
     try:
         sc = scn.load(os.path.join(run_dir, "scenario.toml"))
     except (OSError, scn.ScenarioError) as exc:
-        raise ExportError(f"{run_dir}: no readable scenario.toml ({exc})") from None
+        raise OutputError(f"{run_dir}: no readable scenario.toml ({exc})") from None
     cols = _columns(run_dir)
     try:
         with open(os.path.join(run_dir, "summary.json"), encoding="utf-8") as fh:
@@ -72,7 +73,7 @@ def write_mcap(run_dir: str, path: str | None = None) -> str:
     msgs = ros2.Messages()
     ts = msgs.store
     obstacles = obstacles_of(sc)
-    path = path or os.path.join(run_dir, "run.mcap")
+    path = path or os.path.join(run_dir, FILE)
     tmp = path + ".tmp"
     dt_ns = round(sc["dt_s"] * 1e9)
     ids = sorted({int(r) for r in cols["robot_id"]})
