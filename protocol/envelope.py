@@ -99,7 +99,8 @@ def admitted_omega_radps(v_next_mps: float, *, max_omega_radps: float, max_accel
     turn rate far enough inside its limit that beta's own clip leaves ``beta_max``."""
     d, a = point_m, brake_mps2
     lateral = (d * max_angular_accel_radps2 - a) / max(abs(v_next_mps), 1e-9)
-    forward = math.sqrt(max(0.0, (max_accel_mps2 - a) / d))
+    forward = admitted_omega_bound_radps(max_omega_radps=max_omega_radps,
+                                         max_accel_mps2=max_accel_mps2, point_m=d, brake_mps2=a)
     return max(0.0, min(max_omega_radps - max_angular_accel_radps2 * dt_s, forward, lateral))
 
 
