@@ -56,6 +56,15 @@ class Clock:
     def drain_poses(self) -> None:
         """Take in the poses waiting in their channels (none wait in realtime)."""
 
+    def answer_again(self, tick: int) -> bool:
+        """The state of ``tick``, answered already, came again: whether the answer was put
+        again (lockstep keeps its last; realtime's world sends every tick anyway)."""
+        return False
+
+    def poses_again(self) -> None:
+        """A neighbour's session reopened: put again what it may have missed (lockstep: the
+        last two poses; realtime puts a pose every tick anyway). On Zenoh's thread."""
+
     def subscribe(self, session: zenoh.Session) -> list[Any]:
         sh = self.shell
         self.state_sub = session.declare_subscriber(sh.keys.state(sh.robot_id),
@@ -67,7 +76,7 @@ class Clock:
         is seen, poll so that the ready deadline holds; after, block on the channel."""
         sh = self.shell
         sh.drain_inbox()
-        if not sh.world_seen:
+        if not sh.world.seen:
             sample = self.state_sub.try_recv()
             if sample is None:
                 if time.monotonic() > deadline:
@@ -90,21 +99,23 @@ class Clock:
             return None
         return sh.accept_state(msg)
 
-    def answer(self, state: RobotState, pubs: Publishers, now_ns: int = 0) -> None:
+    def answer(self, state: RobotState, pubs: Publishers, now_ns: int = 0) -> list[tuple[Any, bytes]]:
         """The law on this state; the report when one is due (before the command); the
-        command. Traced, with when the law began and ended and the command went."""
+        command. Traced, with when the law began and ended and the command went. Returns
+        what it put, on which publisher."""
         sh, core = self.shell, self.shell.core
         with sh.lock:
             law_start = time.monotonic_ns()
-            cmd = core.decide(state, sh.live, now_ns)
+            cmd = core.decide(state, now_ns)
             law_end = time.monotonic_ns()
             data = encode(cmd)
             if sh.tracing:
                 core.book.traced(state.tick, sh.state_ns, law_start, law_end, time.monotonic_ns())
-        if core.report_due(state.tick):
-            sh.send_report(state.tick)
+        sent = [(pubs.report, sh.send_report(state.tick))] if core.report_due(state.tick) else []
         pubs.cmd.put(data)
         sh.answered(state.tick)
+        sent.append((pubs.cmd, data))
+        return sent
 
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         """This clock's part of one tick: the pose out, the neighbours' poses in, the answer."""
@@ -156,11 +167,37 @@ class Lockstep(Clock):
     def tick(self, session: zenoh.Session, state: RobotState, pubs: Publishers) -> None:
         sh, core = self.shell, self.shell.core
         sh.begin(state)
-        pubs.pose.put(encode(core.pose_of(state)))
+        pose = encode(core.pose_of(state))
+        pubs.pose.put(pose)
+        self.last_poses = (self.last_poses[-1:] + ((pubs.pose, pose),))
         self.drain_poses()
         if core.missing(state.tick, sh.live):          # not in a healthy run (see above)
             self.wait_for_poses(state.tick)
-        self.answer(state, pubs)
+        self.last_answer = (state.tick, [(pubs.pose, pose), *self.answer(state, pubs)])
+
+    last_answer: tuple[int, list[tuple[Any, bytes]]] = (-1, [])
+    last_poses: tuple[tuple[Any, bytes], ...] = ()
+    answered_again = 0
+
+    def poses_again(self) -> None:
+        """A neighbour whose session reopened may lack the pose this robot put while it was
+        away, and its tick may wait for it: the last two put again (the neighbour takes one
+        it has as a repeat). Two: this robot may have begun its next tick meanwhile."""
+        for pub, data in self.last_poses:      # a tuple, replaced whole: safe to read here
+            pub.put(data)
+
+    def answer_again(self, tick: int) -> bool:
+        """The world sends a state again only when it did not get this robot's answer (its
+        session closed as the world resumed from a stop): the same pose, report and command
+        again, put as they were (a neighbour takes the repeated pose as a repeat)."""
+        answered, sent = self.last_answer
+        if answered != tick:
+            return False
+        for pub, data in sent:
+            pub.put(data)
+        self.answered_again += 1
+        log.info("tick %d's state came again: its answer put again", tick)
+        return True
 
     def wait_for_poses(self, tick: int) -> None:
         """Poll a missing neighbour's channel until every pose tick ``tick`` needs is in, its

@@ -231,12 +231,14 @@ class AgentCore:
         return [j for j in self.watch if (live is None or j in live) and j not in self.lost
                 and j not in self.silent and self.known[j].tick < self.expected_tick(j, tick)]
 
-    def decide(self, state: RobotState, live: set[Any] | None = None, now_ns: int = 0) -> Command:
+    def decide(self, state: RobotState, now_ns: int = 0) -> Command:
+        """This robot's command on ``state``. A neighbour counts until the world says it is
+        lost (``state.lost``): one whose liveliness token went (its session may be reopening
+        after the world's stop) keeps its last pose, aged, in the law and the filter."""
         self.note_state(state)
         self._promote(self.now(state, now_ns))
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
-                      for j, k in self.known.items()
-                      if (live is None or j in live) and j not in self.lost}
+                      for j, k in self.known.items() if j not in self.lost}
         law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
                   {j: k for j, k in neighbours.items() if j in self.law_watch})
         obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,

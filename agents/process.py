@@ -4,8 +4,10 @@ its neighbours' poses, and publishes its command each tick.
     python -m zswarm.agents.process --scenario RUN/scenario.toml --robot 2 \
         --connect tcp/127.0.0.1:7447 --run-id ID
 
-It exits by itself when the world's liveliness token goes (the run ended or the world
-died), on SIGTERM/SIGINT, or if the world never shows up within the ready timeout.
+It exits by itself when the world is gone (its token went after the run's final state, or
+its endpoint refuses connections, or it did not come back within runtime.world_lease_ms:
+zswarm.agents.world_watch), on SIGTERM/SIGINT, or if the world never shows up within the
+ready timeout.
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import zenoh
 from zswarm.agents.clock import BLOCK, Publishers, clock_for
 from zswarm.agents.core import core_for
 from zswarm.agents.laws import LawError
+from zswarm.agents.world_watch import WorldWatch
 from zswarm.protocol import lifetime
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import RobotConfig, mismatch, robot_config
@@ -50,14 +53,14 @@ class AgentShell:
     """What both clocks share: validation of what comes in, rejections, reports, the
     scenario check, and the wake-up of a main thread blocked on its state channel."""
 
-    def __init__(self, config: RobotConfig, keys: Keys) -> None:
+    def __init__(self, config: RobotConfig, keys: Keys, endpoints: tuple[str, ...] = ()) -> None:
         self.config, self.keys, self.robot_id = config, keys, config.robot_id
         self.core = core_for(config)
         self.clock = clock_for(config)(self)
         self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()     # liveliness changes
         self.live = set(self.core.watch)
-        self.world_seen = False
-        self.world_gone = False
+        self.went: set[int] = set()            # neighbours whose token went (Zenoh's thread)
+        self.world = WorldWatch(endpoints, config.runtime.world_lease_ms / 1000.0, self.wake)
         self.stop = False
         self.rejected: dict[str, int] = {}
         self.last_tick = -1
@@ -86,14 +89,14 @@ class AgentShell:
     def on_signal(self, signum: int, frame: object) -> None:
         if signum != WAKE:
             self.stop = True
-        if self._blocking and (self.stop or self.world_gone):
+        if self._blocking and (self.stop or self.world.gone):
             raise Shutdown()
 
     def wake(self) -> None:
         signal.pthread_kill(self.main_ident, WAKE)
 
     def check_stop(self) -> None:
-        if self.stop or self.world_gone:
+        if self.stop or self.world.gone:
             raise Shutdown()
 
     # --- callbacks: decode, validate, store ------------------------------------------
@@ -117,16 +120,19 @@ class AgentShell:
         key = str(sample.key_expr)
         up = sample.kind == zenoh.SampleKind.PUT
         if key == self.keys.alive_world:
-            if up:
-                self.world_seen = True
-            elif self.world_seen:
-                self.world_gone = True
-                self.wake()
+            self.world.token(up)
             return
         try:
-            self.inbox.put((self.keys.robot_id_of(key), up))
+            rid = self.keys.robot_id_of(key)
         except KeyError_:
             return
+        self.inbox.put((rid, up))
+        if rid in self.core.watch:
+            if not up:
+                self.went.add(rid)
+            elif rid in self.went:        # its session reopened (a stop of the world): what
+                self.went.discard(rid)    # this robot put while it was away did not reach it
+                self.clock.poses_again()
 
     def drain_inbox(self) -> None:
         while True:
@@ -136,9 +142,13 @@ class AgentShell:
                 return
             if not up:
                 self.live.discard(rid)
+            elif rid in self.core.watch:  # back (its session reopened: a stop of the world)
+                self.live.add(rid)
 
     def accept_state(self, msg: RobotState) -> RobotState | None:
-        self.world_seen = True
+        self.world.seen = True
+        if msg.tick == self.last_tick and self.clock.answer_again(msg.tick):
+            return None              # sent again after the world's stop: answered again
         floor = max(self.last_tick, self.pending_tick)
         if msg.tick <= floor:
             self.reject(self.keys.state(self.robot_id), f"stale tick {msg.tick}")
@@ -173,14 +183,16 @@ class AgentShell:
             self.core.rejected[key] = self.rejected[key]
 
     # --- what both clocks send ---------------------------------------------------------
-    def send_report(self, tick: int, final: bool = False) -> None:
+    def send_report(self, tick: int, final: bool = False) -> bytes:
         """Diagnostics, link counters and rejections since the last report (put before the
-        command of the same tick)."""
+        command of the same tick). Returns what it put."""
         with self.lock:
             cpu_s = time.process_time() - (self.cpu0_s or 0.0)
             rep = self.core.report(tick, final=final, cpu_s=cpu_s)
         assert self.pub_report is not None, "the report publisher is declared before the first state"
-        self.pub_report.put(encode(rep))
+        data = encode(rep)
+        self.pub_report.put(data)
+        return data
 
     def begin(self, state: RobotState) -> None:
         """The clock began a tick on ``state`` (under the lock: realtime poses come on Zenoh's
@@ -196,6 +208,7 @@ class AgentShell:
 
     def finish(self, state: RobotState) -> None:
         """The run ended at ``state.tick``: the final report, no command."""
+        self.world.finished = True
         self.send_report(state.tick - 1, final=True)
         with self.lock:
             self.last_tick = state.tick
@@ -277,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     opening = OpeningClient(conf, args.connect, on_refused=refused)
     try:
         # parsed once; the robot keeps only its own slice of the scenario
-        shell = AgentShell(robot_config(sc, args.robot), keys)
+        shell = AgentShell(robot_config(sc, args.robot), keys, tuple(args.connect))
     except (scn.ScenarioError, LawError, ValueError) as exc:
         print(f"robot {args.robot}: error: {exc}", file=sys.stderr, flush=True)
         os._exit(2)                  # the connecting thread cannot be joined
@@ -312,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             shell.run(session)
         except Shutdown:
-            if shell.world_gone:
+            if shell.world.gone:
                 print(f"[robot {args.robot}] the world is gone: exiting", flush=True)
             else:
                 code = 130           # SIGINT or SIGTERM

@@ -101,6 +101,7 @@ class Runtime:
     """``[runtime]``: timeouts and reporting rates of the processes."""
     liveness_timeout_s: float
     robot_lease_ms: int
+    world_lease_ms: int
     ready_timeout_s: float
     status_every_ticks: int
     flush_every_ticks: int

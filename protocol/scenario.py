@@ -142,6 +142,7 @@ SCHEMA = {
     "runtime": F("table", {}, sub={
         "liveness_timeout_s": F("float", 10.0, positive),
         "robot_lease_ms": F("int", 1000, positive),
+        "world_lease_ms": F("int", 40000, positive),
         "ready_timeout_s": F("float", 60.0, positive),
         "status_every_ticks": F("int", 20, positive),
         "flush_every_ticks": F("int", 100, positive),

@@ -117,6 +117,8 @@ MEANINGS = {
     "params": "a free table for a user's law (setup.params)",
     "runtime.liveness_timeout_s": "a robot silent this long is declared lost",
     "runtime.robot_lease_ms": "Zenoh lease of a robot's session (a hung robot's token goes after it)",
+    "runtime.world_lease_ms": ("Zenoh lease of the world's session: robots keep a stopped world "
+                               "(SIGSTOP, a frozen VM) this long, then it is gone"),
     "runtime.ready_timeout_s": "how long every process may take to come up",
     "runtime.status_every_ticks": "the world's progress status rate",
     "runtime.flush_every_ticks": "files flushed and robots' reports sent every this many ticks",

@@ -113,8 +113,8 @@ def merged_config(path: str | None, role: str, endpoints: list[str], *,
         _setdefault(conf, "connect/timeout_ms", "-1")
         _setdefault(conf, "connect/exit_on_failure", "false")
         _setdefault(conf, "connect/retry", '{"period_init_ms": 20, "period_max_ms": 200}')
-        if lease_ms is not None:
-            _setdefault(conf, "transport/link/tx/lease", str(int(lease_ms)))
+    if lease_ms is not None:
+        _setdefault(conf, "transport/link/tx/lease", str(int(lease_ms)))
     check_config(conf, role)
     return conf
 
@@ -172,9 +172,10 @@ def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
     return f"tcp/{host}:{free_port(host)}"
 
 
-def hub_config(listen: list[str], path: str | None = None) -> zenoh.Config:
+def hub_config(listen: list[str], path: str | None = None, *,
+               lease_ms: int | None = None) -> zenoh.Config:
     """The world's session: a router listening on explicit endpoints."""
-    return merged_config(path, "hub", listen)
+    return merged_config(path, "hub", listen, lease_ms=lease_ms)
 
 
 def client_config(connect: list[str], *, lease_ms: int | None = None,
@@ -196,6 +197,23 @@ def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
     try:
         with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
             return True
+    except (OSError, ValueError):
+        return False
+
+
+def refuses(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """Whether nothing listens at a tcp/ or tls/ endpoint's address any more: the host
+    answered the connection with a refusal. A connection taken, or one that only times out
+    (a stopped process's full backlog, a host that does not answer), is not a refusal."""
+    proto, _, rest = endpoint.partition("/")
+    if proto not in ("tcp", "tls"):
+        return False
+    host, _, port = rest.split("#", 1)[0].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return False
+    except ConnectionRefusedError:
+        return True
     except (OSError, ValueError):
         return False
 

@@ -68,6 +68,8 @@ class Lockstep:
         if cmds is None or msg.tick != sh.core.tick:
             sh.reject(sh.keys.cmd(msg.robot_id), f"command for tick {msg.tick} at tick {sh.core.tick}",
                       robot=msg.robot_id)
+        elif cmds.get(msg.robot_id) == msg:
+            pass                     # the same answer again (a state sent again after a stop)
         elif msg.robot_id in cmds:
             sh.reject(sh.keys.cmd(msg.robot_id), f"second command for tick {msg.tick}",
                       robot=msg.robot_id)
@@ -118,7 +120,11 @@ class Realtime:
         while True:
             sh.check_stop()
             left = deadline - time.monotonic()
-            sh.pump(cmds, min(max(left, 0.0), 0.05))     # drain at least once per tick
+            stopped = sh.pump(cmds, min(max(left, 0.0), 0.05))    # drain at least once per tick
+            if stopped:                  # the world's own stop: its time stood still too
+                self.t0 += stopped
+                deadline += stopped
+                left += stopped
             if left <= 0:
                 break
         if time.monotonic() - deadline > sh.core.dt_s:

@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         ros2, goals = _ros2_and_goals(args)
         sc = scn.load(args.scenario)
         keys = Keys(args.run_id)
-        conf = hub_config(args.listen, args.zenoh_config)
+        conf = hub_config(args.listen, args.zenoh_config, lease_ms=sc["runtime"]["world_lease_ms"])
         from zswarm.protocol import security
         if args.credentials:
             bundle = security.read_bundle(args.credentials)

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from zswarm.world.clock import Lockstep, Realtime
     from zswarm.world.core import WorldCore
     from zswarm.world.meter import Meter
+    from zswarm.world.pauses import Pauses
     from zswarm.world.recorder import Recorder
     from zswarm.world.reports import ReportsByTick
     from zswarm.world.ros2 import Ros2Bridge
@@ -112,6 +113,8 @@ class Intake:
     strikes: dict[int, int]
     sessions: dict[str, Any]
     known_zids: set[Any] | None
+    pauses: Pauses                     # the world's own stops, and who is away since one
+    rejoined: dict[int, tuple[int, int, float]]
 
     # --- callbacks: decode, check, queue a typed record; nothing else ------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[R]) -> R | None:
@@ -246,7 +249,11 @@ class Intake:
         if rid not in self.core.ids:
             return
         if item.up:
-            if rid in self.lost:        # counted; said once (a token declared again and
+            if self.pauses.back(rid) and rid not in self.lost:
+                log.info("robot %d is back after the world's stop", rid)
+                self.rejoined[rid] = (self.core.tick, self.core.tick, 0.0)
+                self.alive.add(rid)
+            elif rid in self.lost:        # counted; said once (a token declared again and
                 self.reject(self.keys.alive_robot(rid), f"robot {rid} came back after it was "   # again
                             "lost; not re-admitted in this run", robot=rid, strike=False)
             else:
@@ -256,7 +263,11 @@ class Intake:
                 self.ever_alive.add(rid)
         elif rid in self.alive:
             self.alive.discard(rid)
-            if self.started:              # before the start a robot may still come back
+            if not self.started:          # before the start a robot may still come back
+                pass
+            elif self.pauses.went(rid):   # its session closed as the world resumed
+                log.info("robot %d is away after the world's stop (its session is reopening)", rid)
+            else:
                 self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
 
     def take_command(self, msg: Command, cmds: dict[int, Command] | None) -> None:

@@ -23,6 +23,7 @@ from zswarm.world.core import WorldCore, event_text
 from zswarm.world.goals import GOAL_BOUND_M, Goal, GoalBook, check_goal
 from zswarm.world.intake import Intake, Lost, LostCause
 from zswarm.world.meter import Meter
+from zswarm.world.pauses import Pauses
 from zswarm.world.poses import PoseWatch
 from zswarm.world.reports import ReportsByTick, diag_block
 
@@ -89,7 +90,12 @@ class WorldShell(Intake):
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
         # (tick, t_s, state)
         self.pending_ticks: collections.deque[tuple[int, float, Any]] = collections.deque()
-        self.started_wall = self.beat = time.monotonic()
+        self.started_wall = time.monotonic()
+        self.pauses = Pauses()
+        # back after a stop: robot -> (the tick it came back at, the tick and the time its
+        # state goes again at)
+        self.rejoined: dict[int, tuple[int, int, float]] = {}
+        self.state_pubs: dict[int, zenoh.Publisher] = {}
         self.replay = None
         if replay:
             from zswarm.world.recorder import Recorder
@@ -103,30 +109,36 @@ class WorldShell(Intake):
             from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
             self.ros2 = Ros2Bridge(BridgeSlice.of(config, self.core.edges), ros2)
 
-    # the world's loop pumps its inbox several times a tick: a gap this long between two
-    # pumps means its own process was not running (SIGSTOP, a frozen VM)
-    PAUSE_S = 1.0
     # before the start, a robot whose token went is waited for this long to come back
     GONE_BEFORE_START_S = 0.25
 
     def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> float:
         """Take what waits in the inbox (for up to ``timeout_s``). Returns how long the
-        world itself was stopped before this call (0.0: it was not; said when it was)."""
-        now = time.monotonic()
-        gap, self.beat = now - self.beat, now
-        paused = gap if gap > self.PAUSE_S and self.started else 0.0
-        if paused:
-            self.paused(paused)
+        world itself was stopped before or during this call (0.0: it was not; said when it
+        was). Robots away since a stop and not back in time are lost here; those back are
+        sent this tick's state again (lockstep, when their command is not in)."""
+        at = {"tick": self.core.tick, "t_s": self.core.t_s}
+        paused = self.pauses.beat_after(0.0, **at)
         try:
             item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
         except queue.Empty:
-            return paused
-        self.handle(item, cmds)
-        while True:
+            item = None
+        paused += self.pauses.beat_after(timeout_s if item is None else 0.0, **at)
+        if paused:
+            self.paused(paused)
+        while item is not None:
+            self.handle(item, cmds)
             try:
-                self.handle(self.inbox.get_nowait(), cmds)
+                item = self.inbox.get_nowait()
             except queue.Empty:
-                return paused
+                item = None
+        for rid in self.pauses.overdue():
+            self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
+                                f"not come back within {self.pauses.REJOIN_S:g} s",
+                           cause=LostCause.TOKEN_GONE)
+        if self.rejoined and cmds is not None:
+            self.resend_states(cmds)
+        return paused
 
     def check_stop(self) -> None:
         if self.stop_requested:
@@ -163,9 +175,9 @@ class WorldShell(Intake):
     def run(self, session: zenoh.Session) -> str:
         """The run: wait for every robot, step to the end, write the files whatever
         happened. Returns the status."""
-        pubs = {rid: session.declare_publisher(self.keys.state(rid),
-                                               congestion_control=zenoh.CongestionControl.BLOCK)
-                for rid in self.core.ids}
+        self.state_pubs = pubs = {rid: session.declare_publisher(
+            self.keys.state(rid), congestion_control=zenoh.CongestionControl.BLOCK)
+            for rid in self.core.ids}
         self.pub_events = session.declare_publisher(self.keys.events)
         pub_status = session.declare_publisher(self.keys.status)
         files = RunFiles(self.out, self.config.runtime.flush_every_ticks)
@@ -179,6 +191,7 @@ class WorldShell(Intake):
                        f"{len(self.core.ids) - len(gone)} of {len(self.core.ids)} robots joined "
                        f"(lost before the start: {gone})")
             self.started = True
+            self.pauses.start()
             self.loop_started = time.monotonic()
             self.loop(pubs, pub_status, files)
             status = self.core.status
@@ -268,13 +281,42 @@ class WorldShell(Intake):
                 self.ros2.target(x, y)
 
     def paused(self, gap_s: float) -> None:
-        """The world's own process was stopped for ``gap_s`` (zswarm.world.clock): said,
-        with the limit a pause must stay under for the robots to be kept."""
-        lease_ms = self.config.runtime.robot_lease_ms
-        self.event("paused", [], f"the world was stopped for {gap_s:.1f} s; robots whose sessions "
-                                 f"heard nothing for longer than their lease (runtime.robot_lease_ms = "
-                                 f"{lease_ms} ms) are lost, and the router's own lease (Zenoh's 10 s) ends "
-                                 "the robots' side")
+        """The world's own process was stopped for ``gap_s`` (``zswarm.world.pauses``): said,
+        with the limit a stop must stay under for the robots to keep the world."""
+        lease_s = self.config.runtime.world_lease_ms / 1000.0
+        kept = (f"within the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s)"
+                if gap_s < lease_s else
+                f"longer than the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s): "
+                "robots whose sessions lapsed wait as long again while its endpoint takes "
+                "connections, then exit")
+        self.event("paused", [], f"the world was stopped for {gap_s:.1f} s, {kept}; robots whose "
+                                 f"sessions closed as it resumed are away until they come back "
+                                 f"(within {self.pauses.REJOIN_S:g} s)")
+
+    RESEND_S = 0.5
+
+    def resend_states(self, cmds: dict[int, Command]) -> None:
+        """Robots back after a stop: lockstep sends each whose command of this tick is not in
+        the tick's state again, every ``RESEND_S`` until a command of a later tick than its
+        return comes (its old session may have carried its answer or its state when it
+        closed, and its new one may not carry its state yet); realtime sends every tick's
+        states anyway."""
+        if self.clock.realtime:
+            self.rejoined.clear()
+            return
+        now, tick = time.monotonic(), self.core.tick
+        for rid, (since, at_tick, due) in list(self.rejoined.items()):
+            if rid in self.lost or (rid in cmds and tick > since):
+                del self.rejoined[rid]
+                continue
+            if at_tick != tick:          # a new tick: its state went to the robot as usual
+                at_tick, due = tick, now + self.RESEND_S
+            if rid not in cmds and now >= due:
+                due = now + self.RESEND_S
+                log.info("tick %d's state sent again to robot %d", tick, rid)
+                self.meter.publish(tick, [st for st in self.core.states() if st.robot_id == rid],
+                                   self.state_pubs)
+            self.rejoined[rid] = (since, at_tick, due)
 
     def all_lost(self) -> None:
         """Every robot is lost: take what they sent before they went, then fail."""
