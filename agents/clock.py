@@ -75,7 +75,6 @@ class Clock:
         """The next valid state (None: a bad or stale one was rejected). Before the world
         is seen, poll so that the ready deadline holds; after, block on the channel."""
         sh = self.shell
-        sh.drain_inbox()
         if not sh.world.seen:
             sample = self.state_sub.try_recv()
             if sample is None:
@@ -171,7 +170,7 @@ class Lockstep(Clock):
         pubs.pose.put(pose)
         self.last_poses = (self.last_poses[-1:] + ((pubs.pose, pose),))
         self.drain_poses()
-        if core.missing(state.tick, sh.live):          # not in a healthy run (see above)
+        if core.missing(state.tick):          # not in a healthy run (see above)
             self.wait_for_poses(state.tick)
         self.last_answer = (state.tick, [(pubs.pose, pose), *self.answer(state, pubs)])
 
@@ -200,15 +199,13 @@ class Lockstep(Clock):
         return True
 
     def wait_for_poses(self, tick: int) -> None:
-        """Poll a missing neighbour's channel until every pose tick ``tick`` needs is in, its
-        sender is gone (the liveliness changes are read each round), or ``POSE_WAIT_S`` has
-        passed: then the neighbours still missing count as silent."""
+        """Poll a missing neighbour's channel until every pose tick ``tick`` needs is in or
+        ``POSE_WAIT_S`` has passed: then the neighbours still missing count as silent."""
         sh, core = self.shell, self.shell.core
         deadline = time.monotonic() + self.POSE_WAIT_S
         while True:
             sh.check_stop()
-            sh.drain_inbox()
-            missing = core.missing(tick, sh.live)
+            missing = core.missing(tick)
             if not missing:
                 return
             if time.monotonic() > deadline:

@@ -4,7 +4,7 @@ command. The process shell (zswarm.agents.process) feeds it from Zenoh; the in-p
 
 Lockstep rule (docs/design.md, section 5): at tick k a robot uses its own state of tick k and its
 neighbours' poses of tick k-1 at the latest; it waits for exactly those (from every
-neighbour still alive), never for "whatever arrived". Poses are dead-reckoned to tick k.
+neighbour the world has not lost), never for "whatever arrived". Poses are dead-reckoned to tick k.
 At tick 0 the neighbours' scenario starts stand in for the poses of tick -1.
 
 Realtime clock: a robot decides as soon as its state arrives, with whatever poses are
@@ -225,10 +225,13 @@ class AgentCore:
         link = self.links[j]
         return link.expected_tick(tick) if link.faulty else tick - 1
 
-    def missing(self, tick: int, live: set[Any] | None = None) -> list[int]:
-        """Neighbours (alive) whose expected pose for ``tick`` has not come yet."""
+    def missing(self, tick: int) -> list[int]:
+        """Neighbours whose expected pose for ``tick`` has not come yet. Who is lost is the
+        world's word (``state.lost``), not a neighbour's liveliness token: in lockstep a
+        neighbour the world has not lost answered its last state, and its pose went before
+        its answer; a token goes also while its session reopens after the world's stop."""
         self._promote(tick)
-        return [j for j in self.watch if (live is None or j in live) and j not in self.lost
+        return [j for j in self.watch if j not in self.lost
                 and j not in self.silent and self.known[j].tick < self.expected_tick(j, tick)]
 
     def decide(self, state: RobotState, now_ns: int = 0) -> Command:
@@ -335,7 +338,7 @@ class RealtimeCore(AgentCore):
             self.transit_ms[pose.robot_id] = max(0.0, (now_ns - pose.stamp_ns) / 1e6)
         return kept
 
-    def missing(self, tick: int, live: set[Any] | None = None) -> list[int]:
+    def missing(self, tick: int) -> list[int]:
         return []
 
     @staticmethod

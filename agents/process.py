@@ -16,13 +16,11 @@ import contextlib
 import gc
 import logging
 import os
-import queue
 import signal
 import sys
 import threading
 import time
 from collections.abc import Iterator
-from typing import Any
 
 import zenoh
 
@@ -57,8 +55,6 @@ class AgentShell:
         self.config, self.keys, self.robot_id = config, keys, config.robot_id
         self.core = core_for(config)
         self.clock = clock_for(config)(self)
-        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()     # liveliness changes
-        self.live = set(self.core.watch)
         self.went: set[int] = set()            # neighbours whose token went (Zenoh's thread)
         self.world = WorldWatch(endpoints, config.runtime.world_lease_ms / 1000.0, self.wake)
         self.stop = False
@@ -126,24 +122,12 @@ class AgentShell:
             rid = self.keys.robot_id_of(key)
         except KeyError_:
             return
-        self.inbox.put((rid, up))
         if rid in self.core.watch:
             if not up:
                 self.went.add(rid)
             elif rid in self.went:        # its session reopened (a stop of the world): what
                 self.went.discard(rid)    # this robot put while it was away did not reach it
                 self.clock.poses_again()
-
-    def drain_inbox(self) -> None:
-        while True:
-            try:
-                rid, up = self.inbox.get_nowait()
-            except queue.Empty:
-                return
-            if not up:
-                self.live.discard(rid)
-            elif rid in self.core.watch:  # back (its session reopened: a stop of the world)
-                self.live.add(rid)
 
     def accept_state(self, msg: RobotState) -> RobotState | None:
         self.world.seen = True

@@ -15,8 +15,9 @@ Keys we set and why:
   waits for it instead of failing. Our own processes open through ``OpeningClient``
   instead, which makes single attempts with the same back-off, to tell a refusal from a
   hub not up yet.
-- ``transport/link/tx/lease`` (robots only, when given): a short lease so that a hung
-  process is seen as gone quickly.
+- ``transport/link/tx/lease`` (when given): on a robot, a short lease so that a hung robot
+  is seen as gone quickly; on the world, a long one, so that robots keep a stopped world
+  (zswarm.world.pauses).
 - ``transport/shared_memory/enabled`` = false: with it on (Zenoh's default), every process
   that once puts a message above 3 KB (a robot's report) makes a 16 MB shared-memory pool
   that the router maps: the world held 530 MB of shared pages in a 30-robot run. Our

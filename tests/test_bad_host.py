@@ -66,7 +66,9 @@ def test_a_lost_robot_coming_back_again_and_again_is_counted_not_appended(tmp_pa
     assert len(key) == 1 and 5 <= s["rejected_messages"][key[0]] <= 10, s["rejected_messages"]
 
 
-def _paused_world_run(tmp_path, name, *sets):
+def _paused_world_run(tmp_path, name, stop_s, *sets):
+    """The paper's potential run, its world SIGSTOPped for ``stop_s`` once past tick 100,
+    then resumed. Returns the run's directory and summary."""
     import os
     import signal
     import subprocess
@@ -83,24 +85,54 @@ def _paused_world_run(tmp_path, name, *sets):
     (world,) = subprocess.run(["pgrep", "-f", f"zswarm.world.entry --scenario {out}"],
                               capture_output=True, text=True).stdout.split()
     os.kill(int(world), signal.SIGSTOP)
-    time.sleep(3.0)
+    time.sleep(stop_s)
     os.kill(int(world), signal.SIGCONT)
     run.communicate(timeout=300)
-    return load_summary(out)
+    return out, load_summary(out)
 
 
-def test_a_paused_world_is_survived_on_a_lease_that_covers_it_and_said_when_not(tmp_path):
-    """The world SIGSTOPped for 3 s mid-run: on a robot lease of 6 s (runtime.robot_lease_ms)
-    no robot is lost and the run arrives, the pause recorded; on the default 1 s lease the
-    robots are lost (their sessions lapse) and the pause is said with the limit it crossed."""
-    kept = _paused_world_run(tmp_path, "kept", "--set", "runtime.robot_lease_ms=6000")
-    pauses = [e for e in kept["events"] if e["kind"] == "paused"]
-    assert len(pauses) == 1 and 2.5 <= float(pauses[0]["text"].split()[5]) <= 6.0, pauses
-    assert kept["status"] == "arrived" and kept["lost_robots"] == [], kept["lost_robots"]
-    lost = _paused_world_run(tmp_path, "lost")
-    said = [e["text"] for e in lost["events"] if e["kind"] == "paused"]
-    assert len(said) == 1 and "runtime.robot_lease_ms = 1000 ms" in said[0], said
-    assert lost["lost_robots"], "a 3 s pause on a 1 s lease loses the robots"
+def _same_files(out, reference):
+    import os
+    for name in ("trajectory.csv", "diagnostics.csv"):
+        with open(os.path.join(out, name), "rb") as a, open(os.path.join(reference, name), "rb") as b:
+            assert a.read() == b.read(), f"{name} differs from the run that was not stopped"
+
+
+@pytest.mark.slow
+def test_a_world_stopped_for_15_s_keeps_every_robot_and_runs_as_if_it_had_not(tmp_path,
+                                                                               paper_potential_run):
+    """The issue's target with default settings: the world SIGSTOPped for 15 s mid-run and
+    resumed loses no robot and arrives; the stop is in the summary; and the run's files are
+    the bytes of the run that was not stopped (lockstep: a robot whose session closed as the
+    world resumed is sent the tick's state again and answers it again)."""
+    out, s = _paused_world_run(tmp_path, "kept", 15.0)
+    (stop,) = s["world_stops"]
+    assert 14.5 <= stop["stopped_s"] <= 16.5, stop
+    assert s["status"] == "arrived" and s["lost_robots"] == [], s["lost_robots"]
+    _same_files(out, paper_potential_run[1])
+
+
+def test_a_stop_past_the_worlds_lease_lapses_every_session_and_all_come_back(tmp_path,
+                                                                            paper_potential_run):
+    """A 6 s stop on a world lease of 4 s (runtime.world_lease_ms): every robot's session
+    gives the world up after the lease, and each robot waits for it (its endpoint still
+    takes connections) instead of exiting; on resume every robot is away, then back, none
+    is lost, the stop is said with the lease it crossed, and the files are the bytes of the
+    run that was not stopped."""
+    import glob
+    out, s = _paused_world_run(tmp_path, "lapsed", 6.0, "--set", "runtime.world_lease_ms=4000")
+    said = [e["text"] for e in s["events"] if e["kind"] == "paused"]
+    assert len(said) == 1 and "longer than the robots' hold on the world " \
+        "(runtime.world_lease_ms = 4 s)" in said[0], said
+    assert s["status"] == "arrived" and s["lost_robots"] == [], s["lost_robots"]
+    for log in sorted(glob.glob(f"{out}/logs/robot-*.log")):
+        text = open(log).read()
+        assert "waiting up to 4 s for it to come back" in text and "the world is back" in text, text
+    world = open(f"{out}/logs/world.log").read()
+    for rid in (1, 2, 3):
+        assert f"robot {rid} is away after the world's stop" in world, world
+        assert f"robot {rid} is back after the world's stop" in world, world
+    _same_files(out, paper_potential_run[1])
 
 
 def test_a_robot_that_dies_after_ready_before_the_start_is_lost_at_once(tmp_path):

@@ -114,7 +114,6 @@ class Intake:
     sessions: dict[str, Any]
     known_zids: set[Any] | None
     pauses: Pauses                     # the world's own stops, and who is away since one
-    rejoined: dict[int, tuple[int, int, float]]
 
     # --- callbacks: decode, check, queue a typed record; nothing else ------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[R]) -> R | None:
@@ -249,9 +248,8 @@ class Intake:
         if rid not in self.core.ids:
             return
         if item.up:
-            if self.pauses.back(rid) and rid not in self.lost:
+            if rid not in self.lost and self.pauses.back(rid, self.core.tick):
                 log.info("robot %d is back after the world's stop", rid)
-                self.rejoined[rid] = (self.core.tick, self.core.tick, 0.0)
                 self.alive.add(rid)
             elif rid in self.lost:        # counted; said once (a token declared again and
                 self.reject(self.keys.alive_robot(rid), f"robot {rid} came back after it was "   # again

@@ -14,6 +14,7 @@ its old session carried may be gone), and lost only if it does not come back in 
 from __future__ import annotations
 
 import time
+from collections.abc import Container
 from dataclasses import dataclass
 
 
@@ -34,6 +35,8 @@ class Pauses:
     PAUSE_S = 1.0
     # a robot whose token goes this soon after a resume is away (its session is reopening)
     REJOIN_S = 5.0
+    # lockstep sends a robot back after a stop its tick's state again this often
+    RESEND_S = 0.5
 
     def __init__(self) -> None:
         self.watching = False                # from the run's start on
@@ -41,6 +44,9 @@ class Pauses:
         self.resumed_at = float("-inf")
         self.stops: list[Stop] = []
         self.away: dict[int, float] = {}     # robot -> by when its token must come back
+        # back after a stop: robot -> (the tick it came back at, the tick and the time its
+        # state goes again at)
+        self.rejoined: dict[int, tuple[int, int, float]] = {}
 
     def start(self) -> None:
         """The run started: stops count from now on."""
@@ -66,9 +72,33 @@ class Pauses:
         self.away[robot] = now + self.REJOIN_S
         return True
 
-    def back(self, robot: int) -> bool:
-        """A robot's token came: whether it was away (and is now back)."""
-        return self.away.pop(robot, None) is not None
+    def back(self, robot: int, tick: int) -> bool:
+        """A robot's token came at ``tick``: whether it was away (and is now back, to be sent
+        its state again: ``send_again``)."""
+        if self.away.pop(robot, None) is None:
+            return False
+        self.rejoined[robot] = (tick, tick, 0.0)
+        return True
+
+    def send_again(self, tick: int, answered: Container[int], lost: Container[int]) -> list[int]:
+        """The robots back after a stop that lockstep sends the state of ``tick`` again now:
+        those whose command of this tick is not in (``answered``), at once on the tick they
+        came back at and every ``RESEND_S`` after (their old session may have carried their
+        answer or their state when it closed; the new one may not carry their state yet), on
+        a later tick only after ``RESEND_S`` (its state went as usual), until a command of a
+        later tick than their return comes."""
+        now, out = time.monotonic(), []
+        for rid, (since, at_tick, due) in list(self.rejoined.items()):
+            if rid in lost or (rid in answered and tick > since):
+                del self.rejoined[rid]
+                continue
+            if at_tick != tick:
+                at_tick, due = tick, now + self.RESEND_S
+            if rid not in answered and now >= due:
+                due = now + self.RESEND_S
+                out.append(rid)
+            self.rejoined[rid] = (since, at_tick, due)
+        return out
 
     def overdue(self) -> list[int]:
         """The away robots whose time to come back has passed (no longer away)."""
@@ -77,6 +107,17 @@ class Pauses:
         for r in late:
             del self.away[r]
         return late
+
+    def said(self, gap_s: float, world_lease_ms: int) -> str:
+        """The ``paused`` event's text: the stop, and the limit it stayed within or crossed."""
+        lease_s = world_lease_ms / 1000.0
+        kept = (f"within the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s)"
+                if gap_s < lease_s else
+                f"longer than the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s): "
+                "robots whose sessions lapsed wait as long again while its endpoint takes "
+                "connections, then exit")
+        return (f"the world was stopped for {gap_s:.1f} s, {kept}; robots whose sessions closed "
+                f"as it resumed are away until they come back (within {self.REJOIN_S:g} s)")
 
     @property
     def stopped_s(self) -> float:

@@ -92,9 +92,6 @@ class WorldShell(Intake):
         self.pending_ticks: collections.deque[tuple[int, float, Any]] = collections.deque()
         self.started_wall = time.monotonic()
         self.pauses = Pauses()
-        # back after a stop: robot -> (the tick it came back at, the tick and the time its
-        # state goes again at)
-        self.rejoined: dict[int, tuple[int, int, float]] = {}
         self.state_pubs: dict[int, zenoh.Publisher] = {}
         self.replay = None
         if replay:
@@ -117,13 +114,13 @@ class WorldShell(Intake):
         world itself was stopped before or during this call (0.0: it was not; said when it
         was). Robots away since a stop and not back in time are lost here; those back are
         sent this tick's state again (lockstep, when their command is not in)."""
-        at = {"tick": self.core.tick, "t_s": self.core.t_s}
-        paused = self.pauses.beat_after(0.0, **at)
+        tick, t_s = self.core.tick, self.core.t_s
+        paused = self.pauses.beat_after(0.0, tick=tick, t_s=t_s)
         try:
             item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
         except queue.Empty:
             item = None
-        paused += self.pauses.beat_after(timeout_s if item is None else 0.0, **at)
+        paused += self.pauses.beat_after(timeout_s if item is None else 0.0, tick=tick, t_s=t_s)
         if paused:
             self.paused(paused)
         while item is not None:
@@ -136,8 +133,12 @@ class WorldShell(Intake):
             self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
                                 f"not come back within {self.pauses.REJOIN_S:g} s",
                            cause=LostCause.TOKEN_GONE)
-        if self.rejoined and cmds is not None:
-            self.resend_states(cmds)
+        if self.pauses.rejoined and cmds is not None and not self.clock.realtime:
+            again = self.pauses.send_again(self.core.tick, cmds, self.lost)
+            if again:                # their old sessions may have carried their answers
+                log.info("tick %d's state sent again to robots %s", self.core.tick, again)
+                self.meter.publish(self.core.tick, [st for st in self.core.states()
+                                                    if st.robot_id in again], self.state_pubs)
         return paused
 
     def check_stop(self) -> None:
@@ -283,40 +284,7 @@ class WorldShell(Intake):
     def paused(self, gap_s: float) -> None:
         """The world's own process was stopped for ``gap_s`` (``zswarm.world.pauses``): said,
         with the limit a stop must stay under for the robots to keep the world."""
-        lease_s = self.config.runtime.world_lease_ms / 1000.0
-        kept = (f"within the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s)"
-                if gap_s < lease_s else
-                f"longer than the robots' hold on the world (runtime.world_lease_ms = {lease_s:g} s): "
-                "robots whose sessions lapsed wait as long again while its endpoint takes "
-                "connections, then exit")
-        self.event("paused", [], f"the world was stopped for {gap_s:.1f} s, {kept}; robots whose "
-                                 f"sessions closed as it resumed are away until they come back "
-                                 f"(within {self.pauses.REJOIN_S:g} s)")
-
-    RESEND_S = 0.5
-
-    def resend_states(self, cmds: dict[int, Command]) -> None:
-        """Robots back after a stop: lockstep sends each whose command of this tick is not in
-        the tick's state again, every ``RESEND_S`` until a command of a later tick than its
-        return comes (its old session may have carried its answer or its state when it
-        closed, and its new one may not carry its state yet); realtime sends every tick's
-        states anyway."""
-        if self.clock.realtime:
-            self.rejoined.clear()
-            return
-        now, tick = time.monotonic(), self.core.tick
-        for rid, (since, at_tick, due) in list(self.rejoined.items()):
-            if rid in self.lost or (rid in cmds and tick > since):
-                del self.rejoined[rid]
-                continue
-            if at_tick != tick:          # a new tick: its state went to the robot as usual
-                at_tick, due = tick, now + self.RESEND_S
-            if rid not in cmds and now >= due:
-                due = now + self.RESEND_S
-                log.info("tick %d's state sent again to robot %d", tick, rid)
-                self.meter.publish(tick, [st for st in self.core.states() if st.robot_id == rid],
-                                   self.state_pubs)
-            self.rejoined[rid] = (since, at_tick, due)
+        self.event("paused", [], self.pauses.said(gap_s, self.config.runtime.world_lease_ms))
 
     def all_lost(self) -> None:
         """Every robot is lost: take what they sent before they went, then fail."""
