@@ -304,8 +304,10 @@ class AgentCore:
         """A report of the ticks decided so far is due after deciding ``tick``."""
         return self.book.due(tick)
 
-    def report(self, tick: int, *, final: bool = False, cpu_s: float = 0.0) -> Report:
-        return self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s)
+    def report(self, tick: int, *, final: bool = False, cpu_s: float = 0.0,
+               rss_peak_mb: float = 0.0) -> Report:
+        return self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s,
+                                rss_peak_mb=rss_peak_mb)
 
 
 class RealtimeCore(AgentCore):

@@ -16,6 +16,7 @@ import contextlib
 import gc
 import logging
 import os
+import resource
 import signal
 import sys
 import threading
@@ -172,7 +173,8 @@ class AgentShell:
         command of the same tick). Returns what it put."""
         with self.lock:
             cpu_s = time.process_time() - (self.cpu0_s or 0.0)
-            rep = self.core.report(tick, final=final, cpu_s=cpu_s)
+            rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # KiB on Linux
+            rep = self.core.report(tick, final=final, cpu_s=cpu_s, rss_peak_mb=rss_mb)
         assert self.pub_report is not None, "the report publisher is declared before the first state"
         data = encode(rep)
         self.pub_report.put(data)

@@ -113,7 +113,7 @@ class ReportBook:
         return tick >= self.next_due or len(self.rows) >= MAX_ROWS
 
     def report(self, tick: int, *, final: bool = False, rejected: Mapping[str, int] | None = None,
-               cpu_s: float = 0.0) -> Report:
+               cpu_s: float = 0.0, rss_peak_mb: float = 0.0) -> Report:
         """The rows since the last report and the counters so far (a final report first
         counts every pose received)."""
         if final:
@@ -140,7 +140,8 @@ class ReportBook:
             link_transit_ms_p99=tuple(_pct(self.transit[j], 99) for j in links),
             link_series=np.array(self.series, dtype="<f8").tobytes(),
             rejected_keys=tuple(keys), rejected_counts=tuple(rejected[k] for k in keys),
-            cpu_s=float(cpu_s), trace=np.array(self.trace, dtype="<i8").tobytes(),
+            cpu_s=float(cpu_s), rss_peak_mb=float(rss_peak_mb),
+            trace=np.array(self.trace, dtype="<i8").tobytes(),
             filter_rows=np.array(self.filter_rows, dtype="<f8").tobytes())
         self.ticks, self.rows, self.series, self.trace, self.filter_rows = [], [], [], [], []
         return rep

@@ -52,6 +52,49 @@ def test_the_offender_is_lost_never_its_victims(tmp_path, poses, cause):
     assert s["ticks"] == 160                                          # to the end: 8 s
 
 
+def test_a_flood_that_goes_on_after_its_loss_leaves_its_victims_memory_as_a_clean_run(tmp_path):
+    """The target: robot 1 puts 1,000 poses per state, and from its first state on a
+    thread of its own puts them as fast as it can until the run ends (its loss stops its
+    states, not its flood). Robots 2 and 3 are never lost, and their peak resident memory
+    (each robot's own, in its reports) stays within 20 MB of theirs in a clean run of the
+    same scenario."""
+    import threading
+
+    from tests.test_misbehaving import play_robot_1
+    sets = ["--set", "max_time_s=20"]
+    clean = misbehave(tmp_path / "clean", 1, sets=sets)
+    put, done = [0], threading.Event()
+
+    def flood_on(robot, data):
+        import zenoh
+        try:
+            while not done.is_set():
+                for _ in range(1000):
+                    robot.pose.put(data)
+                put[0] += 1000
+        except zenoh.ZError:                   # its session closed at the run's end
+            pass
+
+    def flood(robot, st):
+        data = robot.pose_of(st)
+        if put[0] == 0:
+            threading.Thread(target=flood_on, args=(robot, data), daemon=True).start()
+        for _ in range(1000):
+            robot.pose.put(data)
+        robot.command(st)
+    try:
+        _, flooded, _ = play_robot_1(tmp_path / "flooded" / "closed", sets, flood)
+    finally:
+        done.set()
+    assert put[0] >= 100_000, put
+    (lost,) = flooded["lost_robots"]
+    assert lost["robot"] == 1 and lost["cause"] == "pose-flood", lost     # while a tick waited
+    assert flooded["ticks"] == clean["ticks"] == 400
+    for rid in ("2", "3"):
+        base, under = clean["robots_rss_peak_mb"][rid], flooded["robots_rss_peak_mb"][rid]
+        assert base > 20 and under - base <= 20.0, (rid, base, under)
+
+
 def test_a_lost_robot_coming_back_again_and_again_is_counted_not_appended(tmp_path):
     """Its repeated liveliness tokens used to add an event each (the events, the log and
     the summary grew without bound): one event now, and a count."""

@@ -1,9 +1,9 @@
 """A lockstep robot missing a neighbour's pose waits on that neighbour's channel: the wait
-ends when the pose comes or after ``Lockstep.POSE_WAIT_S`` (a neighbour's liveliness token
-going does not end it: who is lost is the world's word) (the neighbour then counts as silent: a host withholding its pose
-takes no one down with it); a flood on a neighbour's key is dropped and counted and never
-blocks the receiving thread. Real Zenoh sessions on loopback (a router and two clients),
-the robot's own shell."""
+ends when the pose comes or after ``Lockstep.POSE_WAIT_S`` (the neighbour then counts as
+silent: a host withholding its pose takes no one down with it; its liveliness token going
+does not end the wait, since who is lost is the world's word); a flood on a neighbour's
+key is dropped and counted and never blocks the receiving thread. Real Zenoh sessions on
+loopback (a router and two clients), the robot's own shell."""
 import signal
 import threading
 import time

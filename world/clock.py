@@ -36,6 +36,8 @@ def every_command(sh: WorldShell, liveness_s: float) -> dict[int, Command]:
         sh.check_stop()
         before = len(cmds)
         last_progress += sh.pump(cmds, 0.05)      # the world's own pause is not their silence
+        for rid, cause, why in sh.pose_watch.flooding(sh.core.live - set(cmds)):
+            sh.mark_lost(rid, why, cause=LostCause(cause))
         now = time.monotonic()
         if len(cmds) > before:
             last_progress = now

@@ -43,6 +43,17 @@ class PoseWatch:
             if rid in self.count:
                 self.count[rid] += 1
 
+    def flooding(self, live: set[int]) -> list[tuple[int, str, str]]:
+        """While a tick waits for commands: (robot, cause, why) of each live robot whose key
+        has carried over ``FLOOD_TICKS`` ticks' worth of the bound since the last check (a
+        flooder that starves its own commands would otherwise hold every robot for the
+        liveness timeout; a healthy robot puts at most a few a tick, also after a stop)."""
+        bound = FLOOD_PER_TICK * FLOOD_TICKS
+        with self.lock:
+            over = [(rid, n) for rid, n in self.count.items() if n > bound and rid in live]
+        return [(rid, "pose-flood", f"its pose key carried {n} poses while one tick waited, over "
+                                    f"{bound}") for rid, n in over]
+
     def check(self, live: set[int], answered: set[int]) -> list[tuple[int, str, str]]:
         """After a tick: (robot, cause, why) of each live robot to lose. ``answered``: the
         robots whose command this tick used (a robot that sends nothing is the liveness

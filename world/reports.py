@@ -81,6 +81,7 @@ class ReportsByTick:
         self.rejected_at_robots: dict[str, int] = {}
         self.named_keys: dict[int, int] = {}      # distinct rejected keys named, per robot
         self.cpu_s: dict[int, float] = {}
+        self.rss_peak_mb: dict[int, float] = {}   # robots that measure it (not in process)
         self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
 
@@ -137,6 +138,8 @@ class ReportsByTick:
         if rep.final:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
+        if rep.rss_peak_mb > 0:
+            self.rss_peak_mb[rid] = max(rep.rss_peak_mb, self.rss_peak_mb.get(rid, 0.0))
         self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))
         for key, n in zip(rep.rejected_keys, rep.rejected_counts, strict=False):
             name = f"{key} (at robot {rid})"

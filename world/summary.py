@@ -26,6 +26,8 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["ticks_per_wall_s"] = (shell.core.tick / summary["loop_wall_s"]
                                    if summary["loop_wall_s"] else None)
     summary["events"] = shell.events
+    summary["robots_rss_peak_mb"] = {str(r): round(mb, 1) for r, mb in
+                                     sorted(shell.reports.rss_peak_mb.items())}
     summary["world_stops"] = [stop.as_dict() for stop in shell.pauses.stops]
     summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
