@@ -23,6 +23,7 @@ from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon
 from zswarm.agents.registry import resolve
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
+from zswarm.protocol.attacks import Liar
 from zswarm.protocol.config import Obstacle, RobotConfig
 from zswarm.protocol.faults import Link, links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
@@ -68,6 +69,7 @@ class AgentCore:
         self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
                           for j, f in config.link_faults.items()}
         self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
+        self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
         self._noted: RobotState | None = None        # the state note_state last took in
         self.safety = config.safety
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
@@ -128,11 +130,18 @@ class AgentCore:
         from tick -1)."""
         return (state.tick - self.known[j].tick) * self.dt_s * 1000.0
 
-    @staticmethod
-    def pose_of(state: RobotState, stamp_ns: int = 0) -> Pose:
-        return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=state.x_m,
-                    y_m=state.y_m, theta_rad=state.theta_rad, v_mps=state.v_mps,
-                    omega_radps=state.omega_radps, stamp_ns=stamp_ns)
+    def pose_of(self, state: RobotState, stamp_ns: int = 0) -> Pose:
+        """The pose this robot publishes for ``state``: where it is, or its lie when its
+        host is a compromised one (``config.attacks``, zswarm.protocol.attacks)."""
+        if self.liar is None:
+            return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=state.x_m,
+                        y_m=state.y_m, theta_rad=state.theta_rad, v_mps=state.v_mps,
+                        omega_radps=state.omega_radps, stamp_ns=stamp_ns)
+        x, y, th, v, w = self.liar.claim(
+            state.t_s, (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps),
+            {j: (k.x_m, k.y_m) for j, k in self.known.items()})
+        return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=x, y_m=y,
+                    theta_rad=th, v_mps=v, omega_radps=w, stamp_ns=stamp_ns)
 
     def receive(self, pose: Pose, now_ns: int = 0) -> bool:
         """A neighbour's pose as it arrives: the link-fault emulation decides whether it is

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
+from zswarm.protocol.attacks import Attack, attacks_of
 from zswarm.protocol.kinematics import Kin
 
 FROZEN = dict(frozen=True, slots=True, kw_only=True)
@@ -179,6 +180,7 @@ class RobotConfig:
     runtime: Runtime
     params: Mapping[str, Any]                     # the scenario's free [params] table, for user laws
     team: Mapping[str, Any]
+    attacks: tuple[Attack, ...] = ()    # its own lies (a compromised host: protocol.attacks)
 
     @property
     def realtime(self) -> bool:
@@ -208,6 +210,7 @@ class WorldConfig:
     network_model: str
     channel_table: Mapping[str, Any]             # [network.<model>] (empty for "links")
     watched: Mapping[int, tuple[int, ...]]       # {robot: whose poses it takes}
+    attacks: tuple[Attack, ...] = ()             # every robot's lies (protocol.attacks)
 
     @property
     def realtime(self) -> bool:
@@ -324,7 +327,8 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
         link_faults=MappingProxyType({src: link_faults(sc, src, robot_id) for src in watch}),
         partitions=partitions_of(sc), network_model=sc["network"]["model"],
         runtime=record(Runtime, sc["runtime"]),
-        params=MappingProxyType(dict(sc.get("params", {}))), team=team_of(sc))
+        params=MappingProxyType(dict(sc.get("params", {}))), team=team_of(sc),
+        attacks=attacks_of(sc, robot_id))
 
 
 def world_config(sc: Mapping[str, Any]) -> WorldConfig:
@@ -343,4 +347,5 @@ def world_config(sc: Mapping[str, Any]) -> WorldConfig:
         channel_table=MappingProxyType(
             dict(sc["network"].get(channels.table_of(sc["network"]["model"]), {}))),
         watched=MappingProxyType({rid: tuple(formation.watched_by(sc, rid))
-                                  for rid in scn.robot_ids(sc)}))
+                                  for rid in scn.robot_ids(sc)}),
+        attacks=attacks_of(sc))

@@ -66,11 +66,12 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     rejected so far, per key (at most 32 keys); cpu_s float [s] the robot process's CPU
     time since it took its first state; rss_peak_mb float [MB] the robot process's peak
     resident memory so far (0: not measured, as in process); trace bytes (int64, rows of
-    TRACE_COLUMNS: tick, then CLOCK_MONOTONIC ns when the robot had the state, its law began, ended, and it put
-    the command; only with ``runtime.trace``); filter_rows bytes (float64, two per decided
-    tick, default empty: the safety filter's code, 0 unchanged, 1 changed, 2 relaxed (no
-    command kept every row: the least violation), and the smallest barrier value h [m/s]
-    of that tick, or a value of 1e300 or more when no constraint was near).
+    TRACE_COLUMNS: tick, then CLOCK_MONOTONIC ns when the robot had the state, its law
+    began, ended, and it put the command; only with ``runtime.trace``); filter_rows bytes
+    (float64, two per decided tick, default empty: the safety filter's code, 0 unchanged,
+    1 changed, 2 relaxed (no command kept every row: the least violation), and the
+    smallest barrier value h [m/s] of that tick, or a value of 1e300 or more when no
+    constraint was near).
 Event ("event", world -> anyone, key events): something that happened in the run.
     kind str ("collision", "arrival", "robot-lost", "rejected", ...), tick int, t_s float,
     robots list[int], obstacle int (index from 0, or -1 for none), text str.

@@ -10,7 +10,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from zswarm.protocol import channels, formation
+from zswarm.protocol import attacks, channels, formation
 from zswarm.protocol.errors import ScenarioError as ScenarioError  # re-exported: scn.ScenarioError
 from zswarm.protocol.schema import REQUIRED, F, non_negative, non_positive, positive, share, unit_interval  # noqa: F401 (re-exported: the schema's parts)
 
@@ -138,6 +138,7 @@ SCHEMA = {
             "end_s": F("float", REQUIRED, non_negative),
         }),
     }),
+    "attacks": attacks.SCHEMA,
     "params": F("any", {}),
     "runtime": F("table", {}, sub={
         "liveness_timeout_s": F("float", 10.0, positive),
@@ -262,6 +263,9 @@ def _check_semantics(sc: Mapping[str, Any]) -> None:
             raise ScenarioError(f"network.partitions.{i}.groups: expected two or more lists of robot ids")
         if part["end_s"] <= part["start_s"]:
             raise ScenarioError(f"network.partitions.{i}.end_s: expected > start_s ({part['start_s']})")
+    lie = attacks.problem(sc, {rid: formation.watched_by(sc, rid) for rid in ids})
+    if lie:
+        raise ScenarioError(lie)
     form = sc["formation"]
     if form["shape"] == "offsets":
         for i, r in enumerate(sc["robots"]):

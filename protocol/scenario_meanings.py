@@ -2,7 +2,7 @@
 the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
 an array of tables. A test checks that every key of the schema has a meaning here and
 that nothing here names a key the schema does not have."""
-from zswarm.protocol import channels
+from zswarm.protocol import attacks, channels
 
 LINK = {
     "delay_ms": "fixed delay of a received pose (lockstep: simulated time, rounded up to whole ticks)",
@@ -114,6 +114,7 @@ MEANINGS = {
     "network.partitions.N.start_s": "poses taken from this simulated time on are cut",
     "network.partitions.N.end_s": "... until this one (exclusive)",
     **channels.meanings(),
+    **attacks.MEANINGS,
     "params": "a free table for a user's law (setup.params)",
     "runtime.liveness_timeout_s": "a robot silent this long is declared lost",
     "runtime.robot_lease_ms": "Zenoh lease of a robot's session (a hung robot's token goes after it)",

@@ -16,6 +16,7 @@ from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config, world_config
 from zswarm.world import record
 from zswarm.world.core import WorldCore, event_text
+from zswarm.world.lies import LieWatch
 from zswarm.world.reports import ReportsByTick, drop_ratio
 
 
@@ -24,13 +25,21 @@ class InProcess:
         self.world = WorldCore(world_config(sc))
         self.agents = {rid: AgentCore(robot_config(sc, rid)) for rid in self.world.ids}
         self.reports = ReportsByTick(self.world.ids, realtime=False)
+        config = self.world.config
+        self.lies = (LieWatch(config.attacks, self.world.ids, config.limits.radius_m)
+                     if config.attacks else None)
 
     def step(self, *, on_tick=None, on_released=None) -> None:
         """One lockstep tick: states out, poses to the other robots, every robot's command,
         the world's step, the reports due (``on_tick``, ``on_released``: as ``run`` says)."""
         world, agents = self.world, self.agents
         states = world.states()
-        poses = [AgentCore.pose_of(s) for s in states]
+        poses = [agents[s.robot_id].pose_of(s) for s in states]
+        if self.lies:                  # as the world's router sees the liars' poses pass
+            for p in poses:
+                if p.robot_id in self.lies.liars:
+                    self.lies.on_claim(p.robot_id, p.tick, p.x_m, p.y_m)
+            self.lies.observe(world.tick, world.t_s, world.state.copy(), world.live)
         for p in poses:                # tick-k poses are usable from tick k+1 on
             for rid, agent in agents.items():
                 if rid != p.robot_id:
@@ -161,5 +170,6 @@ class Stepper:
              "events": list(self.events), "lost_robots": [],
              "links": self.ref.reports.links_summary()}
         s["drop_ratio"] = drop_ratio(s["links"])
+        s["attacks"] = self.ref.lies.summary() if self.ref.lies else []
         s["versions"] = record.versions()
         return s

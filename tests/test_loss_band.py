@@ -5,7 +5,6 @@ which a kill of a real process cannot place."""
 import pytest
 
 from tests.conftest import SCENARIOS
-from zswarm.agents.core import AgentCore
 from zswarm.centralized import InProcess
 from zswarm.protocol import scenario as scn
 
@@ -19,7 +18,7 @@ def run_losing(sets, victim, at_tick):
             world.lose(victim)
             ref.agents.pop(victim)
         states = world.states()
-        for pose in [AgentCore.pose_of(s) for s in states]:
+        for pose in [ref.agents[s.robot_id].pose_of(s) for s in states]:
             for rid, agent in ref.agents.items():
                 if rid != pose.robot_id:
                     agent.receive(pose)

@@ -58,6 +58,7 @@ def test_lossy_distributed_run_equals_in_process_reference(lossy_runs):
 
 
 WALL_CLOCK = {"wall_time_s", "loop_wall_s", "ticks_per_wall_s", "cpu", "steady", "memory", "processes",
+              "robots_rss_peak_mb",
               "run_id", "recording_id", "versions"}
 
 

@@ -114,6 +114,7 @@ class Intake:
     sessions: dict[str, Any]
     known_zids: set[Any] | None
     pauses: Pauses                     # the world's own stops, and who is away since one
+    state_pubs: dict[int, Any]         # zenoh Publishers of the robots' states
 
     # --- callbacks: decode, check, queue a typed record; nothing else ------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[R]) -> R | None:
@@ -267,6 +268,22 @@ class Intake:
                 log.info("robot %d is away after the world's stop (its session is reopening)", rid)
             else:
                 self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
+
+    def after_stops(self, cmds: dict[int, Command] | None) -> None:
+        """Robots away since the world's stop (zswarm.world.pauses): lost when not back in
+        time; those back are sent the tick's state again (lockstep, while their command of
+        it is not in: their old sessions may have carried their answers)."""
+        for rid in self.pauses.overdue():
+            self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
+                                f"not come back within {self.pauses.REJOIN_S:g} s",
+                           cause=LostCause.TOKEN_GONE)
+        if not self.pauses.rejoined or cmds is None or self.clock.realtime:
+            return
+        again = self.pauses.send_again(self.core.tick, cmds, self.lost)
+        if again:
+            log.info("tick %d's state sent again to robots %s", self.core.tick, again)
+            self.meter.publish(self.core.tick, [st for st in self.core.states()
+                                                if st.robot_id in again], self.state_pubs)
 
     def take_command(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         rid = msg.robot_id

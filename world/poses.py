@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from typing import Any
 
 from zswarm.protocol.keys import KeyError_, Keys
+from zswarm.protocol.messages import Pose, ProtocolError
 
 WITHHELD_S = 2.0          # simulated seconds of answered ticks without a pose
 FLOOD_PER_TICK = 8
@@ -21,8 +23,12 @@ FLOOD_TICKS = 3
 
 
 class PoseWatch:
-    def __init__(self, keys: Keys, ids: list[int], dt_s: float) -> None:
+    def __init__(self, keys: Keys, ids: list[int], dt_s: float, *,
+                 on_claim: Callable[[int, int, float, float], None] | None = None) -> None:
+        """``on_claim(robot, tick, x_m, y_m)``: the poses of ``liars`` decoded and handed on
+        (a run's ``[[attacks]]``: zswarm.world.lies); every other pose is only counted."""
         self.keys = keys
+        self.on_claim = on_claim
         self.lock = threading.Lock()
         self.count = dict.fromkeys(ids, 0)          # poses since the last check
         self.quiet_ticks = dict.fromkeys(ids, 0)    # ticks in a row without one
@@ -42,6 +48,13 @@ class PoseWatch:
         with self.lock:
             if rid in self.count:
                 self.count[rid] += 1
+        if self.on_claim is not None:
+            try:
+                pose = self.keys.decode_robot_message(sample.payload.to_bytes(), Pose,
+                                                      key=str(sample.key_expr))
+            except ProtocolError:
+                return                     # the robots reject it too, and count it
+            self.on_claim(rid, pose.tick, pose.x_m, pose.y_m)
 
     def flooding(self, live: set[int]) -> list[tuple[int, str, str]]:
         """While a tick waits for commands: (robot, cause, why) of each live robot whose key

@@ -22,6 +22,7 @@ from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
 from zswarm.world.goals import GOAL_BOUND_M, Goal, GoalBook, check_goal
 from zswarm.world.intake import Intake, Lost, LostCause
+from zswarm.world.lies import LieWatch
 from zswarm.world.meter import Meter
 from zswarm.world.pauses import Pauses
 from zswarm.world.poses import PoseWatch
@@ -100,7 +101,10 @@ class WorldShell(Intake):
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
         self.goal_book = GoalBook(goals)
-        self.pose_watch = PoseWatch(keys, self.core.ids, config.dt_s)
+        self.lies = (LieWatch(config.attacks, self.core.ids, config.limits.radius_m)
+                     if config.attacks else None)
+        self.pose_watch = PoseWatch(keys, self.core.ids, config.dt_s,
+                                    on_claim=self.lies.on_claim if self.lies else None)
         self.ros2 = None
         if ros2 is not None:            # a process of its own, up before the robots join
             from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
@@ -129,16 +133,7 @@ class WorldShell(Intake):
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 item = None
-        for rid in self.pauses.overdue():
-            self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
-                                f"not come back within {self.pauses.REJOIN_S:g} s",
-                           cause=LostCause.TOKEN_GONE)
-        if self.pauses.rejoined and cmds is not None and not self.clock.realtime:
-            again = self.pauses.send_again(self.core.tick, cmds, self.lost)
-            if again:                # their old sessions may have carried their answers
-                log.info("tick %d's state sent again to robots %s", self.core.tick, again)
-                self.meter.publish(self.core.tick, [st for st in self.core.states()
-                                                    if st.robot_id in again], self.state_pubs)
+        self.after_stops(cmds)
         return paused
 
     def check_stop(self) -> None:
@@ -243,6 +238,8 @@ class WorldShell(Intake):
         tick, t_s = self.core.tick, self.core.t_s
         self.take_goals(tick)
         state_before = self.core.state.copy()
+        if self.lies:
+            self.lies.observe(tick, t_s, state_before, self.core.live)
         self.meter.stamp(tick, "step_start")
         a, b, events = self.core.step(cmds)
         for rid, cause, why in self.pose_watch.check(self.core.live, set(cmds)):

@@ -28,6 +28,7 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["events"] = shell.events
     summary["robots_rss_peak_mb"] = {str(r): round(mb, 1) for r, mb in
                                      sorted(shell.reports.rss_peak_mb.items())}
+    summary["attacks"] = shell.lies.summary() if shell.lies else []
     summary["world_stops"] = [stop.as_dict() for stop in shell.pauses.stops]
     summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
