@@ -18,7 +18,7 @@ from typing import Any
 
 import msgspec
 
-from zswarm.agents import barrier
+from zswarm.agents import barrier, trust
 from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon
 from zswarm.agents.registry import resolve
 from zswarm.agents.report import ReportBook
@@ -70,6 +70,10 @@ class AgentCore:
                           for j, f in config.link_faults.items()}
         self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
         self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
+        self.trusting = config.safety.trust == "check"
+        self.flagged: dict[int, tuple[int, int]] = {}    # caught lying: (tick, trust check)
+        self.checked: dict[int, Kin] = dict(config.starts)   # each one's last claim checked
+        self.suspects: list[int] = []       # (suspect, tick, check) since the last report
         self._noted: RobotState | None = None        # the state note_state last took in
         self.safety = config.safety
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
@@ -88,10 +92,7 @@ class AgentCore:
         lost = set(state.lost)
         if lost != self.lost:
             self.lost = lost
-            team = self.config.team
-            live = {r["id"] for r in team["robots"]} - lost
-            self.setup = Setup.of(self.config, formation.reformed(team, live))
-            self.memory.pop("heading", None)
+            self.reform()
         if state.target_m and tuple(state.target_m[:2]) != self.setup.target:
             self.setup.target = (state.target_m[0], state.target_m[1])   # a goal moved it
         near, nxy = state.near, state.near_xy_m
@@ -109,6 +110,41 @@ class AgentCore:
             self.setup.set_obstacles(self.config.obstacles + tuple(
                 Obstacle(center_m=(xy[2 * k], xy[2 * k + 1]), radius_m=radius)
                 for k in range(min(len(state.lost), len(xy) // 2))))
+
+    def reform(self) -> None:
+        """The formation without the robots the world lost and those this robot caught
+        lying (zswarm.protocol.formation.reformed: the rest keep their slots)."""
+        team = self.config.team
+        live = {r["id"] for r in team["robots"]} - self.lost - set(self.flagged)
+        target = self.setup.target
+        self.setup = Setup.of(self.config, formation.reformed(team, live))
+        self.setup.target = target
+        self.memory.pop("heading", None)
+
+    def cross_check(self, state: RobotState) -> None:
+        """``safety.trust = "check"``: each neighbour's claim against the limits of motion
+        (from its last claim) and against the range sensor (zswarm.agents.trust); a claim
+        that breaks one flags its sender for the rest of the run: it leaves the formation
+        and the law, and the filter sees it by the sensor alone."""
+        limits, safety, dt = self.config.limits, self.safety, self.dt_s
+        for j, k in self.known.items():
+            if j in self.flagged or j in self.lost:
+                continue
+            slack = trust.slack_m(self.config.link_faults.get(j), safety.point_m)
+            check = 0
+            before = self.checked.get(j)
+            if before is not None and k.tick > before.tick and trust.motion_contradicts(
+                    before, k, dt, safety=safety, limits=limits, slack=slack):
+                check = trust.MOTION_LIMITS
+            self.checked[j] = k
+            seen = self.sensed.get(j)
+            if not check and seen is not None and trust.sensor_contradicts(
+                    k, (state.tick - k.tick) * dt, seen, safety=safety, limits=limits, slack=slack):
+                check = trust.RANGE_SENSOR
+            if check:
+                self.flagged[j] = (state.tick, check)
+                self.suspects += (j, state.tick, check)
+                self.reform()
 
     def told(self, state: RobotState) -> None:
         """The channel's decisions of the tick before ``state`` (decided then: usable from
@@ -240,7 +276,7 @@ class AgentCore:
         neighbour the world has not lost answered its last state, and its pose went before
         its answer; a token goes also while its session reopens after the world's stop."""
         self._promote(tick)
-        return [j for j in self.watch if j not in self.lost
+        return [j for j in self.watch if j not in self.lost and j not in self.flagged
                 and j not in self.silent and self.known[j].tick < self.expected_tick(j, tick)]
 
     def decide(self, state: RobotState, now_ns: int = 0) -> Command:
@@ -249,8 +285,10 @@ class AgentCore:
         after the world's stop) keeps its last pose, aged, in the law and the filter."""
         self.note_state(state)
         self._promote(self.now(state, now_ns))
+        if self.trusting:
+            self.cross_check(state)
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
-                      for j, k in self.known.items() if j not in self.lost}
+                      for j, k in self.known.items() if j not in self.lost and j not in self.flagged}
         law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
                   {j: k for j, k in neighbours.items() if j in self.law_watch})
         obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,
@@ -315,8 +353,12 @@ class AgentCore:
 
     def report(self, tick: int, *, final: bool = False, cpu_s: float = 0.0,
                rss_peak_mb: float = 0.0) -> Report:
-        return self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s,
-                                rss_peak_mb=rss_peak_mb)
+        rep = self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s,
+                               rss_peak_mb=rss_peak_mb)
+        if self.suspects:
+            rep = msgspec.structs.replace(rep, suspects=tuple(self.suspects))
+            self.suspects = []
+        return rep
 
 
 class RealtimeCore(AgentCore):

@@ -24,6 +24,9 @@ from typing import Any
 from zswarm.protocol.schema import REQUIRED, F, non_negative, positive
 
 KINDS = ("offset", "drift", "replay", "stubborn", "aimed")
+# the defence's checks (zswarm.agents.trust), by their codes on the wire (Report.suspects)
+RANGE_SENSOR, MOTION_LIMITS = 1, 2
+CHECKS = {RANGE_SENSOR: "range-sensor", MOTION_LIMITS: "motion-limits"}
 NEEDS = {"offset": "offset_m", "drift": "drift_mps", "replay": "replay_lag_s", "aimed": "victim"}
 
 SCHEMA = F("tables", [], sub={

@@ -74,6 +74,7 @@ class Safety:
     margin_m: float
     point_m: float
     brake_share: float
+    trust: str                      # "off" | "check" (zswarm.agents.trust)
 
     @property
     def on(self) -> bool:

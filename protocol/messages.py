@@ -65,7 +65,9 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     rejected_keys list[str] and rejected_counts list[int]: the messages this robot has
     rejected so far, per key (at most 32 keys); cpu_s float [s] the robot process's CPU
     time since it took its first state; rss_peak_mb float [MB] the robot process's peak
-    resident memory so far (0: not measured, as in process); trace bytes (int64, rows of
+    resident memory so far (0: not measured, as in process); suspects list[int] the
+    neighbours it caught lying since the last report, as (suspect, tick, check) triples
+    (check 1 range-sensor, 2 motion-limits: zswarm.agents.trust); trace bytes (int64, rows of
     TRACE_COLUMNS: tick, then CLOCK_MONOTONIC ns when the robot had the state, its law
     began, ended, and it put the command; only with ``runtime.trace``); filter_rows bytes
     (float64, two per decided tick, default empty: the safety filter's code, 0 unchanged,
@@ -190,6 +192,7 @@ class Report(_Record, tag="report", frozen=True, kw_only=True):
     rejected_counts: Ints = ()
     cpu_s: F = 0.0
     rss_peak_mb: F = 0.0
+    suspects: Ints = ()
     trace: Bin = b""
     filter_rows: Bin = b""
 

@@ -101,6 +101,7 @@ SCHEMA = {
         "margin_m": F("float", 0.1, non_negative),
         "point_m": F("float", 0.2, positive),
         "brake_share": F("float", 0.5, share),
+        "trust": F("enum", "off", choices=("off", "check")),
     }),
     "network": F("table", {}, sub={
         **channels.schema(),

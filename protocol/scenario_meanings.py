@@ -104,6 +104,9 @@ MEANINGS = {
     "safety.brake_share": ("in (0, 1]: share of the smaller of max_accel and point_m x max_angular_accel "
                            "each robot keeps for braking in any direction (the filter keeps it in the "
                            "states where its actuators can)"),
+    "safety.trust": ("off, or check: each robot cross-checks its neighbours' claimed poses against "
+                     "the limits of motion and its range sensor, and drops one caught lying from "
+                     "its formation and law (zswarm.agents.trust)"),
     **{f"network.{k}": v + " (every link)" for k, v in LINK.items()},
     "network.links": "per-link overrides of the [network] faults",
     "network.links.N.from": "the link's sender",

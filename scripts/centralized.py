@@ -14,7 +14,7 @@ import time
 from zswarm.agents.core import AgentCore
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config, world_config
-from zswarm.world import record
+from zswarm.world import lies, record
 from zswarm.world.core import WorldCore, event_text
 from zswarm.world.lies import LieWatch
 from zswarm.world.reports import ReportsByTick, drop_ratio
@@ -170,6 +170,10 @@ class Stepper:
              "events": list(self.events), "lost_robots": [],
              "links": self.ref.reports.links_summary()}
         s["drop_ratio"] = drop_ratio(s["links"])
-        s["attacks"] = self.ref.lies.summary() if self.ref.lies else []
+        detected, false_alarms, rows = lies.judge(self.ref.reports.suspicions, world.config.attacks,
+                                                  world.dt_s)
+        s["attacks"] = self.ref.lies.summary(detected) if self.ref.lies else []
+        s["lie_suspicions"] = rows
+        s["false_alarms"] = false_alarms
         s["versions"] = record.versions()
         return s

@@ -104,7 +104,8 @@ def test_a_lying_robot_is_its_own_process_and_the_run_equals_the_in_process_one(
     assert proc.returncode in (0, 3), proc.stderr[-2000:]
     s = load_summary(out)
     (harm,) = s["attacks"]
-    assert harm["robot"] == 1 and harm["kind"] == "offset" and harm["detected_by"] is None
+    assert harm["robot"] == 1 and harm["kind"] == "offset" and harm["detected_by"] == []  # trust off
+    assert s["false_alarms"] == {} and s["lie_suspicions"] == []
     assert harm["claims_seen"] == s["ticks"] - 200
     assert harm["claim_error_m_max"] == pytest.approx(3.0, abs=1e-9)
     ref = str(tmp_path / "ref")

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import zenoh
 
+from zswarm.protocol.attacks import CHECKS
 from zswarm.protocol.config import mismatch
 from zswarm.protocol.keys import KeyError_
 from zswarm.protocol.messages import Command, Event, ProtocolError, R, Report, encode
@@ -241,6 +242,12 @@ class Intake:
             self.reject(self.keys.report(rid), why, robot=rid)
             return
         self.reports.take(rep)
+        s = rep.suspects
+        for i in range(0, len(s) - 2, 3):
+            self.event("pose-lie-suspected", [rid, s[i]],
+                       f"robot {rid} caught robot {s[i]} lying at tick {s[i + 1]} "
+                       f"({CHECKS.get(s[i + 2], s[i + 2])} check); it drops it from its formation",
+                       at=(s[i + 1], s[i + 1] * self.core.dt_s))
         if self.meter.trace and rep.trace:
             self.meter.trace.robot_rows(rid, rep.trace_rows())
 

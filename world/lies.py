@@ -3,8 +3,9 @@ attacking robot's claimed pose, decoded on the world's router as it passes, agai
 state at the claim's tick; and the honest robots' closest approach to the attacker's real
 body while it lies. A part of the world's shell with its own state; no I/O of its own.
 
-What it does not do yet: tell who among the honest robots noticed (``safety.trust`` is
-not built), so the summary reports the harm as measured, with no defence."""
+``judge`` reads what the robots caught (``safety.trust = "check"``, zswarm.agents.trust;
+each robot's reports carry its suspicions): who detected each attack and when, and every
+suspicion of a robot that was not lying then, a false alarm."""
 from __future__ import annotations
 
 import math
@@ -14,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol.attacks import Attack
+from zswarm.protocol.attacks import CHECKS, Attack
 
 
 @dataclass(slots=True)
@@ -71,8 +72,9 @@ class LieWatch:
                 if d < h.closest_m:
                     h.closest_m, h.closest_robot, h.closest_t_s = d, rid, t_s
 
-    def summary(self) -> list[dict[str, Any]]:
-        out = []
+    def summary(self, detected: list[list[dict[str, Any]]] | None = None) -> list[dict[str, Any]]:
+        """Each attack's harm; ``detected``: each attack's detections (``judge``)."""
+        out: list[dict[str, Any]] = []
         for a, h in zip(self.attacks, self.harm, strict=True):
             n = h.claims
             closest = None if math.isinf(h.closest_m) else h.closest_m
@@ -84,5 +86,31 @@ class LieWatch:
                                                        round(closest - 2 * self.radius_m, 6)),
                         "honest_closest_robot": h.closest_robot,
                         "honest_closest_t_s": h.closest_t_s,
-                        "detected_by": None})       # safety.trust is not built yet
+                        "detected_by": None if detected is None else detected[len(out)]})
         return out
+
+
+def judge(suspicions: list[tuple[int, int, int, int]], attacks: tuple[Attack, ...],
+          dt_s: float) -> tuple[list[list[dict[str, Any]]], dict[str, int], list[dict[str, Any]]]:
+    """The robots' suspicions (observer, suspect, tick, check) against the run's attacks:
+    each attack's detections (each observer's first, in tick order), the false alarms by
+    observer (a suspect that was not lying at that tick), and every suspicion as a row."""
+    detected: list[list[dict[str, Any]]] = [[] for _ in attacks]
+    false_alarms: dict[str, int] = {}
+    rows = []
+    for observer, suspect, tick, check in sorted(suspicions, key=lambda s: (s[2], s[0], s[1])):
+        t_s = tick * dt_s
+        row = {"observer": observer, "suspect": suspect, "tick": tick, "t_s": round(t_s, 9),
+               "check": CHECKS.get(check, str(check))}
+        rows.append(row)
+        # the attack it caught: the suspect's, begun by then (a claim is judged a tick or
+        # more after it was made, so one made before end_s may be caught after it)
+        hit = [i for i, a in enumerate(attacks) if a.robot == suspect and a.start_s <= t_s + 1e-9]
+        if not hit:
+            false_alarms[str(observer)] = false_alarms.get(str(observer), 0) + 1
+            continue
+        seen = detected[hit[-1]]
+        if all(d["observer"] != observer for d in seen):
+            seen.append({"observer": observer, "tick": tick, "t_s": row["t_s"], "check": row["check"],
+                         "after_start_s": round(t_s - attacks[hit[-1]].start_s, 9)})
+    return detected, false_alarms, rows

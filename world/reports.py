@@ -62,6 +62,8 @@ class Released:
 
 
 class ReportsByTick:
+    SUSPICIONS_MAX = 4096        # each robot flags a neighbour once: N x neighbours at most
+
     def __init__(self, ids: list[int], *, realtime: bool) -> None:
         self.ids = list(ids)
         self.index = {rid: k for k, rid in enumerate(self.ids)}
@@ -82,6 +84,8 @@ class ReportsByTick:
         self.named_keys: dict[int, int] = {}      # distinct rejected keys named, per robot
         self.cpu_s: dict[int, float] = {}
         self.rss_peak_mb: dict[int, float] = {}   # robots that measure it (not in process)
+        # (observer, suspect, tick, check): the neighbours robots caught lying (zswarm.agents.trust)
+        self.suspicions: list[tuple[int, int, int, int]] = []
         self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
 
@@ -138,6 +142,9 @@ class ReportsByTick:
         if rep.final:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
+        s = rep.suspects
+        for i in range(0, min(len(s), 3 * (self.SUSPICIONS_MAX - len(self.suspicions))) - 2, 3):
+            self.suspicions.append((rid, s[i], s[i + 1], s[i + 2]))
         if rep.rss_peak_mb > 0:
             self.rss_peak_mb[rid] = max(rep.rss_peak_mb, self.rss_peak_mb.get(rid, 0.0))
         self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))

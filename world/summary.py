@@ -7,7 +7,7 @@ import socket
 import time
 from typing import TYPE_CHECKING, Any
 
-from zswarm.world import record
+from zswarm.world import lies, record
 from zswarm.world.reports import drop_ratio
 
 if TYPE_CHECKING:
@@ -28,7 +28,11 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["events"] = shell.events
     summary["robots_rss_peak_mb"] = {str(r): round(mb, 1) for r, mb in
                                      sorted(shell.reports.rss_peak_mb.items())}
-    summary["attacks"] = shell.lies.summary() if shell.lies else []
+    detected, false_alarms, rows = lies.judge(shell.reports.suspicions, shell.config.attacks,
+                                              shell.core.dt_s)
+    summary["attacks"] = shell.lies.summary(detected) if shell.lies else []
+    summary["lie_suspicions"] = rows
+    summary["false_alarms"] = false_alarms
     summary["world_stops"] = [stop.as_dict() for stop in shell.pauses.stops]
     summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),

@@ -137,7 +137,8 @@ def run_member(args) -> dict:
         return {**drawn, "status": "refused", "ticks": 0, "arrived": False, "contacts": 0,
                 "success": False, "arrival_s": None, "min_pair_distance_m": None,
                 "min_obstacle_clearance_m": None, "formation_error_final_m": None,
-                "filter_active_share": 0.0, "filter_infeasible_ticks": 0, "reason": str(exc)}
+                "filter_active_share": 0.0, "filter_infeasible_ticks": 0, "lie_suspicions": 0,
+                "reason": str(exc)}
     from zswarm.centralized import InProcess
     ref = InProcess(sc)
     ref.run()
@@ -152,6 +153,8 @@ def run_member(args) -> dict:
             "formation_error_final_m": m["formation_error_final_m"],
             "filter_active_share": sum(shares) / len(shares) if shares else 0.0,
             "filter_infeasible_ticks": sum(v["infeasible_ticks"] for v in m["safety_filter"].values()),
+            # safety.trust = "check": a family has no liar, so each one is a false alarm
+            "lie_suspicions": len(ref.reports.suspicions),
             "reason": m["stall_reason"]}
 
 
@@ -167,7 +170,8 @@ def tally(rows: list[dict]) -> dict:
             "arrival_s_median": statistics.median(arrivals) if arrivals else None,
             "filter_active_share": (sum(r["filter_active_share"] for r in ran) / len(ran)
                                     if ran else 0.0),
-            "filter_infeasible_ticks": sum(r["filter_infeasible_ticks"] for r in rows)}
+            "filter_infeasible_ticks": sum(r["filter_infeasible_ticks"] for r in rows),
+            "lie_suspicions_total": sum(r.get("lie_suspicions", 0) for r in rows)}
 
 
 def parse_sizes(text: str) -> tuple[int, ...]:
@@ -239,6 +243,9 @@ def table(doc: dict) -> str:
     fmt = "  ".join(f"{{:>{w}}}" for w in widths)
     out = [fmt.format(*head)] + [fmt.format(*r) for r in lines]
     out.append("  (success: of the members that load; refused: what load said no to, in one line)")
+    if doc.get("lie_suspicions_total"):
+        out.append(f"  lie suspicions (safety.trust = \"check\"; no member lies: false alarms): "
+                   f"{doc['lie_suspicions_total']}")
     failed = [r for r in doc["runs"] if not r["success"]]
     for r in failed[:20]:
         out.append(f"  not a success: {r['name']}: {r['status']}, {r['contacts']} contacts"

@@ -1,0 +1,62 @@
+"""Cross-checks of what a neighbour claims (``safety.trust = "check"``): pure maths, no I/O.
+
+A claim is a neighbour's pose as this robot holds it. Two checks, each a bound that an
+honest robot cannot break, so neither can raise a false alarm under delay or loss:
+
+- ``range-sensor``: the range sensor sees the neighbour now. Its claim dead-reckoned by its
+  age must put the neighbour's point (``safety.point_m`` ahead of its centre) within
+  ``E(age)`` of where the sensor sees that point, ``E`` the bound of
+  ``zswarm.agents.barrier.pose_error`` on the actuator limits (a robot inside its limits
+  cannot leave it, whatever it does; the world's physics keeps every robot inside them).
+- ``motion-limits``: two claims of one neighbour, ticks apart: the later one's point must be
+  within ``E(gap)`` of the earlier one's dead-reckoned by the gap.
+
+Both add ``slack_m``: twelve standard deviations of the links' emulated pose noise on
+position (and on the point, of heading times ``point_m``), and a micrometre for rounding;
+noise is Gaussian, so a false alarm there is possible, at a chance under 1e-30 a check.
+"""
+from __future__ import annotations
+
+import math
+
+from zswarm.agents import barrier
+from zswarm.agents.laws import Kin, dead_reckon
+from zswarm.protocol.attacks import MOTION_LIMITS as MOTION_LIMITS  # the checks' codes
+from zswarm.protocol.attacks import RANGE_SENSOR as RANGE_SENSOR
+from zswarm.protocol.config import Limits, LinkFaults, Safety
+
+
+def slack_m(faults: LinkFaults | None, point_m: float) -> float:
+    """The noise allowance of one check on a link with ``faults``."""
+    if faults is None:
+        return 1e-6
+    return 1e-6 + 12.0 * (faults.noise_position_m + point_m * faults.noise_heading_rad)
+
+
+def _point(x: float, y: float, theta: float, d: float) -> tuple[float, float]:
+    return x + d * math.cos(theta), y + d * math.sin(theta)
+
+
+def sensor_contradicts(claim: Kin, age_s: float, seen: barrier.Other, *, safety: Safety,
+                       limits: Limits, slack: float) -> bool:
+    """Whether ``claim``, ``age_s`` old, cannot be the robot the sensor sees now."""
+    k = dead_reckon(claim, age_s)
+    e = barrier.pose_error(age_s, claim.v_mps, claim.omega_radps, safety=safety, limits=limits,
+                           admitted=False)[0]
+    d = safety.point_m
+    return math.dist(_point(k.x_m, k.y_m, k.theta_rad, d),
+                     _point(seen.x_m, seen.y_m, seen.theta_rad, d)) > e + slack
+
+
+def motion_contradicts(before: Kin, after: Kin, dt_s: float, *, safety: Safety, limits: Limits,
+                       slack: float) -> bool:
+    """Whether ``after`` cannot follow ``before`` for a robot inside its limits."""
+    gap_s = (after.tick - before.tick) * dt_s
+    if gap_s <= 0:
+        return False
+    k = dead_reckon(before, gap_s)
+    e = barrier.pose_error(gap_s, before.v_mps, before.omega_radps, safety=safety, limits=limits,
+                           admitted=False)[0]
+    d = safety.point_m
+    return math.dist(_point(k.x_m, k.y_m, k.theta_rad, d),
+                     _point(after.x_m, after.y_m, after.theta_rad, d)) > 2 * slack + e
