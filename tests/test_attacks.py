@@ -100,7 +100,7 @@ def test_a_lying_robot_is_its_own_process_and_the_run_equals_the_in_process_one(
     the distributed lockstep run equals the in-process reference byte for byte."""
     out = str(tmp_path / "lying")
     proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out,
-                  "--no-figures", "--no-mcap", "--no-replay", "--set", OFFSET, "--set", "max_time_s=20")
+                  "--no-figures", "--no-mcap", "--set", OFFSET, "--set", "max_time_s=20")
     assert proc.returncode in (0, 3), proc.stderr[-2000:]
     s = load_summary(out)
     (harm,) = s["attacks"]
@@ -115,3 +115,10 @@ def test_a_lying_robot_is_its_own_process_and_the_run_equals_the_in_process_one(
     for name in ("trajectory.csv", "diagnostics.csv"):
         with open(os.path.join(out, name), "rb") as a, open(os.path.join(ref, name), "rb") as b:
             assert a.read() == b.read(), name
+    # the replay marks the liar by its label
+    import rerun as rr
+    labels = [c.to_record_batch().column("Points2D:labels").to_pylist()
+              for c in rr.chunk.RrdReader(os.path.join(out, "replay.rrd")).stream()
+              if c.entity_path in ("/map/robots/1", "/map/robots/2") and
+              "Points2D:labels" in c.to_record_batch().schema.names]
+    assert [["robot 1 (lies: offset from 10 s)"]] in labels and [["robot 2"]] in labels, labels

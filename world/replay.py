@@ -118,11 +118,15 @@ class Replay:
         if self.edges:
             self.rec.log("/series/edge_error", rr.SeriesLines(names=[f"{i}-{j}" for i, j, _ in self.edges]),
                          static=True)
+        lies = {a["robot"]: a for a in self.sc.get("attacks", [])}   # marked by their label
         for k, rid in enumerate(self.ids):
             col = robot_color(k)
             base = f"/map/robots/{rid}"
+            label = f"robot {rid}"
+            if rid in lies:
+                label += f" (lies: {lies[rid]['kind']} from {lies[rid]['start_s']:g} s)"
             self.rec.log(base, rr.Points2D.from_fields(radii=[self.radius], colors=[col],
-                                                       labels=[f"robot {rid}"]),
+                                                       labels=[label]),
                          rr.Arrows2D.from_fields(colors=[col, (60, 60, 230), (230, 60, 60)]), static=True)
             self.rec.log(f"{base}/trail", rr.LineStrips2D.from_fields(colors=[col], radii=[0.03]),
                          static=True)

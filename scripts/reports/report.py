@@ -257,6 +257,14 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
                 ms=7, label="start" if k == 0 else None)
         ax.plot(ser[rid]["x_m"][-1], ser[rid]["y_m"][-1], "o", color=colors[k % len(colors)], ms=6,
                 label="end" if k == 0 else None)
+    for a in sc.get("attacks", []):                    # a compromised host's lie: its path then
+        s = ser.get(a["robot"])
+        if s is None:
+            continue
+        first = min(n_ticks, int(round(a["start_s"] / dt)))
+        last = n_ticks if a.get("end_s") is None else min(n_ticks, int(round(a["end_s"] / dt)))
+        ax.plot(s["x_m"][first:last], s["y_m"][first:last], color="crimson", lw=2.5, ls="--",
+                alpha=0.8, zorder=5, label=f"Robot{a['robot']} lying ({a['kind']})")
     marked = False                                     # where the safety filter acted
     for rid in ids:
         d = dser.get(rid)
