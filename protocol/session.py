@@ -189,34 +189,32 @@ class Refused(RuntimeError):
     """The world's router accepts connections but opens no session for this client."""
 
 
-def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
-    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint's address."""
+def _probe(endpoint: str, timeout_s: float) -> str:
+    """A TCP connection to a tcp/ or tls/ endpoint's address: "taken", "refused" (nothing
+    listens there), or "no answer" (a timeout, another error, or no stream endpoint)."""
     proto, _, rest = endpoint.partition("/")
     if proto not in ("tcp", "tls"):
-        return False
+        return "no answer"
     host, _, port = rest.split("#", 1)[0].rpartition(":")
     try:
         with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
-            return True
+            return "taken"
+    except ConnectionRefusedError:
+        return "refused"
     except (OSError, ValueError):
-        return False
+        return "no answer"
+
+
+def _reachable(endpoint: str, timeout_s: float = 0.5) -> bool:
+    """Whether something accepts TCP connections at a tcp/ or tls/ endpoint's address."""
+    return _probe(endpoint, timeout_s) == "taken"
 
 
 def refuses(endpoint: str, timeout_s: float = 0.5) -> bool:
     """Whether nothing listens at a tcp/ or tls/ endpoint's address any more: the host
     answered the connection with a refusal. A connection taken, or one that only times out
     (a stopped process's full backlog, a host that does not answer), is not a refusal."""
-    proto, _, rest = endpoint.partition("/")
-    if proto not in ("tcp", "tls"):
-        return False
-    host, _, port = rest.split("#", 1)[0].rpartition(":")
-    try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
-            return False
-    except ConnectionRefusedError:
-        return True
-    except (OSError, ValueError):
-        return False
+    return _probe(endpoint, timeout_s) == "refused"
 
 
 # A refused client is told so by its first attempt: the router closes the handshake (no
