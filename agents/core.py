@@ -70,10 +70,9 @@ class AgentCore:
                           for j, f in config.link_faults.items()}
         self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
         self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
-        self.trusting = config.safety.trust == "check"
-        self.flagged: dict[int, tuple[int, int]] = {}    # caught lying: (tick, trust check)
-        self.checked: dict[int, Kin] = dict(config.starts)   # each one's last claim checked
-        self.suspects: list[int] = []       # (suspect, tick, check) since the last report
+        self.trust = trust.Trust(config) if config.safety.trust == "check" else None
+        # caught lying: (tick, check); the trust part's own record (empty without one)
+        self.flagged: dict[int, tuple[int, int]] = self.trust.flagged if self.trust else {}
         self._noted: RobotState | None = None        # the state note_state last took in
         self.safety = config.safety
         self.book = ReportBook(self.robot_id, self.watch, realtime=self.realtime,
@@ -120,31 +119,6 @@ class AgentCore:
         self.setup = Setup.of(self.config, formation.reformed(team, live))
         self.setup.target = target
         self.memory.pop("heading", None)
-
-    def cross_check(self, state: RobotState) -> None:
-        """``safety.trust = "check"``: each neighbour's claim against the limits of motion
-        (from its last claim) and against the range sensor (zswarm.agents.trust); a claim
-        that breaks one flags its sender for the rest of the run: it leaves the formation
-        and the law, and the filter sees it by the sensor alone."""
-        limits, safety, dt = self.config.limits, self.safety, self.dt_s
-        for j, k in self.known.items():
-            if j in self.flagged or j in self.lost:
-                continue
-            slack = trust.slack_m(self.config.link_faults.get(j), safety.point_m)
-            check = 0
-            before = self.checked.get(j)
-            if before is not None and k.tick > before.tick and trust.motion_contradicts(
-                    before, k, dt, safety=safety, limits=limits, slack=slack):
-                check = trust.MOTION_LIMITS
-            self.checked[j] = k
-            seen = self.sensed.get(j)
-            if not check and seen is not None and trust.sensor_contradicts(
-                    k, (state.tick - k.tick) * dt, seen, safety=safety, limits=limits, slack=slack):
-                check = trust.RANGE_SENSOR
-            if check:
-                self.flagged[j] = (state.tick, check)
-                self.suspects += (j, state.tick, check)
-                self.reform()
 
     def told(self, state: RobotState) -> None:
         """The channel's decisions of the tick before ``state`` (decided then: usable from
@@ -285,8 +259,8 @@ class AgentCore:
         after the world's stop) keeps its last pose, aged, in the law and the filter."""
         self.note_state(state)
         self._promote(self.now(state, now_ns))
-        if self.trusting:
-            self.cross_check(state)
+        if self.trust is not None and self.trust.check(state.tick, self.known, self.sensed, self.lost):
+            self.reform()              # it caught one lying: out of its formation
         neighbours = {j: dead_reckon(k, (state.tick - k.tick) * self.dt_s)
                       for j, k in self.known.items() if j not in self.lost and j not in self.flagged}
         law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
@@ -355,9 +329,9 @@ class AgentCore:
                rss_peak_mb: float = 0.0) -> Report:
         rep = self.book.report(tick, final=final, rejected=self.rejected, cpu_s=cpu_s,
                                rss_peak_mb=rss_peak_mb)
-        if self.suspects:
-            rep = msgspec.structs.replace(rep, suspects=tuple(self.suspects))
-            self.suspects = []
+        if self.trust is not None and self.trust.suspects:
+            rep = msgspec.structs.replace(rep, suspects=tuple(self.trust.suspects))
+            self.trust.suspects = []
         return rep
 
 

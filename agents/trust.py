@@ -18,12 +18,13 @@ noise is Gaussian, so a false alarm there is possible, at a chance under 1e-30 a
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 from zswarm.agents import barrier
 from zswarm.agents.laws import Kin, dead_reckon
 from zswarm.protocol.attacks import MOTION_LIMITS as MOTION_LIMITS  # the checks' codes
 from zswarm.protocol.attacks import RANGE_SENSOR as RANGE_SENSOR
-from zswarm.protocol.config import Limits, LinkFaults, Safety
+from zswarm.protocol.config import Limits, LinkFaults, RobotConfig, Safety
 
 
 def slack_m(faults: LinkFaults | None, point_m: float) -> float:
@@ -60,3 +61,42 @@ def motion_contradicts(before: Kin, after: Kin, dt_s: float, *, safety: Safety, 
     d = safety.point_m
     return math.dist(_point(k.x_m, k.y_m, k.theta_rad, d),
                      _point(after.x_m, after.y_m, after.theta_rad, d)) > 2 * slack + e
+
+
+class Trust:
+    """One robot's cross-checks of its neighbours over a run: the last claim of each it
+    checked, the ones it caught lying (for the rest of the run) and its suspicions since its
+    last report, as (suspect, tick, check) triples (``Report.suspects``)."""
+
+    def __init__(self, config: RobotConfig) -> None:
+        self.config = config
+        self.flagged: dict[int, tuple[int, int]] = {}        # caught: (tick, check)
+        self.checked: dict[int, Kin] = dict(config.starts)   # each one's last claim checked
+        self.suspects: list[int] = []
+
+    def check(self, tick: int, known: Mapping[int, Kin], sensed: Mapping[int, barrier.Other],
+              lost: set[int]) -> bool:
+        """Each neighbour's claim held at ``tick`` (``known``) against its last one and the
+        range sensor (``sensed``); whether it caught one more lying."""
+        config = self.config
+        limits, safety, dt = config.limits, config.safety, config.dt_s
+        caught = False
+        for j, k in known.items():
+            if j in self.flagged or j in lost:
+                continue
+            slack = slack_m(config.link_faults.get(j), safety.point_m)
+            check = 0
+            before = self.checked.get(j)
+            if before is not None and k.tick > before.tick and motion_contradicts(
+                    before, k, dt, safety=safety, limits=limits, slack=slack):
+                check = MOTION_LIMITS
+            self.checked[j] = k
+            seen = sensed.get(j)          # (a realtime claim may be of a later tick than the sensor's)
+            if not check and seen is not None and k.tick <= tick and sensor_contradicts(
+                    k, (tick - k.tick) * dt, seen, safety=safety, limits=limits, slack=slack):
+                check = RANGE_SENSOR
+            if check:
+                self.flagged[j] = (tick, check)
+                self.suspects += (j, tick, check)
+                caught = True
+        return caught
