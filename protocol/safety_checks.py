@@ -29,6 +29,10 @@ def smallest_spacing_m(sc: dict[str, Any]) -> float:
     return envelope.smallest_spacing_m(sc["robot"]["radius_m"], saf["point_m"], saf["margin_m"])
 
 
+def safety_said(sc: dict[str, Any], sense: float) -> str:
+    return f"safety.filter = {sc['safety']['filter']!r}, robot.sensing_radius_m = {sense:g}"
+
+
 def fill_and_check(sc: dict[str, Any]) -> None:
     """Fill the range sensor's default and refuse (ScenarioError) what breaks the
     certificate or cannot come to rest: a sensor too short for the speeds, slots closer
@@ -47,6 +51,11 @@ def fill_and_check(sc: dict[str, Any]) -> None:
             f"range {need:.2f} m (a robot first sensed at the edge may close too fast to stop); "
             f"expected >= {need_cm:.2f}, 0 (every robot hears every pose) "
             f"or no value (the range is then {need_cm:.2f} m)")
+    if sc["safety"].get("trust") == "check" and (sense <= 0 or not on):
+        raise ScenarioError(
+            "safety.trust: 'check' drops a robot caught lying from the law and leaves it to the "
+            "safety filter's range sensor, so it needs both (safety.filter = 'barrier' and "
+            f"robot.sensing_radius_m > 0; here {safety_said(sc, sense)})")
     target = sc["target"]["position_m"]
     for j, o in enumerate(sc["obstacles"]):
         gap = math.dist(target, o["center_m"]) - o["radius_m"] - rob["radius_m"]

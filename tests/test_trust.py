@@ -135,3 +135,13 @@ def test_with_trust_off_the_same_lie_is_measured_not_caught():
     (harm,) = ref.lies.summary()
     assert ref.reports.suspicions == [] and math.isclose(harm["claim_error_m_max"], 3.0)
     assert not ref.world.metrics()["arrived"]
+
+
+@pytest.mark.parametrize("sets", [["robot.sensing_radius_m=0"], ['safety.filter="off"']])
+def test_check_without_the_sensor_or_the_filter_is_refused_in_one_line(sets):
+    """The defence's assumption: a robot caught lying leaves the law and is kept off by the
+    filter through the range sensor alone; without either it would be invisible."""
+    with pytest.raises(scn.ScenarioError) as err:
+        scn.load(os.path.join(SCENARIOS, "swarm_10.toml"), ['safety.trust="check"', *sets])
+    assert str(err.value).startswith("safety.trust: 'check' drops a robot caught lying")
+    assert "\n" not in str(err.value)
