@@ -142,3 +142,26 @@ def test_the_paused_event_says_the_limit_it_stayed_within_or_crossed():
     p = Pauses()
     assert "within the robots' hold on the world (runtime.world_lease_ms = 40 s)" in p.said(15.0, 40000)
     assert "longer than the robots' hold on the world (runtime.world_lease_ms = 4 s)" in p.said(6.0, 4000)
+
+
+def test_a_report_put_again_after_a_stop_is_taken_once_and_not_rejected():
+    """A robot answers a state sent again with its report too; the world's report path
+    takes the repeat as a repeat (not a report of rows it has), and a new report still
+    counts."""
+    import numpy as np
+
+    from zswarm.protocol.messages import DIAG_COLUMNS, Report
+    from zswarm.world.reports import ReportsByTick
+
+    def report(tick, rows):
+        ticks = np.arange(tick - rows + 1, tick + 1, dtype="<i8")
+        return Report(robot_id=1, tick=tick, diag_ticks=ticks.tobytes(),
+                      diag=np.ones((rows, len(DIAG_COLUMNS)), dtype="<f8").tobytes())
+    book = ReportsByTick([1, 2], realtime=False)
+    first = report(9, 10)
+    assert not book.repeated(first) and book.problem(first, 10) is None
+    book.take(first)
+    assert book.repeated(first)                       # the same again: a repeat
+    assert book.problem(first, 10) is not None        # which problem() alone would refuse
+    later = report(19, 10)
+    assert not book.repeated(later) and book.problem(later, 20) is None

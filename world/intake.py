@@ -235,8 +235,8 @@ class Intake:
     def take_report(self, rep: Report) -> None:
         rid = rep.robot_id
         self._taken(rep)
-        if rid not in self.core.ids or rid in self.lost:
-            return
+        if rid not in self.core.ids or rid in self.lost or self.reports.repeated(rep):
+            return                   # a repeat: its state was sent again after a stop
         why = self.reports.problem(rep, self.core.tick)
         if why is not None:
             self.reject(self.keys.report(rid), why, robot=rid)

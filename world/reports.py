@@ -9,6 +9,7 @@ are then a function of the run, not of the timing. A lost robot is not waited fo
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -86,6 +87,7 @@ class ReportsByTick:
         self.rss_peak_mb: dict[int, float] = {}   # robots that measure it (not in process)
         # (observer, suspect, tick, check): the neighbours robots caught lying (zswarm.agents.trust)
         self.suspicions: list[tuple[int, int, int, int]] = []
+        self.last_digest: dict[int, tuple[int, bool, int]] = {}   # robot -> (tick, final, crc32 of rows)
         self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
 
@@ -116,10 +118,17 @@ class ReportsByTick:
             return "report links from robots not in this run"
         return None
 
+    def repeated(self, rep: Report) -> bool:
+        """Whether ``rep`` is its robot's last report again (a robot answers a state sent
+        again after the world's stop as it did the first time, report included)."""
+        return (rep.robot_id in self.last_digest
+                and self.last_digest[rep.robot_id] == (rep.tick, rep.final, zlib.crc32(rep.diag)))
+
     def take(self, rep: Report) -> None:
         """One report (already decoded, checked to come from its robot's key and within
         ``problem``'s bounds)."""
         rid = rep.robot_id
+        self.last_digest[rid] = (rep.tick, rep.final, zlib.crc32(rep.diag))
         if rid not in self.index or rid in self.final:
             return
         ticks, rows = rep.diag_rows()
