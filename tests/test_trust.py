@@ -110,14 +110,15 @@ def test_in_realtime_the_liar_is_caught_and_nobody_else_is_suspected(tmp_path):
     claim may be of a later tick than the state the robot decides on), and still only the
     liar is suspected."""
     out = str(tmp_path / "realtime")
-    lie = 'attacks=[{robot=2, kind="offset", start_s=3.0, offset_m=[1.0, 0.0]}]'
-    proc = zswarm("run", os.path.join(SCENARIOS, "paper_potential.toml"), "--out", out, "--no-figures",
+    lie = 'attacks=[{robot=3, kind="offset", start_s=3.0, offset_m=[1.0, 0.0]}]'
+    proc = zswarm("run", os.path.join(SCENARIOS, "swarm_10.toml"), "--out", out, "--no-figures",
                   "--no-mcap", "--no-replay", "--set", lie, "--set", 'safety.trust="check"',
                   "--set", 'clock="realtime"', "--set", "max_time_s=6")
     assert proc.returncode in (0, 3), proc.stderr[-2000:]
     s = load_summary(out)
     (harm,) = s["attacks"]
-    assert {d["observer"] for d in harm["detected_by"]} == {1, 3}, harm["detected_by"]
+    watchers = {int(r) for r, nb in _watchers(out).items() if 3 in nb}
+    assert {d["observer"] for d in harm["detected_by"]} == watchers, harm["detected_by"]
     assert max(d["after_start_s"] for d in harm["detected_by"]) <= 2.0
     assert s["false_alarms"] == {}, s["lie_suspicions"]
 
