@@ -6,7 +6,8 @@ per process); it writes what it saw as JSON.
     python tests/ros2_client.py --port P --defs DIR --robots 1,2,3 --out OUT.json \
         [--goal X,Y --goal-after N] [--seconds S]
 
-It prints "subscribed" once its subscriptions are declared, and ends once odometry has
+It prints "started", waits for the bridge's router to listen, prints "subscribed" once its
+subscriptions are declared, and ends once odometry has
 stopped coming for --idle seconds (the run has ended), after --seconds, or on SIGTERM.
 """
 from __future__ import annotations
@@ -15,6 +16,7 @@ import argparse
 import json
 import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -63,6 +65,17 @@ def main() -> int:
             seen["clock"].append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
 
     common = {"router_ip": "127.0.0.1", "router_port": args.port}
+    # the bridge listens only once its run starts: its router first, then the subscriptions
+    # (a session opened before it, as a peer, retries on a back-off that a lockstep run of a
+    # few seconds could end inside of, and then nothing came)
+    print("started", flush=True)
+    until = time.monotonic() + args.seconds
+    while time.monotonic() < until:
+        try:
+            socket.create_connection(("127.0.0.1", args.port), timeout=0.2).close()
+            break
+        except OSError:
+            time.sleep(0.01)
     subs = [ROS2Subscriber(topic=f"/robot{r}/odom", msg_type="nav_msgs/msg/Odometry",
                            callback=on_odom(r), **common) for r in ids]
     subs.append(ROS2Subscriber(topic="/swarm/events", msg_type="std_msgs/msg/String",

@@ -49,8 +49,8 @@ def start_client(defs, port, robots, out, *more):
                              "--robots", ",".join(map(str, robots)), "--out", str(out), *more],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=err, text=True)
     err.close()
-    line = proc.stdout.readline().strip()
-    assert line == "subscribed", open(str(out) + ".log").read()[-2000:]
+    line = proc.stdout.readline().strip()         # it subscribes once the bridge listens
+    assert line == "started", open(str(out) + ".log").read()[-2000:]
     return proc
 
 
