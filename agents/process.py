@@ -57,6 +57,7 @@ class AgentShell:
         self.core = core_for(config)
         self.clock = clock_for(config)(self)
         self.went: set[int] = set()            # neighbours whose token went (Zenoh's thread)
+        self.again_timer: threading.Timer | None = None
         self.world = WorldWatch(endpoints, config.runtime.world_lease_ms / 1000.0, self.wake)
         self.stop = False
         self.rejected: dict[str, int] = {}
@@ -128,7 +129,24 @@ class AgentShell:
                 self.went.add(rid)
             elif rid in self.went:        # its session reopened (a stop of the world): what
                 self.went.discard(rid)    # this robot put while it was away did not reach it
-                self.clock.poses_again()
+                self.poses_again_soon()
+
+    # neighbours whose sessions reopen together (a stop of the world reopens many at once)
+    # share one putting-again of this robot's last poses, so many do not read as a flood
+    AGAIN_AFTER_S = 0.05
+
+    def poses_again_soon(self) -> None:
+        with self.lock:
+            if self.again_timer is not None:
+                return
+            self.again_timer = threading.Timer(self.AGAIN_AFTER_S, self._poses_again)
+            self.again_timer.daemon = True
+            self.again_timer.start()
+
+    def _poses_again(self) -> None:
+        with self.lock:
+            self.again_timer = None
+        self.clock.poses_again()
 
     def accept_state(self, msg: RobotState) -> RobotState | None:
         self.world.seen = True
