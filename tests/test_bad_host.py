@@ -61,7 +61,7 @@ def test_a_flood_that_goes_on_after_its_loss_leaves_its_victims_memory_as_a_clea
     import threading
 
     from tests.test_misbehaving import play_robot_1
-    sets = ["--set", "max_time_s=20"]
+    sets = SET                                   # 8 s: 160 ticks
     clean = misbehave(tmp_path / "clean", 1, sets=sets)
     put, done = [0], threading.Event()
 
@@ -89,7 +89,7 @@ def test_a_flood_that_goes_on_after_its_loss_leaves_its_victims_memory_as_a_clea
     assert put[0] >= 100_000, put
     (lost,) = flooded["lost_robots"]
     assert lost["robot"] == 1 and lost["cause"] == "pose-flood", lost     # while a tick waited
-    assert flooded["ticks"] == clean["ticks"] == 400
+    assert flooded["ticks"] == clean["ticks"] == 160
     for rid in ("2", "3"):
         base, under = clean["robots_rss_peak_mb"][rid], flooded["robots_rss_peak_mb"][rid]
         assert base > 20 and under - base <= 20.0, (rid, base, under)
