@@ -165,3 +165,19 @@ def test_a_report_put_again_after_a_stop_is_taken_once_and_not_rejected():
     assert book.problem(first, 10) is not None        # which problem() alone would refuse
     later = report(19, 10)
     assert not book.repeated(later) and book.problem(later, 20) is None
+
+
+def test_suspicions_in_reports_are_kept_once_a_pair_and_bounded():
+    """A robot catches a neighbour once; a report that repeats a pair (or a robot that
+    fills its reports with made-up ones) adds nothing past the first of each pair, and
+    nothing past SUSPICIONS_MAX in all."""
+    from zswarm.protocol.messages import Report
+    from zswarm.world.reports import ReportsByTick
+    book = ReportsByTick([1, 2, 3], realtime=False)
+    book.take(Report(robot_id=1, tick=5, suspects=(2, 5, 1, 3, 5, 2)))
+    assert book.new_suspicions == [(1, 2, 5, 1), (1, 3, 5, 2)]
+    book.take(Report(robot_id=1, tick=6, suspects=(2, 6, 1)))
+    assert book.new_suspicions == [] and len(book.suspicions) == 2
+    book.SUSPICIONS_MAX = 3
+    book.take(Report(robot_id=2, tick=6, suspects=(1, 6, 1, 3, 6, 1)))
+    assert book.new_suspicions == [(2, 1, 6, 1)] and len(book.suspicions) == 3

@@ -242,12 +242,11 @@ class Intake:
             self.reject(self.keys.report(rid), why, robot=rid)
             return
         self.reports.take(rep)
-        s = rep.suspects
-        for i in range(0, len(s) - 2, 3):
-            self.event("pose-lie-suspected", [rid, s[i]],
-                       f"robot {rid} caught robot {s[i]} lying at tick {s[i + 1]} "
-                       f"({CHECKS.get(s[i + 2], s[i + 2])} check); it drops it from its formation",
-                       at=(s[i + 1], s[i + 1] * self.core.dt_s))
+        for _, suspect, tick, check in self.reports.new_suspicions:   # bounded, once a pair
+            self.event("pose-lie-suspected", [rid, suspect],
+                       f"robot {rid} caught robot {suspect} lying at tick {tick} "
+                       f"({CHECKS.get(check, check)} check); it drops it from its formation",
+                       at=(tick, tick * self.core.dt_s))
         if self.meter.trace and rep.trace:
             self.meter.trace.robot_rows(rid, rep.trace_rows())
 

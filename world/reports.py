@@ -87,6 +87,8 @@ class ReportsByTick:
         self.rss_peak_mb: dict[int, float] = {}   # robots that measure it (not in process)
         # (observer, suspect, tick, check): the neighbours robots caught lying (zswarm.agents.trust)
         self.suspicions: list[tuple[int, int, int, int]] = []
+        self.suspected: set[tuple[int, int]] = set()              # (observer, suspect)
+        self.new_suspicions: list[tuple[int, int, int, int]] = []  # of the last report taken
         self.last_digest: dict[int, tuple[int, bool, int]] = {}   # robot -> (tick, final, crc32 of rows)
         self.first_cpu: dict[int, tuple[int, float]] = {}   # (tick, cpu_s) of its first report
         self.released = 0                       # ticks < released have been handed on
@@ -151,9 +153,15 @@ class ReportsByTick:
         if rep.final:
             self.final.add(rid)
         self.cpu_s[rid] = rep.cpu_s
+        self.new_suspicions = []
         s = rep.suspects
-        for i in range(0, min(len(s), 3 * (self.SUSPICIONS_MAX - len(self.suspicions))) - 2, 3):
-            self.suspicions.append((rid, s[i], s[i + 1], s[i + 2]))
+        for i in range(0, len(s) - 2, 3):   # a robot catches a neighbour once: repeats ignored
+            if len(self.suspicions) >= self.SUSPICIONS_MAX or (rid, s[i]) in self.suspected:
+                continue
+            self.suspected.add((rid, s[i]))
+            row = (rid, s[i], s[i + 1], s[i + 2])
+            self.suspicions.append(row)
+            self.new_suspicions.append(row)
         if rep.rss_peak_mb > 0:
             self.rss_peak_mb[rid] = max(rep.rss_peak_mb, self.rss_peak_mb.get(rid, 0.0))
         self.first_cpu.setdefault(rid, (rep.tick, rep.cpu_s))
