@@ -176,7 +176,6 @@ class Lockstep(Clock):
 
     last_answer: tuple[int, list[tuple[Any, bytes]]] = (-1, [])
     last_poses: tuple[tuple[Any, bytes], ...] = ()
-    answered_again = 0
 
     def poses_again(self) -> None:
         """A neighbour whose session reopened may lack the pose this robot put while it was
@@ -194,7 +193,6 @@ class Lockstep(Clock):
             return False
         for pub, data in sent:
             pub.put(data)
-        self.answered_again += 1
         log.info("tick %d's state came again: its answer put again", tick)
         return True
 

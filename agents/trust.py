@@ -34,33 +34,34 @@ def slack_m(faults: LinkFaults | None, point_m: float) -> float:
     return 1e-6 + 12.0 * (faults.noise_position_m + point_m * faults.noise_heading_rad)
 
 
-def _point(x: float, y: float, theta: float, d: float) -> tuple[float, float]:
-    return x + d * math.cos(theta), y + d * math.sin(theta)
+def _beyond_m(claim: Kin, age_s: float, x_m: float, y_m: float, theta_rad: float, *,
+              safety: Safety, limits: Limits) -> float:
+    """How far the point of a robot at (x_m, y_m, theta_rad) lies beyond ``E(age_s)`` of the
+    point of ``claim`` dead-reckoned by ``age_s`` (> 0: no robot inside its limits could)."""
+    k = dead_reckon(claim, age_s)
+    e = barrier.pose_error(age_s, claim.v_mps, claim.omega_radps, safety=safety, limits=limits,
+                           admitted=False)[0]
+    d = safety.point_m
+    return math.dist((k.x_m + d * math.cos(k.theta_rad), k.y_m + d * math.sin(k.theta_rad)),
+                     (x_m + d * math.cos(theta_rad), y_m + d * math.sin(theta_rad))) - e
 
 
 def sensor_contradicts(claim: Kin, age_s: float, seen: barrier.Other, *, safety: Safety,
                        limits: Limits, slack: float) -> bool:
     """Whether ``claim``, ``age_s`` old, cannot be the robot the sensor sees now."""
-    k = dead_reckon(claim, age_s)
-    e = barrier.pose_error(age_s, claim.v_mps, claim.omega_radps, safety=safety, limits=limits,
-                           admitted=False)[0]
-    d = safety.point_m
-    return math.dist(_point(k.x_m, k.y_m, k.theta_rad, d),
-                     _point(seen.x_m, seen.y_m, seen.theta_rad, d)) > e + slack
+    return _beyond_m(claim, age_s, seen.x_m, seen.y_m, seen.theta_rad,
+                     safety=safety, limits=limits) > slack
 
 
 def motion_contradicts(before: Kin, after: Kin, dt_s: float, *, safety: Safety, limits: Limits,
                        slack: float) -> bool:
-    """Whether ``after`` cannot follow ``before`` for a robot inside its limits."""
+    """Whether ``after`` cannot follow ``before`` for a robot inside its limits (both
+    claims carry the links' noise: twice the slack)."""
     gap_s = (after.tick - before.tick) * dt_s
     if gap_s <= 0:
         return False
-    k = dead_reckon(before, gap_s)
-    e = barrier.pose_error(gap_s, before.v_mps, before.omega_radps, safety=safety, limits=limits,
-                           admitted=False)[0]
-    d = safety.point_m
-    return math.dist(_point(k.x_m, k.y_m, k.theta_rad, d),
-                     _point(after.x_m, after.y_m, after.theta_rad, d)) > 2 * slack + e
+    return _beyond_m(before, gap_s, after.x_m, after.y_m, after.theta_rad,
+                     safety=safety, limits=limits) > 2 * slack
 
 
 class Trust:

@@ -170,10 +170,7 @@ class Stepper:
              "events": list(self.events), "lost_robots": [],
              "links": self.ref.reports.links_summary()}
         s["drop_ratio"] = drop_ratio(s["links"])
-        detected, false_alarms, rows = lies.judge(self.ref.reports.suspicions, world.config.attacks,
-                                                  world.dt_s)
-        s["attacks"] = self.ref.lies.summary(detected) if self.ref.lies else []
-        s["lie_suspicions"] = rows
-        s["false_alarms"] = false_alarms
+        s.update(lies.summary_fields(self.ref.lies, self.ref.reports.suspicions,
+                                     world.config.attacks, world.dt_s))
         s["versions"] = record.versions()
         return s

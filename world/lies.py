@@ -33,6 +33,7 @@ class LieWatch:
     def __init__(self, attacks: tuple[Attack, ...], ids: list[int], radius_m: float) -> None:
         self.attacks = attacks
         self.ids = list(ids)
+        self.index = {rid: k for k, rid in enumerate(self.ids)}
         self.radius_m = radius_m
         self.liars = {a.robot for a in attacks}
         self.lock = threading.Lock()
@@ -57,7 +58,7 @@ class LieWatch:
         for a, h in zip(self.attacks, self.harm, strict=True):
             if not a.on(t_s) or a.robot not in live:
                 continue
-            k = self.ids.index(a.robot)
+            k = self.index[a.robot]
             x, y = float(state[k, 0]), float(state[k, 1])
             claim = claimed.get(a.robot)
             if claim is not None:
@@ -114,3 +115,12 @@ def judge(suspicions: list[tuple[int, int, int, int]], attacks: tuple[Attack, ..
             seen.append({"observer": observer, "tick": tick, "t_s": row["t_s"], "check": row["check"],
                          "after_start_s": round(t_s - attacks[hit[-1]].start_s, 9)})
     return detected, false_alarms, rows
+
+
+def summary_fields(watch: LieWatch | None, suspicions: list[tuple[int, int, int, int]],
+                   attacks: tuple[Attack, ...], dt_s: float) -> dict[str, Any]:
+    """summary.json's ``attacks``, ``lie_suspicions`` and ``false_alarms`` (the world
+    process and the in-process reference write the same)."""
+    detected, false_alarms, rows = judge(suspicions, attacks, dt_s)
+    return {"attacks": watch.summary(detected) if watch else [], "lie_suspicions": rows,
+            "false_alarms": false_alarms}

@@ -28,11 +28,8 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["events"] = shell.events
     summary["robots_rss_peak_mb"] = {str(r): round(mb, 1) for r, mb in
                                      sorted(shell.reports.rss_peak_mb.items())}
-    detected, false_alarms, rows = lies.judge(shell.reports.suspicions, shell.config.attacks,
-                                              shell.core.dt_s)
-    summary["attacks"] = shell.lies.summary(detected) if shell.lies else []
-    summary["lie_suspicions"] = rows
-    summary["false_alarms"] = false_alarms
+    summary.update(lies.summary_fields(shell.lies, shell.reports.suspicions, shell.config.attacks,
+                                       shell.core.dt_s))
     summary["world_stops"] = [stop.as_dict() for stop in shell.pauses.stops]
     summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
