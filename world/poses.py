@@ -23,11 +23,12 @@ FLOOD_TICKS = 3
 
 
 class PoseWatch:
-    def __init__(self, keys: Keys, ids: list[int], dt_s: float, *,
+    def __init__(self, keys: Keys, ids: list[int], dt_s: float, *, liars: frozenset[int] = frozenset(),
                  on_claim: Callable[[int, int, float, float], None] | None = None) -> None:
         """``on_claim(robot, tick, x_m, y_m)``: the poses of ``liars`` decoded and handed on
         (a run's ``[[attacks]]``: zswarm.world.lies); every other pose is only counted."""
         self.keys = keys
+        self.liars = liars if on_claim is not None else frozenset()
         self.on_claim = on_claim
         self.lock = threading.Lock()
         self.count = dict.fromkeys(ids, 0)          # poses since the last check
@@ -48,7 +49,7 @@ class PoseWatch:
         with self.lock:
             if rid in self.count:
                 self.count[rid] += 1
-        if self.on_claim is not None:
+        if rid in self.liars and self.on_claim is not None:
             try:
                 pose = self.keys.decode_robot_message(sample.payload.to_bytes(), Pose,
                                                       key=str(sample.key_expr))

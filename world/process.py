@@ -104,6 +104,7 @@ class WorldShell(Intake):
         self.lies = (LieWatch(config.attacks, self.core.ids, config.limits.radius_m)
                      if config.attacks else None)
         self.pose_watch = PoseWatch(keys, self.core.ids, config.dt_s,
+                                    liars=frozenset(self.lies.liars) if self.lies else frozenset(),
                                     on_claim=self.lies.on_claim if self.lies else None)
         self.ros2 = None
         if ros2 is not None:            # a process of its own, up before the robots join

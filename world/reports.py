@@ -123,8 +123,9 @@ class ReportsByTick:
     def repeated(self, rep: Report) -> bool:
         """Whether ``rep`` is its robot's last report again (a robot answers a state sent
         again after the world's stop as it did the first time, report included)."""
-        return (rep.robot_id in self.last_digest
-                and self.last_digest[rep.robot_id] == (rep.tick, rep.final, zlib.crc32(rep.diag)))
+        last = self.last_digest.get(rep.robot_id)
+        return (last is not None and last[:2] == (rep.tick, rep.final)      # rows read only then
+                and last[2] == zlib.crc32(rep.diag))
 
     def take(self, rep: Report) -> None:
         """One report (already decoded, checked to come from its robot's key and within
