@@ -70,7 +70,7 @@ class AgentCore:
                           for j, f in config.link_faults.items()}
         self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
         self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
-        self.trust = trust.Trust(config) if config.safety.trust == "check" else None
+        self.trust = trust.Trust(config) if config.safety.trust != "off" else None
         # caught lying: (tick, check); the trust part's own record (empty without one)
         self.flagged: dict[int, tuple[int, int]] = self.trust.flagged if self.trust else {}
         self._noted: RobotState | None = None        # the state note_state last took in

@@ -19,6 +19,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from zswarm.agents import wmsr
 from zswarm.agents.potential import log_cosh
 
 if TYPE_CHECKING:
@@ -78,7 +79,7 @@ def centroid_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float],
     vxs = [vown[0]] + [vel[j][0] for j in others]
     vys = [vown[1]] + [vel[j][1] for j in others]
     dmx, dmy = sum(vxs) / n, sum(vys) / n
-    if n >= setup.n_robots:
+    if n >= setup.n_robots and not setup.trim_f:
         return mx, my, dmx, dmy
     if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
         slot_x, slot_y = setup.slots[setup.robot_id]
@@ -161,12 +162,15 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     acc: Acc = (0.0, 0.0, 0.0, 0.0, 0.0)
     occ = gains.occlusion_m if setup.obstacles else 0.0
     sight = _Sight(ox, oy, vox, voy, others, vel, setup.obstacles, setup.robot_radius_m, occ)
-    if formation:
-        acc = _pair_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
-        if gains.area_k > 0:
-            acc = _triangle_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
-    if gains.safety_k > 0:
-        acc = _safety_terms(setup, ox, oy, vox, voy, others, vel, acc)
+    if setup.trim_f > 0:
+        acc = _trimmed_terms(setup, ox, oy, vox, voy, others, vel, sight, formation)
+    else:
+        if formation:
+            acc = _pair_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
+            if gains.area_k > 0:
+                acc = _triangle_terms(setup, setup.triangles, ox, oy, vox, voy, others, vel, sight, acc)
+        if gains.safety_k > 0:
+            acc = _safety_terms(setup, ox, oy, vox, voy, others, vel, setup.near, acc)
     if use_target and gains.target_k > 0:
         acc = _target_term(setup, ox, oy, vown, others, vel, found, acc)
     acc = _obstacle_terms(setup, ox, oy, vox, voy, acc)
@@ -205,12 +209,13 @@ def _pair_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, othe
     return fx, fy, dfx, dfy, w_share
 
 
-def _triangle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs,
-                    vel: XYs, sight: _Sight, acc: Acc) -> Acc:
+def _triangle_terms(setup: Setup, triangles: Sequence[tuple[int, int, float, float]], ox: float,
+                    oy: float, vox: float, voy: float, others: XYs, vel: XYs, sight: _Sight,
+                    acc: Acc) -> Acc:
     """The area terms of the triangles (own, j, k) (times both edges' sight weights)."""
     fx, fy, dfx, dfy, w_share = acc
     ka, occ = setup.gains.area_k, sight.occlusion_m
-    for j, kk, a_star, scale in setup.triangles:
+    for j, kk, a_star, scale in triangles:
         rj, rk = others.get(j), others.get(kk)
         if rj is None or rk is None:
             continue
@@ -237,15 +242,15 @@ def _triangle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, 
 
 
 def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs,
-                  vel: XYs, acc: Acc) -> Acc:
-    """The safety repulsion from every robot it knows and every one its sensor sees (those
-    as still); W counts the robots it knows, not those only sensed."""
+                  vel: XYs, near: XYs, acc: Acc) -> Acc:
+    """The safety repulsion from every robot it knows and every one its sensor sees
+    (``near``, those as still); W counts the robots it knows, not those only sensed."""
     fx, fy, dfx, dfy, w_share = acc
     ks, reach = setup.gains.safety_k, setup.gains.safety_distance_m
     pts = [(r, vel[j]) for j, r in others.items()]
     known = len(pts)
-    if setup.near:
-        pts += [(r, (0.0, 0.0)) for j, r in setup.near.items() if j not in others]
+    if near:
+        pts += [(r, (0.0, 0.0)) for j, r in near.items() if j not in others]
     for n_pt, (r, v) in enumerate(pts):
         dx, dy = ox - r[0], oy - r[1]
         dist = math.hypot(dx, dy)
@@ -259,6 +264,48 @@ def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, ot
             dfx += dm * dx + m * wx
             dfy += dm * dy + m * wy
     return fx, fy, dfx, dfy, w_share
+
+
+def _trimmed_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs, vel: XYs,
+                   sight: _Sight, formation: bool) -> Acc:
+    """The neighbour terms under W-MSR (``safety.trust = "resilient"``, zswarm.agents.wmsr):
+    each known neighbour's unit is its pair and safety terms and half of each of its
+    triangles'; on each axis the ``setup.trim_f`` most extreme units on either side of 0 are
+    dropped (a unit's rate goes with it), and the rest summed in the neighbours' order. The
+    robots the sensor alone sees repel as ever (a measurement, not a claim)."""
+    zero: Acc = (0.0, 0.0, 0.0, 0.0, 0.0)
+    gains = setup.gains
+    ids = list(others)
+    units: dict[int, list[float]] = {}
+    for j in ids:
+        one = {j: others[j]}
+        u = zero
+        if formation:
+            u = _pair_terms(setup, ox, oy, vox, voy, one, vel, sight, u)
+        if gains.safety_k > 0:
+            u = _safety_terms(setup, ox, oy, vox, voy, one, vel, {}, u)
+        units[j] = list(u)
+    if formation and gains.area_k > 0:
+        for t in setup.triangles:
+            if t[0] in units and t[1] in units:
+                share = _triangle_terms(setup, (t,), ox, oy, vox, voy, others, vel, sight, zero)
+                for j in t[:2]:
+                    units[j] = [a + 0.5 * b for a, b in zip(units[j], share, strict=True)]
+    keep_x = wmsr.kept([units[j][0] for j in ids], setup.trim_f)
+    keep_y = wmsr.kept([units[j][1] for j in ids], setup.trim_f)
+    fx = fy = dfx = dfy = w_share = 0.0
+    for j, kx, ky in zip(ids, keep_x, keep_y, strict=True):
+        unit = units[j]
+        if kx:
+            fx, dfx = fx + unit[0], dfx + unit[2]
+        if ky:
+            fy, dfy = fy + unit[1], dfy + unit[3]
+        w_share += unit[4]
+    acc: Acc = (fx, fy, dfx, dfy, w_share)
+    if gains.safety_k > 0 and setup.near:
+        acc = _safety_terms(setup, ox, oy, vox, voy, {}, vel,
+                            {j: r for j, r in setup.near.items() if j not in others}, acc)
+    return acc
 
 
 def _target_term(setup: Setup, ox: float, oy: float, vown: Sequence[float], others: XYs, vel: XYs,

@@ -57,6 +57,9 @@ class Setup:
     frame_heading_rad: float | None = None
     swirl_about: tuple[tuple[float, float], ...] = ()     # potential.swirl_centres of the obstacles
     passage_m: float = 0.0                       # the narrowest gap a robot passes through
+    # safety.trust = "resilient": the neighbour contributions trimmed on each side of each
+    # axis (zswarm.agents.wmsr; the centroid then comes from the robot's own slot), 0: none
+    trim_f: int = 0
 
     def set_obstacles(self, obstacles: tuple[Obstacle, ...]) -> None:
         """The obstacles it knows (the scenario's, then lost robots' discs too) and the
@@ -96,7 +99,7 @@ class Setup:
                    n_robots=len(slots),
                    follower=follower_of(team["formation"], config.robot_id),
                    triangles=formation.triangles(team, config.robot_id),
-                   frame_heading_rad=heading, passage_m=2.0 * keep)
+                   frame_heading_rad=heading, passage_m=2.0 * keep, trim_f=formation.trims(config.team))
         setup.set_obstacles(config.obstacles)
         return setup
 
@@ -115,7 +118,7 @@ def centroid_estimate(setup: Setup, own_xy: Sequence[float],
     ys = [float(own_xy[1])] + [float(p[1]) for p in others.values()]
     n = len(xs)
     mx, my = sum(xs) / n, sum(ys) / n
-    if n >= setup.n_robots:
+    if n >= setup.n_robots and not setup.trim_f:
         return mx, my
     if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
         # the formation frame's heading is fixed: the robot's own slot says where the

@@ -74,7 +74,8 @@ class Safety:
     margin_m: float
     point_m: float
     brake_share: float
-    trust: str                      # "off" | "check" (zswarm.agents.trust)
+    trust: str                      # "off" | "check" | "resilient" (zswarm.agents.trust)
+    trust_f: int                    # under "resilient": the extreme contributions trimmed a side
 
     @property
     def on(self) -> bool:
@@ -285,7 +286,8 @@ def team_of(sc: Mapping[str, Any]) -> Mapping[str, Any]:
     """The formation's geometry, all zswarm.protocol.formation needs to rebuild a graph."""
     return MappingProxyType({"robots": sc["robots"], "formation": sc["formation"],
                              "gains": {"lphi_d_m": sc["gains"]["lphi_d_m"]},
-                             "target": {"position_m": sc["target"]["position_m"]}})
+                             "target": {"position_m": sc["target"]["position_m"]},
+                             "safety": {k: sc["safety"][k] for k in ("trust", "trust_f")}})
 
 
 def run_fingerprint(sc: Mapping[str, Any]) -> str:

@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from zswarm.protocol import graphs
+
 COMPLETE_UP_TO = 4
 LEADER_FOLLOWER_LAWS = ("lphi", "combined")
 
@@ -222,122 +224,46 @@ def edges(sc: Mapping[str, Any]) -> list[tuple[int, int, float]]:
     s = slots(sc)
     ids = tuple(sorted(s))
     k = sc["formation"].get("neighbours", 6)
-    return list(_edges(ids, tuple(s[i] for i in ids), k))
+    return list(_edges(ids, tuple(s[i] for i in ids), k, robust_r(sc)))
+
+
+def trims(sc: Mapping[str, Any]) -> int:
+    """How many extreme neighbour contributions a robot's law trims on each side
+    (``safety.trust = "resilient"``: ``safety.trust_f``; otherwise none)."""
+    safety = sc.get("safety") or {}
+    return int(safety.get("trust_f", 1)) if safety.get("trust") == "resilient" else 0
+
+
+def robust_r(sc: Mapping[str, Any]) -> int:
+    """The r for which the desired-distance graph is built r-robust: 2F + 1 when the law
+    trims F (``trims``), 0 (no such bound) otherwise."""
+    f = trims(sc)
+    return 2 * f + 1 if f > 0 else 0
 
 
 @lru_cache(maxsize=64)
-def _edges(ids: tuple[Any, ...], pts: tuple[Any, ...], k: int) -> tuple[Any, ...]:
+def _edges(ids: tuple[Any, ...], pts: tuple[Any, ...], k: int, robust: int) -> tuple[Any, ...]:
     n = len(ids)
     if n <= COMPLETE_UP_TO or k == 0 or k >= n - 1:
         pairs: Iterable[tuple[int, int]] = [(a, b) for a in range(n) for b in range(a + 1, n)]
     else:
-        pairs = rigid_pairs(np.array(pts, dtype=float), k)
+        pairs = graphs.rigid_pairs(np.array(pts, dtype=float), k)
+    if robust:
+        pairs = set(pairs) | graphs.robust_pairs(pts, robust)
     return tuple((ids[a], ids[b], math.dist(pts[a], pts[b])) for a, b in sorted(pairs))
 
 
-def rigidity_rank(p: np.ndarray, pairs: Sequence[tuple[int, int]]) -> int:
-    """Rank of the rigidity matrix of the framework (p, pairs)."""
-    n = len(p)
-    rows = np.zeros((len(pairs), 2 * n))
-    for r, (a, b) in enumerate(pairs):
-        d = p[a] - p[b]
-        rows[r, 2 * a:2 * a + 2] = d
-        rows[r, 2 * b:2 * b + 2] = -d
-    return int(np.linalg.matrix_rank(rows, tol=1e-9)) if len(pairs) else 0
-
-
-def generic(p: np.ndarray) -> np.ndarray:
-    """The slots moved by a fixed small pattern, for the generic rank test."""
-    scale = max(1e-9, float(np.ptp(p, axis=0).max()))
-    k = np.arange(len(p), dtype=float)
-    return p + 1e-3 * scale * np.stack([np.sin(1.7 * k + 0.3), np.cos(2.3 * k + 1.1)], axis=1)
-
-
-def rigid_pairs(p: np.ndarray, k: int) -> set[tuple[int, int]]:
-    n = len(p)
-    dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    pairs = set()
-    for a in range(n):
-        order = [b for b in np.lexsort((np.arange(n), dist[a])) if b != a]
-        for b in order[:max(3, k)]:
-            pairs.add((min(a, b), max(a, b)))
-    q = generic(p)
-    need = 2 * n - 3
-    rank = rigidity_rank(q, sorted(pairs))
-    if rank < need:
-        candidates = sorted((dist[a, b], a, b) for a in range(n) for b in range(a + 1, n)
-                             if (a, b) not in pairs)
-        for _, a, b in candidates:
-            trial = sorted(pairs | {(a, b)})
-            r = rigidity_rank(q, trial)
-            if r > rank:
-                pairs.add((a, b))
-                rank = r
-                if rank >= need:
-                    break
-    return pairs
-
-
-def signed_area(a: Sequence[float], b: Sequence[float], c: Sequence[float]) -> float:
-    """Signed area of the triangle (a, b, c): positive when counter-clockwise."""
-    return 0.5 * float((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]))
-
-
-TRIANGLES_PER_ROBOT = 3
-
-
 def area_triangles(sc: Mapping[str, Any]) -> tuple[Any, ...]:
-    """The triangles whose signed areas tell the shape from its mirror image (Anderson et
-    al. 2017), as (a, b, c, A*, S): A* the signed area of (a, b, c) at the slots, S the area
-    scale (the side squared). Triangles of the desired-distance graph, smallest perimeter
-    first, each taken while every robot in it has fewer than TRIANGLES_PER_ROBOT, then the
-    smallest one of each robot left without (one whose others have room, if any): every
-    robot is held against folding over by one or two small triangles, not stiffened by all
-    of them. Collinear ones (A* = 0: three slots on a line) are kept: their mirror image is
-    themselves, but they hold a line straight (a bent line has an area); nearly collinear
-    ones (0 < |A*| < 5 % of S), whose mirror image is nearly themselves (a term that tells
-    almost nothing apart), are left out. Empty with ``formation.reflection = "allow"`` and for
-    leader-follower shapes.
-    Every process computes the same set from the same formation."""
+    """The triangles whose signed areas tell the shape from its mirror image
+    (``zswarm.protocol.graphs.area_triangles``, on this formation's slots and graph), as
+    (a, b, c, A*, S). Empty with ``formation.reflection = "allow"`` and for leader-follower
+    shapes. Every process computes the same set from the same formation."""
     form = sc["formation"]
     if form.get("reflection", "forbid") == "allow" or leader_follower_shape(form):
         return ()
     slot = slots(sc)
-    scale = form.get("side_m", 1.0) ** 2
     linked = {(i, j) for i, j, _ in edges(sc) if i in slot and j in slot}
-    ids = sorted({i for e in linked for i in e})
-    nb = {i: sorted({b for a, b in linked if a == i} | {a for a, b in linked if b == i}) for i in ids}
-    found = []
-    for a in ids:
-        for x, b in enumerate(nb[a]):
-            for c in nb[a][x + 1:]:
-                if a < b and (b, c) in linked:
-                    area = signed_area(slot[a], slot[b], slot[c])
-                    if abs(area) >= 0.05 * scale or abs(area) < 1e-9 * scale:
-                        perimeter = (math.dist(slot[a], slot[b]) + math.dist(slot[b], slot[c])
-                                     + math.dist(slot[a], slot[c]))
-                        found.append((perimeter, a, b, c, area))
-    count = dict.fromkeys(ids, 0)
-    out = []
-    found.sort()
-    for _, a, b, c, area in found:
-        if max(count[a], count[b], count[c]) < TRIANGLES_PER_ROBOT:
-            out.append((a, b, c, area, scale))
-            for r in (a, b, c):
-                count[r] += 1
-    for r in ids:          # a robot the greedy pass left out gets its smallest triangle
-        if count[r]:
-            continue
-        mine = [t for t in found if r in t[1:4]]
-        if not mine:
-            continue
-        def full(t: tuple[Any, ...]) -> bool:
-            return max(count[x] for x in t[1:4]) >= TRIANGLES_PER_ROBOT
-        _, a, b, c, area = min(mine, key=lambda t: (full(t), t))
-        out.append((a, b, c, area, scale))
-        for x in (a, b, c):
-            count[x] += 1
-    return tuple(out)
+    return graphs.area_triangles(slot, linked, form.get("side_m", 1.0) ** 2)
 
 
 def triangles(sc: Mapping[str, Any], robot_id: int) -> tuple[Any, ...]:

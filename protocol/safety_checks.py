@@ -6,9 +6,10 @@ the same the filter builds its rows from.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
-from zswarm.protocol import envelope, formation
+from zswarm.protocol import envelope, formation, graphs
 from zswarm.protocol.errors import ScenarioError
 
 SENSING_WITHOUT_FILTER_M = 2.0      # the range sensor's default when the filter is off
@@ -33,6 +34,37 @@ def safety_said(sc: dict[str, Any], sense: float) -> str:
     return f"safety.filter = {sc['safety']['filter']!r}, robot.sensing_radius_m = {sense:g}"
 
 
+def _check_trust(sc: dict[str, Any], sense: float, on: bool) -> None:
+    """What ``safety.trust`` needs of the safety filter: it and its range sensor (the
+    formation's part is ``check_trust_shape``, checked before the graph is built)."""
+    trust = sc["safety"].get("trust", "off")
+    if trust != "off" and (sense <= 0 or not on):
+        raise ScenarioError(
+            f"safety.trust: {trust!r} drops a robot caught lying from the law and leaves it to the "
+            "safety filter's range sensor, so it needs both (safety.filter = 'barrier' and "
+            f"robot.sensing_radius_m > 0; here {safety_said(sc, sense)})")
+
+
+def check_trust_shape(sc: Mapping[str, Any]) -> None:
+    """What ``safety.trust = "resilient"`` needs of the formation (before its graph is built):
+    a potential law, a fixed slot frame and enough robots for the robust graph."""
+    f = formation.trims(sc)
+    form = sc["formation"]
+    if f > 0 and formation.leader_follower_law(form):
+        raise ScenarioError(f"safety.trust: 'resilient' trims the potential law's neighbour terms; "
+                            f"formation.law = {form['law']!r} follows one leader, so there is "
+                            "nothing to trim (expected trust = 'check')")
+    if f > 0 and not formation.assigns_optimally(form):
+        raise ScenarioError("safety.trust: 'resilient' needs formation.assign = 'optimal' (its fixed "
+                            "slot frame gives each robot the centroid from its own pose; under "
+                            "'ids' the estimate reads the neighbours' claims, untrimmed)")
+    n, need = len(sc["robots"]), graphs.robust_robots_min(2 * f + 1)
+    if f > 0 and n < need:
+        raise ScenarioError(f"safety.trust_f: {f} needs a {2 * f + 1}-robust formation graph, which "
+                            f"takes at least {need} robots; the scenario has {n} (expected "
+                            f"trust_f <= {max(0, (n - 1) // 4)})")
+
+
 def fill_and_check(sc: dict[str, Any]) -> None:
     """Fill the range sensor's default and refuse (ScenarioError) what breaks the
     certificate or cannot come to rest: a sensor too short for the speeds, slots closer
@@ -51,11 +83,7 @@ def fill_and_check(sc: dict[str, Any]) -> None:
             f"range {need:.2f} m (a robot first sensed at the edge may close too fast to stop); "
             f"expected >= {need_cm:.2f}, 0 (every robot hears every pose) "
             f"or no value (the range is then {need_cm:.2f} m)")
-    if sc["safety"].get("trust") == "check" and (sense <= 0 or not on):
-        raise ScenarioError(
-            "safety.trust: 'check' drops a robot caught lying from the law and leaves it to the "
-            "safety filter's range sensor, so it needs both (safety.filter = 'barrier' and "
-            f"robot.sensing_radius_m > 0; here {safety_said(sc, sense)})")
+    _check_trust(sc, sense, on)
     target = sc["target"]["position_m"]
     for j, o in enumerate(sc["obstacles"]):
         gap = math.dist(target, o["center_m"]) - o["radius_m"] - rob["radius_m"]

@@ -101,7 +101,8 @@ SCHEMA = {
         "margin_m": F("float", 0.1, non_negative),
         "point_m": F("float", 0.2, positive),
         "brake_share": F("float", 0.5, share),
-        "trust": F("enum", "off", choices=("off", "check")),
+        "trust": F("enum", "off", choices=("off", "check", "resilient")),
+        "trust_f": F("int", 1, non_negative),
     }),
     "network": F("table", {}, sub={
         **channels.schema(),
@@ -264,6 +265,8 @@ def _check_semantics(sc: Mapping[str, Any]) -> None:
             raise ScenarioError(f"network.partitions.{i}.groups: expected two or more lists of robot ids")
         if part["end_s"] <= part["start_s"]:
             raise ScenarioError(f"network.partitions.{i}.end_s: expected > start_s ({part['start_s']})")
+    from zswarm.protocol import safety_checks
+    safety_checks.check_trust_shape(sc)
     lie = attacks.problem(sc, {rid: formation.watched_by(sc, rid) for rid in ids})
     if lie:
         raise ScenarioError(lie)

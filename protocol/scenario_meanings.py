@@ -104,9 +104,14 @@ MEANINGS = {
     "safety.brake_share": ("in (0, 1]: share of the smaller of max_accel and point_m x max_angular_accel "
                            "each robot keeps for braking in any direction (the filter keeps it in the "
                            "states where its actuators can)"),
-    "safety.trust": ("off, or check: each robot cross-checks its neighbours' claimed poses against "
+    "safety.trust": ("off; check: each robot cross-checks its neighbours' claimed poses against "
                      "the limits of motion and its range sensor, and drops one caught lying from "
-                     "its formation and law (zswarm.agents.trust)"),
+                     "its formation and law (zswarm.agents.trust); resilient: check, and the "
+                     "potential law also trims, on each axis, the trust_f largest and trust_f "
+                     "smallest neighbour contributions (W-MSR) over a (2 trust_f + 1)-robust "
+                     "formation graph (zswarm.agents.wmsr)"),
+    "safety.trust_f": ("under trust = 'resilient': how many liars the trimming is built for, the "
+                       "contributions it drops on each side of each axis (0: none, check alone)"),
     **{f"network.{k}": v + " (every link)" for k, v in LINK.items()},
     "network.links": "per-link overrides of the [network] faults",
     "network.links.N.from": "the link's sender",

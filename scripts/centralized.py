@@ -107,7 +107,7 @@ class Stepper:
         flush = sc["runtime"]["flush_every_ticks"]
         self.ref = InProcess(sc)
         self.traj = record.TrajectoryWriter(os.path.join(run_dir, "trajectory.csv"), flush)
-        self.diag = record.DiagnosticsWriter(os.path.join(run_dir, "diagnostics.csv"), flush)
+        self.diag = record.DiagnosticsWriter(os.path.join(run_dir, "diagnostics.csv"), flush, self.ref.lies)
         self.events: list[dict] = []
         self.wall_s = 0.0
         self.ended: dict | None = None

@@ -1,6 +1,7 @@
 """Lies about position as scenario input (``[[attacks]]``, zswarm.protocol.attacks): the lie
 of each kind (pure), the checks at load, the world's measure of the harm, and a lying robot
 run as a real process whose run equals the in-process reference byte for byte."""
+import csv
 import math
 import os
 
@@ -115,6 +116,13 @@ def test_a_lying_robot_is_its_own_process_and_the_run_equals_the_in_process_one(
     for name in ("trajectory.csv", "diagnostics.csv"):
         with open(os.path.join(out, name), "rb") as a, open(os.path.join(ref, name), "rb") as b:
             assert a.read() == b.read(), name
+    # the claimed-minus-true distance in diagnostics: the liar's rows while it lies, alone
+    with open(os.path.join(out, "diagnostics.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    lying = [r for r in rows if r["claim_error_m"] != ""]
+    assert {r["robot_id"] for r in lying} == {"1"} and len(lying) == harm["claims_seen"]
+    assert min(int(r["tick"]) for r in lying) == 200
+    assert all(abs(float(r["claim_error_m"]) - 3.0) < 1e-9 for r in lying)
     # the replay marks the liar by its label
     import rerun as rr
     labels = [c.to_record_batch().column("Points2D:labels").to_pylist()

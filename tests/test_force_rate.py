@@ -13,6 +13,7 @@ from conftest import SCENARIOS
 
 from zswarm.agents import potential as pot
 from zswarm.agents.laws import Kin, Observation, Setup, centroid_estimate, force_and_rate
+from zswarm.protocol import graphs
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config
 
@@ -109,7 +110,6 @@ def potential_share(obs: Observation, setup: Setup) -> float:
     """The potential part of a robot's share of W (eq. 12), term by term from
     zswarm.agents.potential's functions (what the law computed apart before the force pass
     took it over)."""
-    from zswarm.protocol import formation
     g, own, nb = setup.gains, obs.own.xy, obs.neighbours
     share = 0.0
     for j, d in setup.desired.items():
@@ -118,7 +118,7 @@ def potential_share(obs: Observation, setup: Setup) -> float:
             share += 0.5 * g.pair_k * (q * math.asinh(q) - math.sqrt(q * q + 1.0) + 1.0)
     for j, kk, a_star, scale in setup.triangles if g.area_k > 0 else ():
         if j in nb and kk in nb:
-            share += pot.area_potential(formation.signed_area(own, nb[j].xy, nb[kk].xy),
+            share += pot.area_potential(graphs.signed_area(own, nb[j].xy, nb[kk].xy),
                                         a_star, scale, g.area_k) / 3.0
     if g.safety_k > 0:
         for kin in nb.values():

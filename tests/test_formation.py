@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import SCENARIOS
-from zswarm.protocol import formation
+from zswarm.protocol import formation, graphs
 from zswarm.protocol import scenario as scn
 
 
@@ -14,11 +14,11 @@ from zswarm.protocol import scenario as scn
 def test_graph_determines_the_shape(shape, n):
     pts = formation.shape_points(shape, n, 1.5)
     ids = tuple(range(1, n + 1))
-    edges = formation._edges(ids, tuple(pts), 6)
+    edges = formation._edges(ids, tuple(pts), 6, 0)
     pairs = [(a - 1, b - 1) for a, b, _ in edges]
     p = np.array(pts)
     # generic rigidity: the rank test at the (slightly perturbed) slots
-    assert formation.rigidity_rank(formation.generic(p), pairs) == 2 * n - 3
+    assert graphs.rigidity_rank(graphs.generic(p), pairs) == 2 * n - 3
     deg = np.bincount(np.array(pairs).ravel(), minlength=n)
     assert deg.min() >= min(3, n - 1)
     if n > formation.COMPLETE_UP_TO:

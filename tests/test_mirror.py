@@ -9,7 +9,7 @@ from conftest import SCENARIOS
 
 from zswarm import centralized
 from zswarm.agents import potential as pot
-from zswarm.protocol import formation
+from zswarm.protocol import formation, graphs
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import Gains, with_defaults
 
@@ -80,13 +80,13 @@ def test_triangles_every_robot_holds_and_the_paper_keeps_distances_only():
     held = [r for t in tris for r in t[:3]]
     assert set(held) == set(scn.robot_ids(sc))
     # the cap, or one more where a robot the greedy pass left out found no triangle with room
-    assert max(held.count(r) for r in set(held)) <= formation.TRIANGLES_PER_ROBOT + 1
+    assert max(held.count(r) for r in set(held)) <= graphs.TRIANGLES_PER_ROBOT + 1
     assert formation.area_triangles(scn.load(PAPER)) == ()          # reflection = "allow"
     slots = formation.slots(sc)
     for a, b, c, area, scale in tris:               # each robot's turn keeps the signed area
         assert (c, a, area, scale) in formation.triangles(sc, b)
         assert (a, b, area, scale) in formation.triangles(sc, c)
-        assert formation.signed_area(slots[b], slots[c], slots[a]) == pytest.approx(area)
+        assert graphs.signed_area(slots[b], slots[c], slots[a]) == pytest.approx(area)
 
 
 def test_the_cli_says_mirror_image_for_the_papers_triangle(paper_potential_run):

@@ -39,6 +39,7 @@ class LieWatch:
         self.lock = threading.Lock()
         self.claims: dict[int, dict[int, tuple[float, float]]] = {r: {} for r in self.liars}
         self.harm = [_Harm() for _ in attacks]
+        self.errors: dict[tuple[int, int], float] = {}   # (tick, liar): claimed minus true, m
 
     def on_claim(self, robot: int, tick: int, x_m: float, y_m: float) -> None:
         """A liar's pose as it passed the world's router (Zenoh's thread)."""
@@ -63,6 +64,7 @@ class LieWatch:
             claim = claimed.get(a.robot)
             if claim is not None:
                 err = math.hypot(claim[0] - x, claim[1] - y)
+                self.errors[(tick, a.robot)] = err
                 h.claims += 1
                 h.error_sum_m += err
                 h.error_max_m = max(h.error_max_m, err)
@@ -72,6 +74,18 @@ class LieWatch:
                 d = math.hypot(float(state[j, 0]) - x, float(state[j, 1]) - y)
                 if d < h.closest_m:
                     h.closest_m, h.closest_robot, h.closest_t_s = d, rid, t_s
+
+    def claim_errors(self, ticks: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The claimed-minus-true distance of each diagnostics row (``ticks``, ``ids``), and
+        the rows without one (an honest robot, a liar not lying or whose claim was not
+        seen); the errors of those ticks and earlier are then let go."""
+        errors = self.errors
+        values = np.array([errors.get((int(t), int(r)), math.nan) for t, r in zip(ticks, ids, strict=True)])
+        if len(ticks):
+            last = int(ticks.max())
+            for key in [k for k in errors if k[0] <= last]:
+                del errors[key]
+        return np.nan_to_num(values), np.isnan(values)
 
     def summary(self, detected: list[list[dict[str, Any]]] | None = None) -> list[dict[str, Any]]:
         """Each attack's harm; ``detected``: each attack's detections (``judge``)."""

@@ -41,12 +41,12 @@ class Stop(Exception):
 class RunFiles:
     """The run's two CSV files, open while it runs."""
 
-    def __init__(self, out_dir: str, flush_every: int) -> None:
+    def __init__(self, out_dir: str, flush_every: int, claims: record.ClaimErrors | None) -> None:
         record.warm_csv_writer()          # its set-up, before the tick loop, not in it
         self.trajectory = record.TrajectoryWriter(os.path.join(out_dir, "trajectory.csv"),
                                                   flush_every)
         self.diagnostics = record.DiagnosticsWriter(os.path.join(out_dir, "diagnostics.csv"),
-                                                    flush_every)
+                                                    flush_every, claims)
 
     def close(self) -> None:
         self.trajectory.close()
@@ -177,7 +177,7 @@ class WorldShell(Intake):
             for rid in self.core.ids}
         self.pub_events = session.declare_publisher(self.keys.events)
         pub_status = session.declare_publisher(self.keys.status)
-        files = RunFiles(self.out, self.config.runtime.flush_every_ticks)
+        files = RunFiles(self.out, self.config.runtime.flush_every_ticks, self.lies)
         status = "failed"
         self.reason = ""
         try:

@@ -9,7 +9,7 @@ import math
 import os
 import tempfile
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -251,6 +251,13 @@ def trim_partial_row(path: str) -> int:
         return 0
 
 
+class ClaimErrors(Protocol):
+    """Where the diagnostics take each row's claimed-minus-true distance from
+    (``zswarm.world.lies.LieWatch``)."""
+
+    def claim_errors(self, ticks: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
 DIAGNOSTICS_COLUMNS = ("tick", "robot_id", "force_x", "force_y", "phi_rad", "phi_dot_radps",
                        "e_rad", "active", "mode", "weight", "filter", "barrier_min_mps")
 
@@ -260,10 +267,13 @@ class DiagnosticsWriter(CsvFile):
     (its filter's columns empty when it has none, its barrier's when no constraint). Blocks
     of released ticks are kept as binary columns and written every ``flush_every`` ticks."""
 
-    COLUMNS = DIAGNOSTICS_COLUMNS
+    COLUMNS: tuple[str, ...] = DIAGNOSTICS_COLUMNS
 
-    def __init__(self, path: str, flush_every: int) -> None:
+    def __init__(self, path: str, flush_every: int, claims: ClaimErrors | None = None) -> None:
+        if claims is not None:           # a run with [[attacks]]: the liars' claim errors too
+            self.COLUMNS = (*DIAGNOSTICS_COLUMNS, "claim_error_m")
         super().__init__(path, flush_every)
+        self.claims = claims
         self.blocks: list[dict[str, Any]] = []        # {column: values} of each block's rows
 
     def write_block(self, rel: Released) -> None:
@@ -287,6 +297,8 @@ class DiagnosticsWriter(CsvFile):
         block["filter"] = (np.where(filt, code, 0).astype(np.int64), ~filt)
         block["barrier_min_mps"] = (np.where(filt & (h < NO_BARRIER), h, 0.0),
                                     ~(filt & (h < NO_BARRIER)))
+        if self.claims is not None:
+            block["claim_error_m"] = self.claims.claim_errors(block["tick"], block["robot_id"])
         self.blocks.append(block)
         before = self.rows
         self.rows += len(rel)
@@ -303,7 +315,7 @@ class DiagnosticsWriter(CsvFile):
         table = {}
         for c in self.COLUMNS:
             kind = types.get(c, pa.float64())
-            if c in ("filter", "barrier_min_mps"):        # (values, null mask)
+            if c in ("filter", "barrier_min_mps", "claim_error_m"):        # (values, null mask)
                 table[c] = pa.array(np.concatenate([b[c][0] for b in held]), type=kind,
                                     mask=np.concatenate([b[c][1] for b in held]))
             elif c == "mode":

@@ -244,7 +244,7 @@ def table(doc: dict) -> str:
     out = [fmt.format(*head)] + [fmt.format(*r) for r in lines]
     out.append("  (success: of the members that load; refused: what load said no to, in one line)")
     if doc.get("lie_suspicions_total"):
-        out.append(f"  lie suspicions (safety.trust = \"check\"; no member lies: false alarms): "
+        out.append(f"  lie suspicions (safety.trust on; no member lies: false alarms): "
                    f"{doc['lie_suspicions_total']}")
     failed = [r for r in doc["runs"] if not r["success"]]
     for r in failed[:20]:
