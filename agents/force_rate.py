@@ -67,11 +67,12 @@ def sight_weight_and_rate(ax: float, ay: float, bx: float, by: float, vax: float
 
 def centroid_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], others: XYs,
                       vel: XYs) -> tuple[float, float, float, float]:
-    """``zswarm.agents.laws.centroid_estimate`` (to the bit) and its rate (cx, cy, dcx, dcy):
-    the mean of the positions known; under a fixed slot frame the robot's own position less
-    its slot's turned offset (its rate: the robot's own velocity); or with a patch of the
-    formation the slot-aligned estimate (2-D Kabsch), whose rotation turns at
-    d(atan2(cross, dot))."""
+    """The formation centroid a robot estimates (``zswarm.agents.laws.centroid_estimate``
+    is this without its rate) and its rate (cx, cy, dcx, dcy): the mean of the positions
+    known (not under ``safety.trust = "resilient"``, which reads no claim here); under a
+    fixed slot frame the robot's own position less its slot's turned offset (its rate: the
+    robot's own velocity); or with a patch of the formation the slot-aligned estimate
+    (2-D Kabsch), whose rotation turns at d(atan2(cross, dot))."""
     xs = [float(own[0])] + [float(p[0]) for p in others.values()]
     ys = [float(own[1])] + [float(p[1]) for p in others.values()]
     n = len(xs)
@@ -311,11 +312,16 @@ def _trimmed_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, o
 def _target_term(setup: Setup, ox: float, oy: float, vown: Sequence[float], others: XYs, vel: XYs,
                  found: dict[str, Any] | None, acc: Acc) -> Acc:
     """The target's pull at the centroid estimate (``found["centroid"]``), through its rate."""
-    fx, fy, dfx, dfy, w_share = acc
-    gains = setup.gains
     cx, cy, dcx, dcy = centroid_and_rate(setup, (ox, oy), vown, others, vel)
     if found is not None:
         found["centroid"] = (cx, cy)
+    return _target_pull(setup, cx, cy, dcx, dcy, acc)
+
+
+def _target_pull(setup: Setup, cx: float, cy: float, dcx: float, dcy: float, acc: Acc) -> Acc:
+    """The target's pull at (cx, cy) moving at (dcx, dcy)."""
+    fx, fy, dfx, dfy, w_share = acc
+    gains = setup.gains
     dx, dy = cx - setup.target[0], cy - setup.target[1]
     soft = gains.target_soft_m
     n2 = dx * dx + dy * dy + soft * soft
@@ -330,12 +336,14 @@ def _target_term(setup: Setup, ox: float, oy: float, vown: Sequence[float], othe
     return fx, fy, dfx, dfy, w_share
 
 
-def _obstacle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, acc: Acc) -> Acc:
+def _obstacle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, acc: Acc,
+                    swirls: bool = True) -> Acc:
     """Each obstacle's repulsion and, as in total_force, its swirl around it on this
-    robot's side."""
+    robot's side (``swirls``: False, the repulsion alone)."""
     fx, fy, dfx, dfy, w_share = acc
     gains, r_robot, target, swirl_about = setup.gains, setup.robot_radius_m, setup.target, setup.swirl_about
-    ko, reach, swirl = gains.obstacle_k, gains.obstacle_influence_m, gains.obstacle_swirl
+    ko, reach = gains.obstacle_k, gains.obstacle_influence_m
+    swirl = gains.obstacle_swirl if swirls else 0.0
     for k_ob, o in enumerate(setup.obstacles):
         c = o.center_m
         dx, dy = ox - c[0], oy - c[1]
@@ -359,3 +367,49 @@ def _obstacle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, 
                 dfx += dside * dy + side * voy
                 dfy -= dside * dx + side * vox
     return fx, fy, dfx, dfy, w_share
+
+
+def leader_force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float]
+                          ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(F, F') of the formation leader's field (``zswarm.agents.lphi.leader_law``): the
+    target's pull at its own position and the obstacles' push with their swirl."""
+    ox, oy, vox, voy = float(own[0]), float(own[1]), float(vown[0]), float(vown[1])
+    acc: Acc = (0.0, 0.0, 0.0, 0.0, 0.0)
+    if setup.gains.target_k > 0:
+        acc = _target_pull(setup, ox, oy, vox, voy, acc)
+    fx, fy, dfx, dfy, _ = _obstacle_terms(setup, ox, oy, vox, voy, acc)
+    return (fx, fy), (dfx, dfy)
+
+
+def follower_force_and_rate(setup: Setup, own: Sequence[float], lead: Sequence[float] | None,
+                            l_m: float, phi_rad: float, others: XYs, vel: XYs
+                            ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(F, F') of a leader-follower follower's field near an obstacle
+    (``zswarm.agents.lphi.combined_law``): the pull of its reference point (``lphi_d_m``
+    ahead) toward its slot, ``l_m`` and ``phi_rad`` from its leader (eq. 6-7 with d = 0),
+    the safety repulsion of every robot it knows and the obstacles' repulsion (no swirl).
+    ``own`` and ``lead``: (x, y, theta, v, omega); F' along every robot's current arc."""
+    gains = setup.gains
+    x, y, th, v, w = (float(c) for c in own)
+    c, s = math.cos(th), math.sin(th)
+    vox, voy = v * c, v * s
+    acc: Acc = (0.0, 0.0, 0.0, 0.0, 0.0)
+    if lead is not None:
+        lx, ly, lth, lv, lw = (float(q) for q in lead)
+        a = lth + phi_rad
+        d = gains.lphi_d_m
+        dx = lx + l_m * math.cos(a) - (x + d * c)
+        dy = ly + l_m * math.sin(a) - (y + d * s)
+        wx = lv * math.cos(lth) - l_m * lw * math.sin(a) - (vox - d * w * s)
+        wy = lv * math.sin(lth) + l_m * lw * math.cos(a) - (voy + d * w * c)
+        dist = math.hypot(dx, dy)
+        if dist > 1e-9:
+            k, q = gains.pair_k, math.asinh(dist)
+            ddist = (dx * wx + dy * wy) / dist
+            m = k * q / dist
+            dm = k / dist * ddist * (1.0 / math.sqrt(1.0 + dist * dist) - q / dist)
+            acc = (m * dx, m * dy, dm * dx + m * wx, dm * dy + m * wy, 0.0)
+    if gains.safety_k > 0:
+        acc = _safety_terms(setup, x, y, vox, voy, others, vel, {}, acc)
+    fx, fy, dfx, dfy, _ = _obstacle_terms(setup, x, y, vox, voy, acc, swirls=False)
+    return (fx, fy), (dfx, dfy)

@@ -114,32 +114,9 @@ def centroid_estimate(setup: Setup, own_xy: Sequence[float],
     toward its own slot at the target, never by a neighbour's bent patch). Otherwise the
     patch is aligned to its slots (best rotation, 2-D Kabsch) and the whole formation's
     slot centroid is carried over, which a bent patch (a curved line) misplaces."""
-    xs = [float(own_xy[0])] + [float(p[0]) for p in others.values()]
-    ys = [float(own_xy[1])] + [float(p[1]) for p in others.values()]
-    n = len(xs)
-    mx, my = sum(xs) / n, sum(ys) / n
-    if n >= setup.n_robots and not setup.trim_f:
-        return mx, my
-    if setup.frame_heading_rad is not None and setup.robot_id in setup.slots:
-        # the formation frame's heading is fixed: the robot's own slot says where the
-        # centroid is (the same point for every robot while the formation is in shape)
-        slot_x, slot_y = setup.slots[setup.robot_id]
-        fx, fy = setup.slot_centroid[0] - slot_x, setup.slot_centroid[1] - slot_y
-        c, s = math.cos(setup.frame_heading_rad), math.sin(setup.frame_heading_rad)
-        return float(own_xy[0]) + c * fx - s * fy, float(own_xy[1]) + s * fx + c * fy
-    frame = setup.frame((setup.robot_id, *others))
-    if frame is None:
-        return mx, my
-    qx, qy, qmx, qmy = frame
-    cross = dot = 0.0
-    for px, py, sx, sy in zip(xs, ys, qx, qy, strict=False):
-        px, py, sx, sy = px - mx, py - my, sx - qmx, sy - qmy
-        cross += sx * py - sy * px
-        dot += sx * px + sy * py
-    angle = math.atan2(cross, dot)
-    c, s = math.cos(angle), math.sin(angle)
-    fx, fy = setup.slot_centroid[0] - qmx, setup.slot_centroid[1] - qmy
-    return mx + c * fx - s * fy, my + s * fx + c * fy
+    cx, cy, _, _ = force_rate.centroid_and_rate(setup, own_xy, (0.0, 0.0), others,
+                                                dict.fromkeys(others, (0.0, 0.0)))
+    return cx, cy      # the one implementation, the force pass's (its rate left out)
 
 
 @dataclass(frozen=True)

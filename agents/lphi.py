@@ -18,16 +18,12 @@ Our robots take accelerations: an inner loop ``alpha = k_v (v2 - v)``,
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
+from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
 from zswarm.agents.control import smoothstep, wrap
-from zswarm.agents.laws import Decision, Observation, Setup, advance, law11_decision
-from zswarm.agents.potential import Vec
+from zswarm.agents.laws import Decision, Observation, Setup, law11_decision
 from zswarm.protocol import geometry
 from zswarm.protocol.config import Follower, Gains, Limits
 from zswarm.protocol.kinematics import Kin
@@ -77,8 +73,7 @@ def inner_loop(v_des: float, w_des: float, v: float, w: float, gains: Gains, lim
     return gains.lphi_inner_k_v * (v_des - v), gains.lphi_inner_k_omega * (w_des - w)
 
 
-# a force field of this robot's state and its neighbours' states
-Field = Callable[[Kin, dict[int, Kin]], Vec]
+Vec2 = tuple[float, float]      # (x, y) of a force or its rate
 Slot = Follower     # a follower's l-phi slot behind its leader
 
 
@@ -86,22 +81,10 @@ def slot_of(setup: Setup) -> Slot | None:
     return setup.follower
 
 
-def _rate(field: Field, obs: Observation, h_s: float) -> tuple[Vec, Vec]:
-    """(F, F') of a force field of the robots' states, F' along their current motion."""
-    def at(h: float) -> Vec:
-        return field(advance(obs.own, h), {j: advance(k, h) for j, k in obs.neighbours.items()})
-    return at(0.0), (at(h_s) - at(-h_s)) / (2.0 * h_s)
-
-
 def leader_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
-    """The formation leader: law (11) on the target's pull and the obstacles' push."""
-    g = setup.gains
-
-    def field(own: Kin, _others: dict[int, Kin]) -> Vec:
-        return pot.total_force(own.xy, {}, {}, target=setup.target, obstacles=setup.obstacles,
-                               gains=replace(g, safety_k=0.0), robot_radius_m=setup.robot_radius_m,
-                               swirl_about=setup.swirl_about)
-    force, force_dot = _rate(field, obs, obs.dt_s / 10.0)
+    """The formation leader: law (11) on the target's pull and the obstacles' push, with F'
+    by the chain rule (``zswarm.agents.force_rate.leader_force_and_rate``)."""
+    force, force_dot = force_rate.leader_force_and_rate(setup, obs.own.xy, obs.own.velocity)
     return law11_decision(obs, setup, memory, force, force_dot, "leader")
 
 
@@ -117,26 +100,17 @@ def follower_lphi(obs: Observation, setup: Setup, slot: Slot) -> tuple[float, fl
     return inner_loop(v2, w2, obs.own.v_mps, obs.own.omega_radps, g, setup.limits)
 
 
-def follower_potential_field(setup: Setup, slot: Slot) -> Field:
-    """Force field for a follower near an obstacle: the formation potential toward its
+def follower_force(obs: Observation, setup: Setup, slot: Slot) -> tuple[Vec2, Vec2]:
+    """(F, F') of a follower's field near an obstacle: the formation potential toward its
     slot (eq. 6-7 with d = 0, acting on the reference point), the obstacles' repulsion and
-    the bounded safety repulsion from every other robot inside the safety distance."""
-    g = setup.gains
-
-    def field(own: Kin, others: dict[int, Kin]) -> Vec:
-        force = np.zeros(2)
-        lead = others.get(slot.leader)
-        if lead is not None:
-            sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
-            sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
-            force += pot.pair_force(reference_point(own, g.lphi_d_m), (sx, sy), 0.0, g.pair_k)
-        for k in others.values():
-            force += pot.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
-        for o in setup.obstacles:
-            force += pot.obstacle_force(own.xy, o.center_m, o.radius_m, setup.robot_radius_m,
-                                        g.obstacle_k, g.obstacle_influence_m)
-        return force
-    return field
+    the bounded safety repulsion from every other robot inside the safety distance
+    (``zswarm.agents.force_rate.follower_force_and_rate``)."""
+    own, lead = obs.own, obs.neighbours.get(slot.leader)
+    return force_rate.follower_force_and_rate(
+        setup, (own.x_m, own.y_m, own.theta_rad, own.v_mps, own.omega_radps),
+        None if lead is None else (lead.x_m, lead.y_m, lead.theta_rad, lead.v_mps, lead.omega_radps),
+        slot.l_m, slot.phi_rad, {j: k.xy for j, k in obs.neighbours.items()},
+        {j: k.velocity for j, k in obs.neighbours.items()})
 
 
 def blend_weight(obs: Observation, setup: Setup) -> float:
@@ -172,7 +146,7 @@ def combined_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Deci
         return leader_law(obs, setup, memory)
     a_l, b_l = follower_lphi(obs, setup, slot)
     w = blend_weight(obs, setup)
-    force, force_dot = _rate(follower_potential_field(setup, slot), obs, obs.dt_s / 10.0)
+    force, force_dot = follower_force(obs, setup, slot)
     p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
     if w <= 0.0:
         return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)

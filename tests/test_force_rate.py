@@ -150,3 +150,87 @@ def test_the_pass_finds_the_robots_potential_share_of_w(name, sets, rid):
         assert found["potential"] == want, (trial, found["potential"], want)
         reached += want > 0
     assert reached == 80
+
+
+def _follower_field(setup: Setup, slot, own: Kin, others: dict) -> tuple:
+    """The follower's field as the combined law once computed it, term by term from
+    zswarm.agents.potential's functions (its reference point pulled to its slot, safety,
+    obstacles without swirl)."""
+    import numpy as np
+
+    from zswarm.agents.lphi import reference_point
+    g = setup.gains
+    force = np.zeros(2)
+    lead = others.get(slot.leader)
+    if lead is not None:
+        sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
+        sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
+        force += pot.pair_force(reference_point(own, g.lphi_d_m), (sx, sy), 0.0, g.pair_k)
+    for k in others.values():
+        force += pot.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
+    for o in setup.obstacles:
+        force += pot.obstacle_force(own.xy, o.center_m, o.radius_m, setup.robot_radius_m,
+                                    g.obstacle_k, g.obstacle_influence_m)
+    return force
+
+
+def _on_arcs(obs: Observation, rnd: random.Random) -> Observation:
+    """The same robots turning: every one at a random omega."""
+    from dataclasses import replace
+
+    def turning(k):
+        return Kin(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad, v_mps=k.v_mps,
+                   omega_radps=rnd.uniform(-1.5, 1.5))
+    return replace(obs, own=turning(obs.own), neighbours={j: turning(k) for j, k in obs.neighbours.items()})
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_leader_follower_fields_rates_are_their_derivatives_along_the_arcs(seed):
+    """The leader's field (target at its own position, obstacles with swirl) and a
+    follower's (its reference point to its slot behind a turning leader, safety, obstacles):
+    F equals the field as the laws once computed it with zswarm.agents.potential, and F' a
+    fine central difference of it along every robot's arc (not only its velocity: the
+    slot turns with the leader's heading, the reference point with the follower's)."""
+    from zswarm.agents import force_rate
+    from zswarm.agents.laws import advance
+    sc = scn.load(f"{SCENARIOS}/paper_leader_follower.toml", ["gains.obstacle_swirl=1.0"])
+    rnd = random.Random(seed)
+    h = 1e-6
+    leader, follower = (Setup.of(robot_config(sc, r)) for r in (1, 2))
+    slot = follower.follower
+    assert slot is not None and slot.leader == 1 and leader.gains.obstacle_swirl > 0
+    near = 0
+    for _ in range(60):
+        obs = _on_arcs(jittered(follower, sc, rnd, 0.6), rnd)
+        own = obs.own
+        others = {j: k for j, k in obs.neighbours.items()}
+        others[1] = Kin(x_m=own.x_m + rnd.uniform(-3, 3), y_m=own.y_m + rnd.uniform(-3, 3),
+                        theta_rad=rnd.uniform(-math.pi, math.pi), v_mps=rnd.uniform(0, 1.5),
+                        omega_radps=rnd.uniform(-1.5, 1.5))
+
+        def follower_at(s, own=own, others=others):
+            return _follower_field(follower, slot, advance(own, s),
+                                   {j: advance(k, s) for j, k in others.items()})
+        f, rate = force_rate.follower_force_and_rate(
+            follower, (own.x_m, own.y_m, own.theta_rad, own.v_mps, own.omega_radps),
+            tuple(getattr(others[1], a) for a in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps")),
+            slot.l_m, slot.phi_rad, {j: k.xy for j, k in others.items()},
+            {j: k.velocity for j, k in others.items()})
+        want = follower_at(0.0)
+        assert math.hypot(f[0] - want[0], f[1] - want[1]) < 1e-12 * max(1.0, math.hypot(*want))
+        diff = (follower_at(h) - follower_at(-h)) / (2 * h)
+        assert math.hypot(rate[0] - diff[0], rate[1] - diff[1]) < 1e-4 * max(1.0, math.hypot(*diff))
+
+        def leader_at(s, own=own):
+            k = advance(own, s)
+            return pot.total_force(k.xy, {}, {}, target=leader.target, obstacles=leader.obstacles,
+                                   gains=leader.gains, robot_radius_m=leader.robot_radius_m,
+                                   swirl_about=leader.swirl_about, use_target=True)
+        f, rate = force_rate.leader_force_and_rate(leader, own.xy, own.velocity)
+        want = leader_at(0.0)
+        assert math.hypot(f[0] - want[0], f[1] - want[1]) < 1e-12 * max(1.0, math.hypot(*want))
+        diff = (leader_at(h) - leader_at(-h)) / (2 * h)
+        assert math.hypot(rate[0] - diff[0], rate[1] - diff[1]) < 1e-4 * max(1.0, math.hypot(*diff))
+        gap = pot.obstacle_gap(own.xy, leader.obstacles, leader.robot_radius_m)
+        near += gap < leader.gains.obstacle_influence_m
+    assert near >= 5          # the obstacles' terms are exercised, not only the pulls
