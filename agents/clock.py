@@ -22,8 +22,10 @@ world's token gone, see ``AgentShell.wake``) breaks the wait.
 from __future__ import annotations
 
 import logging
+import threading
 import time
-from typing import TYPE_CHECKING, Any, NamedTuple
+from contextlib import AbstractContextManager
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import zenoh
 
@@ -31,7 +33,9 @@ from zswarm.protocol.config import RobotConfig
 from zswarm.protocol.messages import ProtocolError, RobotState, encode
 
 if TYPE_CHECKING:
-    from zswarm.agents.process import AgentShell
+    from zswarm.agents.core import AgentCore
+    from zswarm.agents.world_watch import WorldWatch
+    from zswarm.protocol.keys import Keys
 
 BLOCK = zenoh.CongestionControl.BLOCK
 log = logging.getLogger("zswarm.robot")
@@ -44,10 +48,32 @@ class Publishers(NamedTuple):
     report: Any
 
 
+class ClockShell(Protocol):
+    """All a clock uses of its process shell (``zswarm.agents.process.AgentShell``): the
+    robot's logic, its keys, the world's watch, and the shell's intake and reports."""
+    robot_id: int
+    core: AgentCore
+    keys: Keys
+    world: WorldWatch
+    lock: threading.RLock
+    tracing: bool
+    state_ns: int
+
+    def blocking(self, on: str = "state") -> AbstractContextManager[None]: ...
+    def check_stop(self) -> None: ...
+    def on_pose(self, sample: zenoh.Sample, sender: int | None = None) -> None: ...
+    def accept_state(self, msg: RobotState) -> RobotState | None: ...
+    def reject(self, key: str, why: str, count: int = 1) -> None: ...
+    def begin(self, state: RobotState) -> None: ...
+    def answered(self, tick: int) -> None: ...
+    def send_report(self, tick: int, final: bool = False) -> bytes: ...
+    def finish(self, state: RobotState) -> None: ...
+
+
 class Clock:
     POSE_HORIZON_TICKS = 1
 
-    def __init__(self, shell: AgentShell) -> None:
+    def __init__(self, shell: ClockShell) -> None:
         self.shell = shell
 
     def state_problem(self, tick: int, last_tick: int, floor: int) -> str | None:

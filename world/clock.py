@@ -17,17 +17,35 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, Protocol
 
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Command
 from zswarm.world.intake import LostCause
 
 if TYPE_CHECKING:
-    from zswarm.world.process import WorldShell
+    from zswarm.protocol.keys import Keys
+    from zswarm.world.core import WorldCore
+    from zswarm.world.poses import PoseWatch
 
 
-def every_command(sh: WorldShell, liveness_s: float) -> dict[int, Command]:
+class ClockShell(Protocol):
+    """All a world clock uses of its process shell (``zswarm.world.process.WorldShell``):
+    the tick's logic, the keys, the pose count, and the shell's intake and its verdicts."""
+    core: WorldCore
+    keys: Keys
+    pose_watch: PoseWatch
+
+    def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> float: ...
+    def check_stop(self) -> None: ...
+    def reject(self, key: str, why: str, *, robot: int | None = None, strike: bool = True) -> None: ...
+    def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None: ...
+    def event(self, kind: str, robots: Iterable[int], text: str, obstacle: int | None = None,
+              quiet: bool = False, at: tuple[int, float] | None = None) -> None: ...
+
+
+def every_command(sh: ClockShell, liveness_s: float) -> dict[int, Command]:
     """Every live robot's command for the current tick (the clock's ``take`` files them); a
     robot silent for ``liveness_s`` is lost."""
     cmds: dict[int, Command] = {}
@@ -51,7 +69,7 @@ class Lockstep:
     realtime = False
     release_per_tick: int | None = None  # hand on every reported tick at once
 
-    def __init__(self, shell: WorldShell) -> None:
+    def __init__(self, shell: ClockShell) -> None:
         self.shell = shell
 
     @staticmethod
@@ -89,7 +107,7 @@ class Realtime:
     release_per_tick: int | None = 5
     LATE_EVENTS_MAX = 200
 
-    def __init__(self, shell: WorldShell) -> None:
+    def __init__(self, shell: ClockShell) -> None:
         self.shell = shell
         self.late: dict[int, int] = {}       # {ticks late: commands}
         self.on_time = 0
