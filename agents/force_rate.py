@@ -385,7 +385,7 @@ def follower_force_and_rate(setup: Setup, own: Sequence[float], lead: Sequence[f
                             l_m: float, phi_rad: float, others: XYs, vel: XYs
                             ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') of a leader-follower follower's field near an obstacle
-    (``zswarm.agents.lphi.combined_law``): the pull of its reference point (``lphi_d_m``
+    (``zswarm.agents.laws.combined``): the pull of its reference point (``lphi_d_m``
     ahead) toward its slot, ``l_m`` and ``phi_rad`` from its leader (eq. 6-7 with d = 0),
     the safety repulsion of every robot it knows and the obstacles' repulsion (no swirl).
     ``own`` and ``lead``: (x, y, theta, v, omega); F' along every robot's current arc."""

@@ -127,32 +127,3 @@ def blend_weight(obs: Observation, setup: Setup) -> float:
         for k in obs.neighbours.values():
             w_safe = max(w_safe, smoothstep((g.safety_distance_m - math.dist(obs.own.xy, k.xy)) / ramp))
     return g.blend_weight * max(w_obs, w_safe)
-
-
-def lphi_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
-    """Pure leader-follower l-phi (paper Figure 7): followers ignore obstacles."""
-    slot = slot_of(setup)
-    if slot is None:
-        return leader_law(obs, setup, memory)
-    a, b = follower_lphi(obs, setup, slot)
-    return Decision(a, b, mode="lphi", weight=0.0)
-
-
-def combined_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
-    """The paper's combination (Figure 8): l-phi, blended with law (11) on the follower's
-    potential field inside an obstacle's influence region or near another robot."""
-    slot = slot_of(setup)
-    if slot is None:
-        return leader_law(obs, setup, memory)
-    a_l, b_l = follower_lphi(obs, setup, slot)
-    w = blend_weight(obs, setup)
-    force, force_dot = follower_force(obs, setup, slot)
-    p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
-    if w <= 0.0:
-        return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)
-    alpha = (1 - w) * a_l + w * p.alpha_mps2
-    floor = setup.gains.lphi_min_speed_mps
-    if floor > -setup.limits.max_speed_mps:     # the blend must not drive it below the floor
-        alpha = max(alpha, (floor - obs.own.v_mps) / obs.dt_s)
-    return Decision(alpha, (1 - w) * b_l + w * p.beta_radps2, p.force,
-                    p.phi_rad, p.phi_dot_radps, p.e_rad, p.active, "blend", w)

@@ -1,14 +1,17 @@
-"""The control laws found by name: ours (``REGISTRY``: the potential law, l-phi and the
-combined law) and a user's ``package.module:function``. Apart from the laws themselves, so
-no law module imports another to be found."""
+"""The control laws found by name: ours, one module each in ``zswarm.agents.laws``
+(``formation.law = "<name>"``: its ``law``; the names as ``zswarm.protocol.laws`` reads
+them), and a user's ``package.module:function``. Apart from the laws themselves, so no law
+module imports another to be found."""
 from __future__ import annotations
 
 import importlib
 
-from zswarm.agents.laws import Law, LawError, potential_law
-from zswarm.agents.lphi import combined_law, lphi_law
+from zswarm.agents.laws import Law, LawError
+from zswarm.protocol import laws as declared
 
-REGISTRY: dict[str, Law] = {"potential": potential_law, "lphi": lphi_law, "combined": combined_law}
+
+def ours() -> tuple[str, ...]:
+    return tuple(declared.declared())
 
 
 def _cwd_on_path() -> None:
@@ -22,10 +25,10 @@ def _cwd_on_path() -> None:
 
 def _user_law(name: str) -> tuple[str, str] | None:
     """None for one of ours; (module, function) for a user's law; LawError otherwise."""
-    if name in REGISTRY:
+    if name in declared.declared():
         return None
     if ":" not in name:
-        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(sorted(REGISTRY))}; "
+        raise LawError(f"formation.law: unknown law {name!r} (ours: {', '.join(ours())}; "
                        f"or give package.module:function)")
     _cwd_on_path()
     mod_name, _, fn_name = name.partition(":")
@@ -52,7 +55,8 @@ def resolve(name: str) -> Law:
     """Our law by name, or a user's ``package.module:function``."""
     user = _user_law(name)
     if user is None:
-        return REGISTRY[name]
+        mine: Law = importlib.import_module(f"zswarm.agents.laws.{name}").law
+        return mine
     mod_name, fn_name = user
     try:
         module = importlib.import_module(mod_name)

@@ -29,15 +29,15 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol import graphs
+from zswarm.protocol import graphs, laws
 
 COMPLETE_UP_TO = 4
-LEADER_FOLLOWER_LAWS = ("lphi", "combined")
 
 
 def leader_follower_law(form: dict[str, Any]) -> bool:
-    """A leader-follower law (``formation.law``): followers track l-phi slots."""
-    return form["law"] in LEADER_FOLLOWER_LAWS
+    """A leader-follower law (``formation.law``): followers track l-phi slots (what the
+    law's own module declares, zswarm.protocol.laws)."""
+    return laws.leader_follower(form["law"])
 
 
 def leader_follower_shape(form: dict[str, Any]) -> bool:

@@ -2,7 +2,7 @@
 the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
 an array of tables. A test checks that every key of the schema has a meaning here and
 that nothing here names a key the schema does not have."""
-from zswarm.protocol import attacks, channels
+from zswarm.protocol import attacks, channels, laws
 
 LINK = {
     "delay_ms": "fixed delay of a received pose (lockstep: simulated time, rounded up to whole ticks)",
@@ -43,7 +43,8 @@ MEANINGS = {
     "robots.N.start_m": "start position",
     "robots.N.heading_rad": "start heading, counter-clockwise from +x",
     "robots.N.offset_m": "slot in the formation frame (formation.shape = \"offsets\")",
-    "formation.law": "control law: potential (law 11), lphi, combined, or package.module:function",
+    "formation.law": ("control law: " + ", ".join(law.meaning for law in laws.declared().values())
+                      + ", or package.module:function (ours: one file each in zswarm.agents.laws)"),
     "formation.shape": "desired shape: polygon, line, wedge, grid, offsets, or lphi (leader-follower slots)",
     "formation.side_m": "spacing of the shape (a polygon's side)",
     "formation.columns": "grid width (formation.shape = \"grid\"; default: about sqrt(N))",

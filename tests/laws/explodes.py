@@ -2,7 +2,7 @@
 command from tick 5 on with params.nan: a run that fails."""
 import dataclasses
 
-from zswarm.agents.laws import potential_law
+from zswarm.agents.laws.potential import law as potential_law
 
 
 def law(obs, setup, memory):

@@ -1,5 +1,5 @@
 """A user law with our signature: the potential law with its gains doubled by [params]."""
-from zswarm.agents.laws import potential_law
+from zswarm.agents.laws.potential import law as potential_law
 
 
 def law(obs, setup, memory):

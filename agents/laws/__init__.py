@@ -1,8 +1,12 @@
-"""Control-law registry, the law's inputs and outputs, and the potential law (11).
+"""The control laws: what every law takes and gives, and ours, one module each.
 
 A law is a function ``law(obs: Observation, setup: Setup, memory: dict) -> Decision``.
-Ours are registered by name; a scenario may instead name a user's own function as
-``package.module:function`` with the same signature (``formation.law``).
+Ours are the modules of this package, found by name (``formation.law = "<name>"``:
+``zswarm.agents.laws.<name>.law``; ``zswarm.agents.registry``). Each declares beside its
+function what the rest of zswarm reads of it without importing it
+(``zswarm.protocol.laws``): ``LEADER_FOLLOWER`` (whether it flies l-phi slots behind a
+leader) and ``MEANING`` (its line in the scenario reference). A scenario may instead name a
+user's own function as ``package.module:function`` with the same signature.
 """
 from __future__ import annotations
 
@@ -186,13 +190,6 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force
     return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
                     out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
                     mode, weight, w)
-
-
-def potential_law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
-    """Potential-function formation control with law (11)."""
-    found: dict[str, Any] = {}
-    force, force_dot = force_and_rate(obs, setup, centroids=found)
-    return law11_decision(obs, setup, memory, force, force_dot, "potential", potential=found["potential"])
 
 
 # a control law: (what it sees, its setup, its own memory) -> its command
