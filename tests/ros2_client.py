@@ -87,12 +87,13 @@ def main() -> int:
     signal.signal(signal.SIGTERM, lambda *a: done.set())
     print("subscribed", flush=True)
     deadline = time.monotonic() + args.seconds
-    asked = False
+    asked = 0
     while not done.is_set() and time.monotonic() < deadline:
         with lock:
             first = len(seen["odom"][str(ids[0])])
-        if first and not asked:          # the graph, while the run is there
-            asked = True
+        # the graph, while the run is there (asked again while a loaded host's reply is late)
+        if first and asked < 5 and not (seen["nodes"] and seen["topics"]):
+            asked += 1
             seen["topics"] = get_topic_names_and_types(timeout=2.0, **common)
             session = ZenohSession.get_instance(**common)
             seen["nodes"] = sorted({str(r.ok.key_expr) for r in session.liveliness.get(
