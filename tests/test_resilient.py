@@ -167,18 +167,19 @@ def test_what_breaks_the_guarantee_is_refused_in_one_line(scenario, sets, said):
     assert "\n" not in str(err.value)
 
 
-TWO_LIARS = ('attacks=[{robot=8, kind="offset", start_s=10.0, offset_m=[3.0, 0.0]}, '
-             '{robot=13, kind="drift", start_s=10.0, drift_mps=[0.0, 0.3]}]')
+TWO_LIARS = ('attacks=[{robot=8, kind="offset", start_s=5.0, offset_m=[3.0, 0.0]}, '
+             '{robot=13, kind="drift", start_s=5.0, drift_mps=[0.0, 0.3]}]')
+NEARER = "target.position_m=[14, 12]"      # a shorter route (the suite's time)
 
 
 @pytest.mark.slow
 def test_two_liars_in_swarm_20_the_honest_robots_arrive_without_a_contact(tmp_path):
-    """swarm_20 through real processes, robots 8 and 13 lying from 10 s (an offset and a
+    """swarm_20 through real processes, robots 8 and 13 lying from 5 s (an offset and a
     drift), ``"resilient"`` with trust_f = 2: arrived, no contact, no false alarm, and the
     run equals the in-process one byte for byte."""
     out = str(tmp_path / "two")
     proc = zswarm("run", os.path.join(SCENARIOS, "swarm_20.toml"), "--out", out, "--no-figures",
-                  "--no-mcap", "--no-replay", "--set", TWO_LIARS,
+                  "--no-mcap", "--no-replay", "--set", TWO_LIARS, "--set", NEARER,
                   *[a for s in RESILIENT for a in ("--set", s)], timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     s = load_summary(out)
