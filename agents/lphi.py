@@ -31,10 +31,6 @@ from zswarm.protocol.kinematics import Kin
 L_MIN_M = 1e-9
 
 
-def reference_point(k: Kin, d_m: float) -> tuple[float, float]:
-    return (k.x_m + d_m * math.cos(k.theta_rad), k.y_m + d_m * math.sin(k.theta_rad))
-
-
 def lphi_of(leader: Kin, follower: Kin, d_m: float) -> tuple[float, float, float]:
     """(l_m, phi, gamma) of a follower with respect to its leader."""
     l_m, phi = geometry.l_phi(leader.x_m, leader.y_m, leader.theta_rad, follower.x_m,

@@ -157,15 +157,14 @@ def _follower_field(setup: Setup, slot, own: Kin, others: dict) -> tuple:
     zswarm.agents.potential's functions (its reference point pulled to its slot, safety,
     obstacles without swirl)."""
     import numpy as np
-
-    from zswarm.agents.lphi import reference_point
     g = setup.gains
     force = np.zeros(2)
     lead = others.get(slot.leader)
     if lead is not None:
         sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
         sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
-        force += pot.pair_force(reference_point(own, g.lphi_d_m), (sx, sy), 0.0, g.pair_k)
+        ref = (own.x_m + g.lphi_d_m * math.cos(own.theta_rad), own.y_m + g.lphi_d_m * math.sin(own.theta_rad))
+        force += pot.pair_force(ref, (sx, sy), 0.0, g.pair_k)
     for k in others.values():
         force += pot.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
     for o in setup.obstacles:
