@@ -192,3 +192,22 @@ def test_two_liars_in_swarm_20_the_honest_robots_arrive_without_a_contact(tmp_pa
     with open(os.path.join(out, "trajectory.csv"), "rb") as a, \
             open(os.path.join(ref, "trajectory.csv"), "rb") as b:
         assert a.read() == b.read()
+
+
+def test_under_resilient_the_centroid_reads_no_claim_even_knowing_every_robot():
+    """The target's pull is untrimmed, so its centroid must come from the robot's own slot:
+    a claim moved 5 m leaves it where it was, though the robot knows every robot (without
+    the trim the mean of all would move by 5 m / N)."""
+    sc = scn.load(os.path.join(SCENARIOS, "swarm_20.toml"), RESILIENT)
+    setup = Setup.of(robot_config(sc, 8))
+    slots = formation.slots(sc)
+    others = {j: p for j, p in slots.items() if j != 8}
+    assert len(others) + 1 == setup.n_robots
+    still = {j: (0.0, 0.0) for j in others}
+    before = force_rate.centroid_and_rate(setup, slots[8], (0.0, 0.0), others, still)
+    moved = {**others, 13: (others[13][0] + 5.0, others[13][1])}
+    assert force_rate.centroid_and_rate(setup, slots[8], (0.0, 0.0), moved, still) == before
+    plain = dataclasses.replace(setup, trim_f=0)
+    a = force_rate.centroid_and_rate(plain, slots[8], (0.0, 0.0), others, still)
+    b = force_rate.centroid_and_rate(plain, slots[8], (0.0, 0.0), moved, still)
+    assert b[0] - a[0] == pytest.approx(5.0 / setup.n_robots)
