@@ -31,6 +31,18 @@ def wait_for(predicate, timeout_s: float) -> bool:
     return predicate()
 
 
+def catches(pid: int, signum: int) -> bool:
+    """Whether pid has its own handler for signum (its SigCgt mask in /proc). A process
+    started from a shell's background job inherits SIGINT ignored until the CLI's first
+    line takes it over; a Ctrl-C before that is ignored, as the shell asked."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            mask = next(int(ln.split()[1], 16) for ln in f if ln.startswith("SigCgt:"))
+    except (OSError, StopIteration):
+        return False
+    return bool(mask >> (signum - 1) & 1)
+
+
 def nothing_listens() -> str:
     return free_tcp_endpoint()          # a port that was free: nothing accepts there
 
@@ -114,6 +126,7 @@ def test_a_run_interrupted_during_start_up_leaves_nothing(tmp_path, after_s):
     proc = subprocess.Popen([*CLI, "run", os.path.join(SCENARIOS, "swarm_10.toml"), "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(after_s)
+    assert wait_for(lambda: catches(proc.pid, signal.SIGINT), 30)   # the CLI's first line ran
     kids = children_of(proc.pid)
     proc.send_signal(signal.SIGINT)
     code = proc.wait(timeout=20)
