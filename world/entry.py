@@ -123,12 +123,12 @@ def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh
         # (it was never on disk after secure_hub: security.private_file)
         _forget(dictionary)
         if dictionary is not None and args.credentials:
-            shell.known_zids = set(security_zids(args.credentials))
-        audit = session.info.declare_transport_events_listener(shell.on_transport, history=True)
-        subs: list[Any] = [audit, session.declare_subscriber(keys.cmd_all, shell.on_cmd),
-                session.declare_subscriber(keys.report_all, shell.on_report),
+            shell.intake.known_zids = set(security_zids(args.credentials))
+        audit = session.info.declare_transport_events_listener(shell.intake.on_transport, history=True)
+        subs: list[Any] = [audit, session.declare_subscriber(keys.cmd_all, shell.intake.on_cmd),
+                session.declare_subscriber(keys.report_all, shell.intake.on_report),
                 shell.pose_watch.subscribe(session),
-                session.liveliness().declare_subscriber(keys.alive_robot_all, shell.on_alive,
+                session.liveliness().declare_subscriber(keys.alive_robot_all, shell.intake.on_alive,
                                                         history=True)]
         token = session.liveliness().declare_token(keys.alive_world)
         print(f"[world] listening on {' '.join(args.listen)}, run {keys.run_id}", flush=True)

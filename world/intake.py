@@ -1,7 +1,9 @@
 """The world's intake: its Zenoh callbacks (decode, check, queue a typed record, nothing
 else), the main thread's one dispatch on the record's type, the bounds a robot's messages
 must keep, the rejections (counted by key, and by robot and reason) and the robots it
-loses. ``Intake`` is a part of ``zswarm.world.process.WorldShell``."""
+loses. ``Intake`` is a part with its own state: the shell (``zswarm.world.process``) hands
+it the parts it reads (the keys, the tick's logic, the reports, the meter, the pauses, the
+event log) and the clock's ``take``, and reads its counts back for the summary."""
 from __future__ import annotations
 
 import enum
@@ -10,7 +12,7 @@ import queue
 import re
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -19,17 +21,15 @@ import zenoh
 from zswarm.protocol.attacks import CHECKS
 from zswarm.protocol.config import mismatch
 from zswarm.protocol.keys import KeyError_
-from zswarm.protocol.messages import Command, Event, ProtocolError, R, Report, encode
+from zswarm.protocol.messages import Command, ProtocolError, R, Report
 
 if TYPE_CHECKING:
     from zswarm.protocol.keys import Keys
-    from zswarm.world.clock import Lockstep, Realtime
     from zswarm.world.core import WorldCore
+    from zswarm.world.events import EventLog
     from zswarm.world.meter import Meter
     from zswarm.world.pauses import Pauses
-    from zswarm.world.recorder import Recorder
     from zswarm.world.reports import ReportsByTick
-    from zswarm.world.ros2 import Ros2Bridge
 
 log = logging.getLogger("zswarm.world")
 
@@ -84,38 +84,35 @@ class Lost:
 
 
 class Intake:
-    """What the world takes in (a part of WorldShell: it uses the shell's core, keys,
-    clock, reports, meter and recorder)."""
+    """What the world takes in: its callbacks, the main thread's dispatch, and what came
+    (the robots alive and lost, the rejections, the sessions)."""
 
-    # the shell's parts this one uses (WorldShell.__init__ makes them)
-    keys: Keys
-    core: WorldCore
-    clock: Lockstep | Realtime
-    meter: Meter
-    reports: ReportsByTick
-    replay: Recorder | None
-    ros2: Ros2Bridge | None            # the run live on ROS 2 (zswarm.world.ros2)
-    pub_events: Any                    # a zenoh Publisher
-    inbox: queue.SimpleQueue[Any]
-    closed: bool
-    started: bool
-    alive: set[int]
-    ever_alive: set[int]
-    lost: dict[int, Lost]
-    events: list[dict[str, Any]]
-    other_scenario: dict[int, str]
-    rejected: dict[str, int]
-    rejected_by_robot: dict[int, dict[str, int]]
-    queued_lock: threading.Lock
-    queued: dict[tuple[Any, ...], int]
-    dropped: dict[tuple[Any, ...], int]
-    early_refused: dict[tuple[Any, ...], int]
-    early_by_robot: dict[int, int]
-    strikes: dict[int, int]
-    sessions: dict[str, Any]
-    known_zids: set[Any] | None
-    pauses: Pauses                     # the world's own stops, and who is away since one
-    state_pubs: dict[int, Any]         # zenoh Publishers of the robots' states
+    def __init__(self, *, keys: Keys, core: WorldCore, reports: ReportsByTick, meter: Meter,
+                 pauses: Pauses, event_log: EventLog, closed: bool,
+                 take: Callable[[Command, dict[int, Command] | None], None]) -> None:
+        """``take``: the clock's, for a command that passed (``zswarm.world.clock``);
+        ``closed``: commands are authenticated (per-robot credentials)."""
+        self.keys, self.core, self.reports, self.meter = keys, core, reports, meter
+        self.pauses, self.event_log, self.closed, self.take = pauses, event_log, closed, take
+        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.started = False                  # the run's first tick has begun
+        self.alive: set[int] = set()
+        self.ever_alive: set[int] = set()
+        self.lost: dict[int, Lost] = {}
+        self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
+        self.rejected: dict[str, int] = {}
+        self.rejected_by_robot: dict[int, dict[str, int]] = {}
+        # {(record type, robot): messages} waiting in the inbox, and dropped for want of room
+        self.queued_lock = threading.Lock()
+        self.queued: dict[tuple[Any, ...], int] = {}
+        self.dropped: dict[tuple[Any, ...], int] = {}
+        self.early_refused: dict[tuple[Any, ...], int] = {}   # {(key, robot): refusals after the first}
+        self.early_by_robot: dict[int, int] = {}   # every early refusal, by robot
+        self.strikes: dict[int, int] = {}          # the main thread's rejections, by robot
+        # sessions opened on the router (Zenoh's transport events); known_zids: the run's
+        # identities (a closed run's session ids), None when open
+        self.sessions: dict[str, Any] = {"opened": 0, "closed": 0, "unknown_identity": []}
+        self.known_zids: set[Any] | None = None
 
     # --- callbacks: decode, check, queue a typed record; nothing else ------------------
     def _robot_message(self, sample: zenoh.Sample, cls: type[R]) -> R | None:
@@ -243,7 +240,7 @@ class Intake:
             return
         self.reports.take(rep)
         for _, suspect, tick, check in self.reports.new_suspicions:   # bounded, once a pair
-            self.event("pose-lie-suspected", [rid, suspect],
+            self.event_log.add("pose-lie-suspected", [rid, suspect],
                        f"robot {rid} caught robot {suspect} lying at tick {tick} "
                        f"({CHECKS.get(check, check)} check); it drops it from its formation",
                        at=(tick, tick * self.core.dt_s))
@@ -275,22 +272,6 @@ class Intake:
             else:
                 self.mark_lost(rid, "liveliness token gone", cause=LostCause.TOKEN_GONE)
 
-    def after_stops(self, cmds: dict[int, Command] | None) -> None:
-        """Robots away since the world's stop (zswarm.world.pauses): lost when not back in
-        time; those back are sent the tick's state again (lockstep, while their command of
-        it is not in: their old sessions may have carried their answers)."""
-        for rid in self.pauses.overdue():
-            self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
-                                f"not come back within {self.pauses.REJOIN_S:g} s",
-                           cause=LostCause.TOKEN_GONE)
-        if not self.pauses.rejoined or cmds is None or self.clock.realtime:
-            return
-        again = self.pauses.send_again(self.core.tick, cmds, self.lost)
-        if again:
-            log.info("tick %d's state sent again to robots %s", self.core.tick, again)
-            self.meter.publish(self.core.tick, [st for st in self.core.states()
-                                                if st.robot_id in again], self.state_pubs)
-
     def take_command(self, msg: Command, cmds: dict[int, Command] | None) -> None:
         rid = msg.robot_id
         self._taken(msg)
@@ -317,7 +298,7 @@ class Intake:
         elif rid in self.lost:
             self.reject(self.keys.cmd(rid), f"command from lost robot {rid}", robot=rid)
         else:
-            self.clock.take(msg, cmds)
+            self.take(msg, cmds)
 
     def reject(self, key: str, why: str, *, robot: int | None = None, strike: bool = True) -> None:
         """Count a message refused on ``key`` (an event for the first of each key); of a
@@ -334,7 +315,7 @@ class Intake:
                 self.strikes[robot] = self.strikes.get(robot, 0) + 1
             self._police(robot, why)
         if first:
-            self.event("rejected", [], f"{key}: {why}", quiet=True)
+            self.event_log.add("rejected", [], f"{key}: {why}", quiet=True)
 
     def _police(self, rid: int, why: str) -> None:
         """Closed runs: a live robot of the run past ``REJECTED_LOST_AFTER`` rejected
@@ -355,30 +336,9 @@ class Intake:
                                      cause=cause, why=why,
                                      other_fingerprint=self.other_scenario.get(rid),
                                      detected_unix_s=time.time())
-        self.event("robot-lost", [rid], f"robot {rid} lost: {lost.reason}; it brakes to rest "
+        self.event_log.add("robot-lost", [rid], f"robot {rid} lost: {lost.reason}; it brakes to rest "
                                         "and is an obstacle now; the rest close the formation; "
                                         "it is not re-admitted in this run (its commands are "
                                         "rejected)")
         for ev in caused:
-            self.event(ev["kind"], ev["robots"], ev["text"])
-
-    def event(self, kind: str, robots: Iterable[int], text: str, obstacle: int | None = None,
-              quiet: bool = False, at: tuple[int, float] | None = None) -> None:
-        tick, t_s = at or (self.core.tick, self.core.t_s)
-        ev = {"kind": kind, "t_s": t_s, "tick": tick,
-              "robots": list(robots), "obstacle": obstacle, "text": text}
-        self.events.append(ev)
-        if self.replay:
-            self.replay.log_event(ev)
-        bridge = getattr(self, "ros2", None)       # None until the shell has made it
-        if bridge is not None:
-            bridge.event(ev)
-        if not quiet:
-            log.info("t=%.2fs %s: %s", ev["t_s"], kind, text)
-        self.publish_event(ev)
-
-    def publish_event(self, ev: dict[str, Any]) -> None:
-        if getattr(self, "pub_events", None) is not None:
-            self.pub_events.put(encode(Event(
-                kind=ev["kind"], tick=ev["tick"], t_s=ev["t_s"], robots=tuple(ev["robots"]),
-                obstacle=-1 if ev["obstacle"] is None else ev["obstacle"], text=ev["text"][:1000])))
+            self.event_log.add(ev["kind"], ev["robots"], ev["text"])

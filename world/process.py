@@ -7,9 +7,8 @@ import collections
 import logging
 import os
 import queue
-import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 import zenoh
@@ -20,8 +19,9 @@ from zswarm.protocol.messages import Command, Status, encode
 from zswarm.world import record
 from zswarm.world.clock import clock_for
 from zswarm.world.core import WorldCore, event_text
+from zswarm.world.events import EventLog
 from zswarm.world.goals import GOAL_BOUND_M, Goal, GoalBook, check_goal
-from zswarm.world.intake import Intake, Lost, LostCause
+from zswarm.world.intake import Intake, LostCause
 from zswarm.world.lies import LieWatch
 from zswarm.world.meter import Meter
 from zswarm.world.pauses import Pauses
@@ -38,22 +38,7 @@ class Stop(Exception):
     """SIGINT/SIGTERM arrived."""
 
 
-class RunFiles:
-    """The run's two CSV files, open while it runs."""
-
-    def __init__(self, out_dir: str, flush_every: int, claims: record.ClaimErrors | None) -> None:
-        record.warm_csv_writer()          # its set-up, before the tick loop, not in it
-        self.trajectory = record.TrajectoryWriter(os.path.join(out_dir, "trajectory.csv"),
-                                                  flush_every)
-        self.diagnostics = record.DiagnosticsWriter(os.path.join(out_dir, "diagnostics.csv"),
-                                                    flush_every, claims)
-
-    def close(self) -> None:
-        self.trajectory.close()
-        self.diagnostics.close()
-
-
-class WorldShell(Intake):
+class WorldShell:
     def __init__(self, sc: Mapping[str, Any], keys: Keys, out_dir: str, *, replay: bool = True,
                  closed: bool = False, view_url: str | None = None, ros2: Ros2Options | None = None,
                  goals: tuple[Goal, ...] = ()) -> None:
@@ -63,31 +48,10 @@ class WorldShell(Intake):
         ticks (zswarm.world.goals)."""
         self.config = config = world_config(sc)
         self.keys, self.out = keys, out_dir
-        self.closed = closed                 # commands authenticated (per-robot credentials)
-        self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.core = WorldCore(config)
         self.clock = clock_for(config)(self)
         self.meter = Meter(config)
-        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self.alive: set[int] = set()
-        self.ever_alive: set[int] = set()
-        self.lost: dict[int, Lost] = {}
-        self.events: list[dict[str, Any]] = []
-        self.rejected: dict[str, int] = {}
-        self.rejected_by_robot: dict[int, dict[str, int]] = {}
-        # {(record type, robot): messages} waiting in the inbox, and dropped for want of room
-        self.queued_lock = threading.Lock()
-        self.queued: dict[tuple[Any, ...], int] = {}
-        self.dropped: dict[tuple[Any, ...], int] = {}
-        self.early_refused: dict[tuple[Any, ...], int] = {}   # {(key, robot): refusals after the first}
-        self.early_by_robot: dict[int, int] = {}   # every early refusal, by robot
-        self.strikes: dict[int, int] = {}          # the main thread's rejections, by robot
-        # sessions opened on the router (Zenoh's transport events); known_zids: the run's
-        # identities (a closed run's session ids), None when open
-        self.sessions: dict[str, Any] = {"opened": 0, "closed": 0, "unknown_identity": []}
-        self.known_zids: set[Any] | None = None
         self.stop_requested = False
-        self.started = False
         self.reports = ReportsByTick(self.core.ids, realtime=self.clock.realtime)
         # (tick, t_s, state)
         self.pending_ticks: collections.deque[tuple[int, float, Any]] = collections.deque()
@@ -100,6 +64,10 @@ class WorldShell(Intake):
             self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
                                    view_url=view_url)
             self.meter.recorder_pid = self.replay.proc.pid
+        self.event_log = EventLog(self.core, self.replay)
+        self.intake = Intake(keys=keys, core=self.core, reports=self.reports, meter=self.meter,
+                             pauses=self.pauses, event_log=self.event_log, closed=closed,
+                             take=self.clock.take)
         self.goal_book = GoalBook(goals)
         self.lies = (LieWatch(config.attacks, self.core.ids, config.limits.radius_m)
                      if config.attacks else None)
@@ -109,7 +77,18 @@ class WorldShell(Intake):
         self.ros2 = None
         if ros2 is not None:            # a process of its own, up before the robots join
             from zswarm.world.ros2 import BridgeSlice, Ros2Bridge
-            self.ros2 = Ros2Bridge(BridgeSlice.of(config, self.core.edges), ros2)
+            self.ros2 = self.event_log.ros2 = Ros2Bridge(BridgeSlice.of(config, self.core.edges), ros2)
+
+    # what a clock and the parts reach the intake and the event log by (ClockShell)
+    def reject(self, key: str, why: str, *, robot: int | None = None, strike: bool = True) -> None:
+        self.intake.reject(key, why, robot=robot, strike=strike)
+
+    def mark_lost(self, rid: int, why: str, *, cause: LostCause) -> None:
+        self.intake.mark_lost(rid, why, cause=cause)
+
+    def event(self, kind: str, robots: Iterable[int], text: str, obstacle: int | None = None,
+              quiet: bool = False, at: tuple[int, float] | None = None) -> None:
+        self.event_log.add(kind, robots, text, obstacle, quiet, at)
 
     # before the start, a robot whose token went is waited for this long to come back
     GONE_BEFORE_START_S = 0.25
@@ -120,22 +99,39 @@ class WorldShell(Intake):
         was). Robots away since a stop and not back in time are lost here; those back are
         sent this tick's state again (lockstep, when their command is not in)."""
         tick, t_s = self.core.tick, self.core.t_s
+        inbox = self.intake.inbox
         paused = self.pauses.beat_after(0.0, tick=tick, t_s=t_s)
         try:
-            item = self.inbox.get(timeout=timeout_s) if timeout_s > 0 else self.inbox.get_nowait()
+            item = inbox.get(timeout=timeout_s) if timeout_s > 0 else inbox.get_nowait()
         except queue.Empty:
             item = None
         paused += self.pauses.beat_after(timeout_s if item is None else 0.0, tick=tick, t_s=t_s)
         if paused:
             self.paused(paused)
         while item is not None:
-            self.handle(item, cmds)
+            self.intake.handle(item, cmds)
             try:
-                item = self.inbox.get_nowait()
+                item = inbox.get_nowait()
             except queue.Empty:
                 item = None
         self.after_stops(cmds)
         return paused
+
+    def after_stops(self, cmds: dict[int, Command] | None) -> None:
+        """Robots away since the world's stop (zswarm.world.pauses): lost when not back in
+        time; those back are sent the tick's state again (lockstep, while their command of
+        it is not in: their old sessions may have carried their answers)."""
+        for rid in self.pauses.overdue():
+            self.mark_lost(rid, f"its session closed as the world resumed from a stop and it did "
+                                f"not come back within {self.pauses.REJOIN_S:g} s",
+                           cause=LostCause.TOKEN_GONE)
+        if not self.pauses.rejoined or cmds is None or self.clock.realtime:
+            return
+        again = self.pauses.send_again(self.core.tick, cmds, self.intake.lost)
+        if again:
+            log.info("tick %d's state sent again to robots %s", self.core.tick, again)
+            self.meter.publish(self.core.tick, [st for st in self.core.states()
+                                                if st.robot_id in again], self.state_pubs)
 
     def check_stop(self) -> None:
         if self.stop_requested:
@@ -151,20 +147,21 @@ class WorldShell(Intake):
         deadline = time.monotonic() + self.config.runtime.ready_timeout_s
         want = set(self.core.ids)
         gone_since: dict[int, float] = {}
-        while not want <= self.alive | set(self.lost):
+        alive, lost, ever_alive = self.intake.alive, self.intake.lost, self.intake.ever_alive
+        while not want <= alive | set(lost):
             self.check_stop()
             now = time.monotonic()
-            for rid in sorted(self.ever_alive - self.alive - set(self.lost)):
+            for rid in sorted(ever_alive - alive - set(lost)):
                 if now - gone_since.setdefault(rid, now) >= self.GONE_BEFORE_START_S:
                     self.mark_lost(rid, "its liveliness token went before the run started (its "
                                         "process died or its link failed after it was ready)",
                                    cause=LostCause.TOKEN_GONE)
-            for rid in [r for r in gone_since if r in self.alive]:
+            for rid in [r for r in gone_since if r in alive]:
                 del gone_since[rid]
-            if want <= set(self.lost):
+            if want <= set(lost):
                 raise RuntimeError(f"every robot left before the run started (robots {sorted(want)})")
             if now > deadline:
-                missing = sorted(want - self.alive - set(self.lost))
+                missing = sorted(want - alive - set(lost))
                 raise RuntimeError(f"robots {missing} never joined within "
                                    f"{self.config.runtime.ready_timeout_s:g} s")
             self.pump(None, 0.05)
@@ -175,19 +172,19 @@ class WorldShell(Intake):
         self.state_pubs = pubs = {rid: session.declare_publisher(
             self.keys.state(rid), congestion_control=zenoh.CongestionControl.BLOCK)
             for rid in self.core.ids}
-        self.pub_events = session.declare_publisher(self.keys.events)
+        self.event_log.publisher = session.declare_publisher(self.keys.events)
         pub_status = session.declare_publisher(self.keys.status)
-        files = RunFiles(self.out, self.config.runtime.flush_every_ticks, self.lies)
+        files = record.RunFiles(self.out, self.config.runtime.flush_every_ticks, self.lies)
         status = "failed"
         self.reason = ""
         try:
             self.put_status(pub_status, "waiting")
             self.wait_ready()
-            gone = sorted(self.lost)
+            gone = sorted(self.intake.lost)
             self.event("start", [], f"all {len(self.core.ids)} robots joined" if not gone else
                        f"{len(self.core.ids) - len(gone)} of {len(self.core.ids)} robots joined "
                        f"(lost before the start: {gone})")
-            self.started = True
+            self.intake.started = True
             self.pauses.start()
             self.loop_started = time.monotonic()
             self.loop(pubs, pub_status, files)
@@ -210,7 +207,8 @@ class WorldShell(Intake):
             self.put_status(pub_status, "done", result=status, reason=self.reason)
         return status
 
-    def loop(self, pubs: dict[int, zenoh.Publisher], pub_status: zenoh.Publisher, files: RunFiles) -> None:
+    def loop(self, pubs: dict[int, zenoh.Publisher], pub_status: zenoh.Publisher,
+             files: record.RunFiles) -> None:
         """Tick after tick until the run is finished (arrival, time, a stall)."""
         liveness_s = self.config.runtime.liveness_timeout_s
         every = self.config.runtime.status_every_ticks
@@ -231,7 +229,7 @@ class WorldShell(Intake):
             if self.core.tick % every == 0 or self.core.finished:
                 self.put_status(pub_status, "running")
 
-    def step(self, cmds: dict[int, Command], pubs: dict[int, zenoh.Publisher], files: RunFiles) -> int:
+    def step(self, cmds: dict[int, Command], pubs: dict[int, zenoh.Publisher], files: record.RunFiles) -> int:
         """One tick: the physics on this tick's commands, the next tick's states out, then
         the recording (which overlaps the robots' work instead of delaying it; in realtime
         a tick's deadline is the next one's start: the same moment). Returns the tick whose
@@ -290,16 +288,16 @@ class WorldShell(Intake):
         while time.monotonic() < end:
             self.pump(None, 0.02)
         raise RuntimeError("every robot was lost" + (
-            f" (commands on the keys of robots {sorted(self.other_scenario)} carried "
+            f" (commands on the keys of robots {sorted(self.intake.other_scenario)} carried "
             f"another scenario's fingerprint, the world's is {self.core.fingerprint})"
-            if self.other_scenario else ""))
+            if self.intake.other_scenario else ""))
 
     def put_status(self, pub: zenoh.Publisher, state: str, *, result: str = "", reason: str = "") -> None:
         pub.put(encode(Status(state=state, tick=self.core.tick, t_s=self.core.t_s,
                               distance_to_target_m=self.core.distance_to_target_m(),
                               result=result, reason=reason[:1000])))
 
-    def finish_files(self, files: RunFiles, status: str) -> str:
+    def finish_files(self, files: record.RunFiles, status: str) -> str:
         """Whatever ended the run: every released tick, the CSVs closed, the parquet copy,
         the replay and the summary. A file that cannot be written fails the run (said in
         one line, its reason in the summary where that can still be written); the rest
@@ -385,7 +383,7 @@ class WorldShell(Intake):
         self.event(kind, robots, text, obstacle, at=(ev["tick"], ev["t_s"]))
 
     def write_summary(self, status: str) -> None:
-        self.refused_totals()
+        self.intake.refused_totals()
         from zswarm.world.summary import summary_of
         summary = summary_of(self, status)
         from zswarm.world.ledger import write_links_csv

@@ -380,3 +380,18 @@ def versions() -> dict[str, Any]:
             "python": platform.python_version(), "command": os.environ.get("ZSWARM_COMMAND",
                                                                            " ".join(sys.argv)),
             "git_commit": commit}
+
+
+class RunFiles:
+    """The run's two CSV files, open while it runs."""
+
+    def __init__(self, out_dir: str, flush_every: int, claims: ClaimErrors | None) -> None:
+        warm_csv_writer()          # its set-up, before the tick loop, not in it
+        self.trajectory = TrajectoryWriter(os.path.join(out_dir, "trajectory.csv"),
+                                                  flush_every)
+        self.diagnostics = DiagnosticsWriter(os.path.join(out_dir, "diagnostics.csv"),
+                                                    flush_every, claims)
+
+    def close(self) -> None:
+        self.trajectory.close()
+        self.diagnostics.close()

@@ -25,13 +25,13 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     summary["loop_wall_s"] = None if started is None else time.monotonic() - started
     summary["ticks_per_wall_s"] = (shell.core.tick / summary["loop_wall_s"]
                                    if summary["loop_wall_s"] else None)
-    summary["events"] = shell.events
+    summary["events"] = shell.event_log.events
     summary["robots_rss_peak_mb"] = {str(r): round(mb, 1) for r, mb in
                                      sorted(shell.reports.rss_peak_mb.items())}
     summary.update(lies.summary_fields(shell.lies, shell.reports.suspicions, shell.config.attacks,
                                        shell.core.dt_s))
     summary["world_stops"] = [stop.as_dict() for stop in shell.pauses.stops]
-    summary["lost_robots"] = [lost.as_dict() for lost in shell.lost.values()]
+    summary["lost_robots"] = [lost.as_dict() for lost in shell.intake.lost.values()]
     summary["processes"] = {"world": {"pid": os.getpid(), "host": socket.gethostname(),
                                       "exit_code": None}}
     timing = shell.clock.summary()
@@ -39,22 +39,22 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
         summary["realtime"] = timing
     summary["links"] = shell.reports.links_summary()
     summary["drop_ratio"] = drop_ratio(summary["links"])
-    rejected = {**shell.rejected, **shell.reports.rejected_at_robots}
+    rejected = {**shell.intake.rejected, **shell.reports.rejected_at_robots}
     summary["rejected_messages"] = dict(sorted(rejected.items()))
     # {robot: {reason (its numbers as N): count}}; {"report/1": n} messages dropped on
     # arrival for want of room in the world's inbox (a flood on that robot's key)
     summary["rejected_by_robot"] = {str(r): dict(sorted(v.items()))
-                                    for r, v in sorted(shell.rejected_by_robot.items())}
-    summary["dropped_unqueued"] = {f"{cls.KIND}/{r}": n for (cls, r), n in
-                                   sorted(shell.dropped.items(), key=lambda kv: (kv[0][1], kv[0][0].KIND))}
+                                    for r, v in sorted(shell.intake.rejected_by_robot.items())}
+    summary["dropped_unqueued"] = {f"{cls.KIND}/{r}": n for (cls, r), n in sorted(
+        shell.intake.dropped.items(), key=lambda kv: (kv[0][1], kv[0][0].KIND))}
     summary.update(shell.meter.summary(sum(shell.reports.cpu_s.values()), shell.core.tick,
                                        len(shell.core.ids)))
     summary["steady"] = shell.meter.steady(
         shell.reports.steady_cpu_s(shell.meter.steady_from), len(shell.core.ids))
     # sessions the router opened; those of no identity of the run, by session id
-    with shell.queued_lock:
+    with shell.intake.queued_lock:
         summary["sessions"] = {k: (list(v) if isinstance(v, list) else v)
-                               for k, v in shell.sessions.items()}
+                               for k, v in shell.intake.sessions.items()}
     summary["recording_id"] = shell.replay.recording_id if shell.replay else None
     # whether replay.rrd is whole; if not, why and the last tick it holds
     summary["replay"] = shell.replay.status() if shell.replay else None
