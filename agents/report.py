@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from zswarm.protocol.faults import percentile_of_counts
 from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER, Report
+from zswarm.protocol.percentiles import percentile_of_counts
 
 if TYPE_CHECKING:
     from zswarm.agents.barrier import Filtered

@@ -31,7 +31,7 @@ def slack_m(faults: LinkFaults | None, point_m: float) -> float:
     """The noise allowance of one check on a link with ``faults``."""
     if faults is None:
         return 1e-6
-    return 1e-6 + 12.0 * (faults.noise_position_m + point_m * faults.noise_heading_rad)
+    return 1e-6 + 12.0 * (float(faults.noise_position_m) + point_m * float(faults.noise_heading_rad))
 
 
 def _beyond_m(claim: Kin, age_s: float, x_m: float, y_m: float, theta_rad: float, *,

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
 from zswarm.protocol.attacks import Attack, attacks_of
+from zswarm.protocol.faults import LINK_KEYS
 from zswarm.protocol.kinematics import Kin
 
 FROZEN = dict(frozen=True, slots=True, kw_only=True)
@@ -111,26 +112,25 @@ class Runtime:
     trace: bool
 
 
-@dataclass(**FROZEN)
+@dataclass(frozen=True, kw_only=True)
 class LinkFaults:
-    """The faults of one directed link (``[network]`` defaults, then ``[[network.links]]``)."""
-    delay_ms: float
-    jitter_ms: float
-    reorder: bool
-    loss: float
-    ge_p: float
-    ge_r: float
-    ge_loss_good: float
-    ge_loss_bad: float
-    duplicate: float
-    noise_position_m: float
-    noise_heading_rad: float
+    """The faults of one directed link (``[network]`` defaults, then ``[[network.links]]``):
+    every fault module's keys (zswarm.protocol.faults), each read as an attribute
+    (``faults.loss``: an instance attribute, read per pose at an attribute's speed), an
+    unknown name an AttributeError."""
+    values: Mapping[str, Any]
 
-    @property
-    def any(self) -> bool:
-        """Any fault at all (a clean link skips the emulation)."""
-        return bool(self.delay_ms or self.jitter_ms or self.loss or self.ge_p or self.duplicate
-                    or self.noise_position_m or self.noise_heading_rad)
+    def __post_init__(self) -> None:
+        for name, value in self.values.items():
+            object.__setattr__(self, name, value)
+
+    def __getattr__(self, name: str) -> Any:          # only for a name it has not
+        if name == "values":             # not yet set (a copy being built)
+            raise AttributeError(name)
+        try:
+            return self.values[name]
+        except KeyError:
+            raise AttributeError(f"no link fault key {name!r}") from None
 
 
 @dataclass(**FROZEN)
@@ -264,9 +264,6 @@ def follower_of(form: Mapping[str, Any], robot_id: int) -> Follower | None:
     return None
 
 
-LINK_KEYS = tuple(f.name for f in fields(LinkFaults))
-
-
 def link_faults(sc: Mapping[str, Any], src: int, dst: int) -> LinkFaults:
     """The faults of link src -> dst: the [network] defaults, then that link's overrides."""
     net = sc["network"]
@@ -274,7 +271,7 @@ def link_faults(sc: Mapping[str, Any], src: int, dst: int) -> LinkFaults:
     for link in net["links"]:
         if link["from"] == src and link["to"] == dst:
             values.update({k: v for k, v in link.items() if k in values and v is not None})
-    return LinkFaults(**values)
+    return LinkFaults(values=MappingProxyType(values))
 
 
 def partitions_of(sc: Mapping[str, Any]) -> tuple[Partition, ...]:
@@ -337,6 +334,7 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
 def world_config(sc: Mapping[str, Any]) -> WorldConfig:
     from zswarm.protocol import channels, formation
     from zswarm.protocol import scenario as scn
+    table = channels.table_of(sc["network"]["model"])     # the channel's own table, if any
     return WorldConfig(
         fingerprint=run_fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
         max_time_s=sc["max_time_s"], clock=sc["clock"], seed=sc["seed"],
@@ -347,8 +345,7 @@ def world_config(sc: Mapping[str, Any]) -> WorldConfig:
         target_tolerance_m=sc["target"]["tolerance_m"], obstacles=obstacles_of(sc),
         arrival=record(Arrival, sc["arrival"]), runtime=record(Runtime, sc["runtime"]),
         team=team_of(sc), network_model=sc["network"]["model"],
-        channel_table=MappingProxyType(
-            dict(sc["network"].get(channels.table_of(sc["network"]["model"]), {}))),
+        channel_table=MappingProxyType(dict(sc["network"].get(table, {}) if table else {})),
         watched=MappingProxyType({rid: tuple(formation.watched_by(sc, rid))
                                   for rid in scn.robot_ids(sc)}),
         attacks=attacks_of(sc))

@@ -10,7 +10,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from zswarm.protocol import attacks, channels, formation
+from zswarm.protocol import attacks, channels, faults, formation
 from zswarm.protocol.errors import ScenarioError as ScenarioError  # re-exported: scn.ScenarioError
 from zswarm.protocol.schema import REQUIRED, F, non_negative, non_positive, positive, share, unit_interval  # noqa: F401 (re-exported: the schema's parts)
 
@@ -106,33 +106,11 @@ SCHEMA = {
     }),
     "network": F("table", {}, sub={
         **channels.schema(),
-        **{k: spec for k, spec in (
-            ("delay_ms", F("float", 0.0, non_negative)),
-            ("jitter_ms", F("float", 0.0, non_negative)),
-            ("reorder", F("bool", False)),
-            ("loss", F("float", 0.0, unit_interval)),
-            ("ge_p", F("float", 0.0, unit_interval)),
-            ("ge_r", F("float", 1.0, unit_interval)),
-            ("ge_loss_good", F("float", 0.0, unit_interval)),
-            ("ge_loss_bad", F("float", 1.0, unit_interval)),
-            ("duplicate", F("float", 0.0, unit_interval)),
-            ("noise_position_m", F("float", 0.0, non_negative)),
-            ("noise_heading_rad", F("float", 0.0, non_negative)),
-        )},
+        **faults.schema(),
         "links": F("tables", [], sub={
             "from": F("int", REQUIRED, positive),
             "to": F("int", REQUIRED, positive),
-            "delay_ms": F("float", None, non_negative),
-            "jitter_ms": F("float", None, non_negative),
-            "reorder": F("bool", None),
-            "loss": F("float", None, unit_interval),
-            "ge_p": F("float", None, unit_interval),
-            "ge_r": F("float", None, unit_interval),
-            "ge_loss_good": F("float", None, unit_interval),
-            "ge_loss_bad": F("float", None, unit_interval),
-            "duplicate": F("float", None, unit_interval),
-            "noise_position_m": F("float", None, non_negative),
-            "noise_heading_rad": F("float", None, non_negative),
+            **faults.link_schema(),
         }),
         "partitions": F("tables", [], sub={
             "groups": F("any", REQUIRED),

@@ -2,21 +2,9 @@
 the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
 an array of tables. A test checks that every key of the schema has a meaning here and
 that nothing here names a key the schema does not have."""
-from zswarm.protocol import attacks, channels, laws
+from zswarm.protocol import attacks, channels, faults, laws
 
-LINK = {
-    "delay_ms": "fixed delay of a received pose (lockstep: simulated time, rounded up to whole ticks)",
-    "jitter_ms": "extra delay drawn uniformly from [0, jitter_ms] for each pose",
-    "reorder": "let jitter reorder poses (false: delivery stays FIFO)",
-    "loss": "independent (Bernoulli) loss probability of each pose",
-    "ge_p": "Gilbert-Elliott burst loss: probability good -> bad per pose (0: off)",
-    "ge_r": "Gilbert-Elliott: probability bad -> good per pose (mean burst 1 / ge_r)",
-    "ge_loss_good": "Gilbert-Elliott: loss probability in the good state",
-    "ge_loss_bad": "Gilbert-Elliott: loss probability in the bad state",
-    "duplicate": "probability that a pose arrives twice (the copy is counted and ignored)",
-    "noise_position_m": "standard deviation of Gaussian noise on a received pose's x and y",
-    "noise_heading_rad": "standard deviation of Gaussian noise on a received pose's heading",
-}
+LINK = faults.meanings()      # each fault module's own (zswarm.protocol.faults)
 
 MEANINGS = {
     "name": "the scenario's name (in run ids, summaries and file names)",

@@ -37,6 +37,11 @@ def test_a_robot_gets_its_own_links_and_neighbours_only():
     assert cfg.gains.k1 == sc["gains"]["k1"] and cfg.limits.radius_m == sc["robot"]["radius_m"]
     assert cfg.fingerprint == scn.fingerprint(sc) + "/" + formation.slots_digest(sc)
     assert config.robot_config(sc, 2).link_faults[1].loss == 0.1      # 2 -> 1 only
+    with pytest.raises(AttributeError, match="no link fault key 'los'"):
+        _ = cfg.link_faults[2].los
+    # the world's slice of the same scenario: [[network.links]] is no channel's table
+    # (the world of such a run failed on it before the faults became modules)
+    assert dict(config.world_config(sc).channel_table) == {}
 
 
 def test_records_are_frozen_and_built_by_keyword():

@@ -4,7 +4,8 @@ import math
 import pytest
 
 from zswarm.protocol.config import LinkFaults, Partition
-from zswarm.protocol.faults import LINK_KEYS, Link, percentile, uniform
+from zswarm.protocol.faults import LINK_KEYS, Link, uniform
+from zswarm.protocol.percentiles import percentile
 
 BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
         "ge_loss_good": 0.0, "ge_loss_bad": 1.0, "duplicate": 0.0, "noise_position_m": 0.0,
@@ -16,7 +17,7 @@ def link(seed=7, src=1, dst=2, dt_s=0.05, partitions=(), **kw):
     assert set(kw) <= set(LINK_KEYS)
     parts = tuple(Partition(groups=tuple(tuple(g) for g in p["groups"]), start_s=p["start_s"],
                             end_s=p["end_s"]) for p in partitions)
-    return Link(seed, src, dst, LinkFaults(**dict(BASE, **kw)), dt_s, parts)
+    return Link(seed, src, dst, LinkFaults(values=dict(BASE, **kw)), dt_s, parts)
 
 
 def test_draws_are_pure_functions_of_their_arguments():
@@ -105,18 +106,18 @@ def test_long_link_keeps_bounded_history_with_the_same_decisions(monkeypatch):
     only its newest ticks, so a long run's robots stay flat; decided in order, as a robot
     asks (each pose as it arrives, then the pose it must hold for the tick), the answers
     equal those of a link that forgets nothing."""
-    from zswarm.protocol import faults
+    from zswarm.protocol.faults import burst, draws
     kw = dict(loss=0.1, delay_ms=60.0, jitter_ms=80.0, ge_p=0.05, ge_r=0.3, ge_loss_bad=0.8)
 
     def walk(history, ticks):
-        monkeypatch.setattr(faults, "HISTORY_TICKS", history)
-        monkeypatch.setattr(faults.Link, "LOST_CACHE", 2 * history)
+        monkeypatch.setattr(draws, "HISTORY_TICKS", history)
+        monkeypatch.setattr(Link, "LOST_CACHE", 2 * history)
         lk = link(**kw)
         out = []
         for tick in range(ticks):
             seq = tick - 1
             if seq >= 0:
-                out.append((lk.lost(seq), lk.usable_from(seq), lk.bad_state(seq)))
+                out.append((lk.lost(seq), lk.usable_from(seq), burst.bad_state(lk, seq)))
             out.append(lk.expected_tick(tick))
         return out, lk
 
@@ -124,5 +125,63 @@ def test_long_link_keeps_bounded_history_with_the_same_decisions(monkeypatch):
     short, lk = walk(64, ticks)
     whole, _ = walk(10 * ticks, ticks)
     assert short == whole
-    assert len(lk._usable.items) < 128 and len(lk._bad.items) < 128 and len(lk._lost) <= 128
+    assert len(lk._usable.items) < 128 and len(lk.state["burst"].items) < 128 and len(lk._lost) <= 128
     assert lk._usable.start > ticks - 200          # it did forget
+
+
+EVERY = '''"""every: lose each pose whose tick is k - 1 modulo k (a fault added as one file)."""
+from zswarm.protocol.schema import F, non_negative
+
+KEYS = (("drop_every", F("int", 0, non_negative)),)
+MEANINGS = {"drop_every": "lose each pose whose tick is k - 1 modulo k (0: off)"}
+
+
+def active(link):
+    return link.params.drop_every > 0
+
+
+def loses(link, seq):
+    return seq % link.params.drop_every == link.params.drop_every - 1
+'''
+
+
+def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
+    """zswarm laid out as installed, its protocol part copied: one file added to
+    protocol/faults. `zswarm keys` gives its key on every link and per link, a bad value
+    is refused in one line, and a run of real processes loses exactly its poses (each
+    link's sent and dropped in the summary), a per-link override included."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT, SCENARIOS, load_summary
+    pkg = tmp_path / "tree" / "zswarm"
+    shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(os.path.join(ROOT, "protocol"), pkg / "protocol",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    for part in ("agents", "world", "scenarios"):
+        os.symlink(os.path.join(ROOT, part), pkg / part)
+    (pkg / "protocol" / "faults" / "every.py").write_text(EVERY)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
+    cli = [sys.executable, "-m", "zswarm.cli"]
+    keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert keys.returncode == 0
+    assert "network.drop_every" in keys.stdout and "network.links.N.drop_every" in keys.stdout
+    paper = os.path.join(SCENARIOS, "paper_potential.toml")
+    bad = subprocess.run([*cli, "check", paper, "--set", "network.drop_every=-1"], cwd=tmp_path,
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "network.drop_every" in bad.stderr and "Traceback" not in bad.stderr
+    out = str(tmp_path / "run")
+    done = subprocess.run([*cli, "run", paper, "--out", out, "--set", "max_time_s=3",
+                           "--set", "network.drop_every=4",
+                           "--set", "network.links=[{from=2, to=1, drop_every=3}]",
+                           "--no-figures", "--no-mcap", "--no-replay", "--quiet"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    links = load_summary(out)["links"]
+    assert len(links) == 6
+    for name, link in links.items():
+        k = 3 if name == "2->1" else 4
+        lost = sum(1 for t in range(link["sent"]) if t % k == k - 1)
+        assert link["sent"] >= 59 and link["dropped"] == lost, (name, link)

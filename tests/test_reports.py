@@ -6,8 +6,8 @@ import numpy as np
 
 from zswarm.agents.laws import Decision
 from zswarm.agents.report import ReportBook as RobotBook
-from zswarm.protocol.faults import percentile, percentile_of_counts
 from zswarm.protocol.messages import Report, decode, encode
+from zswarm.protocol.percentiles import percentile, percentile_of_counts
 from zswarm.world.progress import FilterBook
 from zswarm.world.reports import Released, diag_block, last_active_errors
 from zswarm.world.reports import ReportsByTick as WorldBook

@@ -67,9 +67,9 @@ def test_a_claim_just_past_the_bound_is_caught_and_one_just_inside_is_not(age_s)
 
 
 def test_the_slack_is_twelve_deviations_of_the_links_noise_on_the_point():
-    noisy = LinkFaults(delay_ms=0.0, jitter_ms=0.0, reorder=False, loss=0.0, ge_p=0.0, ge_r=1.0,
-                       ge_loss_good=0.0, ge_loss_bad=1.0, duplicate=0.0, noise_position_m=0.01,
-                       noise_heading_rad=0.02)
+    noisy = LinkFaults(values=dict(delay_ms=0.0, jitter_ms=0.0, reorder=False, loss=0.0, ge_p=0.0,
+                                   ge_r=1.0, ge_loss_good=0.0, ge_loss_bad=1.0, duplicate=0.0,
+                                   noise_position_m=0.01, noise_heading_rad=0.02))
     assert trust.slack_m(noisy, 0.2) == pytest.approx(1e-6 + 12 * (0.01 + 0.2 * 0.02))
     assert trust.slack_m(None, 0.2) == 1e-6
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol.faults import percentile
+from zswarm.protocol.percentiles import percentile
 
 SEGMENTS = (
     ("world_step", "the world's physics step and checks"),

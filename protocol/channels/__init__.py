@@ -61,17 +61,20 @@ def units() -> dict[str, str]:
     return {f"network.{name}.{k}": v for name, m in _modules().items() for k, v in m.UNITS.items()}
 
 
-def table_of(name: str) -> str:
-    """The ``[network.<table>]`` model ``name`` reads (its own name unless it says)."""
+def table_of(name: str) -> str | None:
+    """The ``[network.<table>]`` model ``name`` reads (its own name unless it says); None for
+    "links", which has no channel and no table (``[[network.links]]`` is the per-link
+    faults' list, not a model's table)."""
     m = module(name)
-    return name if m is None else str(getattr(m, "TABLE", name))
+    return None if m is None else str(getattr(m, "TABLE", name))
 
 
 def problem(network: dict[str, Any]) -> str | None:
     """Why the chosen model cannot run this ``[network]`` table, in one line (or None)."""
     m = module(network["model"])
     check = getattr(m, "problem", None)
-    return None if check is None else check(network.get(table_of(network["model"]), {}))
+    table = table_of(network["model"])
+    return None if check is None or table is None else check(network.get(table, {}))
 
 
 def causes(name: str) -> tuple[str, ...]:

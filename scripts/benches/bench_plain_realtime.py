@@ -31,7 +31,7 @@ import msgpack
 import zenoh
 
 from zswarm.benches.bench_plain import Hub, Inbox, RobotLinks, neighbours_of, robot_arguments
-from zswarm.protocol.faults import percentile
+from zswarm.protocol.percentiles import percentile
 
 
 def robot(rid: int, neighbours: list[int], endpoint: str, warm: int) -> None:

@@ -1,0 +1,21 @@
+"""Independent (Bernoulli) loss: each pose lost with probability ``loss``."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from zswarm.protocol.faults.draws import STREAM_LOSS, uniform
+from zswarm.protocol.schema import F, unit_interval
+
+if TYPE_CHECKING:
+    from zswarm.protocol.faults import Link
+
+KEYS = (("loss", F("float", 0.0, unit_interval)),)
+MEANINGS = {"loss": "independent (Bernoulli) loss probability of each pose"}
+
+
+def active(link: Link) -> bool:
+    return bool(link.params.loss)
+
+
+def loses(link: Link, seq: int) -> bool:
+    return uniform(link.seed, link.src, link.dst, seq, STREAM_LOSS) < float(link.params.loss)
