@@ -185,6 +185,9 @@ def build_parser() -> Parser:
     bench.add_argument("--json", dest="json_path", metavar="FILE", help="also write the figures")
     bench.add_argument("--trace", action="store_true",
                        help="only print where a tick goes (swarm_10 lockstep, timestamps the code keeps)")
+    bench.add_argument("--scale", action="store_true",
+                       help="only the scale table: realtime N = 10, 30, 100 at 10, 20, 50 Hz beside "
+                            "the plain loop (pose age p99, late commands; about 6 minutes)")
     shipped = sub.add_parser("scenarios", help="list the scenarios that ship with zswarm, or "
                                                "copy them into a folder")
     shipped.add_argument("--copy", metavar="DIR", help="copy them into DIR (files there are kept)")
@@ -317,6 +320,9 @@ def _main(argv: list) -> int:
                                    scheduler=args.scheduler, collect=args.collect)
             except (sweeps.SweepError, EngineError) as exc:
                 raise UsageError(str(exc)) from None
+        if args.cmd == "bench" and args.scale:
+            from zswarm.benches import scale
+            return scale.main(args.quick, args.json_path)
         if args.cmd == "bench":
             from zswarm.benches import bench
             return bench.main(args.quick, args.json_path, trace=args.trace)
