@@ -42,6 +42,7 @@ import numpy as np
 
 from zswarm.protocol import envelope
 from zswarm.protocol.config import Limits, Obstacle, Safety
+from zswarm.protocol.kinematics import Kin
 
 XY = tuple[float, float]
 
@@ -51,19 +52,6 @@ URGENT_H_MPS = 0.05         # ... times (1 + h-)^2 / (h+ + this)^2: the row near
 UNCHANGED = 0
 CHANGED = 1
 RELAXED = 2                 # no command keeps every row: the least violation
-
-
-class Other(NamedTuple):
-    """Another robot as the filter sees it: its kinematics dead-reckoned to now (or to
-    ``lag_s`` after now) and how old the pose it was reckoned from is (0: sensed now).
-    Build it by keyword."""
-    x_m: float
-    y_m: float
-    theta_rad: float
-    v_mps: float
-    omega_radps: float
-    age_s: float = 0.0
-    lag_s: float = 0.0      # reckoned this much further, to when the command applies
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -172,10 +160,10 @@ def least_push(q1: float, q2: float, v: float, w: float, lo: XY, hi: XY, d: floa
     return q1 * alpha - q1 * d * w * w + q2 * d * beta + q2 * v * w
 
 
-def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterable[Obstacle], *,
+def constraints(own: Sequence[float], others: Iterable[Kin], obstacles: Iterable[Obstacle], *,
                 safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0,
                 own_error: XY = (0.0, 0.0), box: tuple[XY, XY] | None = None,
-                dt_s: float = 0.0) -> Rows:
+                dt_s: float = 0.0, lag_s: float = 0.0) -> Rows:
     """Rows: one for each other robot and each obstacle. ``accel_bound_mps2``: the largest
     |u| the command box allows, which the own term ``E |u|`` of a stale pose takes.
     ``own_error``: (E, W) of the robot's own state where the command applies (realtime:
@@ -189,7 +177,7 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     it, ``admitted_bounds``) plus half of what is left, so the two rows add up to the
     pair's and both hold whenever the pair's row can (one robot at its limits leaves the
     other to brake)."""
-    x, y, th, v, w = own
+    x, y, th, v, w = own[0], own[1], own[2], own[3], own[4]
     d = safety.point_m
     c, s = math.cos(th), math.sin(th)
     px, py = x + d * c, y + d * s                            # the point ahead, and its velocity
@@ -203,22 +191,22 @@ def constraints(own: Sequence[float], others: Iterable[Other], obstacles: Iterab
     pair_reach = envelope.pair_distance_m(limits.radius_m, d, safety.margin_m)
     # (dp, dv, D_s, A of the pair, this robot's share, E, W, the other when exact): other
     # robots, then obstacles
-    pairs: list[tuple[float, float, float, float, float, float, float, float, float, Other | None]] = []
+    pairs: list[tuple[float, float, float, float, float, float, float, float, float, Kin | None]] = []
     split = box is not None and own_error == (0.0, 0.0)
     for o in others:
         oc, osin = math.cos(o.theta_rad), math.sin(o.theta_rad)
         # a lagged command (realtime) may leave the admitted states by a tick: the limits' bounds
-        admitted = not o.lag_s
+        admitted = not lag_s
         e_m, w_mps = pose_error(o.age_s, o.v_mps, o.omega_radps, safety=safety, limits=limits,
                                 dt_s=dt_s, admitted=admitted)
-        if o.lag_s:                    # position where the command applies; velocity: 6. (design)
-            e_m = pose_error(o.age_s + o.lag_s, o.v_mps, o.omega_radps, safety=safety,
+        if lag_s:                      # position where the command applies; velocity: 6. (design)
+            e_m = pose_error(o.age_s + lag_s, o.v_mps, o.omega_radps, safety=safety,
                              limits=limits, dt_s=dt_s, admitted=admitted)[0]
         pairs.append((px - (o.x_m + d * oc), py - (o.y_m + d * osin),
                       pvx - (o.v_mps * oc - d * o.omega_radps * osin),
                       pvy - (o.v_mps * osin + d * o.omega_radps * oc),
                       pair_reach, 2.0 * a_i, 0.5, e_m + own_error[0], w_mps + own_error[1],
-                      o if split and not o.age_s and not o.lag_s else None))
+                      o if split and not o.age_s and not lag_s else None))
     for ob in obstacles:
         cx, cy = ob.center_m
         pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
@@ -299,18 +287,20 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
 
 
-def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Other],
-                 obstacles: Iterable[Obstacle], *,
-                 safety: Safety, limits: Limits, dt_s: float, own_error: XY = (0.0, 0.0)) -> Filtered:
+def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Kin],
+                 obstacles: Iterable[Obstacle], *, safety: Safety, limits: Limits, dt_s: float,
+                 own_error: XY = (0.0, 0.0), lag_s: float = 0.0) -> Filtered:
     """The command nearest the law's ``(alpha, beta)`` that keeps every row within the
-    admitted box (module text). ``own``: (x, y, theta, v, omega); ``others``: ``Other``
-    records; ``obstacles``: discs with ``center_m`` and ``radius_m``; ``own_error``: as in
+    admitted box (module text). ``own``: its ``Kin`` (or any (x, y, theta, v, omega));
+    ``others``: the other robots' ``Kin``, each with the age of the pose it was reckoned
+    from (``age_s``), every one reckoned ``lag_s`` further, to when the command applies;
+    ``obstacles``: discs with ``center_m`` and ``radius_m``; ``own_error``: as in
     ``constraints``."""
     v, w = own[3], own[4]
     lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
     found = constraints(own, others, obstacles, safety=safety, limits=limits,
                         accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m),
-                        own_error=own_error, box=(lo, hi), dt_s=dt_s)
+                        own_error=own_error, box=(lo, hi), dt_s=dt_s, lag_s=lag_s)
     rows, rhs, hs = found.G, found.g, found.h
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))

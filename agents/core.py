@@ -68,7 +68,7 @@ class AgentCore:
         tick_ms = config.dt_s * 1000.0
         self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
                           for j, f in config.link_faults.items()}
-        self.sensed: dict[int, barrier.Other] = {}   # robots the range sensor sees now
+        self.sensed: dict[int, Kin] = {}   # robots the range sensor sees now (age 0)
         self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
         self.trust = trust.Trust(config) if config.safety.trust != "off" else None
         # caught lying: (tick, check); the trust part's own record (empty without one)
@@ -98,9 +98,9 @@ class AgentCore:
         self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
                            for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
         motion = state.near_motion
-        self.sensed = {j: barrier.Other(x_m=nxy[2 * k], y_m=nxy[2 * k + 1],
-                                        theta_rad=motion[3 * k], v_mps=motion[3 * k + 1],
-                                        omega_radps=motion[3 * k + 2])
+        self.sensed = {j: Kin(x_m=nxy[2 * k], y_m=nxy[2 * k + 1], theta_rad=motion[3 * k],
+                              v_mps=motion[3 * k + 1], omega_radps=motion[3 * k + 2],
+                              tick=state.tick)
                        for k, j in enumerate(near[:min(len(nxy) // 2, len(motion) // 3)])
                        if j != self.robot_id and j not in lost}
         if lost:
@@ -290,31 +290,21 @@ class AgentCore:
         by the pose's age, whose error bounds its row takes), and every obstacle it knows
         (the lost robots' discs among them)."""
         lag = self.command_lag_s
-        others = [o if not lag else self.reckoned(o, lag) for o in self.sensed.values()]
+        others = [o if not lag else dead_reckon(o, lag) for o in self.sensed.values()]
         for j in neighbours:
             if j not in self.sensed:
                 age_s = ages_ms.get(j, 0.0) / 1000.0
                 k = dead_reckon(self.known[j], age_s + lag)   # reckoned as the filter's bounds take
-                others.append(barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad,
-                                            v_mps=k.v_mps, omega_radps=k.omega_radps, age_s=age_s,
-                                            lag_s=lag))
-        own = (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps)
+                others.append(k._replace(age_s=age_s))
+        own = Kin.of(state)
         own_error = (0.0, 0.0)
         if lag:            # itself where the command applies: its position within E of that
-            me = dead_reckon(Kin.of(state), lag)
-            own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
+            own = dead_reckon(own, lag)
             own_error = (barrier.pose_error(lag, state.v_mps, state.omega_radps, safety=self.safety,
                                             limits=self.config.limits, admitted=False)[0], 0.0)
         return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,
-                                    dt_s=self.dt_s, own_error=own_error)
-
-    @staticmethod
-    def reckoned(o: barrier.Other, lag_s: float) -> barrier.Other:
-        k = dead_reckon(Kin(x_m=o.x_m, y_m=o.y_m, theta_rad=o.theta_rad, v_mps=o.v_mps,
-                            omega_radps=o.omega_radps), lag_s)
-        return barrier.Other(x_m=k.x_m, y_m=k.y_m, theta_rad=k.theta_rad, v_mps=k.v_mps,
-                             omega_radps=k.omega_radps, age_s=o.age_s, lag_s=lag_s)
+                                    dt_s=self.dt_s, own_error=own_error, lag_s=lag)
 
     @staticmethod
     def now(state: RobotState, now_ns: int) -> int:

@@ -46,7 +46,7 @@ def _beyond_m(claim: Kin, age_s: float, x_m: float, y_m: float, theta_rad: float
                      (x_m + d * math.cos(theta_rad), y_m + d * math.sin(theta_rad))) - e
 
 
-def sensor_contradicts(claim: Kin, age_s: float, seen: barrier.Other, *, safety: Safety,
+def sensor_contradicts(claim: Kin, age_s: float, seen: Kin, *, safety: Safety,
                        limits: Limits, slack: float) -> bool:
     """Whether ``claim``, ``age_s`` old, cannot be the robot the sensor sees now."""
     return _beyond_m(claim, age_s, seen.x_m, seen.y_m, seen.theta_rad,
@@ -75,7 +75,7 @@ class Trust:
         self.checked: dict[int, Kin] = dict(config.starts)   # each one's last claim checked
         self.suspects: list[int] = []
 
-    def check(self, tick: int, known: Mapping[int, Kin], sensed: Mapping[int, barrier.Other],
+    def check(self, tick: int, known: Mapping[int, Kin], sensed: Mapping[int, Kin],
               lost: set[int]) -> bool:
         """Each neighbour's claim held at ``tick`` (``known``) against its last one and the
         range sensor (``sensed``); whether it caught one more lying."""

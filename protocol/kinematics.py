@@ -2,9 +2,11 @@
 messages and a law's input: every conversion goes by field name.
 
 ``Kin`` is a named tuple (cheap to build on the tick's path, immutable, fields by name):
-x_m, y_m [m], theta_rad [rad], v_mps [m/s], omega_radps [rad/s], and the tick it was
-taken at. The world's state arrays hold the same five numbers per row in the order of
-``STATE_FIELDS`` (zswarm.world.physics indexes them by these names too).
+x_m, y_m [m], theta_rad [rad], v_mps [m/s], omega_radps [rad/s], the tick it was taken
+at, and, where the safety filter reads it, how old the pose it was reckoned from is
+(``age_s``). The same record goes from the estimator to the law and to the filter. The
+world's state arrays hold the same five numbers per row in the order of ``STATE_FIELDS``
+(zswarm.world.physics indexes them by these names too).
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ class Kin(NamedTuple):
     v_mps: float
     omega_radps: float
     tick: int = 0
+    age_s: float = 0.0      # where it is used: how old the pose it was reckoned from is (0: sensed now)
 
     @property
     def xy(self) -> tuple[float, float]:

@@ -23,7 +23,7 @@ TOL_HOLD_M = 2e-3     # the command is held for a tick: h may dip by O(a dt^2) b
 
 def other_of(row, age_s=0.0):
     x, y, th, v, w = (float(c) for c in row)
-    return barrier.Other(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, age_s=age_s)
+    return Kin(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, age_s=age_s)
 
 
 def point(row):
@@ -315,7 +315,7 @@ def test_reversing_pair_on_dead_reckoned_poses_keeps_its_distance(lag):
         old = history[max(0, len(history) - 1 - lag)][1 - k]
         age = (len(history) - 1 - max(0, len(history) - 1 - lag)) * DT
         kin = dead_reckon(Kin(*map(float, old)), age)
-        return [barrier.Other(x_m=kin.x_m, y_m=kin.y_m, theta_rad=kin.theta_rad, v_mps=kin.v_mps,
+        return [Kin(x_m=kin.x_m, y_m=kin.y_m, theta_rad=kin.theta_rad, v_mps=kin.v_mps,
                               omega_radps=kin.omega_radps, age_s=age)]
     # facing away from each other, 14 m apart, both driving backwards
     state = np.array([[0.0, 0.0, math.pi, 0.0, 0.0], [14.0, 0.0, 0.0, 0.0, 0.0]])
@@ -404,12 +404,13 @@ def test_a_command_applied_a_tick_late_keeps_the_distance_with_the_lag_in_the_ro
                     me = dead_reckon(Kin(*own), DT)
                     own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
                     ko = dead_reckon(Kin(*map(float, other)), DT)
-                    o = barrier.Other(x_m=ko.x_m, y_m=ko.y_m, theta_rad=ko.theta_rad, v_mps=ko.v_mps,
-                                      omega_radps=ko.omega_radps, lag_s=DT)
+                    o = Kin(x_m=ko.x_m, y_m=ko.y_m, theta_rad=ko.theta_rad, v_mps=ko.v_mps,
+                            omega_radps=ko.omega_radps)
                     err = (barrier.pose_error(DT, float(row[3]), float(row[4]), safety=SAFETY,
                                               limits=LIMITS)[0], 0.0)
                 f = barrier.safe_command(own, LIMITS.max_accel_mps2, 0.0, [o], (), safety=SAFETY,
-                                         limits=LIMITS, dt_s=DT, own_error=err)
+                                         limits=LIMITS, dt_s=DT, own_error=err,
+                                         lag_s=DT if lag_rows else 0.0)
                 cmd[k] = (f.alpha_mps2, f.beta_radps2)
             state, _, _ = physics.step(state, pending[:, 0], pending[:, 1], DT, LIMITS)   # last tick's
             pending = cmd
@@ -475,8 +476,8 @@ def test_relaxed_rows_give_way_to_the_nearest_not_to_the_crowd():
     in front rather than being pushed into it by the many behind."""
     age = 0.55
     own = (0.0, 0.0, 0.0, 0.9, 0.0)
-    front = barrier.Other(x_m=0.7, y_m=0.05, theta_rad=0.0, v_mps=0.5, omega_radps=0.0, age_s=age)
-    crowd = [barrier.Other(x_m=-3.0 - 0.1 * k, y_m=-2.0 + 0.4 * k, theta_rad=0.0, v_mps=0.8,
+    front = Kin(x_m=0.7, y_m=0.05, theta_rad=0.0, v_mps=0.5, omega_radps=0.0, age_s=age)
+    crowd = [Kin(x_m=-3.0 - 0.1 * k, y_m=-2.0 + 0.4 * k, theta_rad=0.0, v_mps=0.8,
                            omega_radps=0.0, age_s=age) for k in range(10)]
     f = barrier.safe_command(own, 1.0, 0.0, [front, *crowd], (), safety=SAFETY, limits=LIMITS,
                              dt_s=DT)

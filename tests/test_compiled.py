@@ -18,6 +18,7 @@ from zswarm.agents.laws import Setup
 from zswarm.protocol import compiled as group
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config
+from zswarm.protocol.kinematics import Kin
 
 ROOT = os.path.dirname(SCENARIOS)
 PURE = bool(os.environ.get("ZSWARM_PURE"))
@@ -93,9 +94,9 @@ def test_the_compiled_filter_gives_the_sources_commands():
                      age_s=rnd.choice([0.0, 0.05, 0.3])) for _ in range(rnd.randint(0, 8))]
         alpha, beta = rnd.uniform(-3, 3), rnd.uniform(-3, 3)
         kw = dict(safety=cfg.safety, limits=cfg.limits, dt_s=cfg.dt_s)
-        a = barrier.safe_command(own, alpha, beta, [barrier.Other(**r) for r in rows],
-                                 cfg.obstacles, **kw)
-        b = pure.safe_command(own, alpha, beta, [pure.Other(**r) for r in rows], cfg.obstacles, **kw)
+        others = [Kin(**r) for r in rows]
+        a = barrier.safe_command(own, alpha, beta, others, cfg.obstacles, **kw)
+        b = pure.safe_command(own, alpha, beta, others, cfg.obstacles, **kw)
         assert (a.alpha_mps2, a.beta_radps2, a.code, a.barrier_min_mps) == \
             (b.alpha_mps2, b.beta_radps2, b.code, b.barrier_min_mps)
         codes.add(a.code)

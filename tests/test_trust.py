@@ -25,8 +25,8 @@ def _kin(row, tick=0):
 
 
 def _seen(row, dx=0.0):
-    return barrier.Other(x_m=float(row[0]) + dx, y_m=float(row[1]), theta_rad=float(row[2]),
-                         v_mps=float(row[3]), omega_radps=float(row[4]))
+    return Kin(x_m=float(row[0]) + dx, y_m=float(row[1]), theta_rad=float(row[2]),
+               v_mps=float(row[3]), omega_radps=float(row[4]))
 
 
 @pytest.mark.parametrize("seed", [4, 5, 6])
