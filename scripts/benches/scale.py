@@ -4,8 +4,8 @@ clock (zswarm.benches.bench_plain_realtime), for N = 10, 30, 100 at 10, 20 and 5
 cell the pose age p99 (the oldest pose a robot used, over every watched link) and the
 share of late commands, each side's, and the ratio of the ages. The two sides of a cell
 run one after the other, their order swapped from cell to cell (the host's speed
-drifts). A cell lasts ``SECONDS_AT`` of simulated (= wall) time: 200 ticks at 10 and
-20 Hz, 200 at 50 Hz, so one burst of the host does not decide a cell. ``--quick``: N = 10
+drifts). A cell lasts ``SECONDS_AT`` of simulated (= wall) time, 200 ticks at every
+rate, so one burst of the host does not decide a cell. ``--quick``: N = 10
 at 10 and 50 Hz, 2 s each (a smoke run: its figures say little)."""
 from __future__ import annotations
 
