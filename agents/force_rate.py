@@ -1,14 +1,15 @@
-"""F_i and its rate F_i' in one pass: the resultant force of ``zswarm.agents.potential``
-(``total_force``) and its directional derivative along the current velocities of the
-robot and of every robot it knows, by the chain rule, term by term. Pure maths, plain
-floats.
+"""F_i and its rate F_i' in one pass: the resultant force of the potentials of
+``zswarm.agents.potential`` (the package's one implementation of it) and its directional
+derivative along the current velocities of the robot and of every robot it knows, by the
+chain rule, term by term. Pure maths, plain floats.
 
 Law (11) needs F' for phi' = (F x F') / |F|^2. A central difference takes three
 evaluations of the whole field (and of the centroid estimate); this takes one, with the
 derivative of each term beside it. Where a term has a kink (a repulsion's edge, an
 occlusion's clamp) the derivative is the one-sided one of the side the robot is on; the
-central difference blurred it over h. ``tests/test_force_rate.py`` checks both against a
-fine central difference of ``total_force`` on random configurations.
+central difference blurred it over h. ``tests/test_force_rate.py`` checks F against the
+term-by-term field of tests/reference_field.py to the bit and F' against a fine central
+difference of it on random configurations.
 
 Robots the range sensor sees (``near``) and obstacles are taken as still: their
 velocities are not known to the robot.
@@ -32,8 +33,11 @@ XYs = Mapping[int, Sequence[float]]     # {robot id: (x, y)} or {robot id: (vx, 
 def sight_weight_and_rate(ax: float, ay: float, bx: float, by: float, vax: float, vay: float,
                           vbx: float, vby: float, obstacles: Sequence[Obstacle],
                           robot_radius_m: float, occlusion_m: float) -> tuple[float, float]:
-    """``zswarm.agents.potential.sight_weight`` of the edge a..b and its rate as a moves at
-    (vax, vay) and b at (vbx, vby)."""
+    """How much of an edge a..b is kept where obstacles stand in its line of sight, and its
+    rate as a moves at (vax, vay) and b at (vbx, vby): 1 while the segment clears every
+    obstacle's surface (inflated by a robot's radius) by ``occlusion_m`` or more, falling
+    smoothly (3s^2 - 2s^3 of the clearance's share s) to 0 where it cuts an obstacle.
+    Symmetric in a and b: both ends weaken an edge alike."""
     w, dw = 1.0, 0.0
     ex, ey = bx - ax, by - ay
     dex, dey = vbx - vax, vby - vay
@@ -145,18 +149,20 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
                    formation: bool = True, use_target: bool = True, found: dict[str, Any] | None = None
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') at the robot at ``own`` moving at ``vown``: others {id: (x, y)} the robots
-    it knows, vel {id: (vx, vy)} their velocities; the terms and the conventions of
-    ``zswarm.agents.potential.total_force`` with this robot's ``setup`` (its desired
+    it knows, vel {id: (vx, vy)} their velocities, with this robot's ``setup`` (its desired
     distances, triangles, gains, target, obstacles and the robots its sensor sees). F is
-    total_force's to the bit. ``found`` gets the centroid estimate ("centroid") and the
-    robot's share of the potential part of W (eq. 12, "potential"): half of each pair
-    potential it is in, a third of each of its triangles' area potentials, half of each
+    the package's one implementation of the field (pair, area, safety, target, obstacle
+    terms, adding into one accumulator in that order; each minus the gradient of its
+    potential in ``zswarm.agents.potential``); tests/reference_field.py writes it term by
+    term and the tests hold the two equal to the bit. ``found`` gets the centroid estimate
+    ("centroid") and the robot's share of the potential part of W (eq. 12, "potential"):
+    half of each pair potential it is in, a third of each of its triangles' area potentials, half of each
     safety potential with a robot it knows, the target potential at its centroid estimate
     and its obstacle potentials, from the same distances as the force (the law adds the
     robot's own terms, ``zswarm.agents.laws.lyapunov_share``).
 
-    The terms are summed in one accumulator, in the order of total_force: each term's
-    function takes it and returns it added to (the same additions in the same order)."""
+    The terms are summed in one accumulator: each term's function takes it and returns it
+    added to (the reference field's additions in the same order)."""
     gains = setup.gains
     ox, oy = float(own[0]), float(own[1])
     vox, voy = float(vown[0]), float(vown[1])
@@ -338,7 +344,7 @@ def _target_pull(setup: Setup, cx: float, cy: float, dcx: float, dcy: float, acc
 
 def _obstacle_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, acc: Acc,
                     swirls: bool = True) -> Acc:
-    """Each obstacle's repulsion and, as in total_force, its swirl around it on this
+    """Each obstacle's repulsion and its swirl around it on this
     robot's side (``swirls``: False, the repulsion alone)."""
     fx, fy, dfx, dfy, w_share = acc
     gains, r_robot, target, swirl_about = setup.gains, setup.robot_radius_m, setup.target, setup.swirl_about

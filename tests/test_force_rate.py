@@ -9,6 +9,7 @@ import math
 import random
 
 import pytest
+import reference_field as ref
 from conftest import SCENARIOS
 
 from zswarm.agents import potential as pot
@@ -26,7 +27,7 @@ def central_difference(obs: Observation, setup: Setup, h: float):
     def at(s):
         others = {j: (k.x_m + k.velocity[0] * s, k.y_m + k.velocity[1] * s)
                   for j, k in obs.neighbours.items()}
-        return pot.total_force((own.x_m + vx * s, own.y_m + vy * s), others, setup.desired,
+        return ref.total_force((own.x_m + vx * s, own.y_m + vy * s), others, setup.desired,
                                target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
                                robot_radius_m=setup.robot_radius_m, near=setup.near,
                                centroid_of=lambda o, oth: centroid_estimate(setup, o, oth),
@@ -163,12 +164,13 @@ def _follower_field(setup: Setup, slot, own: Kin, others: dict) -> tuple:
     if lead is not None:
         sx = lead.x_m + slot.l_m * math.cos(lead.theta_rad + slot.phi_rad)
         sy = lead.y_m + slot.l_m * math.sin(lead.theta_rad + slot.phi_rad)
-        ref = (own.x_m + g.lphi_d_m * math.cos(own.theta_rad), own.y_m + g.lphi_d_m * math.sin(own.theta_rad))
-        force += pot.pair_force(ref, (sx, sy), 0.0, g.pair_k)
+        point = (own.x_m + g.lphi_d_m * math.cos(own.theta_rad),
+                 own.y_m + g.lphi_d_m * math.sin(own.theta_rad))
+        force += ref.pair_force(point, (sx, sy), 0.0, g.pair_k)
     for k in others.values():
-        force += pot.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
+        force += ref.safety_force(own.xy, k.xy, g.safety_k, g.safety_distance_m)
     for o in setup.obstacles:
-        force += pot.obstacle_force(own.xy, o.center_m, o.radius_m, setup.robot_radius_m,
+        force += ref.obstacle_force(own.xy, o.center_m, o.radius_m, setup.robot_radius_m,
                                     g.obstacle_k, g.obstacle_influence_m)
     return force
 
@@ -222,7 +224,7 @@ def test_the_leader_follower_fields_rates_are_their_derivatives_along_the_arcs(s
 
         def leader_at(s, own=own):
             k = advance(own, s)
-            return pot.total_force(k.xy, {}, {}, target=leader.target, obstacles=leader.obstacles,
+            return ref.total_force(k.xy, {}, {}, target=leader.target, obstacles=leader.obstacles,
                                    gains=leader.gains, robot_radius_m=leader.robot_radius_m,
                                    swirl_about=leader.swirl_about, use_target=True)
         f, rate = force_rate.leader_force_and_rate(leader, own.xy, own.velocity)

@@ -5,6 +5,7 @@ import math
 import random
 
 import pytest
+import reference_field as ref
 from conftest import SCENARIOS
 
 from zswarm import centralized
@@ -64,7 +65,7 @@ def test_the_area_force_is_minus_the_gradient_of_its_potential():
         return pot.potential_energy(p, [], target=(0, 0), obstacles=(), gains=g,
                                     robot_radius_m=0.2, triangles=tris)
     for i, (j, k) in ((1, (2, 3)), (2, (3, 1)), (3, (1, 2))):
-        f = pot.total_force(pos[i], {r: pos[r] for r in pos if r != i}, {}, target=(0, 0),
+        f = ref.total_force(pos[i], {r: pos[r] for r in pos if r != i}, {}, target=(0, 0),
                             obstacles=(), gains=g, robot_radius_m=0.2, use_target=False,
                             triangles=((j, k, 2.0, 4.0),))
         for d in range(2):

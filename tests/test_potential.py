@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+import reference_field as ref
 
 from zswarm.agents import potential as pot
 from zswarm.protocol.config import Gains, Obstacle, with_defaults
@@ -24,11 +25,11 @@ def test_pair_potential_minimum_is_zero_at_q0(k):
 
 def test_pair_force_attracts_beyond_d_and_repels_inside():
     ri, d = np.array([0.0, 0.0]), 3.0
-    far = pot.pair_force(ri, [4.0, 0.0], d)
-    near = pot.pair_force(ri, [2.0, 0.0], d)
+    far = ref.pair_force(ri, [4.0, 0.0], d)
+    near = ref.pair_force(ri, [2.0, 0.0], d)
     assert far[0] > 0 and abs(far[1]) < 1e-15       # toward j
     assert near[0] < 0                               # away from j
-    assert np.allclose(pot.pair_force(ri, [3.0, 0.0], d), 0.0)
+    assert np.allclose(ref.pair_force(ri, [3.0, 0.0], d), 0.0)
     assert far[0] == pytest.approx(math.asinh(1.0))
 
 
@@ -45,7 +46,7 @@ def num_grad(f, x, h=1e-6):
 @pytest.mark.parametrize("rj", [[4.0, 1.0], [1.0, -0.5], [-2.5, 2.5]])
 def test_pair_force_is_minus_gradient(rj):
     d, k = 3.0, 1.3
-    f = pot.pair_force([0.2, 0.1], rj, d, k)
+    f = ref.pair_force([0.2, 0.1], rj, d, k)
     grad = num_grad(lambda r: float(pot.pair_potential(np.linalg.norm(r - rj) - d, k)), [0.2, 0.1])
     assert np.allclose(f, -grad, atol=1e-6)
 
@@ -53,16 +54,16 @@ def test_pair_force_is_minus_gradient(rj):
 @pytest.mark.parametrize("r", [[7.0, 11.3], [8.9, 9.4], [7.2, 10.05]])
 def test_obstacle_force_is_minus_gradient_and_zero_outside(r):
     args = ([7.0, 9.0], 1.0, 0.2, 4.0, 1.5)
-    f = pot.obstacle_force(r, *args)
+    f = ref.obstacle_force(r, *args)
     grad = num_grad(lambda x: pot.obstacle_potential(x, *args), r)
     assert np.allclose(f, -grad, atol=1e-5)
-    assert np.all(pot.obstacle_force([7.0, 11.75], *args) == 0.0)   # gap 1.55 > 1.5
+    assert np.all(ref.obstacle_force([7.0, 11.75], *args) == 0.0)   # gap 1.55 > 1.5
     assert pot.obstacle_potential([7.0, 11.75], *args) == 0.0
 
 
 def test_target_force_is_bounded():
     for dist in (0.1, 1.0, 10.0, 1e4):
-        f = pot.target_force([dist, 0.0], [0.0, 0.0], 1.0, 2.0)
+        f = ref.target_force([dist, 0.0], [0.0, 0.0], 1.0, 2.0)
         assert np.linalg.norm(f) < 1.0 and f[0] < 0
 
 
@@ -75,7 +76,7 @@ def test_total_force_is_minus_gradient_of_total_potential():
     for rid in positions:
         others = {j: np.array(p) for j, p in positions.items() if j != rid}
         desired = {j: 3.0 for j in others}
-        f = pot.total_force(positions[rid], others, desired, target=target, obstacles=obstacles,
+        f = ref.total_force(positions[rid], others, desired, target=target, obstacles=obstacles,
                             gains=GAINS, robot_radius_m=0.2)
 
         def energy(x, rid=rid):
@@ -91,7 +92,7 @@ DISC = Obstacle(center_m=(0.0, 0.0), radius_m=1.0)
 
 def test_an_edge_is_let_go_where_an_obstacle_cuts_its_line_of_sight():
     def w(a, b):
-        return pot.sight_weight(*a, *b, (DISC,), 0.2, 1.0)
+        return ref.sight_weight(*a, *b, (DISC,), 0.2, 1.0)
     assert w((-3.0, 0.0), (3.0, 0.0)) == 0.0                 # straight through the disc
     assert w((-3.0, 3.0), (3.0, 3.0)) == 1.0                 # clear by 1.8 m > 1.0 m
     part = w((-3.0, 1.7), (3.0, 1.7))                        # clear by 0.5 m: in between
@@ -108,7 +109,7 @@ def test_the_swirl_turns_a_robot_around_the_obstacle_on_its_own_side():
     target = (10.0, 0.0)
 
     def force(x, y, g=gains):
-        return pot.total_force((x, y), {}, {}, target=target, obstacles=(DISC,), gains=g,
+        return ref.total_force((x, y), {}, {}, target=target, obstacles=(DISC,), gains=g,
                                robot_radius_m=0.2)
     assert force(-1.8, 0.3)[1] > 0 and force(-1.8, -0.3)[1] < 0   # in front: left goes left
     assert force(-1.8, 0.0)[1] > 0                                 # on the line: the left
@@ -131,7 +132,7 @@ def test_obstacles_too_close_to_pass_between_swirl_the_same_way_round():
     assert pot.swirl_centres(pair, passage_m=0.2) == ((5.0, 1.65), (5.0, -1.65))   # passable
 
     def force(y, swirl_about=()):
-        return pot.total_force((3.2, y), {}, {}, target=(20.0, 0.0), obstacles=pair, gains=gains,
+        return ref.total_force((3.2, y), {}, {}, target=(20.0, 0.0), obstacles=pair, gains=gains,
                                robot_radius_m=0.2, swirl_about=swirl_about)
     assert force(0.3)[1] < -0.5 and force(-0.3)[1] > 0.5          # each disc's own: held in the middle
     assert force(0.3, about)[1] > 0.5 and force(-0.3, about)[1] < -0.5   # the cluster's: out round its side
