@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from zswarm.agents.law_io import Decision
 from zswarm.protocol import geometry
 
 if TYPE_CHECKING:
@@ -40,19 +41,12 @@ class HeadingMemory:
     phi_ddot: float = 0.0
 
 
-@dataclass(frozen=True)
-class Law11Out:
-    alpha_mps2: float
-    beta_radps2: float
-    phi_rad: float
-    phi_dot_radps: float
-    e_rad: float
-    tracking_weight: float
-
-
 def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
           force_dot: Point, gains: Gains, dt_s: float, memory: HeadingMemory,
-          phi_dot_max_radps: float = 10.0) -> Law11Out:
+          phi_dot_max_radps: float = 10.0, mode: str = "", weight: float = 1.0) -> Decision:
+    """Law (11) on the force F and its rate F' (module text) as the law's ``Decision``:
+    ``active`` when heading tracking is fully on (the dead band's smoothstep at 1);
+    ``mode`` and ``weight``, the caller's, are carried into it."""
     fx, fy = float(force[0]), float(force[1])
     dfx, dfy = float(force_dot[0]), float(force_dot[1])
     c, s = math.cos(theta_rad), math.sin(theta_rad)
@@ -60,14 +54,14 @@ def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
     norm2 = fx * fx + fy * fy
     norm = math.sqrt(norm2)
     db = gains.force_dead_band
-    weight = smoothstep((norm - db) / db)
-    if weight > 0.0:
+    tracking = smoothstep((norm - db) / db)
+    if tracking > 0.0:
         phi = math.atan2(fy, fx)
         phi_dot = (fx * dfy - fy * dfx) / norm2
         phi_dot = max(-phi_dot_max_radps, min(phi_dot_max_radps, phi_dot))
     else:
         phi, phi_dot = theta_rad, 0.0
-    if memory.prev_phi_dot is None or weight == 0.0:
+    if memory.prev_phi_dot is None or tracking == 0.0:
         raw = 0.0
     else:
         raw = (phi_dot - memory.prev_phi_dot) / dt_s
@@ -75,9 +69,11 @@ def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
     memory.phi_ddot += dt_s / (tau + dt_s) * (raw - memory.phi_ddot)
     lim = gains.phi_ddot_max_radps2
     memory.phi_ddot = max(-lim, min(lim, memory.phi_ddot))
-    memory.prev_phi_dot = phi_dot if weight > 0.0 else None
+    memory.prev_phi_dot = phi_dot if tracking > 0.0 else None
     e = wrap(theta_rad - phi)
     track = -gains.k2 * e - gains.k3 * (omega_radps - phi_dot) + memory.phi_ddot
     hold = -gains.k3 * omega_radps
-    beta = weight * track + (1.0 - weight) * hold
-    return Law11Out(alpha, beta, phi, phi_dot, e, weight)
+    beta = tracking * track + (1.0 - tracking) * hold
+    return Decision(alpha_mps2=alpha, beta_radps2=beta, force=(fx, fy), phi_rad=phi,
+                    phi_dot_radps=phi_dot, e_rad=e, active=tracking >= 1.0, mode=mode,
+                    weight=weight)

@@ -49,7 +49,7 @@ def test_phi_dot_from_force_rate():
 
 def test_dead_band_holds_heading_without_a_jump():
     weak = call(0.7, omega=0.2, force=(0.01, 0.0))
-    assert weak.tracking_weight == 0.0 and weak.e_rad == 0.0
+    assert not weak.active and weak.e_rad == 0.0 and weak.phi_rad == 0.7   # phi held at theta
     assert weak.beta_radps2 == pytest.approx(-4.0 * 0.2)
     # across the ramp from db to 2 db beta moves continuously
     betas = [call(0.7, omega=0.2, force=(f, 0.0)).beta_radps2 for f in np.linspace(0.049, 0.101, 400)]

@@ -19,6 +19,8 @@ from zswarm.protocol import scenario as scn
 CLI = [sys.executable, "-m", "zswarm.cli"]
 
 CREEP = '''"""creep: the potential law at half its acceleration (a law added as one file)."""
+from dataclasses import replace
+
 from zswarm.agents.laws import potential
 
 LEADER_FOLLOWER = False
@@ -27,8 +29,7 @@ MEANING = "creep (the potential law at half its acceleration)"
 
 def law(obs, setup, memory):
     d = potential.law(obs, setup, memory)
-    return d.__class__(0.5 * d.alpha_mps2, d.beta_radps2, d.force, d.phi_rad, d.phi_dot_radps,
-                       d.e_rad, d.active, "creep", d.weight, d.lyapunov_share)
+    return replace(d, alpha_mps2=0.5 * d.alpha_mps2, mode="creep")
 '''
 
 

@@ -12,28 +12,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from zswarm.agents import force_rate
 from zswarm.agents import potential as pot
 from zswarm.agents.control import HeadingMemory, law11
+from zswarm.agents.law_io import Decision as Decision  # the law's output, re-exported for laws
+from zswarm.agents.law_io import Observation as Observation  # the law's input
 from zswarm.protocol import formation
 from zswarm.protocol.config import Follower, Gains, Limits, Obstacle, RobotConfig, follower_of
 from zswarm.protocol.kinematics import Kin as Kin  # the law's input type, re-exported for laws
 
 # (slot xs, slot ys, their mean x, mean y) of some robots: centroid_estimate's fixed part
 Frame = tuple[list[float], list[float], float, float]
-
-
-@dataclass(frozen=True)
-class Observation:
-    robot_id: int
-    tick: int
-    t_s: float
-    dt_s: float
-    own: Kin
-    neighbours: dict[int, Kin]            # {robot id: Kin}, dead-reckoned to this tick
 
 
 @dataclass
@@ -123,20 +115,6 @@ def centroid_estimate(setup: Setup, own_xy: Sequence[float],
     return cx, cy      # the one implementation, the force pass's (its rate left out)
 
 
-@dataclass(frozen=True)
-class Decision:
-    alpha_mps2: float
-    beta_radps2: float
-    force: tuple[Any, ...] = (0.0, 0.0)
-    phi_rad: float = 0.0
-    phi_dot_radps: float = 0.0
-    e_rad: float = 0.0
-    active: bool = False
-    mode: str = ""
-    weight: float = 0.0
-    lyapunov_share: float = 0.0
-
-
 def lyapunov_share(obs: Observation, setup: Setup, potential: float, e_rad: float,
                    phi_dot_radps: float) -> float:
     """This robot's share of W (eq. 12): the potential part the force pass found (half of
@@ -183,13 +161,13 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force
     (``potential``: the potential part of this robot's share of W, eq. 12, when the law is
     the potential law; the share is then reported)."""
     heading = memory.setdefault("heading", HeadingMemory())
-    out = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
-                force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
-                memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps)
-    w = 0.0 if potential is None else lyapunov_share(obs, setup, potential, out.e_rad, out.phi_dot_radps)
-    return Decision(out.alpha_mps2, out.beta_radps2, (float(force[0]), float(force[1])),
-                    out.phi_rad, out.phi_dot_radps, out.e_rad, out.tracking_weight >= 1.0,
-                    mode, weight, w)
+    d = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
+              force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
+              memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps, mode=mode,
+              weight=weight)
+    if potential is None:
+        return d
+    return replace(d, lyapunov_share=lyapunov_share(obs, setup, potential, d.e_rad, d.phi_dot_radps))
 
 
 # a control law: (what it sees, its setup, its own memory) -> its command

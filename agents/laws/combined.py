@@ -3,6 +3,7 @@ the follower's own potential field inside an obstacle's influence region or near
 robot (zswarm.agents.lphi: the blend weight and the field)."""
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from zswarm.agents import lphi as lf
@@ -23,10 +24,9 @@ def law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     force, force_dot = lf.follower_force(obs, setup, slot)
     p = law11_decision(obs, setup, memory, force, force_dot, "blend", w)   # keeps phi'' memory warm
     if w <= 0.0:
-        return Decision(a_l, b_l, p.force, p.phi_rad, p.phi_dot_radps, p.e_rad, False, "lphi", 0.0)
+        return replace(p, alpha_mps2=a_l, beta_radps2=b_l, active=False, mode="lphi", weight=0.0)
     alpha = (1 - w) * a_l + w * p.alpha_mps2
     floor = setup.gains.lphi_min_speed_mps
     if floor > -setup.limits.max_speed_mps:     # the blend must not drive it below the floor
         alpha = max(alpha, (floor - obs.own.v_mps) / obs.dt_s)
-    return Decision(alpha, (1 - w) * b_l + w * p.beta_radps2, p.force,
-                    p.phi_rad, p.phi_dot_radps, p.e_rad, p.active, "blend", w)
+    return replace(p, alpha_mps2=alpha, beta_radps2=(1 - w) * b_l + w * p.beta_radps2)

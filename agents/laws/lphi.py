@@ -18,4 +18,4 @@ def law(obs: Observation, setup: Setup, memory: dict[str, Any]) -> Decision:
     if slot is None:
         return lf.leader_law(obs, setup, memory)
     a, b = lf.follower_lphi(obs, setup, slot)
-    return Decision(a, b, mode="lphi", weight=0.0)
+    return Decision(alpha_mps2=a, beta_radps2=b, mode="lphi", weight=0.0)

@@ -1,0 +1,37 @@
+"""What a control law takes and gives: its input, ``Observation`` (this robot's own
+``Kin`` and its neighbours', dead-reckoned to the tick), and its output, ``Decision`` (the
+command and what the reports keep of it). Law (11) builds its ``Decision`` itself
+(``zswarm.agents.control.law11``). Both are built by keyword."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from zswarm.protocol.kinematics import Kin
+
+
+@dataclass(frozen=True, kw_only=True)
+class Observation:
+    robot_id: int
+    tick: int
+    t_s: float
+    dt_s: float
+    own: Kin
+    neighbours: dict[int, Kin]            # {robot id: Kin}, dead-reckoned to this tick
+
+
+@dataclass(frozen=True, kw_only=True)
+class Decision:
+    """A law's command (alpha, beta) and its diagnostics: the force F it acted on, law
+    (11)'s phi, phi' and heading error, whether heading tracking was fully on (``active``),
+    the law's mode and blend weight, and this robot's share of W (eq. 12)."""
+    alpha_mps2: float
+    beta_radps2: float
+    force: tuple[Any, ...] = (0.0, 0.0)
+    phi_rad: float = 0.0
+    phi_dot_radps: float = 0.0
+    e_rad: float = 0.0
+    active: bool = False
+    mode: str = ""
+    weight: float = 0.0
+    lyapunov_share: float = 0.0
