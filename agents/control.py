@@ -43,10 +43,17 @@ class HeadingMemory:
 
 def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
           force_dot: Point, gains: Gains, dt_s: float, memory: HeadingMemory,
-          phi_dot_max_radps: float = 10.0, mode: str = "", weight: float = 1.0) -> Decision:
+          phi_dot_max_radps: float = 10.0, mode: str = "", weight: float = 1.0,
+          potential: float | None = None) -> Decision:
     """Law (11) on the force F and its rate F' (module text) as the law's ``Decision``:
     ``active`` when heading tracking is fully on (the dead band's smoothstep at 1);
-    ``mode`` and ``weight``, the caller's, are carried into it."""
+    ``mode`` and ``weight``, the caller's, are carried into it. ``potential``: the
+    potential part of this robot's share of W (eq. 12) that the force pass found (half of
+    each pair potential it is in, a third of each of its triangles', half of each safety
+    potential with a robot it knows, the target potential at its centroid estimate, its
+    obstacle potentials: ``zswarm.agents.force_rate.force_and_rate``); the Decision then
+    carries the whole share, that and the robot's own k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with
+    e' = omega - phi'. The shares of all robots sum to W with each pair counted once."""
     fx, fy = float(force[0]), float(force[1])
     dfx, dfy = float(force_dot[0]), float(force_dot[1])
     c, s = math.cos(theta_rad), math.sin(theta_rad)
@@ -74,6 +81,10 @@ def law11(*, theta_rad: float, v_mps: float, omega_radps: float, force: Point,
     track = -gains.k2 * e - gains.k3 * (omega_radps - phi_dot) + memory.phi_ddot
     hold = -gains.k3 * omega_radps
     beta = tracking * track + (1.0 - tracking) * hold
+    share = 0.0
+    if potential is not None:
+        e_dot = omega_radps - phi_dot
+        share = potential + 0.5 * gains.k2 * e ** 2 + 0.5 * e_dot ** 2 + 0.5 * v_mps ** 2
     return Decision(alpha_mps2=alpha, beta_radps2=beta, force=(fx, fy), phi_rad=phi,
                     phi_dot_radps=phi_dot, e_rad=e, active=tracking >= 1.0, mode=mode,
-                    weight=weight)
+                    weight=weight, lyapunov_share=share)

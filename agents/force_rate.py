@@ -159,7 +159,7 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     half of each pair potential it is in, a third of each of its triangles' area potentials, half of each
     safety potential with a robot it knows, the target potential at its centroid estimate
     and its obstacle potentials, from the same distances as the force (the law adds the
-    robot's own terms, ``zswarm.agents.laws.lyapunov_share``).
+    robot's own terms, ``zswarm.agents.control.law11``).
 
     The terms are summed in one accumulator: each term's function takes it and returns it
     added to (the reference field's additions in the same order)."""

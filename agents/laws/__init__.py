@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from zswarm.agents import force_rate
@@ -115,18 +115,6 @@ def centroid_estimate(setup: Setup, own_xy: Sequence[float],
     return cx, cy      # the one implementation, the force pass's (its rate left out)
 
 
-def lyapunov_share(obs: Observation, setup: Setup, potential: float, e_rad: float,
-                   phi_dot_radps: float) -> float:
-    """This robot's share of W (eq. 12): the potential part the force pass found (half of
-    each pair potential it is in, a third of each of its triangles', half of each safety
-    potential with a robot it knows, the target potential at its centroid estimate, its
-    obstacle potentials: ``zswarm.agents.force_rate.force_and_rate``) and its own
-    k2 e^2 / 2 + e'^2 / 2 + v^2 / 2 with e' = omega - phi'. The shares of all robots sum to
-    W with each pair counted once."""
-    e_dot = obs.own.omega_radps - phi_dot_radps
-    return potential + 0.5 * setup.gains.k2 * e_rad ** 2 + 0.5 * e_dot ** 2 + 0.5 * obs.own.v_mps ** 2
-
-
 def advance(k: Kin, h_s: float) -> Kin:
     """A robot moved h_s seconds along its current arc (negative h goes back)."""
     th = k.theta_rad + k.omega_radps * h_s
@@ -164,10 +152,8 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force
     d = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
               force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
               memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps, mode=mode,
-              weight=weight)
-    if potential is None:
-        return d
-    return replace(d, lyapunov_share=lyapunov_share(obs, setup, potential, d.e_rad, d.phi_dot_radps))
+              weight=weight, potential=potential)
+    return d
 
 
 # a control law: (what it sees, its setup, its own memory) -> its command
