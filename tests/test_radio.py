@@ -234,3 +234,85 @@ def test_a_backoff_counter_freezes_while_the_medium_is_busy_and_counts_on_after(
     assert decided[0].delay_s[1] == pytest.approx(end1 + prop, abs=1e-9)
     assert decided[2].delay_s[0] == pytest.approx(end3 - ready[2] + prop, abs=1e-9)
     assert decided[1].delay_s[0] == pytest.approx(end2 - ready[1] + prop, abs=1e-9)
+
+
+DISC = '''"""disc: a unit-disc channel (a link model added as one file): a pose reaches at once
+every robot within range_m of its sender, and none beyond."""
+import numpy as np
+
+from zswarm.protocol.channels.radio import Decided
+from zswarm.protocol.schema import F, non_negative
+
+CAUSES = ("range",)
+KEYS = {"range_m": F("float", 3.0, non_negative)}
+MEANINGS = {"range_m": "a pose reaches every robot within this distance of its sender"}
+UNITS = {"range_m": "m"}
+
+
+class Disc:
+    def __init__(self, range_m, n):
+        self.range_m, self.n, self.tick, self.live = range_m, n, -1, []
+        self.dist = np.zeros((n, n))
+
+    def offer(self, tick, xy, sizes, live):
+        self.tick, self.live = tick, [k for k in range(self.n) if live[k]]
+        self.dist = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        return []
+
+    def advance(self):
+        out = []
+        for k in self.live:
+            near = self.dist[k] <= self.range_m
+            near[k] = True
+            out.append(Decided(src=k, seq=self.tick, delay_s=np.where(near, 0.0, np.nan),
+                               cause=np.where(near, 0, 1)))
+        self.live = []
+        return out
+
+
+def channel(table, n, *, seed, dt_s):
+    return Disc(table["range_m"], n)
+'''
+
+
+def test_a_new_link_model_is_one_file_in_the_channels_package(tmp_path):
+    """zswarm laid out as installed, its protocol part copied: one file added to
+    protocol/channels. `zswarm keys` lists the model and its key, and real processes run
+    on it: every pose delivered where every robot is in range, none where none is, each
+    drop counted under the model's own cause."""
+    import shutil
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    pkg = tmp_path / "tree" / "zswarm"
+    shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(os.path.join(ROOT, "protocol"), pkg / "protocol",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    for part in ("agents", "world", "scenarios"):
+        os.symlink(os.path.join(ROOT, part), pkg / part)
+    (pkg / "protocol" / "channels" / "disc.py").write_text(DISC)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
+    cli = [sys.executable, "-m", "zswarm.cli"]
+    keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert keys.returncode == 0
+    assert "network.disc.range_m" in keys.stdout and '"disc" (zswarm.protocol.channels.disc)' in keys.stdout
+    paper = os.path.join(SCENARIOS, "paper_potential.toml")
+    for range_m, reach in ((100.0, True), (0.5, False)):
+        out = str(tmp_path / f"run-{range_m:g}")
+        done = subprocess.run([*cli, "run", paper, "--out", out, "--set", "max_time_s=3",
+                               "--set", 'network.model="disc"', "--set", f"network.disc.range_m={range_m}",
+                               "--no-figures", "--no-mcap", "--no-replay", "--quiet"],
+                              cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert load_summary(out)["status"] in ("arrived", "timeout", "stalled")
+        with open(os.path.join(out, "links.csv"), newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        assert len(rows) == 6 and "drop_range" in rows[0]
+        for r in rows:
+            sent, delivered, by_range = int(r["sent"]), int(r["delivered"]), int(r["drop_range"])
+            assert sent >= 59, r
+            if reach:
+                assert by_range == 0 and delivered == sent, r
+            else:
+                assert delivered == 0 and by_range >= sent - 1, r

@@ -2,19 +2,23 @@
 
 ``"links"`` is the per-link fault emulation of zswarm.protocol.faults on its own (no
 channel: every pose goes out, each directed link drops and delays it by its own
-numbers). Any other model is a module here named as the model, which declares beside its
+numbers). Any other model is a module here named as the model (found by name: a module
+of this package with a top-level ``channel`` function is a model), which declares beside its
 maths its keys (``KEYS``, the ``[network.<name>]`` table, written in
 zswarm.protocol.schema's terms), their meanings and units (``MEANINGS``, ``UNITS``), the
 drop causes it reports in the link ledger (``CAUSES``) and its channel (``channel(...)``).
 The world runs the channel (it knows every position and every frame); the per-link faults
-still apply on top of its decisions, at the receiver. A new model is one module and its
-name in ``MODELS`` (a model may keep its engine in a module beside it, as "radio" keeps
-its event loop in ``dcf``; "ns3" reads the same ``[network.radio]`` table as "radio").
+still apply on top of its decisions, at the receiver. A new model is one module here
+(tests/test_radio.py adds one); a model may keep its engine in a module beside it, as
+"radio" keeps its event loop in ``dcf``; "ns3" reads the same ``[network.radio]`` table as
+"radio".
 """
 from __future__ import annotations
 
+import ast
 import importlib
 import os
+import pkgutil
 from types import ModuleType
 from typing import Any
 
@@ -25,7 +29,27 @@ from zswarm.protocol.schema import F
 # its source's own (zswarm.protocol.compiled)
 _compiled.prefer_current(__name__, os.path.dirname(os.path.abspath(__file__)))
 
-MODELS = ("links", "radio", "ns3")
+HERE = os.path.dirname(os.path.abspath(__file__))
+OURS = ("radio", "ns3")          # ours first, in this order; any other model here follows, by name
+
+
+def _is_model(name: str) -> bool:
+    """Whether module ``name`` of this package declares a ``channel`` (read, not imported:
+    ns-3's model must not load ns-3 to be listed)."""
+    path = os.path.join(HERE, f"{name}.py")
+    if not os.path.exists(path):
+        return False
+    with open(path, encoding="utf-8") as fh:
+        tree = ast.parse(fh.read(), path)
+    return any(isinstance(node, ast.FunctionDef) and node.name == "channel" for node in tree.body)
+
+
+def _found() -> tuple[str, ...]:
+    names = [m.name for m in pkgutil.iter_modules([HERE]) if _is_model(m.name)]
+    return tuple([n for n in OURS if n in names] + sorted(n for n in names if n not in OURS))
+
+
+MODELS = ("links", *_found())
 
 
 def module(name: str) -> ModuleType | None:
@@ -51,7 +75,10 @@ def schema() -> dict[str, F]:
 def meanings() -> dict[str, str]:
     out = {"network.model": "the link model: \"links\" (per-link faults only) or a channel the world "
                             "runs: \"radio\" (embedded, zswarm.protocol.channels.radio) or \"ns3\" (ns-3, "
-                            "pip install 'zswarm[ns3]'; reads [network.radio]); the faults apply on top"}
+                            "pip install 'zswarm[ns3]'; reads [network.radio])"
+                            + "".join(f" or \"{n}\" (zswarm.protocol.channels.{n})"
+                                      for n in MODELS[1:] if n not in OURS)
+                            + "; the faults apply on top"}
     for name, m in _modules().items():
         out.update({f"network.{name}.{k}": v for k, v in m.MEANINGS.items()})
     return out
