@@ -151,19 +151,11 @@ def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
     is refused in one line, and a run of real processes loses exactly its poses (each
     link's sent and dropped in the summary), a per-link override included."""
     import os
-    import shutil
     import subprocess
     import sys
 
-    from tests.conftest import ROOT, SCENARIOS, load_summary
-    pkg = tmp_path / "tree" / "zswarm"
-    shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(os.path.join(ROOT, "protocol"), pkg / "protocol",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    for part in ("agents", "world", "scenarios"):
-        os.symlink(os.path.join(ROOT, part), pkg / part)
-    (pkg / "protocol" / "faults" / "every.py").write_text(EVERY)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
+    from tests.conftest import SCENARIOS, load_summary, package_copy
+    env = package_copy(tmp_path, "protocol", {"faults/every.py": EVERY})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0

@@ -3,13 +3,12 @@ declares (leader-follower or not, its meaning) is read without importing it, a w
 is one line naming ours, and a new law is one file in that package (added here to a copy
 of the package, as a user would), flown by real robot processes."""
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
 
-from tests.conftest import ROOT, SCENARIOS, load_summary
+from tests.conftest import SCENARIOS, load_summary, package_copy
 from zswarm import centralized
 from zswarm.agents import registry
 from zswarm.agents.laws import LawError, combined, lphi, potential
@@ -52,14 +51,7 @@ def test_a_new_law_is_one_file_in_the_laws_package(tmp_path):
     """zswarm laid out as installed, its robot part copied: one file added to agents/laws;
     `zswarm keys` says its meaning, and a run of real processes flies it (mode "creep" in
     diagnostics.csv), arriving later than the potential law it slows."""
-    pkg = tmp_path / "tree" / "zswarm"
-    shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(os.path.join(ROOT, "agents"), pkg / "agents",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    for part in ("world", "protocol", "scenarios"):
-        os.symlink(os.path.join(ROOT, part), pkg / part)
-    (pkg / "agents" / "laws" / "creep.py").write_text(CREEP)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
+    env = package_copy(tmp_path, "agents", {"laws/creep.py": CREEP})
     keys = subprocess.run([*CLI, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0 and "creep (the potential law at half its acceleration)" in keys.stdout
     out = str(tmp_path / "run")

@@ -280,19 +280,11 @@ def test_a_new_link_model_is_one_file_in_the_channels_package(tmp_path):
     protocol/channels. `zswarm keys` lists the model and its key, and real processes run
     on it: every pose delivered where every robot is in range, none where none is, each
     drop counted under the model's own cause."""
-    import shutil
     import subprocess
     import sys
 
-    from conftest import ROOT
-    pkg = tmp_path / "tree" / "zswarm"
-    shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(os.path.join(ROOT, "protocol"), pkg / "protocol",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    for part in ("agents", "world", "scenarios"):
-        os.symlink(os.path.join(ROOT, part), pkg / part)
-    (pkg / "protocol" / "channels" / "disc.py").write_text(DISC)
-    env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
+    from conftest import package_copy
+    env = package_copy(tmp_path, "protocol", {"channels/disc.py": DISC})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0
