@@ -149,11 +149,10 @@ def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force
     (``potential``: the potential part of this robot's share of W, eq. 12, when the law is
     the potential law; the share is then reported)."""
     heading = memory.setdefault("heading", HeadingMemory())
-    d = law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
-              force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
-              memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps, mode=mode,
-              weight=weight, potential=potential)
-    return d
+    return law11(theta_rad=obs.own.theta_rad, v_mps=obs.own.v_mps, omega_radps=obs.own.omega_radps,
+                 force=force, force_dot=force_dot, gains=setup.gains, dt_s=obs.dt_s,
+                 memory=heading, phi_dot_max_radps=setup.limits.max_omega_radps, mode=mode,
+                 weight=weight, potential=potential)
 
 
 # a control law: (what it sees, its setup, its own memory) -> its command

@@ -3,7 +3,7 @@
 ``"links"`` is the per-link fault emulation of zswarm.protocol.faults on its own (no
 channel: every pose goes out, each directed link drops and delays it by its own
 numbers). Any other model is a module here named as the model (found by name: a module
-of this package with a top-level ``channel`` function is a model), which declares beside its
+of this package with a ``channel`` function is a model), which declares beside its
 maths its keys (``KEYS``, the ``[network.<name>]`` table, written in
 zswarm.protocol.schema's terms), their meanings and units (``MEANINGS``, ``UNITS``), the
 drop causes it reports in the link ledger (``CAUSES``) and its channel (``channel(...)``).
@@ -15,7 +15,6 @@ still apply on top of its decisions, at the receiver. A new model is one module 
 """
 from __future__ import annotations
 
-import ast
 import importlib
 import os
 import pkgutil
@@ -33,19 +32,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OURS = ("radio", "ns3")          # ours first, in this order; any other model here follows, by name
 
 
-def _is_model(name: str) -> bool:
-    """Whether module ``name`` of this package declares a ``channel`` (read, not imported:
-    ns-3's model must not load ns-3 to be listed)."""
-    path = os.path.join(HERE, f"{name}.py")
-    if not os.path.exists(path):
-        return False
-    with open(path, encoding="utf-8") as fh:
-        tree = ast.parse(fh.read(), path)
-    return any(isinstance(node, ast.FunctionDef) and node.name == "channel" for node in tree.body)
-
-
 def _found() -> tuple[str, ...]:
-    names = [m.name for m in pkgutil.iter_modules([HERE]) if _is_model(m.name)]
+    """The models here: the modules (from their sources) with a ``channel`` function. Each
+    is imported, as the schema imports every model anyway (ns-3's loads ns-3 only when a
+    channel is made)."""
+    names = [m.name for m in pkgutil.iter_modules([HERE])
+             if os.path.exists(os.path.join(HERE, f"{m.name}.py"))
+             and callable(getattr(importlib.import_module(f"{__name__}.{m.name}"), "channel", None))]
     return tuple([n for n in OURS if n in names] + sorted(n for n in names if n not in OURS))
 
 
