@@ -2,7 +2,8 @@
 
 The groups of ``zswarm.protocol.compiled.GROUPS`` run every tick: a robot's force pass
 (force_rate), safety filter (barrier), law (11) (control), report book (report) and loop
-logic (core); the world's radio event loop (protocol/channels/dcf). mypyc is mypy's
+logic (core); the safety envelope's constants the filter calls (protocol/envelope); the
+world's radio event loop (protocol/channels/dcf). mypyc is mypy's
 compiler: it compiles them to C from their type annotations, which mypy checks strictly
 here; they give the same floats to the bit (``python -m zswarm.benches.refhash`` and
 tests/test_compiled.py).
@@ -49,8 +50,8 @@ def _source_tree(guard) -> tuple[str, list[str]]:
         shutil.copytree(os.path.join(HERE, part), os.path.join(pkg, part),
                         ignore=shutil.ignore_patterns("__pycache__", "*.so"))
     sources = []
-    for folder, names in guard.GROUPS.values():
-        digest = guard.sources_digest(os.path.join(HERE, folder), names)
+    for package, (folder, names) in guard.GROUPS.items():
+        digest = guard.group_digest(package, os.path.join(HERE, folder))
         for name in names:
             copy = os.path.join("zswarm", folder, f"{name}.py")
             with open(os.path.join(root, copy), "a", encoding="utf-8") as fh:

@@ -10,7 +10,7 @@ HOT = _group.GROUPS[PACKAGE][1]
 
 
 def sources_digest(package_dir: str) -> str | None:
-    return _group.sources_digest(package_dir, HOT)
+    return _group.group_digest(PACKAGE, package_dir)
 
 
 def compiled(module: str) -> bool:

@@ -160,7 +160,7 @@ def least_push(q1: float, q2: float, v: float, w: float, lo: XY, hi: XY, d: floa
     return q1 * alpha - q1 * d * w * w + q2 * d * beta + q2 * v * w
 
 
-def constraints(own: Sequence[float], others: Iterable[Kin], obstacles: Iterable[Obstacle], *,
+def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], *,
                 safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0,
                 own_error: XY = (0.0, 0.0), box: tuple[XY, XY] | None = None,
                 dt_s: float = 0.0, lag_s: float = 0.0) -> Rows:
@@ -177,7 +177,7 @@ def constraints(own: Sequence[float], others: Iterable[Kin], obstacles: Iterable
     it, ``admitted_bounds``) plus half of what is left, so the two rows add up to the
     pair's and both hold whenever the pair's row can (one robot at its limits leaves the
     other to brake)."""
-    x, y, th, v, w = own[0], own[1], own[2], own[3], own[4]
+    x, y, th, v, w = own.x_m, own.y_m, own.theta_rad, own.v_mps, own.omega_radps
     d = safety.point_m
     c, s = math.cos(th), math.sin(th)
     px, py = x + d * c, y + d * s                            # the point ahead, and its velocity
@@ -287,16 +287,16 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
 
 
-def safe_command(own: Sequence[float], alpha_mps2: float, beta_radps2: float, others: Iterable[Kin],
+def safe_command(own: Kin, alpha_mps2: float, beta_radps2: float, others: Iterable[Kin],
                  obstacles: Iterable[Obstacle], *, safety: Safety, limits: Limits, dt_s: float,
                  own_error: XY = (0.0, 0.0), lag_s: float = 0.0) -> Filtered:
     """The command nearest the law's ``(alpha, beta)`` that keeps every row within the
-    admitted box (module text). ``own``: its ``Kin`` (or any (x, y, theta, v, omega));
+    admitted box (module text). ``own``: its ``Kin``;
     ``others``: the other robots' ``Kin``, each with the age of the pose it was reckoned
     from (``age_s``), every one reckoned ``lag_s`` further, to when the command applies;
     ``obstacles``: discs with ``center_m`` and ``radius_m``; ``own_error``: as in
     ``constraints``."""
-    v, w = own[3], own[4]
+    v, w = own.v_mps, own.omega_radps
     lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
     found = constraints(own, others, obstacles, safety=safety, limits=limits,
                         accel_bound_mps2=accel_bound_mps2(v, w, lo, hi, safety.point_m),

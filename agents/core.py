@@ -295,7 +295,7 @@ class AgentCore:
             if j not in self.sensed:
                 age_s = ages_ms.get(j, 0.0) / 1000.0
                 k = dead_reckon(self.known[j], age_s + lag)   # reckoned as the filter's bounds take
-                others.append(k._replace(age_s=age_s))
+                others.append(k.aged(age_s))
         own = Kin.of(state)
         own_error = (0.0, 0.0)
         if lag:            # itself where the command applies: its position within E of that

@@ -10,7 +10,10 @@ would import the compiled ones first; compiled modules also call each other dire
 through their module objects. So it is all or nothing per group: ``prefer_current`` runs
 from the package's own ``__init__`` before any of them is imported and, if one source
 changed, loads every module of the group from its source, said once at warning level.
-Without compiled modules (a pure install) it does nothing.
+A group whose compiled modules call another group's (``USES``: the robot's filter calls
+the safety envelope's functions) carries that group's sources in its digest too: an
+edited envelope sends both groups to their sources, so no compiled caller keeps a stale
+callee. Without compiled modules (a pure install) it does nothing.
 """
 from __future__ import annotations
 
@@ -24,12 +27,36 @@ import sys
 
 # package: (its folder in the repository, its compiled modules)
 GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
+    # the safety certificate's constants (the filter's rows call them per robot per tick)
+    "zswarm.protocol": ("protocol", ("envelope",)),
     # a robot's per-tick maths: the force pass, the safety filter, law (11), the report
     # book and the loop logic
     "zswarm.agents": ("agents", ("force_rate", "barrier", "control", "report", "core")),
     # the embedded radio's event loop (network.model = "radio"), run by the world each tick
     "zswarm.protocol.channels": (os.path.join("protocol", "channels"), ("dcf",)),
 }
+
+
+# package: the groups whose compiled modules its compiled modules call directly
+USES: dict[str, tuple[str, ...]] = {"zswarm.agents": ("zswarm.protocol",)}
+
+
+def group_digest(package: str, package_dir: str) -> str | None:
+    """The digest a group's compiled modules carry: its sources (in ``package_dir``) and
+    those of the groups it uses (found beside it, as in the repository and the install)."""
+    folder, names = GROUPS[package]
+    root = package_dir
+    for _ in folder.split(os.sep):
+        root = os.path.dirname(root)
+    parts = [sources_digest(package_dir, names)]
+    for used in USES.get(package, ()):
+        used_folder, used_names = GROUPS[used]
+        parts.append(sources_digest(os.path.join(root, used_folder), used_names))
+    if any(p is None for p in parts):
+        return None
+    if len(parts) == 1:
+        return parts[0]
+    return hashlib.sha256("".join(str(p) for p in parts).encode()).hexdigest()
 
 
 def sources_digest(package_dir: str, names: tuple[str, ...]) -> str | None:
@@ -72,7 +99,7 @@ def prefer_current(package: str, package_dir: str) -> None:
                             for s in importlib.machinery.EXTENSION_SUFFIXES) if os.path.exists(p)), None)
     if ext is None or full in sys.modules:
         return
-    want = sources_digest(package_dir, names)
+    want = group_digest(package, package_dir)
     if want is None:                 # a wheel without sources: the compiled ones are all there is
         return
     why = "changed since they were compiled"

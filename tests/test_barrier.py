@@ -26,17 +26,25 @@ def other_of(row, age_s=0.0):
     return Kin(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, age_s=age_s)
 
 
+def as_row(r):
+    """A state row from a Kin (or the row itself): x, y, theta, v, omega."""
+    return (r.x_m, r.y_m, r.theta_rad, r.v_mps, r.omega_radps) if isinstance(r, Kin) else r
+
+
 def point(row):
+    row = as_row(row)
     x, y, th = float(row[0]), float(row[1]), float(row[2])
     return np.array([x + D * math.cos(th), y + D * math.sin(th)])
 
 
 def point_velocity(row):
+    row = as_row(row)
     th, v, w = float(row[2]), float(row[3]), float(row[4])
     return np.array([v * math.cos(th) - D * w * math.sin(th), v * math.sin(th) + D * w * math.cos(th)])
 
 
 def point_accel(row, alpha, beta):
+    row = as_row(row)
     th, v, w = float(row[2]), float(row[3]), float(row[4])
     bx, by = alpha - D * w * w, D * beta + v * w
     return np.array([bx * math.cos(th) - by * math.sin(th), bx * math.sin(th) + by * math.cos(th)])
@@ -54,7 +62,7 @@ def drive(state, law, *, ticks, obstacles=(), seen=None, safety=SAFETY):
             a, b = law(k, row)
             others = seen(k, t, history) if seen else [
                 other_of(r) for j, r in enumerate(state) if j != k]
-            f = barrier.safe_command(tuple(map(float, row)), a, b, others, obstacles,
+            f = barrier.safe_command(other_of(row), a, b, others, obstacles,
                                      safety=safety, limits=LIMITS, dt_s=DT)
             alpha[k], beta[k] = f.alpha_mps2, f.beta_radps2
             codes.append(f.code)
@@ -100,14 +108,15 @@ def test_rows_are_dh_dt_plus_gamma_h_over_random_states():
             ob = Obstacle(center_m=(rnd.uniform(-6, 6), rnd.uniform(-6, 6)), radius_m=rnd.uniform(0.3, 1.5))
             reach = ob.radius_m + LIMITS.radius_m + D + SAFETY.margin_m
             pj, vj, uj, share, brake_total = np.array(ob.center_m), np.zeros(2), np.zeros(2), 1.0, A
-            rows, rhs, _, _ = barrier.constraints(own, [], [ob], safety=SAFETY, limits=LIMITS)
+            rows, rhs, _, _ = barrier.constraints(other_of(own), [], [ob], safety=SAFETY, limits=LIMITS)
         else:
             o = (rnd.uniform(-6, 6), rnd.uniform(-6, 6), rnd.uniform(-math.pi, math.pi),
                  rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3))
             reach, share, brake_total = D_S, 0.5, 2 * A
             pj, vj = point(o), point_velocity(o)
             uj = point_accel(o, rnd.uniform(-2, 2), rnd.uniform(-6, 6))
-            rows, rhs, _, _ = barrier.constraints(own, [other_of(o)], [], safety=SAFETY, limits=LIMITS)
+            rows, rhs, _, _ = barrier.constraints(other_of(own), [other_of(o)], [], safety=SAFETY,
+                                                  limits=LIMITS)
         pi, vi = point(own), point_velocity(own)
         if np.linalg.norm(pi - pj) - reach < 0.05:
             continue                      # h's root has its kink at the boundary
@@ -179,7 +188,7 @@ def _random_drive(rnd, *, filtered):
             alpha, beta = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
         a, b = alpha, beta
         if filtered:
-            f = barrier.safe_command(tuple(map(float, state[0])), a, b, [], (), safety=SAFETY,
+            f = barrier.safe_command(other_of(state[0]), a, b, [], (), safety=SAFETY,
                                      limits=LIMITS, dt_s=DT)
             a, b = f.alpha_mps2, f.beta_radps2
         state, _, _ = physics.step(state, np.array([a]), np.array([b]), DT, LIMITS)
@@ -269,7 +278,7 @@ def test_the_filter_keeps_a_robot_in_the_admitted_states():
     state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0]])
     for _ in range(400):
         a, b = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
-        f = barrier.safe_command(tuple(map(float, state[0])), a, b, [], (), safety=SAFETY,
+        f = barrier.safe_command(other_of(state[0]), a, b, [], (), safety=SAFETY,
                                  limits=LIMITS, dt_s=DT)
         state, _, _ = physics.step(state, np.array([f.alpha_mps2]), np.array([f.beta_radps2]), DT, LIMITS)
         v, w = float(state[0, 3]), float(state[0, 4])
@@ -314,7 +323,7 @@ def test_reversing_pair_on_dead_reckoned_poses_keeps_its_distance(lag):
     def seen(k, t, history):
         old = history[max(0, len(history) - 1 - lag)][1 - k]
         age = (len(history) - 1 - max(0, len(history) - 1 - lag)) * DT
-        kin = dead_reckon(Kin(*map(float, old)), age)
+        kin = dead_reckon(other_of(old), age)
         return [Kin(x_m=kin.x_m, y_m=kin.y_m, theta_rad=kin.theta_rad, v_mps=kin.v_mps,
                               omega_radps=kin.omega_radps, age_s=age)]
     # facing away from each other, 14 m apart, both driving backwards
@@ -340,21 +349,21 @@ def test_relaxed_rows_take_the_least_violation_not_the_axle_brake():
     pushes the point away as hard as the box allows (full braking, beta chosen for the
     point, not -omega / dt), and says so."""
     obstacle = Obstacle(center_m=(0.9, 0.0), radius_m=0.3)
-    own = (0.0, 0.0, 0.0, 1.4, 0.5)
+    own = other_of((0.0, 0.0, 0.0, 1.4, 0.5))
     f = barrier.safe_command(own, 2.0, 0.0, [], (obstacle,), safety=SAFETY, limits=LIMITS, dt_s=DT)
     assert f.code == barrier.RELAXED
     assert f.barrier_min_mps < 0
     assert f.alpha_mps2 == pytest.approx(-LIMITS.max_accel_mps2)
     rows, rhs, _, _ = barrier.constraints(own, [], (obstacle,), safety=SAFETY, limits=LIMITS)
     (ga, gb), g = rows[0], rhs[0]
-    lo, hi = barrier.admitted_bounds(own[3], own[4], DT, SAFETY, LIMITS)
+    lo, hi = barrier.admitted_bounds(own.v_mps, own.omega_radps, DT, SAFETY, LIMITS)
     best = min(ga * a + gb * b - g for a in np.linspace(lo[0], hi[0], 41)
                for b in np.linspace(lo[1], hi[1], 41))
     assert ga * f.alpha_mps2 + gb * f.beta_radps2 - g <= best + 1e-6
 
 
 def test_command_far_from_everything_passes_unchanged():
-    f = barrier.safe_command((0.0, 0.0, 0.0, 1.0, 0.0), 0.7, -0.3,
+    f = barrier.safe_command(other_of((0.0, 0.0, 0.0, 1.0, 0.0)), 0.7, -0.3,
                              [other_of((30.0, 0.0, 0.0, 0.0, 0.0))], (), safety=SAFETY,
                              limits=LIMITS, dt_s=DT)
     assert (f.code, f.alpha_mps2, f.beta_radps2) == (barrier.UNCHANGED, 0.7, -0.3)
@@ -364,12 +373,12 @@ def test_command_far_from_everything_passes_unchanged():
 def test_changed_command_is_the_nearest_safe_one():
     """The QP's answer keeps every row and is no farther from the law's command than any
     other command that keeps them (checked on a grid)."""
-    own = (0.0, 0.0, 0.0, 1.0, 0.0)
+    own = other_of((0.0, 0.0, 0.0, 1.0, 0.0))
     others = [other_of((3.0, 0.3, math.pi, 0.8, 0.0))]
     f = barrier.safe_command(own, 2.0, 0.0, others, (), safety=SAFETY, limits=LIMITS, dt_s=DT)
     assert f.code == barrier.CHANGED
-    lo, hi = barrier.admitted_bounds(own[3], own[4], DT, SAFETY, LIMITS)
-    u_bound = barrier.accel_bound_mps2(own[3], own[4], lo, hi, D)
+    lo, hi = barrier.admitted_bounds(own.v_mps, own.omega_radps, DT, SAFETY, LIMITS)
+    u_bound = barrier.accel_bound_mps2(own.v_mps, own.omega_radps, lo, hi, D)
     rows, rhs, _, _ = barrier.constraints(own, others, (), safety=SAFETY, limits=LIMITS,
                                           accel_bound_mps2=u_bound)
 
@@ -397,15 +406,12 @@ def test_a_command_applied_a_tick_late_keeps_the_distance_with_the_lag_in_the_ro
             cmd = np.zeros((2, 2))
             for k in range(2):
                 row, other = state[k], state[1 - k]
-                own = tuple(map(float, row))
+                own = other_of(row)
                 o = other_of(other)
                 err = (0.0, 0.0)
                 if lag_rows:
-                    me = dead_reckon(Kin(*own), DT)
-                    own = (me.x_m, me.y_m, me.theta_rad, me.v_mps, me.omega_radps)
-                    ko = dead_reckon(Kin(*map(float, other)), DT)
-                    o = Kin(x_m=ko.x_m, y_m=ko.y_m, theta_rad=ko.theta_rad, v_mps=ko.v_mps,
-                            omega_radps=ko.omega_radps)
+                    own = dead_reckon(own, DT)
+                    o = dead_reckon(o, DT)
                     err = (barrier.pose_error(DT, float(row[3]), float(row[4]), safety=SAFETY,
                                               limits=LIMITS)[0], 0.0)
                 f = barrier.safe_command(own, LIMITS.max_accel_mps2, 0.0, [o], (), safety=SAFETY,
@@ -440,10 +446,10 @@ def test_exact_pairs_split_by_capability_add_up_to_the_pair_row_and_hold_when_it
         boxes = [barrier.admitted_bounds(r[3], r[4], DT, SAFETY, LIMITS) for r in (ri, rj)]
         (Gi, gi), (Gj, gj) = [
             (rows.G[0], rows.g[0]) for rows in (
-                barrier.constraints(ri, [other_of(rj)], [], safety=SAFETY, limits=LIMITS, box=boxes[0],
-                                    dt_s=DT),
-                barrier.constraints(rj, [other_of(ri)], [], safety=SAFETY, limits=LIMITS, box=boxes[1],
-                                    dt_s=DT))]
+                barrier.constraints(other_of(ri), [other_of(rj)], [], safety=SAFETY, limits=LIMITS,
+                                    box=boxes[0], dt_s=DT),
+                barrier.constraints(other_of(rj), [other_of(ri)], [], safety=SAFETY, limits=LIMITS,
+                                    box=boxes[1], dt_s=DT))]
         dv = point_velocity(ri) - point_velocity(rj)
         b = barrier.pair_bound(float(np.linalg.norm(dp)), float(dp @ dv), float(dv @ dv), D_S, 2 * A,
                                gamma, 0.0, 0.0)[0]
@@ -461,8 +467,8 @@ def test_exact_pairs_split_by_capability_add_up_to_the_pair_row_and_hold_when_it
         if pair_least <= b:
             feasible += 1
             assert least(Gi, boxes[0]) <= gi + 1e-9 and least(Gj, boxes[1]) <= gj + 1e-9
-            half_i = barrier.constraints(ri, [other_of(rj)], [], safety=SAFETY, limits=LIMITS)
-            half_j = barrier.constraints(rj, [other_of(ri)], [], safety=SAFETY, limits=LIMITS)
+            half_i = barrier.constraints(other_of(ri), [other_of(rj)], [], safety=SAFETY, limits=LIMITS)
+            half_j = barrier.constraints(other_of(rj), [other_of(ri)], [], safety=SAFETY, limits=LIMITS)
             if (least(half_i.G[0], boxes[0]) > half_i.g[0]) or (least(half_j.G[0], boxes[1]) > half_j.g[0]):
                 one_sided += 1              # the even split would have left one robot unable
     assert feasible > 2000 and one_sided > 20
@@ -475,7 +481,7 @@ def test_relaxed_rows_give_way_to_the_nearest_not_to_the_crowd():
     distance) and the pair nearest to breaking most: the robot brakes away from the one
     in front rather than being pushed into it by the many behind."""
     age = 0.55
-    own = (0.0, 0.0, 0.0, 0.9, 0.0)
+    own = other_of((0.0, 0.0, 0.0, 0.9, 0.0))
     front = Kin(x_m=0.7, y_m=0.05, theta_rad=0.0, v_mps=0.5, omega_radps=0.0, age_s=age)
     crowd = [Kin(x_m=-3.0 - 0.1 * k, y_m=-2.0 + 0.4 * k, theta_rad=0.0, v_mps=0.8,
                            omega_radps=0.0, age_s=age) for k in range(10)]

@@ -37,6 +37,7 @@ def source_of(name: str, folder: str = "agents"):
 def test_the_install_compiled_the_hot_modules():
     assert [name for name in _compiled.HOT if not _compiled.compiled(name)] == []
     assert group.compiled("zswarm.protocol.channels", "dcf")
+    assert group.compiled("zswarm.protocol", "envelope")
 
 
 def test_the_compiled_radio_decides_as_its_source():
@@ -87,8 +88,8 @@ def test_the_compiled_filter_gives_the_sources_commands():
     rnd = random.Random(7)
     codes = set()
     for _ in range(400):
-        own = (rnd.uniform(-3, 3), rnd.uniform(-3, 3), rnd.uniform(-math.pi, math.pi),
-               rnd.uniform(-0.5, 1.0), rnd.uniform(-1, 1))
+        own = Kin.of_row((rnd.uniform(-3, 3), rnd.uniform(-3, 3), rnd.uniform(-math.pi, math.pi),
+                          rnd.uniform(-0.5, 1.0), rnd.uniform(-1, 1)))
         rows = [dict(x_m=rnd.uniform(-3, 3), y_m=rnd.uniform(-3, 3), theta_rad=rnd.uniform(-3, 3),
                      v_mps=rnd.uniform(-0.5, 1.0), omega_radps=rnd.uniform(-1, 1),
                      age_s=rnd.choice([0.0, 0.05, 0.3])) for _ in range(rnd.randint(0, 8))]
@@ -103,39 +104,53 @@ def test_the_compiled_filter_gives_the_sources_commands():
     assert codes == {barrier.UNCHANGED, barrier.CHANGED, barrier.RELAXED}   # every branch
 
 
-def package_tree(tmp_path, edit: bool):
+def package_tree(tmp_path, edit: str | None):
     """zswarm laid out as installed (links to the repository's folders, as .ci/typecheck
-    does), with a copy of agents/ (its compiled modules too); ``edit``: barrier.py changed
-    after the compile. Which modules are compiled when core is imported."""
+    does), with copies of agents/ and protocol/ (their compiled modules too); ``edit``: the
+    source (a path under the package) changed after the compile. Which modules are compiled
+    when core is imported: core's file, the safety envelope's flag, then each of HOT's."""
     pkg = tmp_path / "tree" / "zswarm"
     pkg.mkdir(parents=True)
     for f in os.listdir(os.path.join(ROOT, "scripts")):
         if f != "__pycache__":
             os.symlink(os.path.join(ROOT, "scripts", f), pkg / f)
-    for part in ("world", "protocol", "scenarios"):
+    for part in ("world", "scenarios"):
         os.symlink(os.path.join(ROOT, part), pkg / part)
-    shutil.copytree(os.path.join(ROOT, "agents"), pkg / "agents",
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    for part in ("agents", "protocol"):
+        shutil.copytree(os.path.join(ROOT, part), pkg / part, ignore=shutil.ignore_patterns("__pycache__"))
     if edit:
-        with open(pkg / "agents" / "barrier.py", "a") as fh:
+        with open(pkg / edit, "a") as fh:
             fh.write("\n# edited after the install\n")
     code = ("import zswarm.agents.core as c\n"
             "from zswarm.agents._compiled import HOT, compiled\n"
-            "print(c.__file__.rsplit('/', 1)[-1], *(compiled(n) for n in HOT))")
+            "from zswarm.protocol.compiled import compiled as group_compiled\n"
+            "print(c.__file__.rsplit('/', 1)[-1], group_compiled('zswarm.protocol', 'envelope'),"
+            " *(compiled(n) for n in HOT))")
     return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                           env=dict(os.environ, PYTHONPATH=str(tmp_path / "tree")), timeout=120)
 
 
 def test_an_edited_source_outranks_its_compiled_module(tmp_path):
-    proc = package_tree(tmp_path, edit=True)
+    proc = package_tree(tmp_path, edit="agents/barrier.py")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.split() == ["core.py"] + ["False"] * len(_compiled.HOT)   # all, not some
+    # all of the robot's group, not some; the envelope it calls is its own group's, unedited
+    assert proc.stdout.split() == ["core.py", "True"] + ["False"] * len(_compiled.HOT)
     assert "compiled modules changed since they were compiled: using their sources" in proc.stderr
 
 
+def test_an_edited_envelope_sends_its_compiled_callers_to_their_sources_too(tmp_path):
+    """The filter's compiled modules call the envelope's compiled functions directly: an
+    edited envelope.py loads from its source, and so does every module of the robot's
+    group (protocol.compiled.USES), so no compiled caller keeps the stale envelope."""
+    proc = package_tree(tmp_path, edit="protocol/envelope.py")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == ["core.py", "False"] + ["False"] * len(_compiled.HOT)
+    assert proc.stderr.count("changed since they were compiled: using their sources") == 2
+
+
 def test_an_unedited_copy_keeps_its_compiled_modules(tmp_path):
-    proc = package_tree(tmp_path, edit=False)
+    proc = package_tree(tmp_path, edit=None)
     assert proc.returncode == 0, proc.stderr[-2000:]
     name, *flags = proc.stdout.split()
-    assert name.startswith("core.cpython-") and flags == ["True"] * len(_compiled.HOT)
+    assert name.startswith("core.cpython-") and flags == ["True"] * (1 + len(_compiled.HOT))
     assert "changed since" not in proc.stderr

@@ -12,9 +12,9 @@ D = 0.5
 @pytest.mark.parametrize("seed", range(6))
 def test_kinematics_match_numerical_derivative(seed):
     rng = np.random.default_rng(seed)
-    lead = Kin(*rng.uniform(-2, 2, 2), rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1))
-    fol = Kin(*(np.array(lead.xy) + rng.uniform(1.5, 3, 2) * rng.choice([-1, 1], 2)),
-              rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1))
+    lead = Kin.of_row((*rng.uniform(-2, 2, 2), rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1)))
+    fol = Kin.of_row((*(np.array(lead.xy) + rng.uniform(1.5, 3, 2) * rng.choice([-1, 1], 2)),
+                      rng.uniform(-3, 3), rng.uniform(-1, 1), rng.uniform(-1, 1)))
     l_m, phi, gamma = lphi_of(lead, fol, D)
     l_dot, phi_dot = lphi_rates(l_m, phi, gamma, lead.v_mps, lead.omega_radps, fol.v_mps,
                                 fol.omega_radps, D)
@@ -28,8 +28,8 @@ def test_kinematics_match_numerical_derivative(seed):
 def simulate(theta2_0, a1=1.0, a2=0.5, t_end=6.0, dt=1e-3):
     """A kinematic follower (v2, omega2 applied directly) behind a leader moving straight."""
     v1 = 0.5
-    lead = Kin(0.0, 0.0, 0.3, v1, 0.0)
-    fol = Kin(-2.0, -1.5, theta2_0, 0.0, 0.0)
+    lead = Kin.of_row((0.0, 0.0, 0.3, v1, 0.0))
+    fol = Kin.of_row((-2.0, -1.5, theta2_0, 0.0, 0.0))
     l_d, phi_d = 2.0, math.pi / 3
     l0, phi0, _ = lphi_of(lead, fol, D)
     out, gammas = [], []
@@ -40,7 +40,7 @@ def simulate(theta2_0, a1=1.0, a2=0.5, t_end=6.0, dt=1e-3):
         gammas.append(gamma)
         v2, w2 = lphi_control(l_m, phi, gamma, v1, 0.0, l_d, phi_d, a1, a2, D)
         # RK2 step of the kinematic unicycle with (v2, w2) held
-        fol = advance(Kin(fol.x_m, fol.y_m, fol.theta_rad, v2, w2), dt)
+        fol = advance(Kin.of_row((fol.x_m, fol.y_m, fol.theta_rad, v2, w2)), dt)
         lead = advance(lead, dt)
     return out, gammas, (l0, phi0, l_d, phi_d)
 
@@ -62,11 +62,11 @@ def test_l_near_zero_keeps_the_command_finite_but_direction_dependent():
     command stays bounded (|v2| <= |A| + |B|, A and B bounded); but its limit depends on the
     direction the reference point comes from: the law is discontinuous at l_m = 0 itself,
     where the code drops the bearing term (phi taken as phi_d)."""
-    lead = Kin(0.0, 0.0, 0.0, 0.5, 0.1)
+    lead = Kin.of_row((0.0, 0.0, 0.0, 0.5, 0.1))
     limits = {}
     for bearing in np.linspace(-math.pi, math.pi, 13):
         for l_target in (1.0, 0.1, 1e-3, 1e-6, 1e-9):
-            fol = Kin(l_target * math.cos(bearing) - D, l_target * math.sin(bearing), 0.0, 0.0, 0.0)
+            fol = Kin.of_row((l_target * math.cos(bearing) - D, l_target * math.sin(bearing), 0.0, 0.0, 0.0))
             l_m, phi, gamma = lphi_of(lead, fol, D)
             v2, w2 = lphi_control(l_m, phi, gamma, 0.5, 0.1, 2.0, math.pi / 3, 1.0, 0.5, D)
             assert math.isfinite(v2) and math.isfinite(w2)

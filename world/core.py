@@ -6,6 +6,7 @@ The process shell (zswarm.world.process) moves the messages; the in-process refe
 from __future__ import annotations
 
 import math
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -106,6 +107,9 @@ class WorldCore:
             sensed = (sensed_floats(rows, sense) if len(rows) <= physics.SCALAR_UP_TO
                       else sensed_arrays(self.state, sense))
         t_s = self.t_s
+        # each row's position and motion once, chained per robot (not a generator per value)
+        xys = [(r[0], r[1]) for r in rows] if sensed is not None else []
+        motions = [(r[2], r[3], r[4]) for r in rows] if sensed is not None else []
         for k, rid in enumerate(self.ids):
             if rid not in self.live:
                 continue
@@ -114,9 +118,9 @@ class WorldCore:
             near_motion: tuple[float, ...] = ()
             if sensed is not None:
                 idx = sensed[k]
-                near = tuple(self.ids[m] for m in idx)
-                near_xy = tuple(v for m in idx for v in rows[m][:2])
-                near_motion = tuple(v for m in idx for v in rows[m][2:5])
+                near = tuple(map(self.ids.__getitem__, idx))
+                near_xy = tuple(chain.from_iterable(map(xys.__getitem__, idx)))
+                near_motion = tuple(chain.from_iterable(map(motions.__getitem__, idx)))
             x, y, th, v, w = rows[k]
             told = self.ledger.told.get(rid, ((), (), ()))
             out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,

@@ -119,8 +119,8 @@ def advance(k: Kin, h_s: float) -> Kin:
     """A robot moved h_s seconds along its current arc (negative h goes back)."""
     th = k.theta_rad + k.omega_radps * h_s
     mid = k.theta_rad + 0.5 * k.omega_radps * h_s
-    return Kin(k.x_m + k.v_mps * h_s * math.cos(mid), k.y_m + k.v_mps * h_s * math.sin(mid),
-               th, k.v_mps, k.omega_radps, k.tick)      # positional: the hot path of every tick
+    return Kin(x_m=k.x_m + k.v_mps * h_s * math.cos(mid), y_m=k.y_m + k.v_mps * h_s * math.sin(mid),
+               theta_rad=th, v_mps=k.v_mps, omega_radps=k.omega_radps, tick=k.tick)
 
 
 def dead_reckon(k: Kin, age_s: float) -> Kin:
