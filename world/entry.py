@@ -127,7 +127,7 @@ def _serve(args: argparse.Namespace, sc: dict[str, Any], keys: Keys, conf: zenoh
         audit = session.info.declare_transport_events_listener(shell.intake.on_transport, history=True)
         subs: list[Any] = [audit, session.declare_subscriber(keys.cmd_all, shell.intake.on_cmd),
                 session.declare_subscriber(keys.report_all, shell.intake.on_report),
-                shell.pose_watch.subscribe(session),
+                *shell.pose_watch.subscribe(session),
                 session.liveliness().declare_subscriber(keys.alive_robot_all, shell.intake.on_alive,
                                                         history=True)]
         token = session.liveliness().declare_token(keys.alive_world)

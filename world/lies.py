@@ -9,7 +9,6 @@ suspicion of a robot that was not lying then, a false alarm."""
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,26 +35,24 @@ class LieWatch:
         self.index = {rid: k for k, rid in enumerate(self.ids)}
         self.radius_m = radius_m
         self.liars = {a.robot for a in attacks}
-        self.lock = threading.Lock()
         self.claims: dict[int, dict[int, tuple[float, float]]] = {r: {} for r in self.liars}
         self.harm = [_Harm() for _ in attacks]
         self.errors: dict[tuple[int, int], float] = {}   # (tick, liar): claimed minus true, m
 
     def on_claim(self, robot: int, tick: int, x_m: float, y_m: float) -> None:
-        """A liar's pose as it passed the world's router (Zenoh's thread)."""
-        with self.lock:
-            box = self.claims.get(robot)
-            if box is not None and len(box) < 4096:
-                box[tick] = (x_m, y_m)
+        """A liar's pose as it passed the world's router (read from its ring by the world's
+        main thread before the tick's step: zswarm.world.poses)."""
+        box = self.claims.get(robot)
+        if box is not None and len(box) < 4096:
+            box[tick] = (x_m, y_m)
 
     def observe(self, tick: int, t_s: float, state: np.ndarray, live: set[int]) -> None:
         """The true state of ``tick`` (rows in ``ids`` order): the claims of that tick
         against it, and the honest robots' distance to each liar's real body."""
-        with self.lock:
-            claimed = {r: box.pop(tick, None) for r, box in self.claims.items()}
-            for box in self.claims.values():       # what can no longer be matched
-                for old in [k for k in box if k < tick]:
-                    del box[old]
+        claimed = {r: box.pop(tick, None) for r, box in self.claims.items()}
+        for box in self.claims.values():           # what can no longer be matched
+            for old in [k for k in box if k < tick]:
+                del box[old]
         for a, h in zip(self.attacks, self.harm, strict=True):
             if not a.on(t_s) or a.robot not in live:
                 continue

@@ -237,6 +237,7 @@ class WorldShell:
         tick, t_s = self.core.tick, self.core.t_s
         self.take_goals(tick)
         state_before = self.core.state.copy()
+        self.pose_watch.drain()          # the poses of this tick (a liar's claims among them)
         if self.lies:
             self.lies.observe(tick, t_s, state_before, self.core.live)
         self.meter.stamp(tick, "step_start")
