@@ -4,8 +4,8 @@ neighbours are not (they stop waiting for a silent neighbour: zswarm.agents.cloc
 
 The world counts the samples on every ``pose/<id>`` without decoding them: each robot's
 key has a ring channel of its own, which Zenoh fills without Python (a callback per pose
-took the GIL from the world's main thread 30 times a tick at N = 30: the world's CPU 6.5
-against 4.0 ms a tick, measured in pairs) and the main thread drains (``drain``: before a
+took the GIL from the world's main thread N times a tick: at N = 30 the world's CPU was
+6.0 ms a tick against 4.1 in rings, three alternating pairs) and the main thread drains (``drain``: before a
 tick's step, and each time ``flooding`` or ``check`` reads the counts). A flood overwrites
 its own ring only; a ring holds RING_POSES, over the flood bound, so a flood still counts
 past it between two drains. After each tick, ``check``: a live robot that has
