@@ -21,21 +21,22 @@ def free_port():
     return free()
 
 
-def package_copy(tmp_path, part, files):
+def package_copy(tmp_path, parts, files):
     """zswarm laid out as installed under tmp_path/tree, as a user extending it would: its
-    top (scripts/) and ``part`` ("agents" or "protocol") copied, the other parts linked, and
-    ``files`` ({path inside that part: text}) added. Returns the environment whose Python
-    imports that copy."""
+    top (scripts/) and each of ``parts`` ("agents", "protocol": their compiled modules too)
+    copied, the other parts linked, and ``files`` ({path inside the package: text}) written.
+    Returns the environment whose Python imports that copy."""
     import shutil
     pkg = tmp_path / "tree" / "zswarm"
     skip = shutil.ignore_patterns("__pycache__")
     shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=skip)
-    shutil.copytree(os.path.join(ROOT, part), pkg / part, ignore=skip)
-    for other in ("agents", "world", "protocol", "scenarios"):
-        if other != part:
-            os.symlink(os.path.join(ROOT, other), pkg / other)
+    for part in ("agents", "world", "protocol", "scenarios"):
+        if part in parts:
+            shutil.copytree(os.path.join(ROOT, part), pkg / part, ignore=skip)
+        else:
+            os.symlink(os.path.join(ROOT, part), pkg / part)
     for path, text in files.items():
-        (pkg / part / path).write_text(text)
+        (pkg / path).write_text(text)
     return dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
 
 

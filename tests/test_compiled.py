@@ -1,16 +1,16 @@
-"""The per-tick maths compiled by mypyc (setup.py): the robot's hot modules and the radio's
-event loop, in use after the install, the same floats as their Python source to the bit,
-and never used once a source of their group has changed (zswarm.protocol.compiled)."""
+"""The per-tick maths compiled by mypyc (setup.py): the robot's hot modules, the safety
+envelope and the radio's event loop, in use after the install, the same floats as their
+Python source to the bit, and never used once a source of their group (or of a group it
+calls) has changed (zswarm.protocol.compiled)."""
 import importlib.util
 import math
 import os
 import random
-import shutil
 import subprocess
 import sys
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, package_copy
 from test_force_rate import CASES, jittered
 
 from zswarm.agents import _compiled
@@ -105,29 +105,22 @@ def test_the_compiled_filter_gives_the_sources_commands():
 
 
 def package_tree(tmp_path, edit: str | None):
-    """zswarm laid out as installed (links to the repository's folders, as .ci/typecheck
-    does), with copies of agents/ and protocol/ (their compiled modules too); ``edit``: the
-    source (a path under the package) changed after the compile. Which modules are compiled
-    when core is imported: core's file, the safety envelope's flag, then each of HOT's."""
-    pkg = tmp_path / "tree" / "zswarm"
-    pkg.mkdir(parents=True)
-    for f in os.listdir(os.path.join(ROOT, "scripts")):
-        if f != "__pycache__":
-            os.symlink(os.path.join(ROOT, "scripts", f), pkg / f)
-    for part in ("world", "scenarios"):
-        os.symlink(os.path.join(ROOT, part), pkg / part)
-    for part in ("agents", "protocol"):
-        shutil.copytree(os.path.join(ROOT, part), pkg / part, ignore=shutil.ignore_patterns("__pycache__"))
+    """zswarm laid out as installed with copies of agents/ and protocol/ (their compiled
+    modules too: conftest.package_copy); ``edit``: the source (a path under the package)
+    changed after the compile. Which modules are compiled when core is imported: core's
+    file, the safety envelope's flag, then each of HOT's."""
+    files = {}
     if edit:
-        with open(pkg / edit, "a") as fh:
-            fh.write("\n# edited after the install\n")
+        with open(os.path.join(ROOT, edit), encoding="utf-8") as fh:
+            files[edit] = fh.read() + "\n# edited after the install\n"
+    env = package_copy(tmp_path, ("agents", "protocol"), files)
     code = ("import zswarm.agents.core as c\n"
             "from zswarm.agents._compiled import HOT, compiled\n"
             "from zswarm.protocol.compiled import compiled as group_compiled\n"
             "print(c.__file__.rsplit('/', 1)[-1], group_compiled('zswarm.protocol', 'envelope'),"
             " *(compiled(n) for n in HOT))")
     return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                          env=dict(os.environ, PYTHONPATH=str(tmp_path / "tree")), timeout=120)
+                          env=env, timeout=120)
 
 
 def test_an_edited_source_outranks_its_compiled_module(tmp_path):

@@ -155,7 +155,7 @@ def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
     import sys
 
     from tests.conftest import SCENARIOS, load_summary, package_copy
-    env = package_copy(tmp_path, "protocol", {"faults/every.py": EVERY})
+    env = package_copy(tmp_path, ("protocol",), {"protocol/faults/every.py": EVERY})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0

@@ -51,7 +51,7 @@ def test_a_new_law_is_one_file_in_the_laws_package(tmp_path):
     """zswarm laid out as installed, its robot part copied: one file added to agents/laws;
     `zswarm keys` says its meaning, and a run of real processes flies it (mode "creep" in
     diagnostics.csv), arriving later than the potential law it slows."""
-    env = package_copy(tmp_path, "agents", {"laws/creep.py": CREEP})
+    env = package_copy(tmp_path, ("agents",), {"agents/laws/creep.py": CREEP})
     keys = subprocess.run([*CLI, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0 and "creep (the potential law at half its acceleration)" in keys.stdout
     out = str(tmp_path / "run")

@@ -284,7 +284,7 @@ def test_a_new_link_model_is_one_file_in_the_channels_package(tmp_path):
     import sys
 
     from conftest import package_copy
-    env = package_copy(tmp_path, "protocol", {"channels/disc.py": DISC})
+    env = package_copy(tmp_path, ("protocol",), {"protocol/channels/disc.py": DISC})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0
