@@ -27,7 +27,7 @@ PARTS = ("agents", "world", "protocol")                  # zswarm.<part> is the 
 
 def _guard():
     """zswarm.protocol.compiled, read from its file (the package is not importable here):
-    its GROUPS (the modules to compile) and sources_digest."""
+    its GROUPS (the modules to compile) and group_digest."""
     import importlib.util
     path = os.path.join(HERE, "protocol", "compiled.py")
     spec = importlib.util.spec_from_file_location("_zswarm_compiled", path)

@@ -9,10 +9,6 @@ PACKAGE = "zswarm.agents"
 HOT = _group.GROUPS[PACKAGE][1]
 
 
-def sources_digest(package_dir: str) -> str | None:
-    return _group.group_digest(PACKAGE, package_dir)
-
-
 def compiled(module: str) -> bool:
     """Whether ``zswarm.agents.<module>`` was imported from its compiled extension."""
     return _group.compiled(PACKAGE, module)
