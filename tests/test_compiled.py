@@ -80,6 +80,25 @@ def test_the_compiled_force_pass_gives_the_sources_floats(name, sets, rid):
         assert a == b and got == want
 
 
+def test_the_compiled_envelope_gives_the_sources_floats():
+    """Every function of the safety envelope, compiled and from its source, on random limits:
+    the same floats to the bit (the filter's comparison below imports the compiled one)."""
+    import inspect
+
+    from zswarm.protocol import envelope
+    pure = source_of("envelope", "protocol")
+    names = [n for n, f in inspect.getmembers(pure, inspect.isfunction) if f.__module__ == pure.__name__]
+    assert len(names) >= 10 and group.compiled("zswarm.protocol", "envelope")
+    rnd = random.Random(11)
+    for _ in range(300):
+        for name in names:
+            params = inspect.signature(getattr(pure, name)).parameters
+            args = {p: rnd.uniform(0.0, 3.0) for p in params}
+            if "point_m" in args:
+                args["point_m"] = rnd.uniform(0.05, 0.5)
+            assert getattr(envelope, name)(**args) == getattr(pure, name)(**args), name
+
+
 def test_the_compiled_filter_gives_the_sources_commands():
     from zswarm.agents import barrier
     pure = source_of("barrier")
