@@ -48,6 +48,7 @@ XY = tuple[float, float]
 
 GAP_FLOOR_M = 1e-3          # the slope of h in |dp| is taken at |gap| >= this
 SLACK_WEIGHT = 1e6          # the relaxed QP: violation^2 weighs this much more than the change
+IMPLIED_SLACK = 1e-9        # a row's bound from below must clear the box's top by this share
 URGENT_H_MPS = 0.05         # ... times (1 + h-)^2 / (h+ + this)^2: the row nearest to breaking weighs most
 UNCHANGED = 0
 CHANGED = 1
@@ -144,11 +145,19 @@ def pair_bound(dist: float, pv: float, dv2: float, reach: float, brake_total: fl
 
 class Rows(NamedTuple):
     """The filter's rows ``G @ (alpha, beta) <= g``, the (least) barrier value h of each,
-    and which rows rest on a stale pose (the relaxed QP gives those up first)."""
+    which rows rest on a stale pose (the relaxed QP gives those up first), and the least h
+    over every pair, the rows left out as implied by the box among them (``constraints``)."""
     G: list[XY]
     g: list[float]
     h: list[float]
     stale: list[bool]
+    h_min: float = math.inf
+
+
+def box_top(ga: float, gb: float, lo: XY, hi: XY) -> float:
+    """The largest ``ga alpha + gb beta`` over the command box (lo, hi): a row whose right
+    side is at least this is kept by every command in the box."""
+    return max(ga * lo[0], ga * hi[0]) + max(gb * lo[1], gb * hi[1])
 
 
 def least_push(q1: float, q2: float, v: float, w: float, lo: XY, hi: XY, d: float) -> float:
@@ -163,7 +172,7 @@ def least_push(q1: float, q2: float, v: float, w: float, lo: XY, hi: XY, d: floa
 def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], *,
                 safety: Safety, limits: Limits, accel_bound_mps2: float = 0.0,
                 own_error: XY = (0.0, 0.0), box: tuple[XY, XY] | None = None,
-                dt_s: float = 0.0, lag_s: float = 0.0) -> Rows:
+                dt_s: float = 0.0, lag_s: float = 0.0, keep_implied: bool = False) -> Rows:
     """Rows: one for each other robot and each obstacle. ``accel_bound_mps2``: the largest
     |u| the command box allows, which the own term ``E |u|`` of a stale pose takes.
     ``own_error``: (E, W) of the robot's own state where the command applies (realtime:
@@ -176,7 +185,14 @@ def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], 
     can push (``least_push`` over its box, the other's box computed as the other computes
     it, ``admitted_bounds``) plus half of what is left, so the two rows add up to the
     pair's and both hold whenever the pair's row can (one robot at its limits leaves the
-    other to brake)."""
+    other to brake).
+
+    With ``box``, a row that every command in it keeps (``box_top`` at most its right
+    side) is left out: the QP's feasible set is the same without it. Its h still counts
+    in ``h_min``. A split row is first bounded from below with the other's push at its
+    stopping command (``brake``: always in its admitted box, so its least push is at
+    most that), so a far pair's row is left out without computing the other's box.
+    ``keep_implied``: keep them all."""
     x, y, th, v, w = own.x_m, own.y_m, own.theta_rad, own.v_mps, own.omega_radps
     d = safety.point_m
     c, s = math.cos(th), math.sin(th)
@@ -211,6 +227,7 @@ def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], 
         cx, cy = ob.center_m
         pairs.append((px - cx, py - cy, pvx, pvy, ob.radius_m + limits.radius_m + d + safety.margin_m,
                       a_i, 1.0, own_error[0], own_error[1], None))
+    h_min = math.inf
     for dpx, dpy, dvx, dvy, reach, brake_total, share, e_m, w_mps, other in pairs:
         dist = math.hypot(dpx, dpy)
         if dist < 1e-9:
@@ -219,19 +236,31 @@ def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], 
                           gamma, e_m, w_mps)
         n1 = dpx * c + dpy * s              # R(theta)^T dp
         n2 = -dpx * s + dpy * c
-        rows.append((-n1, -n2 * d))
+        h_min = min(h_min, h)
+        ga, gb = -n1, -n2 * d
+        top = math.inf if box is None or keep_implied else box_top(ga, gb, box[0], box[1])
         if other is not None and box is not None:         # split by capability
             oc, osin = math.cos(other.theta_rad), math.sin(other.theta_rad)
-            lo_j, hi_j = admitted_bounds(other.v_mps, other.omega_radps, dt_s, safety, limits)
             m_i = least_push(-n1, -n2, v, w, box[0], box[1], d)
-            m_j = least_push(dpx * oc + dpy * osin, -dpx * osin + dpy * oc, other.v_mps,
-                             other.omega_radps, lo_j, hi_j, d)
-            rhs.append(0.5 * (b + m_i - m_j) - n1 * d * w * w + n2 * v * w)
+            q1, q2 = dpx * oc + dpy * osin, -dpx * osin + dpy * oc
+            vj, wj = other.v_mps, other.omega_radps
+            if dt_s > 0.0:          # the other's push is at most its stopping command's
+                a_stop, b_stop = brake(vj, wj, dt_s, limits)
+                m_j_most = q1 * a_stop - q1 * d * wj * wj + q2 * d * b_stop + q2 * vj * wj
+                g_least = 0.5 * (b + m_i - m_j_most) - n1 * d * w * w + n2 * v * w
+                if top <= g_least - IMPLIED_SLACK * (1.0 + abs(g_least)):
+                    continue                              # implied by the box
+            lo_j, hi_j = admitted_bounds(vj, wj, dt_s, safety, limits)
+            g = 0.5 * (b + m_i - least_push(q1, q2, vj, wj, lo_j, hi_j, d)) - n1 * d * w * w + n2 * v * w
         else:
-            rhs.append(share * b - e_m * accel_bound_mps2 - n1 * d * w * w + n2 * v * w)
+            g = share * b - e_m * accel_bound_mps2 - n1 * d * w * w + n2 * v * w
+        if top <= g:
+            continue                                      # implied by the box
+        rows.append((ga, gb))
+        rhs.append(g)
         hs.append(h)
         stale.append(e_m > 0.0 or w_mps > 0.0)
-    return Rows(G=rows, g=rhs, h=hs, stale=stale)
+    return Rows(G=rows, g=rhs, h=hs, stale=stale, h_min=h_min)
 
 
 def command_bounds(v: float, w: float, dt_s: float, limits: Limits) -> tuple[XY, XY]:
@@ -282,7 +311,10 @@ def accel_bound_mps2(v: float, w: float, lo: XY, hi: XY, d: float) -> float:
 
 
 def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
-    """To rest at the limits (what the world gives a lost robot)."""
+    """To rest at the limits (what the world gives a lost robot): the command that brings
+    (v, omega) to rest in one tick as far as the actuator limits allow. It is always in
+    ``admitted_bounds`` (each of its ranges is the actuator's cut by a speed bound >= 0
+    one tick on, which holds rest)."""
     amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
 
@@ -305,7 +337,7 @@ def safe_command(own: Kin, alpha_mps2: float, beta_radps2: float, others: Iterab
     a0 = min(hi[0], max(lo[0], alpha_mps2))
     b0 = min(hi[1], max(lo[1], beta_radps2))
     (wa_lo, wb_lo), (wa_hi, wb_hi) = command_bounds(v, w, dt_s, limits)
-    h_min = min(hs) if hs else math.inf
+    h_min = found.h_min
     # unchanged: the world's own clip of the law's command is in the admitted box and
     # keeps every row (the world applies the same command either way)
     if a0 == min(wa_hi, max(wa_lo, alpha_mps2)) and b0 == min(wb_hi, max(wb_lo, beta_radps2)) and all(

@@ -26,6 +26,7 @@ from zswarm.protocol import formation
 from zswarm.protocol.attacks import Liar
 from zswarm.protocol.config import Obstacle, RobotConfig
 from zswarm.protocol.faults import Link, links_into
+from zswarm.protocol.kinematics import Held
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
 INBOX_POSES = 64           # poses held per neighbour beyond those its link's delay holds back
@@ -57,8 +58,8 @@ class AgentCore:
         self.watch = list(config.watch)
         self.law_watch = set(config.law_watch)
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
-        # {neighbour: {tick: (usable from (tick, or ns in realtime), Kin, its stamp ns)}}
-        self.inbox: dict[int, dict[int, tuple[int, Kin, int]]] = {}
+        # {neighbour: {tick: the pose held, usable from a tick (or ns in realtime)}}
+        self.inbox: dict[int, dict[int, Held]] = {}
         self.links = links_into(config)
         # network.model a channel: poses that came before the world told their fate
         self.parked: dict[int, dict[int, tuple[Pose, int]]] = {}
@@ -68,7 +69,10 @@ class AgentCore:
         tick_ms = config.dt_s * 1000.0
         self.inbox_cap = {j: INBOX_POSES + math.ceil((f.delay_ms + f.jitter_ms) / tick_ms)
                           for j, f in config.link_faults.items()}
-        self.sensed: dict[int, Kin] = {}   # robots the range sensor sees now (age 0)
+        # the robots the range sensor sees now (age 0; the law's ``Observation.near``), and
+        # those of them the world has not lost (the filter's and the trust part's)
+        self.near: dict[int, Kin] = {}
+        self.sensed: dict[int, Kin] = {}
         self.liar = Liar(config.attacks, config.dt_s) if config.attacks else None
         self.trust = trust.Trust(config) if config.safety.trust != "off" else None
         # caught lying: (tick, check); the trust part's own record (empty without one)
@@ -94,15 +98,12 @@ class AgentCore:
             self.reform()
         if state.target_m and tuple(state.target_m[:2]) != self.setup.target:
             self.setup.target = (state.target_m[0], state.target_m[1])   # a goal moved it
-        near, nxy = state.near, state.near_xy_m
-        self.setup.near = {j: (nxy[2 * k], nxy[2 * k + 1])
-                           for k, j in enumerate(near[:len(nxy) // 2]) if j != self.robot_id}
-        motion = state.near_motion
-        self.sensed = {j: Kin(x_m=nxy[2 * k], y_m=nxy[2 * k + 1], theta_rad=motion[3 * k],
-                              v_mps=motion[3 * k + 1], omega_radps=motion[3 * k + 2],
-                              tick=state.tick)
-                       for k, j in enumerate(near[:min(len(nxy) // 2, len(motion) // 3)])
-                       if j != self.robot_id and j not in lost}
+        near, nxy, motion = state.near, state.near_xy_m, state.near_motion
+        self.near = {j: Kin(x_m=nxy[2 * k], y_m=nxy[2 * k + 1], theta_rad=motion[3 * k],
+                            v_mps=motion[3 * k + 1], omega_radps=motion[3 * k + 2], tick=state.tick)
+                     for k, j in enumerate(near[:min(len(nxy) // 2, len(motion) // 3)])
+                     if j != self.robot_id}
+        self.sensed = {j: k for j, k in self.near.items() if j not in lost} if lost else self.near
         if lost:
             xy = state.lost_xy_m
             radius = self.config.limits.radius_m
@@ -203,7 +204,7 @@ class AgentCore:
         if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):   # bounded: the newest
             del box[next(iter(box))]
         newest = next(reversed(box), -1)
-        box[pose.tick] = (usable, Kin.of(pose), pose.stamp_ns)
+        box[pose.tick] = Held(kin=Kin.of(pose), usable=usable, stamp_ns=pose.stamp_ns)
         if pose.tick < newest:          # came out of order: the box stays in tick order
             held = sorted(box.items())
             box.clear()
@@ -220,18 +221,18 @@ class AgentCore:
                 continue
             best = None
             if j in self.reordering:
-                ready = [t for t, entry in box.items() if entry[0] <= bound]
+                ready = [t for t, held in box.items() if held.usable <= bound]
                 best = max(ready) if ready else None
             else:
-                for t, entry in box.items():
-                    if entry[0] > bound:
+                for t, held in box.items():
+                    if held.usable > bound:
                         break
                     best = t
             if best is None:
                 continue
             if best > self.known[j].tick:
-                self.known[j] = box[best][1]
-                self.stamp_ns[j] = box[best][2]
+                self.known[j] = box[best].kin
+                self.stamp_ns[j] = box[best].stamp_ns
             while box:                        # the poses up to it: the box's first ones
                 t = next(iter(box))
                 if t > best:
@@ -265,8 +266,9 @@ class AgentCore:
                       for j, k in self.known.items() if j not in self.lost and j not in self.flagged}
         law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
                   {j: k for j, k in neighbours.items() if j in self.law_watch})
+        own = Kin.of(state)
         obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,
-                          own=Kin.of(state), neighbours=law_nb)
+                          own=own, neighbours=law_nb, near=self.near)
         d = self.law(obs, self.setup, self.memory)
         order = [j for j in self.watch if j in neighbours]
         ages = [self.age_ms(j, state, now_ns) for j in order]
@@ -276,14 +278,14 @@ class AgentCore:
                            f"(alpha {alpha}, beta {beta}) at tick {state.tick}")
         filtered = None
         if self.safety.on:
-            filtered = self.filtered(state, alpha, beta, neighbours, dict(zip(order, ages, strict=True)))
+            filtered = self.filtered(own, alpha, beta, neighbours, dict(zip(order, ages, strict=True)))
             alpha, beta = filtered.alpha_mps2, filtered.beta_radps2
         self.book.decided(state.tick, d, order, ages,
                           [self.transit_ms.get(j, 0.0) for j in order], filtered=filtered)
         return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=alpha,
                        beta_radps2=beta, scenario_fp=self.fingerprint)
 
-    def filtered(self, state: RobotState, alpha: float, beta: float, neighbours: dict[int, Kin],
+    def filtered(self, own: Kin, alpha: float, beta: float, neighbours: dict[int, Kin],
                  ages_ms: dict[int, float]) -> barrier.Filtered:
         """The law's command through the safety filter (zswarm.agents.barrier): every robot
         the range sensor sees now (age 0), every other robot it holds a pose of (dead-reckoned
@@ -296,12 +298,11 @@ class AgentCore:
                 age_s = ages_ms.get(j, 0.0) / 1000.0
                 k = dead_reckon(self.known[j], age_s + lag)   # reckoned as the filter's bounds take
                 others.append(k.aged(age_s))
-        own = Kin.of(state)
         own_error = (0.0, 0.0)
         if lag:            # itself where the command applies: its position within E of that
-            own = dead_reckon(own, lag)
-            own_error = (barrier.pose_error(lag, state.v_mps, state.omega_radps, safety=self.safety,
+            own_error = (barrier.pose_error(lag, own.v_mps, own.omega_radps, safety=self.safety,
                                             limits=self.config.limits, admitted=False)[0], 0.0)
+            own = dead_reckon(own, lag)
         return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,
                                     dt_s=self.dt_s, own_error=own_error, lag_s=lag)

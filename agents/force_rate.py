@@ -11,8 +11,8 @@ central difference blurred it over h. ``tests/test_force_rate.py`` checks F agai
 term-by-term field of tests/reference_field.py to the bit and F' against a fine central
 difference of it on random configurations.
 
-Robots the range sensor sees (``near``) and obstacles are taken as still: their
-velocities are not known to the robot.
+Robots the range sensor sees (``near``, ``Observation.near``) and obstacles are taken as
+still: the field reads only where they are.
 """
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from zswarm.agents.potential import log_cosh
 if TYPE_CHECKING:
     from zswarm.agents.laws import Setup
     from zswarm.protocol.config import Obstacle
+    from zswarm.protocol.kinematics import Kin
 
 XYs = Mapping[int, Sequence[float]]     # {robot id: (x, y)} or {robot id: (vx, vy)}
 
@@ -146,11 +147,13 @@ class _Sight:
 
 
 def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], others: XYs, vel: XYs, *,
-                   formation: bool = True, use_target: bool = True, found: dict[str, Any] | None = None
+                   near: Mapping[int, Kin] | None = None, formation: bool = True,
+                   use_target: bool = True, found: dict[str, Any] | None = None
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
     """(F, F') at the robot at ``own`` moving at ``vown``: others {id: (x, y)} the robots
-    it knows, vel {id: (vx, vy)} their velocities, with this robot's ``setup`` (its desired
-    distances, triangles, gains, target, obstacles and the robots its sensor sees). F is
+    it knows, vel {id: (vx, vy)} their velocities, near the robots its range sensor sees
+    (``Observation.near``), with this robot's ``setup`` (its desired distances, triangles,
+    gains, target and obstacles). F is
     the package's one implementation of the field (pair, area, safety, target, obstacle
     terms, adding into one accumulator in that order; each minus the gradient of its
     potential in ``zswarm.agents.potential``); tests/reference_field.py writes it term by
@@ -170,14 +173,14 @@ def force_and_rate(setup: Setup, own: Sequence[float], vown: Sequence[float], ot
     occ = gains.occlusion_m if setup.obstacles else 0.0
     sight = _Sight(ox, oy, vox, voy, others, vel, setup.obstacles, setup.robot_radius_m, occ)
     if setup.trim_f > 0:
-        acc = _trimmed_terms(setup, ox, oy, vox, voy, others, vel, sight, formation)
+        acc = _trimmed_terms(setup, ox, oy, vox, voy, others, vel, near, sight, formation)
     else:
         if formation:
             acc = _pair_terms(setup, ox, oy, vox, voy, others, vel, sight, acc)
             if gains.area_k > 0:
                 acc = _triangle_terms(setup, setup.triangles, ox, oy, vox, voy, others, vel, sight, acc)
         if gains.safety_k > 0:
-            acc = _safety_terms(setup, ox, oy, vox, voy, others, vel, setup.near, acc)
+            acc = _safety_terms(setup, ox, oy, vox, voy, others, vel, near, acc)
     if use_target and gains.target_k > 0:
         acc = _target_term(setup, ox, oy, vown, others, vel, found, acc)
     acc = _obstacle_terms(setup, ox, oy, vox, voy, acc)
@@ -249,7 +252,7 @@ def _triangle_terms(setup: Setup, triangles: Sequence[tuple[int, int, float, flo
 
 
 def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs,
-                  vel: XYs, near: XYs, acc: Acc) -> Acc:
+                  vel: XYs, near: Mapping[int, Kin] | None, acc: Acc) -> Acc:
     """The safety repulsion from every robot it knows and every one its sensor sees
     (``near``, those as still); W counts the robots it knows, not those only sensed."""
     fx, fy, dfx, dfy, w_share = acc
@@ -257,7 +260,7 @@ def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, ot
     pts = [(r, vel[j]) for j, r in others.items()]
     known = len(pts)
     if near:
-        pts += [(r, (0.0, 0.0)) for j, r in near.items() if j not in others]
+        pts += [((k.x_m, k.y_m), (0.0, 0.0)) for j, k in near.items() if j not in others]
     for n_pt, (r, v) in enumerate(pts):
         dx, dy = ox - r[0], oy - r[1]
         dist = math.hypot(dx, dy)
@@ -274,7 +277,7 @@ def _safety_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, ot
 
 
 def _trimmed_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, others: XYs, vel: XYs,
-                   sight: _Sight, formation: bool) -> Acc:
+                   near: Mapping[int, Kin] | None, sight: _Sight, formation: bool) -> Acc:
     """The neighbour terms under W-MSR (``safety.trust = "resilient"``, zswarm.agents.wmsr):
     each known neighbour's unit is its pair and safety terms and half of each of its
     triangles'; on each axis the ``setup.trim_f`` most extreme units on either side of 0 are
@@ -309,9 +312,9 @@ def _trimmed_terms(setup: Setup, ox: float, oy: float, vox: float, voy: float, o
             fy, dfy = fy + unit[1], dfy + unit[3]
         w_share += unit[4]
     acc: Acc = (fx, fy, dfx, dfy, w_share)
-    if gains.safety_k > 0 and setup.near:
+    if gains.safety_k > 0 and near:
         acc = _safety_terms(setup, ox, oy, vox, voy, {}, vel,
-                            {j: r for j, r in setup.near.items() if j not in others}, acc)
+                            {j: k for j, k in near.items() if j not in others}, acc)
     return acc
 
 

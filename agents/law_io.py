@@ -1,10 +1,11 @@
 """What a control law takes and gives: its input, ``Observation`` (this robot's own
-``Kin`` and its neighbours', dead-reckoned to the tick), and its output, ``Decision`` (the
+``Kin``, its neighbours', dead-reckoned to the tick, and the robots its range sensor
+sees now), and its output, ``Decision`` (the
 command and what the reports keep of it). Law (11) builds its ``Decision`` itself
 (``zswarm.agents.control.law11``). Both are built by keyword."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from zswarm.protocol.kinematics import Kin
@@ -18,6 +19,8 @@ class Observation:
     dt_s: float
     own: Kin
     neighbours: dict[int, Kin]            # {robot id: Kin}, dead-reckoned to this tick
+    # {robot id: Kin} every other robot its range sensor sees now (those the world lost too)
+    near: dict[int, Kin] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, kw_only=True)

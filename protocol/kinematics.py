@@ -7,7 +7,8 @@ omega_radps [rad/s], the tick it was taken at, and, where the safety filter read
 old the pose it was reckoned from is (``age_s``). A robot builds some thirty a tick (its
 neighbours' poses dead-reckoned, the sensed robots, its own state); a Struct is built in
 a sixth of a named tuple's time (0.11 against 0.72 us, measured here). The same record
-goes from the estimator to the law and to the filter. The world's state arrays hold the
+goes from the estimator to the law and to the filter; the estimator's inbox holds each
+pose as a ``Held`` (the ``Kin`` and when it may be used). The world's state arrays hold the
 same five numbers per row in the order of ``STATE_FIELDS`` (zswarm.world.physics indexes
 them by these names too).
 """
@@ -61,3 +62,12 @@ class Kin(msgspec.Struct, frozen=True, kw_only=True, gc=False):
     def aged(self, age_s: float) -> Kin:
         """The same kinematics, reckoned from a pose ``age_s`` old."""
         return msgspec.structs.replace(self, age_s=age_s)
+
+
+class Held(msgspec.Struct, frozen=True, kw_only=True, gc=False):
+    """A neighbour's pose as a robot's inbox holds it (zswarm.agents.core): its ``Kin``,
+    when it may be used (``usable``: the tick, or in realtime the wall time in ns) and
+    its publisher's stamp (ns since the epoch, 0: not stamped)."""
+    kin: Kin
+    usable: int
+    stamp_ns: int = 0

@@ -108,14 +108,14 @@ def test_rows_are_dh_dt_plus_gamma_h_over_random_states():
             ob = Obstacle(center_m=(rnd.uniform(-6, 6), rnd.uniform(-6, 6)), radius_m=rnd.uniform(0.3, 1.5))
             reach = ob.radius_m + LIMITS.radius_m + D + SAFETY.margin_m
             pj, vj, uj, share, brake_total = np.array(ob.center_m), np.zeros(2), np.zeros(2), 1.0, A
-            rows, rhs, _, _ = barrier.constraints(other_of(own), [], [ob], safety=SAFETY, limits=LIMITS)
+            rows, rhs, *_ = barrier.constraints(other_of(own), [], [ob], safety=SAFETY, limits=LIMITS)
         else:
             o = (rnd.uniform(-6, 6), rnd.uniform(-6, 6), rnd.uniform(-math.pi, math.pi),
                  rnd.uniform(-1.5, 1.5), rnd.uniform(-3, 3))
             reach, share, brake_total = D_S, 0.5, 2 * A
             pj, vj = point(o), point_velocity(o)
             uj = point_accel(o, rnd.uniform(-2, 2), rnd.uniform(-6, 6))
-            rows, rhs, _, _ = barrier.constraints(other_of(own), [other_of(o)], [], safety=SAFETY,
+            rows, rhs, *_ = barrier.constraints(other_of(own), [other_of(o)], [], safety=SAFETY,
                                                   limits=LIMITS)
         pi, vi = point(own), point_velocity(own)
         if np.linalg.norm(pi - pj) - reach < 0.05:
@@ -354,7 +354,7 @@ def test_relaxed_rows_take_the_least_violation_not_the_axle_brake():
     assert f.code == barrier.RELAXED
     assert f.barrier_min_mps < 0
     assert f.alpha_mps2 == pytest.approx(-LIMITS.max_accel_mps2)
-    rows, rhs, _, _ = barrier.constraints(own, [], (obstacle,), safety=SAFETY, limits=LIMITS)
+    rows, rhs, *_ = barrier.constraints(own, [], (obstacle,), safety=SAFETY, limits=LIMITS)
     (ga, gb), g = rows[0], rhs[0]
     lo, hi = barrier.admitted_bounds(own.v_mps, own.omega_radps, DT, SAFETY, LIMITS)
     best = min(ga * a + gb * b - g for a in np.linspace(lo[0], hi[0], 41)
@@ -379,7 +379,7 @@ def test_changed_command_is_the_nearest_safe_one():
     assert f.code == barrier.CHANGED
     lo, hi = barrier.admitted_bounds(own.v_mps, own.omega_radps, DT, SAFETY, LIMITS)
     u_bound = barrier.accel_bound_mps2(own.v_mps, own.omega_radps, lo, hi, D)
-    rows, rhs, _, _ = barrier.constraints(own, others, (), safety=SAFETY, limits=LIMITS,
+    rows, rhs, *_ = barrier.constraints(own, others, (), safety=SAFETY, limits=LIMITS,
                                           accel_bound_mps2=u_bound)
 
     def ok(a, b):
@@ -447,9 +447,9 @@ def test_exact_pairs_split_by_capability_add_up_to_the_pair_row_and_hold_when_it
         (Gi, gi), (Gj, gj) = [
             (rows.G[0], rows.g[0]) for rows in (
                 barrier.constraints(other_of(ri), [other_of(rj)], [], safety=SAFETY, limits=LIMITS,
-                                    box=boxes[0], dt_s=DT),
+                                    box=boxes[0], dt_s=DT, keep_implied=True),
                 barrier.constraints(other_of(rj), [other_of(ri)], [], safety=SAFETY, limits=LIMITS,
-                                    box=boxes[1], dt_s=DT))]
+                                    box=boxes[1], dt_s=DT, keep_implied=True))]
         dv = point_velocity(ri) - point_velocity(rj)
         b = barrier.pair_bound(float(np.linalg.norm(dp)), float(dp @ dv), float(dv @ dv), D_S, 2 * A,
                                gamma, 0.0, 0.0)[0]
@@ -491,3 +491,51 @@ def test_relaxed_rows_give_way_to_the_nearest_not_to_the_crowd():
     u = point_accel(own, f.alpha_mps2, f.beta_radps2)
     to_front = point((front.x_m, front.y_m, 0.0, 0.0, 0.0)) - point(own)
     assert float(u @ to_front) < -0.5 * A * float(np.linalg.norm(to_front))   # away, firmly
+
+
+def test_rows_left_out_are_kept_by_every_command_in_the_box():
+    """The filter leaves out a row every command in its box keeps (the QP's feasible set is
+    the same without it). Over random crowds (sensed robots, stale poses, obstacles): each
+    row left out has its right side at or above the box's top, every other row is the full
+    set's to the bit, the least h is the full set's, and the cut happens (far pairs)."""
+    rnd = random.Random(7)
+    left_out = kept = 0
+    for _ in range(400):
+        own = (rnd.uniform(-1, 1), rnd.uniform(-1, 1), rnd.uniform(-math.pi, math.pi),
+               rnd.uniform(-1.5, 1.5), rnd.uniform(-0.8, 0.8))
+        others = [other_of((rnd.uniform(-6, 6), rnd.uniform(-6, 6), rnd.uniform(-math.pi, math.pi),
+                            rnd.uniform(-1.5, 1.5), rnd.uniform(-0.8, 0.8)),
+                           age_s=rnd.choice((0.0, 0.0, 0.1, 0.5))) for _ in range(rnd.randint(1, 12))]
+        obstacles = [Obstacle(center_m=(rnd.uniform(-6, 6), rnd.uniform(-6, 6)), radius_m=0.5)
+                     for _ in range(rnd.randint(0, 3))]
+        box = barrier.admitted_bounds(own[3], own[4], DT, SAFETY, LIMITS)
+        kw = dict(safety=SAFETY, limits=LIMITS, box=box, dt_s=DT,
+                  accel_bound_mps2=barrier.accel_bound_mps2(own[3], own[4], *box, SAFETY.point_m))
+        full = barrier.constraints(other_of(own), others, obstacles, keep_implied=True, **kw)
+        cut = barrier.constraints(other_of(own), others, obstacles, **kw)
+        assert cut.h_min == full.h_min == min(full.h)
+        rows = iter(zip(cut.G, cut.g, cut.h, cut.stale, strict=True))
+        for G, g, h, is_stale in zip(full.G, full.g, full.h, full.stale, strict=True):
+            if barrier.box_top(*G, *box) <= g:            # implied: left out
+                left_out += 1
+                continue
+            kept += 1
+            assert next(rows) == (G, g, h, is_stale)
+        assert next(rows, None) is None
+    assert left_out > 500 and kept > 500
+
+
+def test_the_admitted_box_holds_the_stopping_command():
+    """``brake`` (to rest in a tick, as far as the limits allow) is in ``admitted_bounds``
+    for every state, admitted or not: the filter's bound on another robot's least push,
+    which leaves far rows out without its box, rests on it."""
+    rnd = random.Random(11)
+    edge = 0
+    for _ in range(20000):
+        v = rnd.uniform(-1.3, 1.3) * LIMITS.max_speed_mps
+        w = rnd.uniform(-1.3, 1.3) * LIMITS.max_omega_radps
+        (a_lo, b_lo), (a_hi, b_hi) = barrier.admitted_bounds(v, w, DT, SAFETY, LIMITS)
+        a, b = barrier.brake(v, w, DT, LIMITS)
+        assert a_lo <= a <= a_hi and b_lo <= b <= b_hi, (v, w)
+        edge += a in (a_lo, a_hi) or b in (b_lo, b_hi)
+    assert edge > 100            # states where it is at an end of the box are among them

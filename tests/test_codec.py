@@ -189,3 +189,35 @@ def test_a_non_finite_command_is_refused_where_the_law_makes_it():
                     for s in world.states()})
     with pytest.raises(LawError, match=r"non-finite command \(alpha nan.*at tick 5"):
         agent.decide(world.states()[0])
+
+
+def test_a_law_sees_the_range_sensors_robots_in_its_observation():
+    """``Observation.near`` holds every other robot the world's range sensor sees at the
+    tick, as a Kin with its sensed motion (the state's near lists, by id);
+    the setup no longer carries them."""
+    import dataclasses
+
+    from conftest import SCENARIOS
+
+    from zswarm.agents.core import AgentCore
+    from zswarm.agents.laws import Kin, Setup
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.config import robot_config, world_config
+    from zswarm.world.core import WorldCore
+    sc = scn.load(f"{SCENARIOS}/swarm_10.toml", ['formation.law="tests.laws.sees:law"'])
+    world = WorldCore(world_config(sc))
+    agents = {rid: AgentCore(robot_config(sc, rid)) for rid in world.ids}
+    sensed = 0
+    for _ in range(3):
+        states = world.states()
+        world.step({s.robot_id: agents[s.robot_id].decide(s) for s in states})
+        for s in states:
+            obs = agents[s.robot_id].memory["seen"][-1]
+            want = {j: Kin(x_m=s.near_xy_m[2 * k], y_m=s.near_xy_m[2 * k + 1],
+                           theta_rad=s.near_motion[3 * k], v_mps=s.near_motion[3 * k + 1],
+                           omega_radps=s.near_motion[3 * k + 2], tick=s.tick)
+                    for k, j in enumerate(s.near) if j != s.robot_id}
+            assert obs.near == want and obs.tick == s.tick
+            sensed += len(want)
+    assert sensed > 30
+    assert "near" not in {f.name for f in dataclasses.fields(Setup)}

@@ -70,13 +70,14 @@ def test_the_compiled_force_pass_gives_the_sources_floats(name, sets, rid):
     rnd = random.Random(rid + 100)
     for _ in range(40):
         obs = jittered(setup, sc, rnd, spread_m=0.8)
-        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        near = {999: Kin.of_row((obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1),
+                                 0.0, 0.0, 0.0))}
         own, vown = obs.own.xy, obs.own.velocity
         others = {j: k.xy for j, k in obs.neighbours.items()}
         vel = {j: k.velocity for j, k in obs.neighbours.items()}
         got, want = {}, {}
-        a = force_rate.force_and_rate(setup, own, vown, others, vel, found=got)
-        b = pure.force_and_rate(setup, own, vown, others, vel, found=want)
+        a = force_rate.force_and_rate(setup, own, vown, others, vel, near=near, found=got)
+        b = pure.force_and_rate(setup, own, vown, others, vel, near=near, found=want)
         assert a == b and got == want
 
 

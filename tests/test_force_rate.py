@@ -5,6 +5,7 @@ target at the centroid a robot estimates (the mean of all, its own slot's under 
 slot frame, the slot-aligned patch by Kabsch), obstacles with their swirl (about a
 cluster's centre where two are too close to pass between), and edges an obstacle
 occludes."""
+import dataclasses
 import math
 import random
 
@@ -24,12 +25,14 @@ def central_difference(obs: Observation, setup: Setup, h: float):
     own = obs.own
     vx, vy = own.velocity
 
+    near = {j: k.xy for j, k in obs.near.items()}
+
     def at(s):
         others = {j: (k.x_m + k.velocity[0] * s, k.y_m + k.velocity[1] * s)
                   for j, k in obs.neighbours.items()}
         return ref.total_force((own.x_m + vx * s, own.y_m + vy * s), others, setup.desired,
                                target=setup.target, obstacles=setup.obstacles, gains=setup.gains,
-                               robot_radius_m=setup.robot_radius_m, near=setup.near,
+                               robot_radius_m=setup.robot_radius_m, near=near,
                                centroid_of=lambda o, oth: centroid_estimate(setup, o, oth),
                                triangles=setup.triangles, swirl_about=setup.swirl_about)
     return at(0.0), (at(h) - at(-h)) / (2 * h)
@@ -74,7 +77,8 @@ def test_the_rate_is_the_fields_derivative_along_the_velocities(name, sets, rid)
     checked = 0
     for _ in range(60):
         obs = jittered(setup, sc, rnd, spread_m=0.8)
-        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        obs = dataclasses.replace(obs, near={999: Kin.of_row(
+            (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1), 0.0, 0.0, 0.0))})
         found = {}
         force, rate = force_and_rate(obs, setup, centroids=found)
         f0, expected = central_difference(obs, setup, 1e-6)
@@ -144,7 +148,8 @@ def test_the_pass_finds_the_robots_potential_share_of_w(name, sets, rid):
     reached = 0
     for trial in range(80):
         obs = jittered(setup, sc, rnd, spread_m=0.3 if trial % 2 else 2.0)
-        setup.near = {999: (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1))}
+        obs = dataclasses.replace(obs, near={999: Kin.of_row(
+            (obs.own.x_m + rnd.uniform(-1, 1), obs.own.y_m + rnd.uniform(-1, 1), 0.0, 0.0, 0.0))})
         found = {}
         force_and_rate(obs, setup, centroids=found)
         want = potential_share(obs, setup)

@@ -30,8 +30,10 @@ Frame = tuple[list[float], list[float], float, float]
 
 @dataclass
 class Setup:
-    """Everything a law needs, computed once per robot from its slice of the scenario
-    (``zswarm.protocol.config.RobotConfig``) and again when robots are lost."""
+    """Everything a law needs that does not change from tick to tick, computed once per
+    robot from its slice of the scenario (``zswarm.protocol.config.RobotConfig``) and again
+    when robots are lost (the target also moves when a goal moves it). What it sees each
+    tick is in its ``Observation``."""
     robot_id: int
     desired: dict[int, float]             # {neighbour id: d_ij}
     gains: Gains
@@ -42,7 +44,6 @@ class Setup:
     params: Mapping[str, Any] = field(default_factory=dict)   # the scenario's [params], for user laws
     slots: dict[int, tuple[float, float]] = field(default_factory=dict)   # {id: slot (x, y)}: live formation
     slot_centroid: tuple[float, float] = (0.0, 0.0)
-    near: dict[int, tuple[float, float]] = field(default_factory=dict)    # {id: (x, y)} the range sensor sees
     n_robots: int = 0
     follower: Follower | None = None             # its l-phi slot (leader-follower laws)
     triangles: tuple[tuple[int, int, float, float], ...] = ()   # ((j, k, A*, S), ...): area terms
@@ -139,7 +140,7 @@ def force_and_rate(obs: Observation, setup: Setup, *, centroids: dict[str, Any] 
     others = {j: (k.x_m, k.y_m) for j, k in nb.items()}
     vel = {j: k.velocity for j, k in nb.items()}
     return force_rate.force_and_rate(setup, (own.x_m, own.y_m), own.velocity, others, vel,
-                                     found=centroids)
+                                     near=obs.near, found=centroids)
 
 
 def law11_decision(obs: Observation, setup: Setup, memory: dict[str, Any], force: pot.Point,
