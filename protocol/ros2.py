@@ -2,7 +2,7 @@
 
 The messages are rosbags' classes (its typestore of ROS 2 Jazzy gives the classes, their
 definitions, their RIHS01 type hashes and the CDR serializer), the same for run.mcap
-(zswarm.reports.outputs.mcap) and the live ROS 2 bridge (zswarm.world.ros2):
+(zswarm.views.outputs.mcap) and the live ROS 2 bridge (zswarm.world.ros2):
 
 - ``/robot<id>/odom``: ``nav_msgs/msg/Odometry`` (frame ``map``, child ``robot<id>``;
   pose x, y and the heading as a yaw quaternion; twist: v forward, omega);

@@ -177,7 +177,7 @@ def run(scenario: Mapping | str, out: str | None = None, *, overrides: Sequence[
         code, _ = launcher.run(sc, run_dir, replay=replay, quiet=quiet, silent=quiet,
                                command="zswarm.run(...)", closed=closed, view_url=view_url)
         if code in (0, 130) and mcap:
-            from zswarm.reports import after_run
+            from zswarm.views import after_run
             after_run(run_dir, figures=None, mcap=True)
     return open_run(run_dir)
 

@@ -31,7 +31,7 @@ EXIT_INVALID = 2
 
 def figure_formats(text: str) -> tuple:
     """--format's value: "png,pdf,svg" (argparse's type: one line on a bad name)."""
-    from zswarm.reports.report import parse_formats
+    from zswarm.views.figures import parse_formats
     try:
         return parse_formats(text)
     except ValueError as exc:
@@ -199,13 +199,13 @@ def build_parser() -> Parser:
     rep.add_argument("run_dir")
     rep.add_argument("--format", type=figure_formats, default=("png", "svg"), metavar="png,pdf,svg",
                      help="figure formats (comma-separated; default png,svg)")
-    from zswarm.reports import outputs
+    from zswarm.views import outputs
     exp = sub.add_parser("export", help="write a run in another format (default MCAP for Foxglove and "
                                         "ROS 2 tools: RUN_DIR/run.mcap)")
     exp.add_argument("run_dir")
     exp.add_argument("--format", default="mcap", metavar="NAME",
                      help=f"the output: {', '.join(outputs.names())} (default mcap; each a module "
-                          "of zswarm.reports.outputs)")
+                          "of zswarm.views.outputs)")
     exp.add_argument("--out", metavar="FILE", help="where (default RUN_DIR/ and the output's file name)")
     play = sub.add_parser("replay", help="open a run's replay.rrd in the rerun viewer")
     play.add_argument("run_dir")
@@ -330,17 +330,17 @@ def _main(argv: list) -> int:
             from zswarm.benches import detect
             return detect.main()
         if args.cmd == "report":
-            from zswarm.reports import report
-            return report.main(args.run_dir, args.format)
+            from zswarm.views import figures
+            return figures.main(args.run_dir, args.format)
         if args.cmd == "export":
-            from zswarm.reports import outputs
+            from zswarm.views import outputs
             try:
                 print(f"wrote {outputs.write(args.format, args.run_dir, args.out)}")
             except (outputs.OutputError, OSError) as exc:
                 raise UsageError(str(exc)) from None
             return 0
         if args.cmd == "replay":
-            from zswarm.reports import replay
+            from zswarm.views import replay
             return replay.main(args.run_dir, check=args.check)
     except (scn.ScenarioError, UsageError) as exc:
         print(f"zswarm: error: {exc}", file=sys.stderr)
@@ -395,7 +395,7 @@ def cmd_run(args, argv) -> int:
         print(f"zswarm: error: {exc}", file=sys.stderr)
         return 1
     if code in (0, 130):
-        from zswarm.reports import after_run
+        from zswarm.views import after_run
         for warning in after_run(run_dir, figures=None if args.no_figures else args.format,
                                  mcap=not args.no_mcap):
             print(f"zswarm: warning: {warning}", file=sys.stderr)

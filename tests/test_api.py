@@ -87,7 +87,7 @@ sc = zswarm.load_scenario({os.path.join(SCENARIOS, "paper_potential.toml")!r}, [
 mid = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
 zswarm.run(sc, {str(tmp_path / "a")!r}, in_process=True)
 real = zswarm.run(sc, {str(tmp_path / "b")!r}, replay=False)
-from zswarm.reports.report import write_figures
+from zswarm.views.figures import write_figures
 write_figures(real.path, ("png", "svg"))
 after = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
          matplotlib.get_backend(), dict(matplotlib.rcParams), len(plt.get_fignums()))

@@ -13,7 +13,7 @@ import pytest
 import zswarm as zswarm_api
 from tests.conftest import ROOT, SCENARIOS, free_port, zswarm
 from tests.test_interrupt import wait_for_ticks
-from zswarm.reports.replay import contents
+from zswarm.views.replay import contents
 from zswarm.world.live import check_url
 
 

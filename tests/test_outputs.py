@@ -1,4 +1,4 @@
-"""A run's outputs are found by name (zswarm.reports.outputs): `zswarm export --format NAME`
+"""A run's outputs are found by name (zswarm.views.outputs): `zswarm export --format NAME`
 writes the module of that name, a wrong name is one line naming ours, and a new output is
 one file in that package (added here to a copy of the package, as a user would)."""
 import os
@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 from tests.conftest import ROOT, SCENARIOS
-from zswarm.reports import outputs
+from zswarm.views import outputs
 
 CLI = [sys.executable, "-m", "zswarm.cli"]
 
@@ -20,7 +20,7 @@ DESCRIPTION = "each robot's last position"
 
 
 def write(run_dir, path=None):
-    from zswarm.reports.outputs import OutputError
+    from zswarm.views.outputs import OutputError
     src = os.path.join(run_dir, "trajectory.csv")
     if not os.path.exists(src):
         raise OutputError(f"{run_dir}: no trajectory.csv")
@@ -56,12 +56,12 @@ def test_export_writes_the_output_named_and_refuses_another_in_one_line(tmp_path
 
 def test_a_new_output_is_one_file_in_the_outputs_package(tmp_path):
     """zswarm laid out as installed, its own modules copied: one file added to
-    reports/outputs and `zswarm export --format positions` writes it, `--help` names it."""
+    views/outputs and `zswarm export --format positions` writes it, `--help` names it."""
     pkg = tmp_path / "tree" / "zswarm"
     shutil.copytree(os.path.join(ROOT, "scripts"), pkg, ignore=shutil.ignore_patterns("__pycache__"))
     for part in ("agents", "world", "protocol", "scenarios"):
         os.symlink(os.path.join(ROOT, part), pkg / part)
-    (pkg / "reports" / "outputs" / "positions.py").write_text(POSITIONS)
+    (pkg / "views" / "outputs" / "positions.py").write_text(POSITIONS)
     run = small_run(tmp_path)
     env = dict(os.environ, PYTHONPATH=str(tmp_path / "tree"))
     done = subprocess.run([*CLI, "export", run, "--format", "positions"], cwd=tmp_path, env=env,

@@ -74,7 +74,7 @@ def test_a_recorder_given_sigterm_writes_what_it_was_sent_and_goes(tmp_path):
     replay = load_summary(out)["replay"]
     assert replay["complete"] is False and replay["last_tick"] is not None
     # what it held when told to go is in the file: every tick up to the last it wrote
-    from zswarm.reports.replay import contents
+    from zswarm.views.replay import contents
     info = contents(os.path.join(out, "replay.rrd"))
     assert info["entities"]["/map/robots/1"]["rows"] == replay["last_tick"] + 1
     assert json.loads(json.dumps(replay))          # plain JSON

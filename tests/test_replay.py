@@ -131,7 +131,7 @@ def test_the_potential_law_gets_its_lyapunov_figure_and_series(paper_potential_r
 
 
 def test_snapshot_times_are_round():
-    from zswarm.reports.report import snapshot_times
+    from zswarm.views.figures import snapshot_times
     assert snapshot_times(37.95) == [0, 10, 20, 30, 37.95]
     assert snapshot_times(12.0) == [0, 2, 4, 6, 8, 10, 12]
     assert snapshot_times(600.0) == [0, 120, 240, 360, 480, 600]

@@ -98,7 +98,7 @@ def test_world_hands_on_ticks_in_order_once_every_robot_reported():
 def test_a_run_directory_is_shown_as_the_user_reads_it(tmp_path, monkeypatch):
     import os
 
-    from zswarm.reports.runtext import shown_path
+    from zswarm.views.runtext import shown_path
     monkeypatch.chdir(tmp_path)
     assert shown_path(str(tmp_path / "runs" / "paper_potential")) == os.path.join("runs", "paper_potential")
     outside = str(tmp_path.parent / "elsewhere")

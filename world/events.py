@@ -20,8 +20,8 @@ class EventLog:
     """Events as dicts (``kind``, ``t_s``, ``tick``, ``robots``, ``obstacle``, ``text``);
     ``publisher`` (a zenoh Publisher) and ``ros2`` are set once the shell has made them."""
 
-    def __init__(self, core: WorldCore, replay: Recorder | None) -> None:
-        self.core, self.replay = core, replay
+    def __init__(self, core: WorldCore, recorder: Recorder | None) -> None:
+        self.core, self.recorder = core, recorder
         self.events: list[dict[str, Any]] = []
         self.ros2: Ros2Bridge | None = None
         self.publisher: Any = None
@@ -34,8 +34,8 @@ class EventLog:
         ev: dict[str, Any] = {"kind": kind, "t_s": t_s, "tick": tick,
                               "robots": who, "obstacle": obstacle, "text": text}
         self.events.append(ev)
-        if self.replay:
-            self.replay.log_event(ev)
+        if self.recorder:
+            self.recorder.log_event(ev)
         if self.ros2 is not None:
             self.ros2.event(ev)
         if not quiet:

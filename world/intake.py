@@ -94,7 +94,7 @@ class Intake:
         ``closed``: commands are authenticated (per-robot credentials)."""
         self.keys, self.core, self.reports, self.meter = keys, core, reports, meter
         self.pauses, self.event_log, self.closed, self.take = pauses, event_log, closed, take
-        self.inbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.waiting: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self.started = False                  # the run's first tick has begun
         self.alive: set[int] = set()
         self.ever_alive: set[int] = set()
@@ -102,7 +102,7 @@ class Intake:
         self.other_scenario: dict[int, str] = {}   # robot -> the fingerprint it sent
         self.rejected: dict[str, int] = {}
         self.rejected_by_robot: dict[int, dict[str, int]] = {}
-        # {(record type, robot): messages} waiting in the inbox, and dropped for want of room
+        # {(record type, robot): messages} waiting in its queue, and dropped for want of room
         self.queued_lock = threading.Lock()
         self.queued: dict[tuple[Any, ...], int] = {}
         self.dropped: dict[tuple[Any, ...], int] = {}
@@ -127,10 +127,10 @@ class Intake:
                     robot = self.keys.robot_id_of(key)
                 except KeyError_:
                     pass
-            self.inbox.put(Bad(key=key, why=str(exc), robot=robot))
+            self.waiting.put(Bad(key=key, why=str(exc), robot=robot))
             return None
 
-    # per robot and kind, what may wait in the inbox: a flood on a robot's key waits in no
+    # per robot and kind, what may wait in the queue: a flood on a robot's key waits in no
     # queue (a robot sends one command a tick, a report every flush)
     QUEUED_MAX: dict[type, int] = {Command: 64, Report: 8}
     # closed runs: a robot whose keys carried this many messages the world rejected is lost
@@ -143,7 +143,7 @@ class Intake:
         if msg is not None and self._room(msg):
             if self.meter.trace:
                 self.meter.trace.command_in(msg.tick, msg.robot_id, time.monotonic_ns())
-            self.inbox.put(msg)
+            self.waiting.put(msg)
 
     def on_report(self, sample: zenoh.Sample) -> None:
         msg = self._robot_message(sample, Report)
@@ -153,7 +153,7 @@ class Intake:
             self._refuse_early(str(sample.key_expr), msg.robot_id,
                                f"report tick {msg.tick} beyond the world's tick {self.core.tick}")
         elif self._room(msg):
-            self.inbox.put(msg)
+            self.waiting.put(msg)
 
     def _refuse_early(self, key: str, rid: int, why: str) -> None:
         """A refusal on Zenoh's thread: the first of a key goes to the main thread as a Bad
@@ -166,7 +166,7 @@ class Intake:
             self.early_refused[(key, rid)] = (self.early_refused.get((key, rid), 0)
                                               + (not first and not limit))
         if first or limit:
-            self.inbox.put(Bad(key=key, why=why, robot=rid, early=True))
+            self.waiting.put(Bad(key=key, why=why, robot=rid, early=True))
 
     def refused_totals(self) -> None:
         """Sum the refusals counted on Zenoh's threads into the run's counts (at the end)."""
@@ -195,7 +195,7 @@ class Intake:
                 audit["unknown_identity"].append(zid)
 
     def _room(self, msg: Command | Report) -> bool:
-        """Whether ``msg`` may wait in the inbox (else it is dropped and counted)."""
+        """Whether ``msg`` may wait in the queue (else it is dropped and counted)."""
         key = (type(msg), msg.robot_id)
         with self.queued_lock:
             queued = self.queued.get(key, 0)
@@ -215,7 +215,7 @@ class Intake:
             rid = self.keys.robot_id_of(str(sample.key_expr))
         except KeyError_:
             return
-        self.inbox.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
+        self.waiting.put(Alive(robot_id=rid, up=sample.kind == zenoh.SampleKind.PUT))
 
     # --- main-thread handling: one dispatch on the record's type -----------------------
     def handle(self, item: Command | Report | Alive | Bad, cmds: dict[int, Command] | None) -> None:

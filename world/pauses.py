@@ -30,7 +30,7 @@ class Stop:
 
 
 class Pauses:
-    # the world's loop pumps its inbox several times a tick: a gap this much longer than the
+    # the world's loop pumps its intake's queue several times a tick: a gap this much longer than the
     # wait it asked for means its own process was not running
     PAUSE_S = 1.0
     # a robot whose token goes this soon after a resume is away (its session is reopening)

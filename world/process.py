@@ -58,13 +58,13 @@ class WorldShell:
         self.started_wall = time.monotonic()
         self.pauses = Pauses()
         self.state_pubs: dict[int, zenoh.Publisher] = {}
-        self.replay = None
+        self.recorder = None
         if replay:
             from zswarm.world.recorder import Recorder
-            self.replay = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
+            self.recorder = Recorder(sc, os.path.join(out_dir, "replay.rrd"), keys.run_id,
                                    view_url=view_url)
-            self.meter.recorder_pid = self.replay.proc.pid
-        self.event_log = EventLog(self.core, self.replay)
+            self.meter.recorder_pid = self.recorder.proc.pid
+        self.event_log = EventLog(self.core, self.recorder)
         self.intake = Intake(keys=keys, core=self.core, reports=self.reports, meter=self.meter,
                              pauses=self.pauses, event_log=self.event_log, closed=closed,
                              take=self.clock.take)
@@ -94,15 +94,15 @@ class WorldShell:
     GONE_BEFORE_START_S = 0.25
 
     def pump(self, cmds: dict[int, Command] | None, timeout_s: float) -> float:
-        """Take what waits in the inbox (for up to ``timeout_s``). Returns how long the
+        """Take what waits in the intake's queue (for up to ``timeout_s``). Returns how long the
         world itself was stopped before or during this call (0.0: it was not; said when it
         was). Robots away since a stop and not back in time are lost here; those back are
         sent this tick's state again (lockstep, when their command is not in)."""
         tick, t_s = self.core.tick, self.core.t_s
-        inbox = self.intake.inbox
+        waiting = self.intake.waiting
         paused = self.pauses.beat_after(0.0, tick=tick, t_s=t_s)
         try:
-            item = inbox.get(timeout=timeout_s) if timeout_s > 0 else inbox.get_nowait()
+            item = waiting.get(timeout=timeout_s) if timeout_s > 0 else waiting.get_nowait()
         except queue.Empty:
             item = None
         paused += self.pauses.beat_after(timeout_s if item is None else 0.0, tick=tick, t_s=t_s)
@@ -111,7 +111,7 @@ class WorldShell:
         while item is not None:
             self.intake.handle(item, cmds)
             try:
-                item = inbox.get_nowait()
+                item = waiting.get_nowait()
             except queue.Empty:
                 item = None
         self.after_stops(cmds)
@@ -322,9 +322,9 @@ class WorldShell:
         attempt(lambda: self.goal_book.write(self.out))
         if self.ros2 is not None:
             self.ros2.close()
-        if self.replay:
-            self.replay.close()
-            rs = self.replay.status()
+        if self.recorder:
+            self.recorder.close()
+            rs = self.recorder.status()
             if not rs["complete"]:
                 held = "no tick" if rs["last_tick"] is None else f"ticks up to {rs['last_tick']}"
                 log.warning("replay.rrd is incomplete: %s (it holds %s); the run went on",
@@ -351,17 +351,17 @@ class WorldShell:
         if upto <= self.reports.released:
             return
         rel = self.reports.release(upto)
-        if self.replay:
+        if self.recorder:
             for rid, link_rows in rel.series.items():
-                self.replay.log_links(rid, link_rows, self.core.dt_s)
+                self.recorder.log_links(rid, link_rows, self.core.dt_s)
         diag.write_block(rel)
         for ev in self.core.observe_diagnostics(rel):
             self.record_core_event(ev)
         stepped = [self.pending_ticks.popleft() for _ in range(len(rel))]
-        if self.replay:
+        if self.recorder:
             block = diag_block(rel)
             for (tick, t_s, state), diag_of_tick in zip(stepped, block, strict=True):
-                self.replay.log_tick(tick, t_s, state, diag_of_tick)
+                self.recorder.log_tick(tick, t_s, state, diag_of_tick)
 
     FINAL_REPORT_TIMEOUT_S = 5.0
 

@@ -286,7 +286,7 @@ class Ros2Bridge:
             raise RuntimeError(f"the ROS 2 bridge could not start on {where}: {answer[1]}")
         self.zid = answer[1]
         self.outbox: queue.Queue[Any] = queue.Queue(maxsize=QUEUE_ITEMS)
-        self.inbox: queue.SimpleQueue[tuple[float, float]] = queue.SimpleQueue()
+        self.goals_in: queue.SimpleQueue[tuple[float, float]] = queue.SimpleQueue()
         self.sender = threading.Thread(target=self._sender, name="ros2-sender", daemon=True)
         self.receiver = threading.Thread(target=self._receiver, name="ros2-receiver", daemon=True)
         self.sender.start()
@@ -314,7 +314,7 @@ class Ros2Bridge:
             except (EOFError, OSError):
                 return
             if kind == "goal":
-                self.inbox.put(item)
+                self.goals_in.put(item)
             elif kind == "refused":
                 self.refused_goals += 1
                 log.warning("a goal on /swarm/goal was refused: %s", item)
@@ -343,7 +343,7 @@ class Ros2Bridge:
         out = []
         while True:
             try:
-                out.append(self.inbox.get_nowait())
+                out.append(self.goals_in.get_nowait())
             except queue.Empty:
                 return out
 

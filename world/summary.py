@@ -42,7 +42,7 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     rejected = {**shell.intake.rejected, **shell.reports.rejected_at_robots}
     summary["rejected_messages"] = dict(sorted(rejected.items()))
     # {robot: {reason (its numbers as N): count}}; {"report/1": n} messages dropped on
-    # arrival for want of room in the world's inbox (a flood on that robot's key)
+    # arrival for want of room in the world's intake queue (a flood on that robot's key)
     summary["rejected_by_robot"] = {str(r): dict(sorted(v.items()))
                                     for r, v in sorted(shell.intake.rejected_by_robot.items())}
     summary["dropped_unqueued"] = {f"{cls.KIND}/{r}": n for (cls, r), n in sorted(
@@ -55,9 +55,9 @@ def summary_of(shell: WorldShell, status: str) -> dict[str, Any]:
     with shell.intake.queued_lock:
         summary["sessions"] = {k: (list(v) if isinstance(v, list) else v)
                                for k, v in shell.intake.sessions.items()}
-    summary["recording_id"] = shell.replay.recording_id if shell.replay else None
+    summary["recording_id"] = shell.recorder.recording_id if shell.recorder else None
     # whether replay.rrd is whole; if not, why and the last tick it holds
-    summary["replay"] = shell.replay.status() if shell.replay else None
+    summary["replay"] = shell.recorder.status() if shell.recorder else None
     if shell.ros2 is not None:
         summary["ros2"] = shell.ros2.summary()
     summary["versions"] = record.versions()

@@ -264,7 +264,7 @@ def _is_int_key(sc: dict, key: str) -> bool:
 
 def plot(out_dir: str, doc: dict) -> str:
     from zswarm.experiments.sweeps import _label
-    from zswarm.reports.mpl import plt
+    from zswarm.views.mpl import plt
     names = [c.split("<=")[0] for c in doc["criterion"]]
     fig, axes = plt.subplots(len(names), 1, figsize=(7, 2.2 * len(names) + 0.8), sharex=True, squeeze=False)
     for ax, name, text in zip(axes[:, 0], names, doc["criterion"], strict=False):
@@ -292,7 +292,7 @@ def plot(out_dir: str, doc: dict) -> str:
 def plot_boundary(out_dir: str, doc: dict) -> str:
     """The boundary curve: the first key's margin against the second key, per seed."""
     from zswarm.experiments.sweeps import _label
-    from zswarm.reports.mpl import plt
+    from zswarm.views.mpl import plt
     fig, ax = plt.subplots(figsize=(7, 4.5))
     xs = [b["value"] for b in doc["boundary"]]
     n_seeds = max(len(b["seeds"]) for b in doc["boundary"])

@@ -225,7 +225,7 @@ def _label(key: str) -> str:
 
 
 def plot(out_dir: str, agg: list[dict], keys: list[str]) -> list[str]:
-    from zswarm.reports.mpl import plt
+    from zswarm.views.mpl import plt
     os.makedirs(os.path.join(out_dir, "plots"), exist_ok=True)
     paths = []
     x_key = keys[0] if keys else None

@@ -71,5 +71,5 @@ def view_url_of(args) -> str | None:
 
 
 def print_summary(s: dict, run_dir: str) -> None:
-    from zswarm.reports.runtext import summary_text
+    from zswarm.views.runtext import summary_text
     print(summary_text(s, run_dir))

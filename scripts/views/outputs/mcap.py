@@ -27,7 +27,7 @@ import numpy as np
 from zswarm.protocol import formation, ros2
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import obstacles_of
-from zswarm.reports.outputs import OutputError
+from zswarm.views.outputs import OutputError
 
 MARKER_EVERY_TICKS = 10
 TYPES = (ros2.ODOM, ros2.TF, ros2.MARKERS, ros2.STRING)

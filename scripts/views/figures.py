@@ -7,7 +7,7 @@
   unwrapped (a turn through +-pi is not a vertical line)
 - lphi_error.png (leader-follower laws): |l - l_d| and |phi - phi_d| of every follower
 - formation_error.png: each desired edge's |r_ij| - d_ij against time
-- links.png: the poses' delivered share against distance (zswarm.reports.links_figure)
+- links.png: the poses' delivered share against distance (zswarm.views.links_figure)
 - lyapunov.png (potential law only: eq. 12 is law 11's Lyapunov function, not the
   leader-follower laws'): W of eq. (12) recomputed exactly from the trajectory (each pair once,
   target and obstacle potentials added), with its largest rise between ticks
@@ -197,7 +197,7 @@ def speed_figure(plt, motion: dict, ser, save, colors, scale) -> None:
 def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
     """Every figure of the run in each of ``formats`` (FORMATS); ``figures`` in the
     result names them by their PNG name."""
-    from zswarm.reports.mpl import plt, text_fonts
+    from zswarm.views.mpl import plt, text_fonts
     sc, traj, diag = _load(run_dir)
     out_dir = os.path.join(run_dir, "figures")
     os.makedirs(out_dir, exist_ok=True)
@@ -322,7 +322,7 @@ def write_figures(run_dir: str, formats=DEFAULT_FORMATS) -> dict:
         lphi_figure(plt, sc, ser, save, colors)
 
     speed_figure(plt, _summary(run_dir).get("motion"), ser, save, colors, scale)
-    from zswarm.reports.links_figure import links_figure
+    from zswarm.views.links_figure import links_figure
     links_figure(plt, run_dir, sc, save)
 
     # formation error
