@@ -170,8 +170,10 @@ class AgentCore:
             return False
         duplicated = link.duplicated(seq)
         if link.faulty:
-            if link.lost(seq):
-                self.book.received(pose.robot_id, seq, delivered=False, duplicated=duplicated)
+            cause = link.lost_cause(seq)
+            if cause:
+                self.book.received(pose.robot_id, seq, delivered=False, duplicated=duplicated,
+                                   cause=cause)
                 return False
             dx, dy, dth = link.noise(seq)
             if dx or dy or dth:

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from zswarm.protocol.faults import CAUSES
 from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER, Report
 from zswarm.protocol.percentiles import percentile_of_counts
 
@@ -36,9 +37,9 @@ class ReportBook:
         self.ticks: list[int] = []
         self.rows: list[tuple[float, ...]] = []
         self.modes: dict[str, int] = {}
-        # per link: [sent, delivered, dropped, duplicated, delay_ms_sum] over folded poses
-        # {j: [sent, delivered, dropped, duplicated, delay ms sum]}
-        self.counts: dict[int, list[float]] = {j: [0, 0, 0, 0, 0.0] for j in self.watch}
+        # per link over folded poses: [sent, delivered, dropped, duplicated, delay ms sum,
+        # then the dropped by cause, in the order of zswarm.protocol.faults.CAUSES]
+        self.counts: dict[int, list[float]] = {j: _entry() for j in self.watch}
         self.pending: dict[int, dict[int, list[float]]] = {j: {} for j in self.watch}
         self.ages: dict[int, dict[float, int]] = {j: {} for j in self.watch}
         self.delays: dict[int, dict[float, int]] = {j: {} for j in self.watch}   # delivered poses'
@@ -50,10 +51,16 @@ class ReportBook:
 
     # --- what happened to a pose as it arrived ---------------------------------------
     def received(self, j: int, seq: int, *, delivered: bool, duplicated: bool,
-                 delay_ms: float = 0.0) -> None:
-        entry = self.pending[j].setdefault(seq, [0, 0, 0, 0, 0.0])
+                 delay_ms: float = 0.0, cause: int = 0) -> None:
+        """A pose from j of tick ``seq`` came: delivered, or lost (``cause``: the link's
+        ``lost_cause``, 1 + its index in CAUSES)."""
+        entry = self.pending[j].get(seq)
+        if entry is None:
+            entry = self.pending[j][seq] = _entry()
         entry[0] += 1
         entry[1 if delivered else 2] += 1
+        if cause:
+            entry[4 + cause] += 1
         if duplicated:
             entry[3] += 1
         if delivered:
@@ -70,11 +77,8 @@ class ReportBook:
             total = self.counts[j]
             for seq in sorted(box) if before_tick is None else sorted(s for s in box if s < before_tick):
                 e = box.pop(seq)
-                total[0] += e[0]
-                total[1] += e[1]
-                total[2] += e[2]
-                total[3] += e[3]
-                total[4] += e[4]
+                for k in range(len(e)):
+                    total[k] += e[k]
 
     # --- one decided tick ----------------------------------------------------------------
     def decided(self, tick: int, d: Decision, links: list[int], ages_ms: list[float],
@@ -132,6 +136,9 @@ class ReportBook:
             link_sent=tuple(int(x[0]) for x in c), link_delivered=tuple(int(x[1]) for x in c),
             link_dropped=tuple(int(x[2]) for x in c), link_duplicated=tuple(int(x[3]) for x in c),
             link_delay_ms_sum=tuple(float(x[4]) for x in c),
+            link_drop_causes=CAUSES,
+            link_dropped_by=np.array([[int(n) for n in x[5:]] for x in c],
+                                     dtype="<i8").reshape(-1, len(CAUSES)).tobytes(),
             link_delay_ms_p50=tuple(_pct(self.delays[j], 50) for j in links),
             link_delay_ms_p99=tuple(_pct(self.delays[j], 99) for j in links),
             link_age_ms_p50=tuple(_pct(self.ages[j], 50) for j in links),
@@ -145,6 +152,11 @@ class ReportBook:
             filter_rows=np.array(self.filter_rows, dtype="<f8").tobytes())
         self.ticks, self.rows, self.series, self.trace, self.filter_rows = [], [], [], [], []
         return rep
+
+
+def _entry() -> list[float]:
+    """A link's counters: sent, delivered, dropped, duplicated, delay ms sum, dropped by cause."""
+    return [0, 0, 0, 0, 0.0, *([0] * len(CAUSES))]
 
 
 def _pct(hist: Mapping[float, int], q: float) -> float:

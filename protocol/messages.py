@@ -54,7 +54,10 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     per incoming link, in the order of link_from list[int] (the sending robots), counted
     over the poses of ticks before the report's tick (all of them in a final report):
     link_sent, link_delivered, link_dropped, link_duplicated list[int] and
-    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses) and
+    link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses),
+    link_drop_causes list[str] and link_dropped_by bytes (default empty: int64
+    little-endian, one row per link of link_from, one column per cause: the dropped poses
+    by why, zswarm.protocol.faults.CAUSES: "channel", "too_old", then each fault's) and
     link_delay_ms_p50 / link_delay_ms_p99 list[float] [ms] (default empty; its
     percentiles, -1 for none: what the robot's link emulation and channel delayed), the age of
     the pose used at each tick over the run so far, link_age_ms_p50 / link_age_ms_p99
@@ -181,6 +184,8 @@ class Report(_Record, tag="report", frozen=True, kw_only=True):
     link_dropped: Ints = ()
     link_duplicated: Ints = ()
     link_delay_ms_sum: Floats = ()
+    link_drop_causes: Strs = ()
+    link_dropped_by: Bin = b""
     link_age_ms_p50: Floats = ()
     link_age_ms_p99: Floats = ()
     link_delay_ms_p50: Floats = ()

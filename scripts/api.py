@@ -85,12 +85,16 @@ class Run:
         return pd.read_csv(self._file("diagnostics.csv"))
 
     def links(self):
-        """One row per directed link (src -> dst) with its counters and pose ages."""
+        """One row per directed link (src -> dst) with its counters and pose ages, its
+        drops by cause as ``dropped_<cause>`` (zswarm.protocol.faults.CAUSES)."""
         import pandas as pd
         rows = []
         for key, v in self.summary.get("links", {}).items():
             src, _, dst = key.partition("->")
-            rows.append({"src": int(src), "dst": int(dst), **v})
+            by = v.get("dropped_by") or {}
+            rows.append({"src": int(src), "dst": int(dst),
+                         **{k: x for k, x in v.items() if k != "dropped_by"},
+                         **{f"dropped_{c}": n for c, n in by.items()}})
         return pd.DataFrame(rows, columns=None if rows else ["src", "dst"])
 
     def _file(self, name: str) -> str:

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from zswarm.protocol.config import LinkFaults, Partition
-from zswarm.protocol.faults import LINK_KEYS, Link, uniform
+from zswarm.protocol.faults import CAUSES, KEPT, LINK_KEYS, Link, uniform
 from zswarm.protocol.percentiles import percentile
 
 BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
@@ -61,6 +61,29 @@ def test_partition_drops_exactly_its_links_and_ticks():
     assert not any(inside.lost(k) for k in range(100))
     back = link(src=3, dst=1, partitions=part)
     assert [k for k in range(100) if back.lost(k)] == list(range(20, 40))
+
+
+def test_a_lost_pose_is_put_down_to_the_first_fault_that_loses_it():
+    """Each fault that loses poses names its cause (loss, burst, partition); a pose is put
+    down to the first of them, in the package's order, that loses it, and ``lost`` is
+    exactly "has a cause"."""
+    assert CAUSES[:2] == ("channel", "too_old") and {"loss", "burst", "partition"} <= set(CAUSES)
+    part = [{"groups": [[1], [2, 3]], "start_s": 1.0, "end_s": 2.0}]
+    lk = link(src=1, dst=2, loss=0.3, partitions=part)
+    plain_loss = link(src=1, dst=2, loss=0.3)
+    seen = dict.fromkeys(CAUSES, 0)
+    for seq in range(400):
+        cause = lk.lost_cause(seq)
+        assert lk.lost(seq) == (cause != KEPT)
+        if cause:
+            seen[CAUSES[cause - 1]] += 1
+        if plain_loss.lost(seq):                  # loss comes first in the package's order
+            assert CAUSES[cause - 1] == "loss"
+        elif 1.0 <= seq * 0.05 < 2.0:
+            assert CAUSES[cause - 1] == "partition"
+        else:
+            assert cause == KEPT
+    assert seen["loss"] > 80 and 0 < seen["partition"] < 20 and seen["channel"] == seen["too_old"] == 0
 
 
 def test_delay_rounds_up_to_whole_ticks_and_fifo_never_reorders():
@@ -149,7 +172,11 @@ def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
     """zswarm laid out as installed, its protocol part copied: one file added to
     protocol/faults. `zswarm keys` gives its key on every link and per link, a bad value
     is refused in one line, and a run of real processes loses exactly its poses (each
-    link's sent and dropped in the summary), a per-link override included."""
+    link's sent and dropped in the summary), a per-link override included. Its drops are
+    put down to it by name (its module name: it declares no CAUSE) and a partition's to the
+    partition, which comes first in the package's order: the summary's ``dropped_by`` and
+    links.csv's ``drop_fault_<cause>`` columns count exactly those."""
+    import csv
     import os
     import subprocess
     import sys
@@ -168,12 +195,24 @@ def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
     done = subprocess.run([*cli, "run", paper, "--out", out, "--set", "max_time_s=3",
                            "--set", "network.drop_every=4",
                            "--set", "network.links=[{from=2, to=1, drop_every=3}]",
+                           "--set", "network.partitions=[{groups=[[1],[2,3]],start_s=1.0,end_s=2.0}]",
                            "--no-figures", "--no-mcap", "--no-replay", "--quiet"],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     links = load_summary(out)["links"]
     assert len(links) == 6
+    with open(os.path.join(out, "links.csv"), newline="") as fh:
+        rows = {f"{r['from']}->{r['to']}": r for r in csv.DictReader(fh)}
     for name, link in links.items():
         k = 3 if name == "2->1" else 4
-        lost = sum(1 for t in range(link["sent"]) if t % k == k - 1)
-        assert link["sent"] >= 59 and link["dropped"] == lost, (name, link)
+        src, dst = (int(x) for x in name.split("->"))
+        cross = (src == 1) != (dst == 1)
+        cut = {t for t in range(link["sent"]) if cross and 1.0 <= t * 0.05 < 2.0}
+        lost = sum(1 for t in range(link["sent"]) if t % k == k - 1 and t not in cut)
+        assert link["sent"] >= 59 and link["dropped"] == lost + len(cut), (name, link)
+        assert link["dropped_by"] == {c: {"every": lost, "partition": len(cut)}.get(c, 0)
+                                      for c in CAUSES + ("every",)}, (name, link)
+        assert int(rows[name]["drop_fault_every"]) == lost
+        assert int(rows[name]["drop_fault_partition"]) == len(cut)
+        assert int(rows[name]["drop_fault"]) == lost + len(cut)
+    assert sum(v["dropped_by"]["partition"] for v in links.values()) == 4 * 20

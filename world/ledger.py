@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol import channels
+from zswarm.protocol import channels, faults
 from zswarm.protocol.config import WorldConfig
 from zswarm.protocol.messages import Pose, encode
 
@@ -162,22 +162,28 @@ def write_links_csv(run_dir: str, links: dict[str, Any], ledger: Ledger) -> None
 def links_csv(links: dict[str, Any], ledger: Ledger) -> str:
     """links.csv: one row per link of summary.json's ``links`` (what the robots counted)
     beside the ledger's distance and drops by cause. ``drop_fault``: the emulated faults'
-    drops (the robot's drops the channel did not make); ``drop_transport``: poses sent but
-    never counted at the robot (Zenoh's own; the robot counts the poses of ticks before its
-    last report's, so the run's last tick is not one of them)."""
+    drops (the robot's drops the channel did not make), then ``drop_fault_<cause>`` for
+    each of ``zswarm.protocol.faults.CAUSES`` but the channel's, as the robot put its drops
+    down (empty when its reports carried none); ``drop_transport``: poses sent but never
+    counted at the robot (Zenoh's own; the robot counts the poses of ticks before its last
+    report's, so the run's last tick is not one of them)."""
     names = ledger.cause_names
+    fault_causes = faults.CAUSES[1:]
     lines = [",".join(CSV_COLUMNS[:CSV_COLUMNS.index("drop_fault")] + tuple(f"drop_{c}" for c in names)
-                      + ("drop_fault", "drop_transport"))]
+                      + ("drop_fault", *(f"drop_fault_{c}" for c in fault_causes), "drop_transport"))]
     for key, v in links.items():
         j, i = (int(x) for x in key.split("->"))
         causes = ledger.link_causes(j, i)
         radio_drops = sum(causes.values())
+        by = v.get("dropped_by")
         dist = ledger.distance_m(j, i)
         sent = ledger.dist_n if dist is not None else v["sent"]
         row = [j, i, v["sent"], v["delivered"], v["dropped"], v["delay_ms_mean"], v["delay_ms_p50"],
                v["delay_ms_p99"], v["age_ms_p50"], v["age_ms_p99"], dist,
                *(causes.get(c, 0) for c in names),
-               max(0, v["dropped"] - radio_drops), max(0, sent - v["sent"] - 1)]
+               max(0, v["dropped"] - radio_drops),
+               *((by.get(c, 0) if by is not None else None) for c in fault_causes),
+               max(0, sent - v["sent"] - 1)]
         lines.append(",".join(_cell(x) for x in row))
     return "\n".join(lines) + "\n"
 

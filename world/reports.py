@@ -182,6 +182,7 @@ class ReportsByTick:
             return
         p50 = rep.link_delay_ms_p50 if len(rep.link_delay_ms_p50) == n else (-1.0,) * n
         p99 = rep.link_delay_ms_p99 if len(rep.link_delay_ms_p99) == n else (-1.0,) * n
+        by = dropped_by(rep)
         for k, j in enumerate(rep.link_from):
             self.links[f"{j}->{rid}"] = {
                 "delay_ms_p50": _none(p50[k]), "delay_ms_p99": _none(p99[k]),
@@ -190,7 +191,8 @@ class ReportsByTick:
                 "delay_ms_sum": rep.link_delay_ms_sum[k],
                 "age_ms_p50": _none(rep.link_age_ms_p50[k]), "age_ms_p99": _none(rep.link_age_ms_p99[k]),
                 "transit_ms_p50": _none(rep.link_transit_ms_p50[k]),
-                "transit_ms_p99": _none(rep.link_transit_ms_p99[k])}
+                "transit_ms_p99": _none(rep.link_transit_ms_p99[k]),
+                "dropped_by": by[k] if by else None}
 
     def _grow(self, ticks: int) -> None:
         """Room for ``ticks`` ticks from ``released`` on (doubled as needed, the held rows
@@ -255,7 +257,7 @@ class ReportsByTick:
             c = self.links[key]
             sent, delivered = c["sent"], c["delivered"]
             out[key] = {"sent": sent, "delivered": delivered, "dropped": c["dropped"],
-                        "duplicated": c["duplicated"],
+                        "dropped_by": c.get("dropped_by"), "duplicated": c["duplicated"],
                         "drop_ratio": c["dropped"] / sent if sent else 0.0,
                         "delay_ms_mean": c["delay_ms_sum"] / delivered if delivered else 0.0,
                         "delay_ms_p50": c["delay_ms_p50"], "delay_ms_p99": c["delay_ms_p99"],
@@ -264,6 +266,17 @@ class ReportsByTick:
                 out[key]["transit_ms_p50"] = c["transit_ms_p50"]
                 out[key]["transit_ms_p99"] = c["transit_ms_p99"]
         return out
+
+
+def dropped_by(rep: Report) -> list[dict[str, int]] | None:
+    """Per link of ``rep.link_from``, its dropped poses by cause ({cause: count}, every cause
+    the robot named); None when the report has none or they do not fit its links."""
+    causes, raw = rep.link_drop_causes, rep.link_dropped_by
+    n = len(rep.link_from)
+    if not causes or len(raw) != 8 * n * len(causes):
+        return None
+    rows = np.frombuffer(raw, dtype="<i8").reshape(n, len(causes))
+    return [{c: int(v) for c, v in zip(causes, row, strict=True)} for row in rows]
 
 
 def drop_ratio(links: dict[str, Any]) -> float:

@@ -11,8 +11,11 @@ A module declares its link keys (``KEYS``, in zswarm.protocol.schema's terms: th
 ``[network]`` defaults, overridable per link in ``[[network.links]]``), their meanings
 (``MEANINGS``), whether it acts on a link (``active(link)``), and one or more of its
 decisions: ``loses(link, seq)``, ``delay_ms(link, seq)``, ``duplicates(link, seq)``,
-``noise(link, seq)``. A lost pose is counted in the link ledger as ``drop_fault``. A new
-fault is one module here (tests/test_faults.py adds one).
+``noise(link, seq)``. A module that loses poses names its cause in the link ledger
+(``CAUSE``; its module name by default): a lost pose is put down to the first module, in
+``FAULTS`` order, that loses it, and counted under that cause (``CAUSES``; the robots'
+reports carry the counts, links.csv has ``drop_fault_<cause>``). A new fault is one module
+here (tests/test_faults.py adds one).
 """
 from __future__ import annotations
 
@@ -48,6 +51,18 @@ FAULTS = _found()
 LINK_KEYS = tuple(name for m in FAULTS for name, _ in m.KEYS)
 
 
+def cause_of(m: ModuleType) -> str:
+    """The ledger cause of a fault module that loses poses: its ``CAUSE``, or its name."""
+    return str(getattr(m, "CAUSE", m.__name__.rpartition(".")[2]))
+
+
+# why a pose was lost, as a robot counts it: the world's channel lost it (or has not
+# decided it), it is older than the link's history (a replayed pose), or a fault lost it
+CAUSES = tuple(dict.fromkeys(("channel", "too_old",
+                              *(cause_of(m) for m in FAULTS if hasattr(m, "loses")))))
+KEPT = 0                        # ``Link.lost_cause``: kept; else 1 + its index in CAUSES
+
+
 def schema() -> dict[str, F]:
     """Every fault's link keys with their defaults (the ``[network]`` table's)."""
     return {name: spec for m in FAULTS for name, spec in m.KEYS}
@@ -74,7 +89,7 @@ class Link:
     state: dict[str, Any] = field(default_factory=dict)     # a fault's own, by its name
     _usable: History[int] = field(default_factory=History)
     _fifo_floor: int = 0
-    _lost: dict[int, bool] = field(default_factory=dict)
+    _lost: dict[int, int] = field(default_factory=dict)        # {seq: lost_cause}
 
     faulty: bool = False            # any fault on this link (set from params: read every pose)
     # a channel's decisions (network.model other than "links"): {seq: (extra ticks, delay
@@ -83,8 +98,9 @@ class Link:
 
     def __post_init__(self) -> None:
         on = [m for m in FAULTS if m.active(self)]
-        self._loses: list[Callable[[Link, int], bool]] = [
-            m.loses for m in on if hasattr(m, "loses")]
+        # (cause code, decision) of each losing fault on, in FAULTS order
+        self._loses: list[tuple[int, Callable[[Link, int], bool]]] = [
+            (1 + CAUSES.index(cause_of(m), 2), m.loses) for m in on if hasattr(m, "loses")]
         self._delays: list[Callable[[Link, int], float]] = [
             m.delay_ms for m in on if hasattr(m, "delay_ms")]
         self._duplicates: list[Callable[[Link, int], bool]] = [
@@ -121,14 +137,19 @@ class Link:
     LOST_CACHE = 4096          # decisions kept (a pure function of seq: kept, not recomputed)
 
     def lost(self, seq: int) -> bool:
-        """Whether the pose of tick seq is lost. Asked several times for each pose (as it
-        arrives, for the FIFO floor, and each tick for the pose the robot must hold), so the
-        newest decisions are kept (drawn each time, they took 46 % of a lossy robot's
-        Python time). With a channel, a pose it has not decided (or lost) counts as lost."""
+        """Whether the pose of tick seq is lost (``lost_cause`` is not ``KEPT``)."""
+        return self.lost_cause(seq) != KEPT
+
+    def lost_cause(self, seq: int) -> int:
+        """Why the pose of tick seq is lost: ``KEPT`` (0), else 1 + the index of its cause
+        in ``CAUSES``. Asked several times for each pose (as it arrives, for the FIFO floor,
+        and each tick for the pose the robot must hold), so the newest decisions are kept
+        (drawn each time, they took 46 % of a lossy robot's Python time). With a channel, a
+        pose it has not decided (or lost) counts as lost by the channel."""
         if seq < 0:
-            return False
+            return KEPT
         if self.radio is not None and self.radio.get(seq) is None:
-            return True
+            return 1                                    # CAUSES[0]: the channel
         cache = self._lost
         hit = cache.get(seq)
         if hit is None:
@@ -137,13 +158,13 @@ class Link:
                 del cache[next(iter(cache))]
         return hit
 
-    def _decide_lost(self, seq: int) -> bool:
+    def _decide_lost(self, seq: int) -> int:
         if seq < self._usable.start:
-            return True          # older than the link's history: only a replayed pose
-        for loses in self._loses:
+            return 2             # CAUSES[1]: older than the link's history (a replayed pose)
+        for cause, loses in self._loses:
             if loses(self, seq):
-                return True
-        return False
+                return cause
+        return KEPT
 
     def delay_ms(self, seq: int) -> float:
         """The emulated delay of the pose of tick seq (0.0 with no delaying fault)."""

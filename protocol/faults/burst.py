@@ -13,6 +13,7 @@ from zswarm.protocol.schema import F, unit_interval
 if TYPE_CHECKING:
     from zswarm.protocol.faults import Link
 
+CAUSE = "burst"            # its drops in the link ledger (drop_fault_burst)
 KEYS = (("ge_p", F("float", 0.0, unit_interval)),
         ("ge_r", F("float", 1.0, unit_interval)),
         ("ge_loss_good", F("float", 0.0, unit_interval)),

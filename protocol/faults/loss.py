@@ -9,6 +9,7 @@ from zswarm.protocol.schema import F, unit_interval
 if TYPE_CHECKING:
     from zswarm.protocol.faults import Link
 
+CAUSE = "loss"            # its drops in the link ledger (drop_fault_loss)
 KEYS = (("loss", F("float", 0.0, unit_interval)),)
 MEANINGS = {"loss": "independent (Bernoulli) loss probability of each pose"}
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from zswarm.protocol.faults import Link
 
+CAUSE = "partition"            # its drops in the link ledger (drop_fault_partition)
 KEYS: tuple[tuple[str, object], ...] = ()
 MEANINGS: dict[str, str] = {}
 
