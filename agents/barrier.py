@@ -245,8 +245,8 @@ def constraints(own: Kin, others: Iterable[Kin], obstacles: Iterable[Obstacle], 
             q1, q2 = dpx * oc + dpy * osin, -dpx * osin + dpy * oc
             vj, wj = other.v_mps, other.omega_radps
             if dt_s > 0.0:          # the other's push is at most its stopping command's
-                a_stop, b_stop = brake(vj, wj, dt_s, limits)
-                m_j_most = q1 * a_stop - q1 * d * wj * wj + q2 * d * b_stop + q2 * vj * wj
+                stop = brake(vj, wj, dt_s, limits)
+                m_j_most = least_push(q1, q2, vj, wj, stop, stop, d)      # its push at that one command
                 g_least = 0.5 * (b + m_i - m_j_most) - n1 * d * w * w + n2 * v * w
                 if top <= g_least - IMPLIED_SLACK * (1.0 + abs(g_least)):
                     continue                              # implied by the box
