@@ -518,6 +518,9 @@ def test_rows_left_out_are_kept_by_every_command_in_the_box():
         for G, g, h, is_stale in zip(full.G, full.g, full.h, full.stale, strict=True):
             if barrier.box_top(*G, *box) <= g:            # implied: left out
                 left_out += 1
+                # kept at the box's four corners, where a linear row is largest
+                assert all(G[0] * a + G[1] * b <= g for a in (box[0][0], box[1][0])
+                           for b in (box[0][1], box[1][1]))
                 continue
             kept += 1
             assert next(rows) == (G, g, h, is_stale)
