@@ -25,8 +25,8 @@ from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
 from zswarm.protocol.attacks import Liar
 from zswarm.protocol.config import Obstacle, RobotConfig
-from zswarm.protocol.faults import Link, links_into
 from zswarm.protocol.kinematics import Held
+from zswarm.protocol.links.faults import Link, links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
 INBOX_POSES = 64           # poses held per neighbour beyond those its link's delay holds back

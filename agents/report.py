@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from zswarm.protocol.faults import CAUSES
+from zswarm.protocol.links.faults import CAUSES
 from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER, Report
 from zswarm.protocol.percentiles import percentile_of_counts
 
@@ -38,7 +38,7 @@ class ReportBook:
         self.rows: list[tuple[float, ...]] = []
         self.modes: dict[str, int] = {}
         # per link over folded poses: [sent, delivered, dropped, duplicated, delay ms sum,
-        # then the dropped by cause, in the order of zswarm.protocol.faults.CAUSES]
+        # then the dropped by cause, in the order of zswarm.protocol.links.faults.CAUSES]
         self.counts: dict[int, list[float]] = {j: _entry() for j in self.watch}
         self.pending: dict[int, dict[int, list[float]]] = {j: {} for j in self.watch}
         self.ages: dict[int, dict[float, int]] = {j: {} for j in self.watch}

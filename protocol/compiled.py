@@ -33,7 +33,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     # book and the loop logic
     "zswarm.agents": ("agents", ("force_rate", "barrier", "control", "report", "core")),
     # the embedded radio's event loop (network.model = "radio"), run by the world each tick
-    "zswarm.protocol.channels": (os.path.join("protocol", "channels"), ("dcf",)),
+    "zswarm.protocol.links": (os.path.join("protocol", "links"), ("dcf",)),
 }
 
 

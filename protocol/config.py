@@ -21,8 +21,8 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
 from zswarm.protocol.attacks import Attack, attacks_of
-from zswarm.protocol.faults import LINK_KEYS
 from zswarm.protocol.kinematics import Kin
+from zswarm.protocol.links.faults import LINK_KEYS
 
 FROZEN = dict(frozen=True, slots=True, kw_only=True)
 
@@ -115,7 +115,7 @@ class Runtime:
 @dataclass(frozen=True, kw_only=True)
 class LinkFaults:
     """The faults of one directed link (``[network]`` defaults, then ``[[network.links]]``):
-    every fault module's keys (zswarm.protocol.faults), each read as an attribute
+    every fault module's keys (zswarm.protocol.links.faults), each read as an attribute
     (``faults.loss``: an instance attribute, read per pose at an attribute's speed), an
     unknown name an AttributeError."""
     values: Mapping[str, Any]
@@ -332,9 +332,10 @@ def robot_config(sc: Mapping[str, Any], robot_id: int) -> RobotConfig:
 
 
 def world_config(sc: Mapping[str, Any]) -> WorldConfig:
-    from zswarm.protocol import channels, formation
+    from zswarm.protocol import formation
     from zswarm.protocol import scenario as scn
-    table = channels.table_of(sc["network"]["model"])     # the channel's own table, if any
+    from zswarm.protocol.links import models
+    table = models.table_of(sc["network"]["model"])     # the channel's own table, if any
     return WorldConfig(
         fingerprint=run_fingerprint(sc), name=sc["name"], dt_s=sc["dt_s"],
         max_time_s=sc["max_time_s"], clock=sc["clock"], seed=sc["seed"],

@@ -27,7 +27,7 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     radio_delay_us list[int] (default empty; network.model = "radio"): what the world's
     channel decided in the tick before this one for the poses sent to this robot: the
     pose of tick radio_seq[k] from robot radio_from[k] arrived radio_delay_us[k] us after
-    it was queued, or was lost (-1) (zswarm.protocol.channels); target_m list[float]
+    it was queued, or was lost (-1) (zswarm.protocol.links.models); target_m list[float]
     (default empty: the scenario's) the target (x, y) [m] once a goal has moved it
     (``zswarm run --ros2-goals`` or ``--goals FILE``).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
@@ -57,7 +57,7 @@ Report ("report", agent -> world, key report/<id>): what the robot's law and lin
     link_delay_ms_sum list[float] [ms] (emulated delay of the delivered poses),
     link_drop_causes list[str] and link_dropped_by bytes (default empty: int64
     little-endian, one row per link of link_from, one column per cause: the dropped poses
-    by why, zswarm.protocol.faults.CAUSES: "channel", "too_old", then each fault's) and
+    by why, zswarm.protocol.links.faults.CAUSES: "channel", "too_old", then each fault's) and
     link_delay_ms_p50 / link_delay_ms_p99 list[float] [ms] (default empty; its
     percentiles, -1 for none: what the robot's link emulation and channel delayed), the age of
     the pose used at each tick over the run so far, link_age_ms_p50 / link_age_ms_p99

@@ -10,8 +10,9 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from zswarm.protocol import attacks, channels, faults, formation
+from zswarm.protocol import attacks, formation
 from zswarm.protocol.errors import ScenarioError as ScenarioError  # re-exported: scn.ScenarioError
+from zswarm.protocol.links import faults, models
 from zswarm.protocol.schema import REQUIRED, F, non_negative, non_positive, positive, share, unit_interval  # noqa: F401 (re-exported: the schema's parts)
 
 ROBOT = {
@@ -105,7 +106,7 @@ SCHEMA = {
         "trust_f": F("int", 1, non_negative),
     }),
     "network": F("table", {}, sub={
-        **channels.schema(),
+        **models.schema(),
         **faults.schema(),
         "links": F("tables", [], sub={
             "from": F("int", REQUIRED, positive),
@@ -228,7 +229,7 @@ def _check_semantics(sc: Mapping[str, Any]) -> None:
                 raise ScenarioError(f"robots.{i}.start_m: robot {r['id']} starts overlapping "
                                     f"robot {other['id']}")
     net = sc["network"]
-    problem = channels.problem(net)
+    problem = models.problem(net)
     if problem:
         raise ScenarioError(problem)
     for i, link in enumerate(net["links"]):

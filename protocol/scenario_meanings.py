@@ -2,9 +2,10 @@
 the JSON Schema (docs/scenario.schema.json). Keyed by dotted path, ``N`` for an index into
 an array of tables. A test checks that every key of the schema has a meaning here and
 that nothing here names a key the schema does not have."""
-from zswarm.protocol import attacks, channels, faults, laws
+from zswarm.protocol import attacks, laws
+from zswarm.protocol.links import faults, models
 
-LINK = faults.meanings()      # each fault module's own (zswarm.protocol.faults)
+LINK = faults.meanings()      # each fault module's own (zswarm.protocol.links.faults)
 
 MEANINGS = {
     "name": "the scenario's name (in run ids, summaries and file names)",
@@ -110,7 +111,7 @@ MEANINGS = {
     "network.partitions.N.groups": "two or more lists of robot ids; links between groups are cut",
     "network.partitions.N.start_s": "poses taken from this simulated time on are cut",
     "network.partitions.N.end_s": "... until this one (exclusive)",
-    **channels.meanings(),
+    **models.meanings(),
     **attacks.MEANINGS,
     "params": "a free table for a user's law (setup.params)",
     "runtime.liveness_timeout_s": "a robot silent this long is declared lost",
@@ -123,7 +124,7 @@ MEANINGS = {
     "runtime.trace": "keep timestamps along the tick (summary.json trace; zswarm bench --trace)",
 }
 
-_MODEL_UNITS = channels.units()
+_MODEL_UNITS = models.units()
 UNITS = (("_radps2", "rad/s^2"), ("_mps2", "m/s^2"), ("_radps", "rad/s"), ("_mps", "m/s"),
          ("_rad", "rad"), ("_ms", "ms"), ("_m", "m"), ("_s", "s"))
 

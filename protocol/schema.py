@@ -1,5 +1,5 @@
 """The parts a scenario schema is written in: a field's kind, default and check. Here so
-that a module that declares its own keys (a link model, zswarm.protocol.channels) writes
+that a module that declares its own keys (a link model, zswarm.protocol.links.models) writes
 them as zswarm.protocol.scenario does, without importing it."""
 from __future__ import annotations
 

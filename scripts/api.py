@@ -86,7 +86,7 @@ class Run:
 
     def links(self):
         """One row per directed link (src -> dst) with its counters and pose ages, its
-        drops by cause as ``dropped_<cause>`` (zswarm.protocol.faults.CAUSES)."""
+        drops by cause as ``dropped_<cause>`` (zswarm.protocol.links.faults.CAUSES)."""
         import pandas as pd
         rows = []
         for key, v in self.summary.get("links", {}).items():

@@ -36,7 +36,7 @@ def source_of(name: str, folder: str = "agents"):
 
 def test_the_install_compiled_the_hot_modules():
     assert [name for name in _compiled.HOT if not _compiled.compiled(name)] == []
-    assert group.compiled("zswarm.protocol.channels", "dcf")
+    assert group.compiled("zswarm.protocol.links", "dcf")
     assert group.compiled("zswarm.protocol", "envelope")
 
 
@@ -45,8 +45,8 @@ def test_the_compiled_radio_decides_as_its_source():
     collisions, fading, shadowing) every frame's causes and delays equal to the bit."""
     import numpy as np
 
-    from zswarm.protocol.channels import dcf, radio
-    pure = source_of("dcf", os.path.join("protocol", "channels"))
+    from zswarm.protocol.links import dcf, radio
+    pure = source_of("dcf", os.path.join("protocol", "links"))
     params = radio.RadioParams.of(dict(scn._table({}, radio.KEYS, "network.radio."), rate_mbps=1.0,
                                        fading="nakagami", shadowing_db=4.0))
     xy = np.random.default_rng(3).uniform(0, 40, (30, 2))

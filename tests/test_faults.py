@@ -4,7 +4,7 @@ import math
 import pytest
 
 from zswarm.protocol.config import LinkFaults, Partition
-from zswarm.protocol.faults import CAUSES, KEPT, LINK_KEYS, Link, uniform
+from zswarm.protocol.links.faults import CAUSES, KEPT, LINK_KEYS, Link, uniform
 from zswarm.protocol.percentiles import percentile
 
 BASE = {"delay_ms": 0.0, "jitter_ms": 0.0, "reorder": False, "loss": 0.0, "ge_p": 0.0, "ge_r": 1.0,
@@ -129,7 +129,7 @@ def test_long_link_keeps_bounded_history_with_the_same_decisions(monkeypatch):
     only its newest ticks, so a long run's robots stay flat; decided in order, as a robot
     asks (each pose as it arrives, then the pose it must hold for the tick), the answers
     equal those of a link that forgets nothing."""
-    from zswarm.protocol.faults import burst, draws
+    from zswarm.protocol.links import burst, draws
     kw = dict(loss=0.1, delay_ms=60.0, jitter_ms=80.0, ge_p=0.05, ge_r=0.3, ge_loss_bad=0.8)
 
     def walk(history, ticks):
@@ -168,9 +168,43 @@ def loses(link, seq):
 '''
 
 
-def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
+def test_every_module_of_the_links_package_is_one_kind():
+    """Link models and faults share one package (zswarm.protocol.links) and are told apart
+    by what they declare: each module is a model (a channel) or a fault (link keys, a
+    decision) or one of the named engines, never two kinds, never none; every fault that
+    loses poses has its ledger cause in CAUSES, and every model its causes declared."""
+    import os
+    import pkgutil
+    from types import SimpleNamespace
+
+    from zswarm.protocol import links
+    from zswarm.protocol.links import faults, models
+    names = {m.name for m in pkgutil.iter_modules([links.HERE])
+             if os.path.exists(os.path.join(links.HERE, f"{m.name}.py"))}    # sources, not mypyc's
+    model_names = {links.name_of(m) for m in links.found("model", ())}
+    fault_names = {links.name_of(m) for m in faults.FAULTS}
+    assert model_names == set(models.MODELS[1:]) == {"radio", "ns3"}
+    assert fault_names == {"delay", "loss", "burst", "duplicate", "noise", "partition"}
+    assert names == model_names | fault_names | set(links.ENGINES)
+    assert not model_names & fault_names
+    for m in faults.FAULTS:
+        assert callable(m.active) and isinstance(m.MEANINGS, dict)
+        assert {k for k, _ in m.KEYS} <= set(m.MEANINGS)
+        if hasattr(m, "loses"):
+            assert faults.cause_of(m) in CAUSES
+    for name in models.MODELS[1:]:
+        m = models.module(name)
+        assert models.causes(name) and set(m.MEANINGS) >= set(dict(m.KEYS))
+    # the rule itself: a channel makes a model even beside keys and a decision
+    assert links.is_model(SimpleNamespace(channel=len, KEYS=(), loses=len))
+    assert not links.is_fault(SimpleNamespace(channel=len, KEYS=(), loses=len))
+    assert links.is_fault(SimpleNamespace(KEYS=(), noise=len))
+    assert not links.is_fault(SimpleNamespace(KEYS=()))       # keys but no decision: neither
+
+
+def test_a_new_fault_is_one_file_in_the_links_package(tmp_path):
     """zswarm laid out as installed, its protocol part copied: one file added to
-    protocol/faults. `zswarm keys` gives its key on every link and per link, a bad value
+    protocol/links. `zswarm keys` gives its key on every link and per link, a bad value
     is refused in one line, and a run of real processes loses exactly its poses (each
     link's sent and dropped in the summary), a per-link override included. Its drops are
     put down to it by name (its module name: it declares no CAUSE) and a partition's to the
@@ -182,7 +216,7 @@ def test_a_new_fault_is_one_file_in_the_faults_package(tmp_path):
     import sys
 
     from tests.conftest import SCENARIOS, load_summary, package_copy
-    env = package_copy(tmp_path, ("protocol",), {"protocol/faults/every.py": EVERY})
+    env = package_copy(tmp_path, ("protocol",), {"protocol/links/every.py": EVERY})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0

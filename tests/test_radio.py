@@ -1,4 +1,4 @@
-"""network.model = "radio": the channel as a pure function (zswarm.protocol.channels.radio),
+"""network.model = "radio": the channel as a pure function (zswarm.protocol.links.radio),
 its keys at load, and a swarm on it through real processes (the same bytes in process)."""
 import csv
 import math
@@ -10,7 +10,7 @@ from conftest import SCENARIOS, load_summary, zswarm
 
 import zswarm as api
 from zswarm.protocol import scenario as scn
-from zswarm.protocol.channels import radio
+from zswarm.protocol.links import radio
 
 DEFAULTS = scn._table({}, radio.KEYS, "network.radio.")
 POSE_BYTES = 120
@@ -240,7 +240,7 @@ DISC = '''"""disc: a unit-disc channel (a link model added as one file): a pose 
 every robot within range_m of its sender, and none beyond."""
 import numpy as np
 
-from zswarm.protocol.channels.radio import Decided
+from zswarm.protocol.links.radio import Decided
 from zswarm.protocol.schema import F, non_negative
 
 CAUSES = ("range",)
@@ -275,20 +275,20 @@ def channel(table, n, *, seed, dt_s):
 '''
 
 
-def test_a_new_link_model_is_one_file_in_the_channels_package(tmp_path):
+def test_a_new_link_model_is_one_file_in_the_links_package(tmp_path):
     """zswarm laid out as installed, its protocol part copied: one file added to
-    protocol/channels. `zswarm keys` lists the model and its key, and real processes run
+    protocol/links. `zswarm keys` lists the model and its key, and real processes run
     on it: every pose delivered where every robot is in range, none where none is, each
     drop counted under the model's own cause."""
     import subprocess
     import sys
 
     from conftest import package_copy
-    env = package_copy(tmp_path, ("protocol",), {"protocol/channels/disc.py": DISC})
+    env = package_copy(tmp_path, ("protocol",), {"protocol/links/disc.py": DISC})
     cli = [sys.executable, "-m", "zswarm.cli"]
     keys = subprocess.run([*cli, "keys"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert keys.returncode == 0
-    assert "network.disc.range_m" in keys.stdout and '"disc" (zswarm.protocol.channels.disc)' in keys.stdout
+    assert "network.disc.range_m" in keys.stdout and '"disc" (zswarm.protocol.links.disc)' in keys.stdout
     paper = os.path.join(SCENARIOS, "paper_potential.toml")
     for range_m, reach in ((100.0, True), (0.5, False)):
         out = str(tmp_path / f"run-{range_m:g}")

@@ -13,14 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol import channels, faults
 from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.links import faults, models
 from zswarm.protocol.messages import Pose, encode
 
 TOLD_MAX = 256                 # decisions a state carries (the message's array cap)
 BIN_M = 5.0                    # the delivered share's distance bins
 STAMP_NS = 1_700_000_000_000_000_000     # a wall-clock stamp's size (realtime poses carry one)
-# then drop_<cause> for each of the model's causes (zswarm.protocol.channels), then these
+# then drop_<cause> for each of the model's causes (zswarm.protocol.links.models), then these
 CSV_COLUMNS = ("from", "to", "sent", "delivered", "dropped", "delay_ms_mean", "delay_ms_p50",
                "delay_ms_p99", "age_ms_p50", "age_ms_p99", "distance_m_mean", "drop_fault",
                "drop_transport")
@@ -32,7 +32,7 @@ class Ledger:
         self.ids = list(config.robot_ids)
         self.row = {rid: k for k, rid in enumerate(self.ids)}
         self.model = config.network_model
-        self.channel = channels.channel(self.model, dict(config.channel_table), len(self.ids),
+        self.channel = models.channel(self.model, dict(config.channel_table), len(self.ids),
                                         seed=config.seed, dt_s=config.dt_s)
         # watched links as rows: src -> [dst rows watching it]
         self.watchers: dict[int, list[int]] = {}
@@ -50,7 +50,7 @@ class Ledger:
         for k, (a, b) in enumerate(pairs):
             self.pair_of[a, b] = k
         # per link, the channel's frames: delivered, then by the model's drop causes
-        self.cause_names = channels.causes(self.model)
+        self.cause_names = models.causes(self.model)
         self.causes = np.zeros((len(pairs), 1 + len(self.cause_names)), dtype=np.int64)
         self.bins_sent_arr: np.ndarray | None = None        # frames per BIN_M bin, every pair
         self.bins_delivered_arr: np.ndarray | None = None
@@ -163,7 +163,7 @@ def links_csv(links: dict[str, Any], ledger: Ledger) -> str:
     """links.csv: one row per link of summary.json's ``links`` (what the robots counted)
     beside the ledger's distance and drops by cause. ``drop_fault``: the emulated faults'
     drops (the robot's drops the channel did not make), then ``drop_fault_<cause>`` for
-    each of ``zswarm.protocol.faults.CAUSES`` but the channel's, as the robot put its drops
+    each of ``zswarm.protocol.links.faults.CAUSES`` but the channel's, as the robot put its drops
     down (empty when its reports carried none); ``drop_transport``: poses sent but never
     counted at the robot (Zenoh's own; the robot counts the poses of ticks before its last
     report's, so the run's last tick is not one of them)."""

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol import channels
 from zswarm.protocol import scenario as scn
-from zswarm.protocol.channels import radio
+from zswarm.protocol.links import models as link_models
+from zswarm.protocol.links import radio
 
 POSE_BYTES = 120
 DT_S = 0.05
@@ -48,7 +48,7 @@ def drive(model: str, tab: dict[str, Any], xy: np.ndarray, ticks: int, seed: int
     """Run a channel alone for ``ticks`` ticks with every robot sending: the delivered
     share, the median delay of the delivered (ms) and the wall ms per tick."""
     n = len(xy)
-    ch = channels.channel(model, tab, n, seed=seed, dt_s=DT_S)
+    ch = link_models.channel(model, tab, n, seed=seed, dt_s=DT_S)
     live = np.ones(n, dtype=bool)
     sizes = [POSE_BYTES] * n
     got = total = 0
@@ -120,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="a network.radio key for both models (e.g. fading=\"none\")")
     ap.add_argument("--json", metavar="FILE", help="also write every figure")
     args = ap.parse_args(argv)
-    if channels.problem({"model": "ns3", "radio": table()}) is not None:
+    if link_models.problem({"model": "ns3", "radio": table()}) is not None:
         print("radio_vs_ns3: ns-3 is not installed here: pip install 'zswarm[ns3]'", file=sys.stderr)
         return 2
     over: dict[str, Any] = {}

@@ -4,56 +4,40 @@ application.
 
 Every decision is a pure function of (seed, link, sequence number) -- the sequence number
 of a pose is the tick it was taken at -- never of thread timing or wall time, so lockstep
-runs reproduce exactly (``draws.py``). Each fault is a module of this package, found by
-name: ``delay`` (``delay_ms``, ``jitter_ms``, ``reorder``), ``loss``, ``burst``
+runs reproduce exactly (``draws.py``). Each fault is a module of zswarm.protocol.links,
+found by what it declares (its keys, meanings, ``active`` and decisions; the package's
+docstring): ``delay`` (``delay_ms``, ``jitter_ms``, ``reorder``), ``loss``, ``burst``
 (Gilbert-Elliott), ``duplicate``, ``noise`` and ``partition`` (``[[network.partitions]]``).
-A module declares its link keys (``KEYS``, in zswarm.protocol.schema's terms: the
-``[network]`` defaults, overridable per link in ``[[network.links]]``), their meanings
-(``MEANINGS``), whether it acts on a link (``active(link)``), and one or more of its
-decisions: ``loses(link, seq)``, ``delay_ms(link, seq)``, ``duplicates(link, seq)``,
-``noise(link, seq)``. A module that loses poses names its cause in the link ledger
-(``CAUSE``; its module name by default): a lost pose is put down to the first module, in
-``FAULTS`` order, that loses it, and counted under that cause (``CAUSES``; the robots'
-reports carry the counts, links.csv has ``drop_fault_<cause>``). A new fault is one module
-here (tests/test_faults.py adds one).
+A lost pose is put down to the first module, in ``FAULTS`` order, that loses it, and
+counted under that module's cause (``CAUSES``; the robots' reports carry the counts,
+links.csv has ``drop_fault_<cause>``).
 """
 from __future__ import annotations
 
-import importlib
 import math
-import os
-import pkgutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
-from zswarm.protocol.faults.draws import HISTORY_TICKS as HISTORY_TICKS  # re-exported
-from zswarm.protocol.faults.draws import History
-from zswarm.protocol.faults.draws import uniform as uniform  # re-exported
+from zswarm.protocol import links
+from zswarm.protocol.links.draws import HISTORY_TICKS as HISTORY_TICKS  # re-exported
+from zswarm.protocol.links.draws import History
+from zswarm.protocol.links.draws import uniform as uniform  # re-exported
 from zswarm.protocol.schema import F
 
 if TYPE_CHECKING:
     from zswarm.protocol.config import LinkFaults, Partition, RobotConfig
 
-# ours first, in the order their keys are listed; any other module here follows, by name
+# ours first, in the order their keys are listed; any other fault of the package follows, by name
 OURS = ("delay", "loss", "burst", "duplicate", "noise", "partition")
-
-
-def _found() -> tuple[ModuleType, ...]:
-    folder = os.path.dirname(os.path.abspath(__file__))
-    here = [m.name for m in pkgutil.iter_modules([folder]) if m.name != "draws"]
-    names = [n for n in OURS if n in here] + sorted(n for n in here if n not in OURS)
-    return tuple(importlib.import_module(f"{__name__}.{n}") for n in names)
-
-
-FAULTS = _found()
+FAULTS = links.found("fault", OURS)
 LINK_KEYS = tuple(name for m in FAULTS for name, _ in m.KEYS)
 
 
 def cause_of(m: ModuleType) -> str:
     """The ledger cause of a fault module that loses poses: its ``CAUSE``, or its name."""
-    return str(getattr(m, "CAUSE", m.__name__.rpartition(".")[2]))
+    return str(getattr(m, "CAUSE", links.name_of(m)))
 
 
 # why a pose was lost, as a robot counts it: the world's channel lost it (or has not

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 CAUSE = "partition"            # its drops in the link ledger (drop_fault_partition)
 KEYS: tuple[tuple[str, object], ...] = ()

@@ -1,6 +1,6 @@
 """``network.model = "ns3"``: ns-3 as the channel (``pip install 'zswarm[ns3]'``), lockstep.
 
-The same ``[network.radio]`` inputs as the embedded model (zswarm.protocol.channels.radio)
+The same ``[network.radio]`` inputs as the embedded model (zswarm.protocol.links.radio)
 mapped onto ns-3's models: 802.11g ad hoc (AdhocWifiMac) on a YansWifiChannel,
 log-distance loss (``reference_loss_db`` at 1 m, ``path_loss_exponent``) and Nakagami
 fading (Rayleigh: m = 1; ``fading = "none"``: none), ``tx_power_dbm``, a noise figure that
@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from zswarm.protocol.channels.radio import Decided, RadioParams
+from zswarm.protocol.links.radio import Decided, RadioParams
 
 log = logging.getLogger("zswarm.world")
 TABLE = "radio"            # the [network.<table>] this model reads
@@ -301,8 +301,8 @@ NOT_APPLIED = ("slot_us", "difs_us", "eifs_us", "cw_slots", "preamble_us", "cca_
 
 
 def problem(table: dict[str, Any]) -> str | None:
-    """What makes the scenario unrunnable on ns-3, at load (zswarm.protocol.channels)."""
-    from zswarm.protocol.channels import radio
+    """What makes the scenario unrunnable on ns-3, at load (zswarm.protocol.links.models)."""
+    from zswarm.protocol.links import radio
     for key in NOT_APPLIED:
         if key in table and table[key] != radio.KEYS[key].default:
             return (f"network.radio.{key}: ns-3 uses its own 802.11g value (leave it at its default); "
@@ -316,5 +316,5 @@ def problem(table: dict[str, Any]) -> str | None:
 
 
 def channel(table: dict[str, Any], n: int, *, seed: int, dt_s: float) -> Ns3Channel:
-    """The model's channel from ``[network.radio]`` (zswarm.protocol.channels)."""
+    """The model's channel from ``[network.radio]`` (zswarm.protocol.links.models)."""
     return Ns3Channel(RadioParams.of(table), n, seed=seed, dt_s=dt_s)

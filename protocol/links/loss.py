@@ -3,11 +3,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from zswarm.protocol.faults.draws import STREAM_LOSS, uniform
+from zswarm.protocol.links.draws import STREAM_LOSS, uniform
 from zswarm.protocol.schema import F, unit_interval
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 CAUSE = "loss"            # its drops in the link ledger (drop_fault_loss)
 KEYS = (("loss", F("float", 0.0, unit_interval)),)

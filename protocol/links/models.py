@@ -1,55 +1,31 @@
-"""Link models, found by name: ``network.model`` picks one module of this package.
+"""Link models, found by name: ``network.model`` picks one module of zswarm.protocol.links.
 
-``"links"`` is the per-link fault emulation of zswarm.protocol.faults on its own (no
+``"links"`` is the per-link fault emulation of zswarm.protocol.links.faults on its own (no
 channel: every pose goes out, each directed link drops and delays it by its own
-numbers). Any other model is a module here named as the model (found by name: a module
-of this package with a ``channel`` function is a model), which declares beside its
-maths its keys (``KEYS``, the ``[network.<name>]`` table, written in
-zswarm.protocol.schema's terms), their meanings and units (``MEANINGS``, ``UNITS``), the
-drop causes it reports in the link ledger (``CAUSES``) and its channel (``channel(...)``).
-The world runs the channel (it knows every position and every frame); the per-link faults
-still apply on top of its decisions, at the receiver. A new model is one module here
-(tests/test_radio.py adds one); a model may keep its engine in a module beside it, as
-"radio" keeps its event loop in ``dcf``; "ns3" reads the same ``[network.radio]`` table as
-"radio".
+numbers). Any other model is the module of the package named as the model (one with a
+``channel`` function, zswarm.protocol.links). The world runs the channel (it knows every
+position and every frame); the per-link faults still apply on top of its decisions, at
+the receiver. A model may keep its engine in a module beside it, as "radio" keeps its
+event loop in ``dcf``; "ns3" reads the same ``[network.radio]`` table as "radio".
 """
 from __future__ import annotations
 
 import importlib
-import os
-import pkgutil
 from types import ModuleType
 from typing import Any
 
-from zswarm.protocol import compiled as _compiled
+from zswarm.protocol import links
 from zswarm.protocol.schema import F
 
-# the radio's event loop (dcf) is compiled at install: its compiled module only while it is
-# its source's own (zswarm.protocol.compiled)
-_compiled.prefer_current(__name__, os.path.dirname(os.path.abspath(__file__)))
-
-HERE = os.path.dirname(os.path.abspath(__file__))
 OURS = ("radio", "ns3")          # ours first, in this order; any other model here follows, by name
-
-
-def _found() -> tuple[str, ...]:
-    """The models here: the modules (from their sources) with a ``channel`` function. Each
-    is imported, as the schema imports every model anyway (ns-3's loads ns-3 only when a
-    channel is made)."""
-    names = [m.name for m in pkgutil.iter_modules([HERE])
-             if os.path.exists(os.path.join(HERE, f"{m.name}.py"))
-             and callable(getattr(importlib.import_module(f"{__name__}.{m.name}"), "channel", None))]
-    return tuple([n for n in OURS if n in names] + sorted(n for n in names if n not in OURS))
-
-
-MODELS = ("links", *_found())
+MODELS = ("links", *(links.name_of(m) for m in links.found("model", OURS)))
 
 
 def module(name: str) -> ModuleType | None:
     """The module of model ``name`` (None: "links", no channel)."""
     if name == "links":
         return None
-    return importlib.import_module(f"zswarm.protocol.channels.{name}")
+    return importlib.import_module(f"zswarm.protocol.links.{name}")
 
 
 def _modules() -> dict[str, ModuleType]:
@@ -67,9 +43,9 @@ def schema() -> dict[str, F]:
 
 def meanings() -> dict[str, str]:
     out = {"network.model": "the link model: \"links\" (per-link faults only) or a channel the world "
-                            "runs: \"radio\" (embedded, zswarm.protocol.channels.radio) or \"ns3\" (ns-3, "
+                            "runs: \"radio\" (embedded, zswarm.protocol.links.radio) or \"ns3\" (ns-3, "
                             "pip install 'zswarm[ns3]'; reads [network.radio])"
-                            + "".join(f" or \"{n}\" (zswarm.protocol.channels.{n})"
+                            + "".join(f" or \"{n}\" (zswarm.protocol.links.{n})"
                                       for n in MODELS[1:] if n not in OURS)
                             + "; the faults apply on top"}
     for name, m in _modules().items():

@@ -1,5 +1,5 @@
 """``network.model = "radio"``: a shared 2.4 GHz channel, in pure maths (numpy, no I/O).
-Its keys and parameters are here; its event loop is zswarm.protocol.channels.dcf.
+Its keys and parameters are here; its event loop is zswarm.protocol.links.dcf.
 
 Every robot's pose of tick k is one broadcast frame offered at ``k dt`` (a lockstep tick's
 poses go out together). A frame from s reaches r with
@@ -49,7 +49,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from zswarm.protocol.channels.dcf import (
+from zswarm.protocol.links.dcf import (
     CAUSE_CODES,
     COLLISION,
     DELIVERED,
@@ -179,5 +179,5 @@ class RadioParams:
 
 
 def channel(table: dict[str, Any], n: int, *, seed: int, dt_s: float) -> RadioChannel:
-    """The model's channel from its ``[network.radio]`` table (zswarm.protocol.channels)."""
+    """The model's channel from its ``[network.radio]`` table (zswarm.protocol.links.models)."""
     return RadioChannel(RadioParams.of(table), n, seed=seed, dt_s=dt_s)

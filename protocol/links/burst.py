@@ -7,11 +7,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from zswarm.protocol.faults.draws import STREAM_GE, STREAM_LOSS, History, uniform
+from zswarm.protocol.links.draws import STREAM_GE, STREAM_LOSS, History, uniform
 from zswarm.protocol.schema import F, unit_interval
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 CAUSE = "burst"            # its drops in the link ledger (drop_fault_burst)
 KEYS = (("ge_p", F("float", 0.0, unit_interval)),

@@ -1,4 +1,4 @@
-"""The embedded radio's channel (zswarm.protocol.channels.radio): 802.11 broadcast DCF on a
+"""The embedded radio's channel (zswarm.protocol.links.radio): 802.11 broadcast DCF on a
 shared medium, with path loss, fading and SINR reception, as a pure function of (seed,
 positions, traffic). Its model, keys and defaults are radio.py's docstring; this module
 is the event loop."""
@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:
-    from zswarm.protocol.channels.radio import RadioParams
+    from zswarm.protocol.links.radio import RadioParams
 
 LIGHT_MPS = 299_792_458.0
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from zswarm.protocol.faults.draws import STREAM_DUP, uniform
+from zswarm.protocol.links.draws import STREAM_DUP, uniform
 from zswarm.protocol.schema import F, unit_interval
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 KEYS = (("duplicate", F("float", 0.0, unit_interval)),)
 MEANINGS = {"duplicate": "probability that a pose arrives twice (the copy is counted and ignored)"}

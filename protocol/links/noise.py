@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from zswarm.protocol.faults.draws import STREAM_NOISE, uniform
+from zswarm.protocol.links.draws import STREAM_NOISE, uniform
 from zswarm.protocol.schema import F, non_negative
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 KEYS = (("noise_position_m", F("float", 0.0, non_negative)),
         ("noise_heading_rad", F("float", 0.0, non_negative)))

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from zswarm.protocol.faults.draws import STREAM_DELAY, uniform
+from zswarm.protocol.links.draws import STREAM_DELAY, uniform
 from zswarm.protocol.schema import F, non_negative
 
 if TYPE_CHECKING:
-    from zswarm.protocol.faults import Link
+    from zswarm.protocol.links.faults import Link
 
 KEYS = (("delay_ms", F("float", 0.0, non_negative)),
         ("jitter_ms", F("float", 0.0, non_negative)),
