@@ -145,14 +145,13 @@ class AgentCore:
         """The pose this robot publishes for ``state``: where it is, or its lie when its
         host is a compromised one (``config.attacks``, zswarm.protocol.attacks)."""
         if self.liar is None:
-            return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=state.x_m,
-                        y_m=state.y_m, theta_rad=state.theta_rad, v_mps=state.v_mps,
-                        omega_radps=state.omega_radps, stamp_ns=stamp_ns)
+            return Pose(robot_id=state.robot_id, t_s=state.t_s, kin=state.kin, stamp_ns=stamp_ns)
+        own = state.kin
         x, y, th, v, w = self.liar.claim(
-            state.t_s, (state.x_m, state.y_m, state.theta_rad, state.v_mps, state.omega_radps),
+            state.t_s, (own.x_m, own.y_m, own.theta_rad, own.v_mps, own.omega_radps),
             {j: (k.x_m, k.y_m) for j, k in self.known.items()})
-        return Pose(robot_id=state.robot_id, tick=state.tick, t_s=state.t_s, x_m=x, y_m=y,
-                    theta_rad=th, v_mps=v, omega_radps=w, stamp_ns=stamp_ns)
+        return Pose(robot_id=state.robot_id, t_s=state.t_s, stamp_ns=stamp_ns,
+                    kin=Kin(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, tick=state.tick))
 
     def receive(self, pose: Pose, now_ns: int = 0) -> bool:
         """A neighbour's pose as it arrives: the link-fault emulation decides whether it is
@@ -177,8 +176,9 @@ class AgentCore:
                 return False
             dx, dy, dth = link.noise(seq)
             if dx or dy or dth:
-                pose = msgspec.structs.replace(pose, x_m=pose.x_m + dx, y_m=pose.y_m + dy,
-                                               theta_rad=pose.theta_rad + dth)
+                k = pose.kin
+                pose = msgspec.structs.replace(pose, kin=msgspec.structs.replace(
+                    k, x_m=k.x_m + dx, y_m=k.y_m + dy, theta_rad=k.theta_rad + dth))
         usable, delay_ms = self.usable(link, pose, now_ns)
         self.book.received(pose.robot_id, seq, delivered=True, duplicated=duplicated,
                            delay_ms=delay_ms)
@@ -206,7 +206,7 @@ class AgentCore:
         if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):   # bounded: the newest
             del box[next(iter(box))]
         newest = next(reversed(box), -1)
-        box[pose.tick] = Held(kin=Kin.of(pose), usable=usable, stamp_ns=pose.stamp_ns)
+        box[pose.tick] = Held(kin=pose.kin, usable=usable, stamp_ns=pose.stamp_ns)
         if pose.tick < newest:          # came out of order: the box stays in tick order
             held = sorted(box.items())
             box.clear()
@@ -268,7 +268,7 @@ class AgentCore:
                       for j, k in self.known.items() if j not in self.lost and j not in self.flagged}
         law_nb = (neighbours if len(self.law_watch) == len(self.watch) else
                   {j: k for j, k in neighbours.items() if j in self.law_watch})
-        own = Kin.of(state)
+        own = state.kin
         obs = Observation(robot_id=self.robot_id, tick=state.tick, t_s=state.t_s, dt_s=self.dt_s,
                           own=own, neighbours=law_nb, near=self.near)
         d = self.law(obs, self.setup, self.memory)

@@ -1,6 +1,6 @@
 """Wire messages: frozen, versioned records encoded as msgpack maps.
 
-Every message is a msgpack map with ``"v"`` (schema version, int, currently 1),
+Every message is a msgpack map with ``"v"`` (schema version, int, currently 2),
 ``"k"`` (message kind, str) and the fields below. Schema evolution follows msgspec's
 rules: a decoder ignores fields it does not know, fields added later always have a
 default, a field is never renamed or retyped, and an unknown ``v`` is rejected.
@@ -12,9 +12,13 @@ records are frozen msgspec Structs built by keyword only.
 A robot written in another language joins a swarm by speaking these records on the
 keys of ``zswarm.protocol.keys``.
 
+Kin (inside a state and a pose, not a message of its own; zswarm.protocol.kinematics): a
+    robot's kinematics as an array, in this order: x_m float [m], y_m float [m],
+    theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float
+    [rad/s], tick int (the tick it was taken at), age_s float [s] (0 on the wire; how old
+    the pose it was reckoned from is). A decoder ignores elements past the ones it knows.
 RobotState ("state", world -> agent, key state/<id>): the robot's own odometry at a tick.
-    robot_id int, tick int, t_s float [s] simulated time, x_m float [m], y_m float [m],
-    theta_rad float [rad, wrapped to (-pi, pi]], v_mps float [m/s], omega_radps float [rad/s],
+    robot_id int, t_s float [s] simulated time, kin Kin (its tick is the state's tick),
     final bool (default false): the run ended at this tick; the robot answers with its
     final Report and no command; lost list[int] the robots the world has declared lost
     (stopped: obstacles now) and
@@ -31,13 +35,15 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     (default empty: the scenario's) the target (x, y) [m] once a goal has moved it
     (``zswarm run --ros2-goals`` or ``--goals FILE``).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
-    same fields as RobotState, plus stamp_ns int (publisher's wall clock, ns since the
+    robot_id, t_s and kin as in RobotState, plus stamp_ns int (publisher's wall clock, ns since the
     epoch; 0 when not stamped).
 Command ("cmd", agent -> world, key cmd/<id>): actuation only, every tick.
     robot_id int, tick int, alpha_mps2 float [m/s^2] translational acceleration,
     beta_radps2 float [rad/s^2] angular acceleration, scenario_fp str the robot's scenario
     fingerprint ("" = not checked): a world refuses a run whose robots disagree with it.
-    (Until this version the command also carried the law's diagnostics and the link
+    (Until version 2 a state and a pose carried tick, x_m, y_m, theta_rad, v_mps and
+    omega_radps as fields of their own, now ``kin``. Until the version before it, the
+    command also carried the law's diagnostics and the link
     counters every tick; a decoder ignores those fields if an older robot sends them.)
 Report ("report", agent -> world, key report/<id>): what the robot's law and links did,
     every ``runtime.flush_every_ticks`` ticks (at most 100) and once more at the end of a
@@ -90,11 +96,13 @@ from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Final, Literal, Type
 
 import msgspec
 
+from zswarm.protocol.kinematics import F, Int, Kin
+
 if TYPE_CHECKING:
     import numpy as np
     import numpy.typing as npt
 
-VERSION: Final = 1
+VERSION: Final = 2
 MAX_MESSAGE_BYTES = 16384
 MAX_REPORT_BYTES = 131072
 DIAG_COLUMNS = ("force_x", "force_y", "phi_rad", "phi_dot_radps", "e_rad", "active", "weight",
@@ -109,10 +117,7 @@ class ProtocolError(ValueError):
 
 
 # field types with their bounds: finite floats (NaN fails every bound), ints within
-# +-2**62, capped strings, arrays and bytes
-_BIG = 1.7976931348623157e308
-F = Annotated[float, msgspec.Meta(ge=-_BIG, le=_BIG)]
-Int = Annotated[int, msgspec.Meta(gt=-(2**62), lt=2**62)]
+# +-2**62 (both zswarm.protocol.kinematics'), capped strings, arrays and bytes
 S = Annotated[str, msgspec.Meta(max_length=1024)]
 Ints = Annotated[tuple[Int, ...], msgspec.Meta(max_length=256)]
 Floats = Annotated[tuple[F, ...], msgspec.Meta(max_length=256)]
@@ -123,22 +128,23 @@ Bin = Annotated[bytes, msgspec.Meta(max_length=MAX_REPORT_BYTES)]
 
 class _Record(msgspec.Struct, frozen=True, kw_only=True, tag_field="k"):
     KIND: ClassVar[str]
-    v: Literal[1] = VERSION
+    v: Literal[2] = VERSION
 
 
 M = TypeVar("M", bound=_Record)            # a message record type
 
 
 class _Kinematic(_Record, frozen=True, kw_only=True):
-    """The fields a robot's state and its pose share: who, when, and its kinematics."""
+    """The fields a robot's state and its pose share: who, when, and its kinematics (the
+    ``Kin`` the estimator keeps, the law and the filter read)."""
     robot_id: Int
-    tick: Int
     t_s: F
-    x_m: F
-    y_m: F
-    theta_rad: F
-    v_mps: F
-    omega_radps: F
+    kin: Kin
+
+    @property
+    def tick(self) -> int:
+        """The tick it was taken at (its ``Kin``'s)."""
+        return self.kin.tick
 
 
 class RobotState(_Kinematic, tag="state", frozen=True, kw_only=True):
@@ -273,7 +279,12 @@ def _report_columns(msg: Report) -> None:
 def _error(cls: type[_Record], exc: Exception) -> ProtocolError:
     """msgspec's message, phrased with the field it names."""
     text = str(exc)
-    field = text.rsplit("`$.", 1)[1].split("`")[0].split("[")[0] if "`$." in text else ""
+    path = text.rsplit("`$.", 1)[1].split("`")[0] if "`$." in text else ""
+    field = path.split("[")[0]
+    if field == "kin" and path.startswith("kin[") and path.endswith("]"):    # an element of the Kin array
+        at = path[4:-1]
+        if at.isdigit() and int(at) < len(Kin.__struct_fields__):
+            field = f"kin.{Kin.__struct_fields__[int(at)]}"
     if field == "v":
         return ProtocolError(f"{cls.KIND}: unsupported version ({text}; expected {VERSION})")
     if field == "k":

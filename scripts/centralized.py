@@ -38,7 +38,7 @@ class InProcess:
         if self.lies:                  # as the world's router sees the liars' poses pass
             for p in poses:
                 if p.robot_id in self.lies.liars:
-                    self.lies.on_claim(p.robot_id, p.tick, p.x_m, p.y_m)
+                    self.lies.on_claim(p.robot_id, p.tick, p.kin.x_m, p.kin.y_m)
             self.lies.observe(world.tick, world.t_s, world.state.copy(), world.live)
         for p in poses:                # tick-k poses are usable from tick k+1 on
             for rid, agent in agents.items():
@@ -119,7 +119,7 @@ class Stepper:
                                 "obstacle": obstacle, "text": text})
 
     def _on_tick(self, world, states, commands, a, b, evs) -> None:
-        rows = [(s.x_m, s.y_m, s.theta_rad, s.v_mps, s.omega_radps) for s in states]
+        rows = [(s.kin.x_m, s.kin.y_m, s.kin.theta_rad, s.kin.v_mps, s.kin.omega_radps) for s in states]
         self.traj.write_tick(states[0].tick, states[0].t_s, world.ids, rows, a, b)
         self._add(evs)
 

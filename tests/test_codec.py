@@ -7,8 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zswarm.protocol.keys import KeyError_, Keys
+from zswarm.protocol.kinematics import STATE_FIELDS, Kin
 from zswarm.protocol.messages import (
     MAX_MESSAGE_BYTES,
+    VERSION,
     Command,
     Event,
     Pose,
@@ -21,8 +23,9 @@ from zswarm.protocol.messages import (
 )
 
 SAMPLES = [
-    RobotState(robot_id=2, tick=10, t_s=0.5, x_m=1.0, y_m=-2.0, theta_rad=0.3, v_mps=0.4, omega_radps=-0.1),
-    Pose(robot_id=3, tick=11, t_s=0.55, x_m=1.5, y_m=2.5, theta_rad=-3.1, v_mps=0.0, omega_radps=0.0,
+    RobotState(robot_id=2, t_s=0.5, kin=Kin(x_m=1.0, y_m=-2.0, theta_rad=0.3, v_mps=0.4, omega_radps=-0.1,
+                                            tick=10)),
+    Pose(robot_id=3, t_s=0.55, kin=Kin(x_m=1.5, y_m=2.5, theta_rad=-3.1, v_mps=0.0, omega_radps=0.0, tick=11),
          stamp_ns=123456789),
     Command(robot_id=1, tick=12, alpha_mps2=0.25, beta_radps2=-0.75, scenario_fp="00ff"),
     Event(kind="collision", tick=40, t_s=2.0, robots=(1, 2), obstacle=-1, text="robot-robot: robots 1 and 2"),
@@ -60,22 +63,46 @@ def body(msg):
     return msgpack.unpackb(encode(msg))
 
 
+KIN = Kin.__struct_fields__
+
+
 @pytest.mark.parametrize("field,value", [("x_m", float("nan")), ("x_m", float("inf")),
                                           ("x_m", "1.0"), ("tick", 1.5), ("tick", True),
-                                          ("robot_id", None), ("v_mps", [1.0])])
+                                          ("robot_id", None), ("v_mps", [1.0]), ("t_s", "0")])
 def test_wrong_values_are_rejected(field, value):
+    """A wrong value is refused naming its field, inside the Kin array too (state.kin.x_m)."""
     b = body(SAMPLES[0])
-    b[field] = value
-    with pytest.raises(ProtocolError, match=field):
+    if field in KIN:
+        b["kin"][KIN.index(field)] = value
+        field = f"kin.{field}"
+    else:
+        b[field] = value
+    with pytest.raises(ProtocolError, match=f"state.{field}:"):
         decode(msgpack.packb(b), RobotState)
+
+
+def test_kin_goes_on_the_wire_as_an_array_in_field_order():
+    """A pose's Kin is an array in Kin's field order; elements a decoder does not know (a
+    later version's) are ignored, a short array is refused naming the field."""
+    b = body(SAMPLES[1])
+    assert KIN == (*STATE_FIELDS, "tick", "age_s")
+    assert b["kin"] == [1.5, 2.5, -3.1, 0.0, 0.0, 11, 0.0] and "x_m" not in b and "tick" not in b
+    assert decode(msgpack.packb(b), Pose).kin == SAMPLES[1].kin and decode(encode(SAMPLES[1]), Pose).tick == 11
+    b["kin"] = [*b["kin"], 9.5, "later"]
+    assert decode(msgpack.packb(b), Pose) == SAMPLES[1]
+    b["kin"] = b["kin"][:4]
+    with pytest.raises(ProtocolError, match="pose.kin: Expected `array` of at least length 5"):
+        decode(msgpack.packb(b), Pose)
 
 
 def test_unknown_version_missing_field_wrong_kind():
     b = body(SAMPLES[0])
     with pytest.raises(ProtocolError, match="version"):
-        decode(msgpack.packb(dict(b, v=2)), RobotState)
-    del b["x_m"]
-    with pytest.raises(ProtocolError, match="missing field 'x_m'"):
+        decode(msgpack.packb(dict(b, v=VERSION + 1)), RobotState)
+    with pytest.raises(ProtocolError, match="version"):
+        decode(msgpack.packb(dict(b, v=1)), RobotState)        # version 1 had no kin
+    del b["kin"]
+    with pytest.raises(ProtocolError, match="missing field 'kin'"):
         decode(msgpack.packb(b), RobotState)
     with pytest.raises(ProtocolError, match="kind"):
         decode(encode(SAMPLES[1]), RobotState)
@@ -90,7 +117,7 @@ def test_unknown_fields_are_ignored_for_evolution():
 def test_sizes_are_capped():
     with pytest.raises(ProtocolError, match="exceeds"):
         decode(b"\x90" * (MAX_MESSAGE_BYTES + 1), Pose)
-    huge = msgpack.packb({"v": 1, "k": "event", "kind": "x", "tick": 1, "t_s": 0.0,
+    huge = msgpack.packb({"v": VERSION, "k": "event", "kind": "x", "tick": 1, "t_s": 0.0,
                           "robots": list(range(1000))})
     with pytest.raises(ProtocolError):
         decode(huge, Event)
@@ -114,16 +141,17 @@ def test_random_bytes_raise_only_protocol_error(data):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.dictionaries(st.sampled_from(["v", "k", "robot_id", "tick", "t_s", "x_m", "y_m",
-                                        "theta_rad", "v_mps", "omega_radps", "zz"]),
+@given(st.dictionaries(st.sampled_from(["v", "k", "robot_id", "t_s", "kin", "zz"]),
                        st.one_of(st.integers(-2**63, 2**64 - 1), st.floats(), st.text(max_size=5), st.none(),
-                                 st.booleans(), st.lists(st.integers(-2**63, 2**64 - 1), max_size=3))))
+                                 st.booleans(), st.lists(st.integers(-2**63, 2**64 - 1), max_size=3),
+                                 st.lists(st.one_of(st.floats(), st.integers(-2**63, 2**64 - 1)),
+                                          min_size=4, max_size=8))))
 def test_random_maps_raise_only_protocol_error(d):
     try:
         msg = decode(msgpack.packb(d), RobotState)
     except ProtocolError:
         return
-    assert all(math.isfinite(getattr(msg, f)) for f in ("t_s", "x_m", "y_m", "theta_rad"))
+    assert math.isfinite(msg.t_s) and all(math.isfinite(getattr(msg.kin, f)) for f in STATE_FIELDS)
 
 
 def test_keys_are_built_and_parsed_in_one_place():
@@ -138,30 +166,18 @@ def test_keys_are_built_and_parsed_in_one_place():
         Keys("bad/run")
 
 
-def test_kin_of_takes_each_field_by_name():
-    """Each field of Kin.of holds the message's field of the same name, for a pose and
-    for a state."""
-    from zswarm.protocol.kinematics import Kin
-    for msg in SAMPLES[:2]:
-        k = Kin.of(msg)
-        assert k == Kin(x_m=msg.x_m, y_m=msg.y_m, theta_rad=msg.theta_rad, v_mps=msg.v_mps,
-                        omega_radps=msg.omega_radps, tick=msg.tick)
-        assert (k.x_m, k.theta_rad, k.omega_radps, k.tick) == (msg.x_m, msg.theta_rad,
-                                                                msg.omega_radps, msg.tick)
-
-
 def test_filter_rows_two_per_decided_tick_or_none():
     base = dict(robot_id=2, tick=1, diag_ticks=np.arange(2, dtype="<i8").tobytes(),
                 diag=np.zeros(18, dtype="<f8").tobytes())
     ok = decode(encode(Report(**base, filter_rows=np.array([1.0, 0.3, 0.0, 1e300]).tobytes())), Report)
     assert ok.filter_array().tolist() == [[1.0, 0.3], [0.0, 1e300]]
     assert decode(encode(Report(**base)), Report).filter_array().shape == (0, 2)   # filter off
-    bad = msgpack.packb({"v": 1, "k": "report", "robot_id": 2, "tick": 1,
+    bad = msgpack.packb({"v": VERSION, "k": "report", "robot_id": 2, "tick": 1,
                          "diag_ticks": base["diag_ticks"], "diag": base["diag"],
                          "filter_rows": np.zeros(3, dtype="<f8").tobytes()})
     with pytest.raises(ProtocolError, match="filter_rows"):
         decode(bad, Report)
-    nan = msgpack.packb({"v": 1, "k": "report", "robot_id": 2, "tick": 1,
+    nan = msgpack.packb({"v": VERSION, "k": "report", "robot_id": 2, "tick": 1,
                          "diag_ticks": base["diag_ticks"], "diag": base["diag"],
                          "filter_rows": np.array([0.0, np.nan, 0.0, 1.0]).tobytes()})
     with pytest.raises(ProtocolError, match="filter_rows"):

@@ -11,6 +11,7 @@ import zenoh
 
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 from zswarm.protocol.keys import Keys
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.messages import Command, Pose, RobotState, encode
 from zswarm.protocol.session import client_config
 
@@ -19,10 +20,16 @@ ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
 def junk(rng: random.Random, kind: str, rid: int):
     """One malformed payload for a key of robot rid."""
-    kin = dict(robot_id=rid, tick=3, t_s=0.1, x_m=1.0, y_m=1.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0)
+    kin = dict(robot_id=rid, t_s=0.1, kin=Kin(x_m=1.0, y_m=1.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=3))
     valid = {"cmd": Command(robot_id=rid, tick=3, alpha_mps2=0.1, beta_radps2=0.1), "pose": Pose(**kin),
              "state": RobotState(**kin)}[kind]
     body = msgpack.unpackb(encode(valid))
+
+    def set_tick(value):             # a state's and a pose's tick is in their Kin array
+        if "kin" in body:
+            body["kin"][5] = value
+        else:
+            body["tick"] = value
     choice = rng.randrange(9)
     if choice == 0:
         return rng.randbytes(rng.randrange(0, 600))
@@ -32,11 +39,14 @@ def junk(rng: random.Random, kind: str, rid: int):
     if choice == 2:
         body[rng.choice([k for k in body if k not in ("v", "k")])] = rng.choice(["x", None, [1], {}, True])
     elif choice == 3:
-        field = rng.choice(["t_s", "x_m", "alpha_mps2", "y_m", "beta_radps2"])
-        if field in body:
-            body[field] = rng.choice([math.nan, math.inf, -math.inf])
+        bad = rng.choice([math.nan, math.inf, -math.inf])
+        field = rng.choice(["t_s", "kin", "alpha_mps2", "beta_radps2"])
+        if field == "kin" and "kin" in body:
+            body["kin"][rng.randrange(5)] = bad                     # x_m ... omega_radps
+        elif field in body:
+            body[field] = bad
         else:
-            body["tick"] = math.nan
+            set_tick(math.nan)
     elif choice == 4:
         body["link_from"] = list(range(rng.choice([300, 5000])))
     elif choice == 5:
@@ -44,10 +54,10 @@ def junk(rng: random.Random, kind: str, rid: int):
     elif choice == 6:
         body["robot_id"] = rng.choice([0, 99, -5, rid + 1000])
     elif choice == 7:
-        body["tick"] = rng.choice([0, 1, 2, 10**9, 2**40])      # long past / far future
+        set_tick(rng.choice([0, 1, 2, 10**9, 2**40]))      # long past / far future
     else:
         body["k"] = rng.choice(["state", "pose", "cmd", "event"])
-        body["tick"] = 10**7
+        set_tick(10**7)
     return msgpack.packb(body)
 
 

@@ -6,6 +6,7 @@ from conftest import SCENARIOS
 from zswarm.agents.core import AgentCore
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.messages import Pose
 
 
@@ -14,8 +15,8 @@ def test_a_robot_holds_the_poses_its_delay_holds_back():
     core = AgentCore(robot_config(sc, 1))
     for tick in range(0, 120):
         for j in core.watch:
-            core.receive(Pose(robot_id=j, tick=tick, t_s=tick * 0.05, x_m=float(j), y_m=0.0,
-                              theta_rad=0.0, v_mps=0.0, omega_radps=0.0, stamp_ns=0))
+            core.receive(Pose(robot_id=j, t_s=tick * 0.05, stamp_ns=0, kin=Kin(
+                x_m=float(j), y_m=0.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=tick)))
         if tick >= 1:
             assert core.missing(tick + 1) == [], tick + 1     # every pose it needs is in hand
     assert all(core.known[j].tick == 120 - 1 - 80 for j in core.watch)

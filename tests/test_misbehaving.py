@@ -36,8 +36,7 @@ class Robot1:
         self.token = session.liveliness().declare_token(keys.alive_robot(1))
 
     def pose_of(self, st):
-        return encode(Pose(robot_id=1, tick=st.tick, t_s=st.t_s, x_m=st.x_m, y_m=st.y_m,
-                           theta_rad=st.theta_rad, v_mps=st.v_mps, omega_radps=st.omega_radps))
+        return encode(Pose(robot_id=1, t_s=st.t_s, kin=st.kin))
 
     def command(self, st):
         self.cmd.put(encode(Command(robot_id=1, tick=st.tick, alpha_mps2=0.0, beta_radps2=0.0,

@@ -16,6 +16,7 @@ from zswarm.agents.process import WAKE, AgentShell
 from zswarm.protocol import scenario as scn
 from zswarm.protocol.config import robot_config
 from zswarm.protocol.keys import Keys
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.messages import Pose, encode
 from zswarm.protocol.session import client_config, free_tcp_endpoint, hub_config
 
@@ -45,8 +46,8 @@ def swarm():
 
 
 def pose(j: int, tick: int) -> bytes:
-    return encode(Pose(robot_id=j, tick=tick, t_s=0.05 * tick, x_m=float(j), y_m=0.0,
-                       theta_rad=0.0, v_mps=0.0, omega_radps=0.0))
+    return encode(Pose(robot_id=j, t_s=0.05 * tick, kin=Kin(x_m=float(j), y_m=0.0, theta_rad=0.0,
+                                                          v_mps=0.0, omega_radps=0.0, tick=tick)))
 
 
 def later(delay_s: float, fn) -> threading.Thread:

@@ -10,6 +10,7 @@ import zenoh
 
 from tests.conftest import SCENARIOS, load_summary, running_swarm, zswarm
 from zswarm.protocol.keys import Keys
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.messages import Command, Pose, encode
 from zswarm.protocol.session import client_config
 
@@ -62,9 +63,8 @@ def test_rogue_cannot_command_robot_2(tmp_path):
             for tick in range(0, 1600, 2):    # ticks the run can be at: one would match
                 for rid, pub in pubs.items():  # robot 2's key, and robot 1's own
                     pub.put(encode(Command(robot_id=rid, tick=tick, alpha_mps2=2.0, beta_radps2=6.0)))
-                    poses[rid].put(encode(Pose(robot_id=rid, tick=tick + 1, t_s=0.0, x_m=50.0,
-                                               y_m=50.0, theta_rad=0.0, v_mps=0.0,
-                                               omega_radps=0.0)))
+                    poses[rid].put(encode(Pose(robot_id=rid, t_s=0.0, kin=Kin(
+                        x_m=50.0, y_m=50.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=tick + 1))))
                     sent += 2
             time.sleep(0.005)
     run.communicate(timeout=60)

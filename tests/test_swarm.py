@@ -76,7 +76,7 @@ def test_distributed_run_equals_in_process_reference_bit_for_bit(paper_potential
 
     def on_tick(world, states, cmds, a, b, events):
         for k, st in enumerate(states):
-            ref.append((st.tick, st.robot_id, st.x_m, st.y_m, st.theta_rad, float(a[k])))
+            ref.append((st.tick, st.robot_id, st.kin.x_m, st.kin.y_m, st.kin.theta_rad, float(a[k])))
     world, _ = centralized.run(sc, on_tick=on_tick)
     got = [(r["tick"], r["robot_id"], r["x_m"], r["y_m"], r["theta_rad"], r["alpha"]) for r in rows]
     assert got == ref

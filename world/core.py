@@ -13,6 +13,7 @@ import numpy as np
 
 from zswarm.protocol import formation
 from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.messages import Command, RobotState
 from zswarm.world import checks, physics, reports
 from zswarm.world.ledger import Ledger
@@ -123,8 +124,8 @@ class WorldCore:
                 near_motion = tuple(chain.from_iterable(map(motions.__getitem__, idx)))
             x, y, th, v, w = rows[k]
             told = self.ledger.told.get(rid, ((), (), ()))
-            out.append(RobotState(robot_id=rid, tick=self.tick, t_s=t_s, x_m=x, y_m=y, theta_rad=th,
-                                  v_mps=v, omega_radps=w, lost=lost, lost_xy_m=lost_xy, near=near,
+            kin = Kin(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, tick=self.tick)
+            out.append(RobotState(robot_id=rid, t_s=t_s, kin=kin, lost=lost, lost_xy_m=lost_xy, near=near,
                                   near_xy_m=near_xy, near_motion=near_motion,
                                   scenario_fp=self.fingerprint, final=final,
                                   radio_from=told[0], radio_seq=told[1], radio_delay_us=told[2],

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from zswarm.protocol.config import WorldConfig
+from zswarm.protocol.kinematics import Kin
 from zswarm.protocol.links import faults, models
 from zswarm.protocol.messages import Pose, encode
 
@@ -70,8 +71,8 @@ class Ledger:
             return
         rows = state.tolist()
         stamp = STAMP_NS if self.config.realtime else 0
-        sizes = [len(encode(Pose(robot_id=rid, tick=tick, t_s=tick * self.config.dt_s, x_m=r[0], y_m=r[1],
-                                 theta_rad=r[2], v_mps=r[3], omega_radps=r[4], stamp_ns=stamp)))
+        sizes = [len(encode(Pose(robot_id=rid, t_s=tick * self.config.dt_s, stamp_ns=stamp,
+                                 kin=Kin.of_row(r, tick))))
                  for rid, r in zip(self.ids, rows, strict=True)]
         mask = np.array([rid in live for rid in self.ids])
         decided = ch.offer(tick, state[:, :2], sizes, mask) + ch.advance()

@@ -72,7 +72,7 @@ class PoseWatch:
             pose = self.keys.decode_robot_message(sample.payload.to_bytes(), Pose, key=str(sample.key_expr))
         except ProtocolError:
             return                         # the robots reject it too, and count it
-        self.on_claim(rid, pose.tick, pose.x_m, pose.y_m)
+        self.on_claim(rid, pose.tick, pose.kin.x_m, pose.kin.y_m)
 
     def flooding(self, live: set[int]) -> list[tuple[int, str, str]]:
         """While a tick waits for commands: (robot, cause, why) of each live robot whose key
