@@ -35,11 +35,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 
+from zswarm.agents.law_io import Decision
 from zswarm.protocol import envelope
 from zswarm.protocol.config import Limits, Obstacle, Safety
 from zswarm.protocol.kinematics import Kin
@@ -53,14 +54,6 @@ URGENT_H_MPS = 0.05         # ... times (1 + h-)^2 / (h+ + this)^2: the row near
 UNCHANGED = 0
 CHANGED = 1
 RELAXED = 2                 # no command keeps every row: the least violation
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Filtered:
-    alpha_mps2: float
-    beta_radps2: float
-    code: int                      # UNCHANGED, CHANGED or RELAXED
-    barrier_min_mps: float         # the smallest h over the constraints (inf: none)
 
 
 def brake_mps2(safety: Safety, limits: Limits) -> float:
@@ -319,15 +312,17 @@ def brake(v: float, w: float, dt_s: float, limits: Limits) -> XY:
     return (max(-amax, min(amax, -v / dt_s)), max(-bmax, min(bmax, -w / dt_s)))
 
 
-def safe_command(own: Kin, alpha_mps2: float, beta_radps2: float, others: Iterable[Kin],
-                 obstacles: Iterable[Obstacle], *, safety: Safety, limits: Limits, dt_s: float,
-                 own_error: XY = (0.0, 0.0), lag_s: float = 0.0) -> Filtered:
-    """The command nearest the law's ``(alpha, beta)`` that keeps every row within the
-    admitted box (module text). ``own``: its ``Kin``;
+def safe_command(own: Kin, law: Decision, others: Iterable[Kin], obstacles: Iterable[Obstacle],
+                 *, safety: Safety, limits: Limits, dt_s: float, own_error: XY = (0.0, 0.0),
+                 lag_s: float = 0.0) -> Decision:
+    """The law's ``Decision`` with the command nearest its ``(alpha, beta)`` that keeps every
+    row within the admitted box (module text), what the filter did (``filter_code``) and
+    the smallest barrier value (``barrier_min_mps``). ``own``: its ``Kin``;
     ``others``: the other robots' ``Kin``, each with the age of the pose it was reckoned
     from (``age_s``), every one reckoned ``lag_s`` further, to when the command applies;
     ``obstacles``: discs with ``center_m`` and ``radius_m``; ``own_error``: as in
     ``constraints``."""
+    alpha_mps2, beta_radps2 = float(law.alpha_mps2), float(law.beta_radps2)
     v, w = own.v_mps, own.omega_radps
     lo, hi = admitted_bounds(v, w, dt_s, safety, limits)
     found = constraints(own, others, obstacles, safety=safety, limits=limits,
@@ -342,10 +337,10 @@ def safe_command(own: Kin, alpha_mps2: float, beta_radps2: float, others: Iterab
     # keeps every row (the world applies the same command either way)
     if a0 == min(wa_hi, max(wa_lo, alpha_mps2)) and b0 == min(wb_hi, max(wb_lo, beta_radps2)) and all(
             ga * a0 + gb * b0 <= g + 1e-9 for (ga, gb), g in zip(rows, rhs, strict=False)):
-        return Filtered(alpha_mps2=alpha_mps2, beta_radps2=beta_radps2, code=UNCHANGED,
-                        barrier_min_mps=h_min)
+        return replace(law, alpha_mps2=alpha_mps2, beta_radps2=beta_radps2, filter_code=UNCHANGED,
+                       barrier_min_mps=h_min)
     if not rows:
-        return Filtered(alpha_mps2=a0, beta_radps2=b0, code=CHANGED, barrier_min_mps=h_min)
+        return replace(law, alpha_mps2=a0, beta_radps2=b0, filter_code=CHANGED, barrier_min_mps=h_min)
     x = _solve(alpha_mps2, beta_radps2, rows, rhs, lo, hi, safety.point_m)
     if x is None:
         # each row per metre of |dp| (its violation an acceleration along dp, whatever the
@@ -361,8 +356,8 @@ def safe_command(own: Kin, alpha_mps2: float, beta_radps2: float, others: Iterab
         x = _solve(alpha_mps2, beta_radps2, unit, reachable, lo, hi, d, stale=found.stale, hs=hs)
         if x is None:                      # not reached: the relaxed QP is always feasible
             x = brake(v, w, dt_s, limits)
-        return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=RELAXED, barrier_min_mps=h_min)
-    return Filtered(alpha_mps2=x[0], beta_radps2=x[1], code=CHANGED, barrier_min_mps=h_min)
+        return replace(law, alpha_mps2=x[0], beta_radps2=x[1], filter_code=RELAXED, barrier_min_mps=h_min)
+    return replace(law, alpha_mps2=x[0], beta_radps2=x[1], filter_code=CHANGED, barrier_min_mps=h_min)
 
 
 def _solve(alpha: float, beta: float, rows: Sequence[XY], rhs: Sequence[float], lo: XY, hi: XY,

@@ -19,7 +19,7 @@ from typing import Any
 import msgspec
 
 from zswarm.agents import barrier, trust
-from zswarm.agents.laws import Kin, LawError, Observation, Setup, dead_reckon
+from zswarm.agents.laws import Decision, Kin, LawError, Observation, Setup, dead_reckon
 from zswarm.agents.registry import resolve
 from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
@@ -278,18 +278,17 @@ class AgentCore:
         if not (math.isfinite(alpha) and math.isfinite(beta)):
             raise LawError(f"formation.law {self.config.law!r} returned a non-finite command "
                            f"(alpha {alpha}, beta {beta}) at tick {state.tick}")
-        filtered = None
         if self.safety.on:
-            filtered = self.filtered(own, alpha, beta, neighbours, dict(zip(order, ages, strict=True)))
-            alpha, beta = filtered.alpha_mps2, filtered.beta_radps2
+            d = self.filtered(own, d, neighbours, dict(zip(order, ages, strict=True)))
+            alpha, beta = d.alpha_mps2, d.beta_radps2
         self.book.decided(state.tick, d, order, ages,
-                          [self.transit_ms.get(j, 0.0) for j in order], filtered=filtered)
+                          [self.transit_ms.get(j, 0.0) for j in order], filtered=self.safety.on)
         return Command(robot_id=self.robot_id, tick=state.tick, alpha_mps2=alpha,
                        beta_radps2=beta, scenario_fp=self.fingerprint)
 
-    def filtered(self, own: Kin, alpha: float, beta: float, neighbours: dict[int, Kin],
-                 ages_ms: dict[int, float]) -> barrier.Filtered:
-        """The law's command through the safety filter (zswarm.agents.barrier): every robot
+    def filtered(self, own: Kin, law: Decision, neighbours: dict[int, Kin],
+                 ages_ms: dict[int, float]) -> Decision:
+        """The law's Decision through the safety filter (zswarm.agents.barrier): every robot
         the range sensor sees now (age 0), every other robot it holds a pose of (dead-reckoned
         by the pose's age, whose error bounds its row takes), and every obstacle it knows
         (the lost robots' discs among them)."""
@@ -305,7 +304,7 @@ class AgentCore:
             own_error = (barrier.pose_error(lag, own.v_mps, own.omega_radps, safety=self.safety,
                                             limits=self.config.limits, admitted=False)[0], 0.0)
             own = dead_reckon(own, lag)
-        return barrier.safe_command(own, alpha, beta, others, self.setup.obstacles,
+        return barrier.safe_command(own, law, others, self.setup.obstacles,
                                     safety=self.safety, limits=self.config.limits,
                                     dt_s=self.dt_s, own_error=own_error, lag_s=lag)
 

@@ -21,7 +21,6 @@ from zswarm.protocol.messages import DIAG_COLUMNS, LINK_SERIES_EVERY, NO_BARRIER
 from zswarm.protocol.percentiles import percentile_of_counts
 
 if TYPE_CHECKING:
-    from zswarm.agents.barrier import Filtered
     from zswarm.agents.laws import Decision
 
 MAX_ROWS = 100        # decided ticks per report (the message's size cap)
@@ -82,17 +81,18 @@ class ReportBook:
 
     # --- one decided tick ----------------------------------------------------------------
     def decided(self, tick: int, d: Decision, links: list[int], ages_ms: list[float],
-                transit_ms: list[float], filtered: Filtered | None = None) -> None:
-        """The law's Decision ``d`` of ``tick``, the age (and transit) of each link's pose
-        and what the safety filter did (``zswarm.agents.barrier.Filtered``, None: off)."""
+                transit_ms: list[float], filtered: bool = False) -> None:
+        """The Decision ``d`` of ``tick`` and the age (and transit) of each link's pose;
+        ``filtered``: the safety filter is on, and ``d`` is what it gave back (its code and
+        smallest barrier value are kept)."""
         self._fold(None if self.realtime else tick)
         mode = self.modes.setdefault(str(d.mode), len(self.modes))
         self.ticks.append(tick)
         self.rows.append((float(d.force[0]), float(d.force[1]), float(d.phi_rad),
                           float(d.phi_dot_radps), float(d.e_rad), 1.0 if d.active else 0.0,
                           float(d.weight), float(d.lyapunov_share), float(mode)))
-        if filtered is not None:
-            self.filter_rows += (float(filtered.code), min(filtered.barrier_min_mps, NO_BARRIER))
+        if filtered:
+            self.filter_rows += (float(d.filter_code), min(d.barrier_min_mps, NO_BARRIER))
         for j, age, tr in zip(links, ages_ms, transit_ms, strict=False):
             key = round(age, 2) if self.realtime else age
             hist = self.ages[j]

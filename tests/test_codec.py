@@ -237,3 +237,46 @@ def test_a_law_sees_the_range_sensors_robots_in_its_observation():
             sensed += len(want)
     assert sensed > 30
     assert "near" not in {f.name for f in dataclasses.fields(Setup)}
+
+
+def test_one_kin_from_the_world_through_the_wire_to_a_neighbours_law():
+    """The Kin a law reads of a neighbour is the one the world put in that neighbour's
+    state: the state and the pose carry it through their bytes bit for bit, the inbox keeps
+    the decoded Kin itself (no copy), and the law sees it dead-reckoned by the pose's age
+    (one tick); its own Kin is its decoded state's."""
+    from conftest import SCENARIOS
+
+    from zswarm.agents.core import AgentCore
+    from zswarm.agents.laws import dead_reckon
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.config import robot_config, world_config
+    from zswarm.world.core import WorldCore
+    sc = scn.load(f"{SCENARIOS}/swarm_10.toml", ['formation.law="tests.laws.sees:law"'])
+    world = WorldCore(world_config(sc))
+    agents = {rid: AgentCore(robot_config(sc, rid)) for rid in world.ids}
+    before: dict[int, Pose] = {}
+    seen = 0
+    for _ in range(4):
+        sent = world.states()
+        states = [decode(encode(s), RobotState) for s in sent]
+        assert [s.kin for s in states] == [s.kin for s in sent]
+        poses = {s.robot_id: decode(encode(agents[s.robot_id].pose_of(s)), Pose) for s in states}
+        assert all(poses[s.robot_id].kin == s.kin and poses[s.robot_id].tick == s.tick for s in states)
+        cmds = {}
+        for s in states:
+            agent = agents[s.robot_id]
+            cmds[s.robot_id] = agent.decide(s)
+            obs = agent.memory["seen"][-1]
+            assert obs.own is s.kin
+            if before:
+                assert obs.neighbours and all(
+                    k == dead_reckon(before[j].kin, sc["dt_s"]) for j, k in obs.neighbours.items())
+                seen += len(obs.neighbours)
+        for s in states:
+            agent = agents[s.robot_id]
+            for j in agent.watch:
+                assert agent.receive(poses[j])
+                assert agent.inbox[j][poses[j].tick].kin is poses[j].kin
+        before = poses
+        world.step(cmds)
+    assert seen >= 3 * len(agents)

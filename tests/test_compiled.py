@@ -102,6 +102,7 @@ def test_the_compiled_envelope_gives_the_sources_floats():
 
 def test_the_compiled_filter_gives_the_sources_commands():
     from zswarm.agents import barrier
+    from zswarm.agents.laws import Decision
     pure = source_of("barrier")
     sc = scn.load(f"{SCENARIOS}/swarm_10.toml", ["obstacles=[{center_m=[1.0,1.0],radius_m=0.8}]"])
     cfg = robot_config(sc, 1)
@@ -116,11 +117,11 @@ def test_the_compiled_filter_gives_the_sources_commands():
         alpha, beta = rnd.uniform(-3, 3), rnd.uniform(-3, 3)
         kw = dict(safety=cfg.safety, limits=cfg.limits, dt_s=cfg.dt_s)
         others = [Kin(**r) for r in rows]
-        a = barrier.safe_command(own, alpha, beta, others, cfg.obstacles, **kw)
-        b = pure.safe_command(own, alpha, beta, others, cfg.obstacles, **kw)
-        assert (a.alpha_mps2, a.beta_radps2, a.code, a.barrier_min_mps) == \
-            (b.alpha_mps2, b.beta_radps2, b.code, b.barrier_min_mps)
-        codes.add(a.code)
+        a = barrier.safe_command(own, Decision(alpha_mps2=alpha, beta_radps2=beta), others, cfg.obstacles, **kw)
+        b = pure.safe_command(own, Decision(alpha_mps2=alpha, beta_radps2=beta), others, cfg.obstacles, **kw)
+        assert (a.alpha_mps2, a.beta_radps2, a.filter_code, a.barrier_min_mps) == \
+            (b.alpha_mps2, b.beta_radps2, b.filter_code, b.barrier_min_mps)
+        codes.add(a.filter_code)
     assert codes == {barrier.UNCHANGED, barrier.CHANGED, barrier.RELAXED}   # every branch
 
 
