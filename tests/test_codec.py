@@ -87,7 +87,8 @@ def test_kin_goes_on_the_wire_as_an_array_in_field_order():
     b = body(SAMPLES[1])
     assert KIN == (*STATE_FIELDS, "tick", "age_s")
     assert b["kin"] == [1.5, 2.5, -3.1, 0.0, 0.0, 11, 0.0] and "x_m" not in b and "tick" not in b
-    assert decode(msgpack.packb(b), Pose).kin == SAMPLES[1].kin and decode(encode(SAMPLES[1]), Pose).tick == 11
+    assert decode(msgpack.packb(b), Pose).kin == SAMPLES[1].kin
+    assert decode(encode(SAMPLES[1]), Pose).tick == 11
     b["kin"] = [*b["kin"], 9.5, "later"]
     assert decode(msgpack.packb(b), Pose) == SAMPLES[1]
     b["kin"] = b["kin"][:4]

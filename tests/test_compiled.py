@@ -117,8 +117,9 @@ def test_the_compiled_filter_gives_the_sources_commands():
         alpha, beta = rnd.uniform(-3, 3), rnd.uniform(-3, 3)
         kw = dict(safety=cfg.safety, limits=cfg.limits, dt_s=cfg.dt_s)
         others = [Kin(**r) for r in rows]
-        a = barrier.safe_command(own, Decision(alpha_mps2=alpha, beta_radps2=beta), others, cfg.obstacles, **kw)
-        b = pure.safe_command(own, Decision(alpha_mps2=alpha, beta_radps2=beta), others, cfg.obstacles, **kw)
+        law = Decision(alpha_mps2=alpha, beta_radps2=beta)
+        a = barrier.safe_command(own, law, others, cfg.obstacles, **kw)
+        b = pure.safe_command(own, law, others, cfg.obstacles, **kw)
         assert (a.alpha_mps2, a.beta_radps2, a.filter_code, a.barrier_min_mps) == \
             (b.alpha_mps2, b.beta_radps2, b.filter_code, b.barrier_min_mps)
         codes.add(a.filter_code)

@@ -20,7 +20,8 @@ ARGS = ["--set", "max_time_s=20", "--no-figures", "--quiet", "--open"]
 
 def junk(rng: random.Random, kind: str, rid: int):
     """One malformed payload for a key of robot rid."""
-    kin = dict(robot_id=rid, t_s=0.1, kin=Kin(x_m=1.0, y_m=1.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=3))
+    kin = dict(robot_id=rid, t_s=0.1,
+               kin=Kin(x_m=1.0, y_m=1.0, theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=3))
     valid = {"cmd": Command(robot_id=rid, tick=3, alpha_mps2=0.1, beta_radps2=0.1), "pose": Pose(**kin),
              "state": RobotState(**kin)}[kind]
     body = msgpack.unpackb(encode(valid))
