@@ -6,8 +6,8 @@ collector (it holds numbers only): x_m, y_m [m], theta_rad [rad], v_mps [m/s],
 omega_radps [rad/s], the tick it was taken at, and, where the safety filter reads it, how
 old the pose it was reckoned from is (``age_s``). The state and pose messages embed it
 (``RobotState.kin``, ``Pose.kin``, zswarm.protocol.messages) and it goes on the wire as
-an array in that field order (array-like: a pose is 45 bytes shorter than with the
-fields named), checked as every wire field is (finite floats, bounded ints). The
+an array in that field order (array-like: an unstamped pose is 106 bytes, against
+133 with the fields named), checked as every wire field is (finite floats, bounded ints). The
 estimator keeps a neighbour's ``Kin`` as it was decoded, in a ``Held`` (the ``Kin``
 and when it may be used), dead-reckons it, and the law and the filter read it. A robot
 builds some thirty a tick; a Struct is built in a sixth of a named tuple's time (0.11

@@ -21,7 +21,7 @@ A = barrier.brake_mps2(SAFETY, LIMITS)
 TOL_HOLD_M = 2e-3     # the command is held for a tick: h may dip by O(a dt^2) below its bound
 
 
-def law(alpha_mps2, beta_radps2):
+def asked(alpha_mps2, beta_radps2):
     """A law's Decision of just a command, as the filter takes it."""
     return Decision(alpha_mps2=alpha_mps2, beta_radps2=beta_radps2)
 
@@ -67,7 +67,7 @@ def drive(state, law, *, ticks, obstacles=(), seen=None, safety=SAFETY):
             a, b = law(k, row)
             others = seen(k, t, history) if seen else [
                 other_of(r) for j, r in enumerate(state) if j != k]
-            f = barrier.safe_command(other_of(row), law(a, b), others, obstacles,
+            f = barrier.safe_command(other_of(row), asked(a, b), others, obstacles,
                                      safety=safety, limits=LIMITS, dt_s=DT)
             alpha[k], beta[k] = f.alpha_mps2, f.beta_radps2
             codes.append(f.filter_code)
@@ -193,7 +193,7 @@ def _random_drive(rnd, *, filtered):
             alpha, beta = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
         a, b = alpha, beta
         if filtered:
-            f = barrier.safe_command(other_of(state[0]), law(a, b), [], (), safety=SAFETY,
+            f = barrier.safe_command(other_of(state[0]), asked(a, b), [], (), safety=SAFETY,
                                      limits=LIMITS, dt_s=DT)
             a, b = f.alpha_mps2, f.beta_radps2
         state, _, _ = physics.step(state, np.array([a]), np.array([b]), DT, LIMITS)
@@ -283,7 +283,7 @@ def test_the_filter_keeps_a_robot_in_the_admitted_states():
     state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0]])
     for _ in range(400):
         a, b = rnd.choice([-2.0, 2.0]), rnd.choice([-6.0, 6.0])
-        f = barrier.safe_command(other_of(state[0]), law(a, b), [], (), safety=SAFETY,
+        f = barrier.safe_command(other_of(state[0]), asked(a, b), [], (), safety=SAFETY,
                                  limits=LIMITS, dt_s=DT)
         state, _, _ = physics.step(state, np.array([f.alpha_mps2]), np.array([f.beta_radps2]), DT, LIMITS)
         v, w = float(state[0, 3]), float(state[0, 4])
@@ -355,7 +355,7 @@ def test_relaxed_rows_take_the_least_violation_not_the_axle_brake():
     point, not -omega / dt), and says so."""
     obstacle = Obstacle(center_m=(0.9, 0.0), radius_m=0.3)
     own = other_of((0.0, 0.0, 0.0, 1.4, 0.5))
-    f = barrier.safe_command(own, law(2.0, 0.0), [], (obstacle,), safety=SAFETY, limits=LIMITS, dt_s=DT)
+    f = barrier.safe_command(own, asked(2.0, 0.0), [], (obstacle,), safety=SAFETY, limits=LIMITS, dt_s=DT)
     assert f.filter_code == barrier.RELAXED
     assert f.barrier_min_mps < 0
     assert f.alpha_mps2 == pytest.approx(-LIMITS.max_accel_mps2)
@@ -368,7 +368,7 @@ def test_relaxed_rows_take_the_least_violation_not_the_axle_brake():
 
 
 def test_command_far_from_everything_passes_unchanged():
-    f = barrier.safe_command(other_of((0.0, 0.0, 0.0, 1.0, 0.0)), law(0.7, -0.3),
+    f = barrier.safe_command(other_of((0.0, 0.0, 0.0, 1.0, 0.0)), asked(0.7, -0.3),
                              [other_of((30.0, 0.0, 0.0, 0.0, 0.0))], (), safety=SAFETY,
                              limits=LIMITS, dt_s=DT)
     assert (f.filter_code, f.alpha_mps2, f.beta_radps2) == (barrier.UNCHANGED, 0.7, -0.3)
@@ -380,7 +380,7 @@ def test_changed_command_is_the_nearest_safe_one():
     other command that keeps them (checked on a grid)."""
     own = other_of((0.0, 0.0, 0.0, 1.0, 0.0))
     others = [other_of((3.0, 0.3, math.pi, 0.8, 0.0))]
-    f = barrier.safe_command(own, law(2.0, 0.0), others, (), safety=SAFETY, limits=LIMITS, dt_s=DT)
+    f = barrier.safe_command(own, asked(2.0, 0.0), others, (), safety=SAFETY, limits=LIMITS, dt_s=DT)
     assert f.filter_code == barrier.CHANGED
     lo, hi = barrier.admitted_bounds(own.v_mps, own.omega_radps, DT, SAFETY, LIMITS)
     u_bound = barrier.accel_bound_mps2(own.v_mps, own.omega_radps, lo, hi, D)
@@ -419,7 +419,7 @@ def test_a_command_applied_a_tick_late_keeps_the_distance_with_the_lag_in_the_ro
                     o = dead_reckon(o, DT)
                     err = (barrier.pose_error(DT, float(row[3]), float(row[4]), safety=SAFETY,
                                               limits=LIMITS)[0], 0.0)
-                f = barrier.safe_command(own, law(LIMITS.max_accel_mps2, 0.0), [o], (), safety=SAFETY,
+                f = barrier.safe_command(own, asked(LIMITS.max_accel_mps2, 0.0), [o], (), safety=SAFETY,
                                          limits=LIMITS, dt_s=DT, own_error=err,
                                          lag_s=DT if lag_rows else 0.0)
                 cmd[k] = (f.alpha_mps2, f.beta_radps2)
@@ -490,7 +490,7 @@ def test_relaxed_rows_give_way_to_the_nearest_not_to_the_crowd():
     front = Kin(x_m=0.7, y_m=0.05, theta_rad=0.0, v_mps=0.5, omega_radps=0.0, age_s=age)
     crowd = [Kin(x_m=-3.0 - 0.1 * k, y_m=-2.0 + 0.4 * k, theta_rad=0.0, v_mps=0.8,
                            omega_radps=0.0, age_s=age) for k in range(10)]
-    f = barrier.safe_command(own, law(1.0, 0.0), [front, *crowd], (), safety=SAFETY, limits=LIMITS,
+    f = barrier.safe_command(own, asked(1.0, 0.0), [front, *crowd], (), safety=SAFETY, limits=LIMITS,
                              dt_s=DT)
     assert f.filter_code == barrier.RELAXED
     u = point_accel(own, f.alpha_mps2, f.beta_radps2)
