@@ -547,3 +547,36 @@ def test_the_admitted_box_holds_the_stopping_command():
         assert a_lo <= a <= a_hi and b_lo <= b <= b_hi, (v, w)
         edge += a in (a_lo, a_hi) or b in (b_lo, b_hi)
     assert edge > 100            # states where it is at an end of the box are among them
+
+
+def test_the_filter_gives_back_the_laws_decision_with_only_the_command_and_its_own_fields():
+    """The filter takes the law's Decision and returns it with the command it lets through,
+    its code and its smallest h: every diagnostic the law put in stays as it was, on each
+    of its three paths (unchanged, changed, relaxed). The report book keeps the filter's
+    two columns only when the filter is on, whatever a law wrote in those fields."""
+    import dataclasses
+
+    from zswarm.agents.law_io import NOT_FILTERED
+    from zswarm.agents.report import ReportBook
+    d = Decision(alpha_mps2=2.0, beta_radps2=0.0, force=(0.3, -0.1), phi_rad=0.2,
+                 phi_dot_radps=0.01, e_rad=-0.05, active=True, mode="potential", weight=0.7,
+                 lyapunov_share=1.5)
+    assert d.filter_code == NOT_FILTERED
+    cases = {barrier.UNCHANGED: (other_of((0.0, 0.0, 0.0, 1.0, 0.0)),
+                                 [other_of((30.0, 0.0, 0.0, 0.0, 0.0))], ()),
+             barrier.CHANGED: (other_of((0.0, 0.0, 0.0, 1.0, 0.0)),
+                               [other_of((1.6, 0.0, math.pi, 0.5, 0.0))], ()),
+             barrier.RELAXED: (other_of((0.0, 0.0, 0.0, 1.4, 0.5)), [],
+                               (Obstacle(center_m=(0.9, 0.0), radius_m=0.3),))}
+    kept = {f.name for f in dataclasses.fields(Decision)} - {
+        "alpha_mps2", "beta_radps2", "filter_code", "barrier_min_mps"}
+    for code, (own, others, obstacles) in cases.items():
+        f = barrier.safe_command(own, d, others, obstacles, safety=SAFETY, limits=LIMITS, dt_s=DT)
+        assert type(f) is Decision and f.filter_code == code, code
+        assert all(getattr(f, name) == getattr(d, name) for name in kept)
+        assert f.barrier_min_mps < 1e300
+    lied = dataclasses.replace(d, filter_code=barrier.CHANGED, barrier_min_mps=0.5)   # a law's own
+    for on in (False, True):
+        book = ReportBook(1, [2], realtime=False, every_ticks=10)
+        book.decided(0, lied, [2], [50.0], [0.0], filtered=on)
+        assert book.filter_rows == ([float(barrier.CHANGED), 0.5] if on else []), on

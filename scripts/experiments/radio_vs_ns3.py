@@ -3,8 +3,9 @@
     python -m zswarm.experiments.radio_vs_ns3 [--distance-ticks T] [--crowd-ticks T] [--json FILE]
 
 Both channels alone (no swarm), driven as the world drives them: every tick each robot's
-pose (``POSE_BYTES``, a pose's encoded size) is offered at the robots' positions, then
-the channel is advanced to the tick's end. Shadowing is off in both (ns-3 has no
+pose (``POSE_BYTES``, about a pose's encoded size: 106 to 114 bytes on wire version 2,
+133 to 141 before) is offered at the robots' positions, then the channel is advanced to
+the tick's end. Shadowing is off in both (ns-3 has no
 log-normal shadowing); every other ``network.radio`` input is the default unless ``--set``.
 
 - distance: two robots ``d`` m apart, both sending, 0 to 150 m every 5 m: the delivered
