@@ -35,16 +35,17 @@ RobotState ("state", world -> agent, key state/<id>): the robot's own odometry a
     (default empty: the scenario's) the target (x, y) [m] once a goal has moved it
     (``zswarm run --ros2-goals`` or ``--goals FILE``).
 Pose ("pose", agent -> neighbours, key pose/<id>): a robot's broadcast of its own pose;
-    robot_id, t_s and kin as in RobotState, plus stamp_ns int (publisher's wall clock, ns since the
-    epoch; 0 when not stamped).
+    robot_id, t_s and kin as in RobotState, plus stamp_ns int (publisher's wall clock, ns
+    since the epoch; 0 when not stamped).
 Command ("cmd", agent -> world, key cmd/<id>): actuation only, every tick.
     robot_id int, tick int, alpha_mps2 float [m/s^2] translational acceleration,
     beta_radps2 float [rad/s^2] angular acceleration, scenario_fp str the robot's scenario
     fingerprint ("" = not checked): a world refuses a run whose robots disagree with it.
     (Until version 2 a state and a pose carried tick, x_m, y_m, theta_rad, v_mps and
-    omega_radps as fields of their own, now ``kin``. Until the version before it, the
-    command also carried the law's diagnostics and the link
-    counters every tick; a decoder ignores those fields if an older robot sends them.)
+    omega_radps as fields of their own, now ``kin``: the one change of field since the
+    first version, so the version changed with it. Earlier in version 1 the command also
+    carried the law's diagnostics and the link counters every tick; a decoder ignores
+    those fields if an older robot sends them.)
 Report ("report", agent -> world, key report/<id>): what the robot's law and links did,
     every ``runtime.flush_every_ticks`` ticks (at most 100) and once more at the end of a
     run (``final``, the answer to a final state). robot_id int, tick int (the last tick it
