@@ -13,9 +13,10 @@ import sys
 
 # Ctrl-C while the modules load (numpy, the slow part of start-up) is noted, not raised:
 # a KeyboardInterrupt raised inside an extension module's own start-up can leave the
-# interpreter to end by SIGINT (-2) even after it is caught, where nothing has begun
-_EARLY_INTERRUPTS: list = []
-signal.signal(signal.SIGINT, lambda signum, frame: _EARLY_INTERRUPTS.append(signum))
+# interpreter to end by SIGINT (-2) even after it is caught, where nothing has begun.
+# Every later Ctrl-C is noted too, then raised (interrupted_while_loading)
+_INTERRUPTS: list = []
+signal.signal(signal.SIGINT, lambda signum, frame: _INTERRUPTS.append(signum))
 
 from zswarm.api import check_law  # noqa: E402  (the CLI is a layer over the API)
 from zswarm.launching.options import (  # noqa: E402  (the run's flags, checked)
@@ -215,9 +216,15 @@ def build_parser() -> Parser:
 
 
 def interrupted_while_loading() -> bool:
-    """Whether Ctrl-C came while the modules loaded; from now on it raises KeyboardInterrupt."""
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    return bool(_EARLY_INTERRUPTS)
+    """Whether Ctrl-C came while the modules loaded; from now on each is noted, then raises
+    KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, _note_and_raise)
+    return bool(_INTERRUPTS)
+
+
+def _note_and_raise(signum, frame):
+    _INTERRUPTS.append(signum)
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -351,6 +358,14 @@ def _main(argv: list) -> int:
     except BrokenPipeError:              # `zswarm replay RUN --check | head`: the reader left
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception:
+        # a Ctrl-C raised inside an extension module's start-up comes out as that module's
+        # own error (scipy's, loaded when a run's slots are first assigned: ImportError
+        # "initialization failed"); one was noted, so that is what this error is
+        if not _INTERRUPTS:
+            raise
+        print("zswarm: interrupted", file=sys.stderr)
+        return 130
     return EXIT_INVALID
 
 
@@ -409,6 +424,6 @@ if __name__ == "__main__":
     # `python -m zswarm.cli` runs this file as __main__; the modules it calls raise
     # zswarm.cli's own UsageError, so the run goes through that module, not this copy
     from zswarm import cli
-    if _EARLY_INTERRUPTS:                   # noted by this copy, before the module's own
-        cli._EARLY_INTERRUPTS += _EARLY_INTERRUPTS
+    if _INTERRUPTS:                         # noted by this copy, before the module's own
+        cli._INTERRUPTS += _INTERRUPTS
     sys.exit(cli.main())

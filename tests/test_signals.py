@@ -133,3 +133,37 @@ def test_a_run_interrupted_during_start_up_leaves_nothing(tmp_path, after_s):
     assert code == 130, proc.stderr.read()[-2000:]
     assert wait_for(lambda: not any(alive(k) for k in kids | children_of(proc.pid)), 1.0)
     assert not [p for p in out.rglob(".tmp-*")]          # no half-written file
+
+
+
+def _run_into_an_extensions_start_up(ctrl_c: bool):
+    """A stand-in for cmd_run that loads a module whose C start-up turns the Ctrl-C it is
+    given into its own error, as pybind11's modules do (scipy.optimize's HiGHS)."""
+    def cmd_run(args, argv):
+        try:
+            if ctrl_c:
+                os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(2.0)
+        except KeyboardInterrupt:
+            pass
+        raise ImportError("initialization failed")
+    return cmd_run
+
+
+@pytest.mark.parametrize("ctrl_c", [True, False])
+def test_an_error_that_a_ctrl_c_became_ends_the_command_as_interrupted(monkeypatch, capsys, tmp_path,
+                                                                        ctrl_c):
+    from zswarm import cli
+    monkeypatch.setattr(cli, "cmd_run", _run_into_an_extensions_start_up(ctrl_c))
+    monkeypatch.setattr(cli, "_INTERRUPTS", [])
+    before = signal.getsignal(signal.SIGINT)
+    argv = ["run", os.path.join(SCENARIOS, "swarm_10.toml"), "--out", str(tmp_path / "r")]
+    try:
+        if ctrl_c:
+            assert cli._main(argv) == 130
+            assert capsys.readouterr().err.strip() == "zswarm: interrupted"
+        else:                                 # the same error with no Ctrl-C is not hidden
+            with pytest.raises(ImportError, match="initialization failed"):
+                cli._main(argv)
+    finally:
+        signal.signal(signal.SIGINT, before)
