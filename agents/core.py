@@ -25,7 +25,6 @@ from zswarm.agents.report import ReportBook
 from zswarm.protocol import formation
 from zswarm.protocol.attacks import Liar
 from zswarm.protocol.config import Obstacle, RobotConfig
-from zswarm.protocol.kinematics import Held
 from zswarm.protocol.links.faults import Link, links_into
 from zswarm.protocol.messages import Command, Pose, Report, RobotState
 
@@ -58,11 +57,15 @@ class AgentCore:
         self.watch = list(config.watch)
         self.law_watch = set(config.law_watch)
         self.known: dict[int, Kin] = dict(config.starts)  # the newest usable pose of each
-        # {neighbour: {tick: the pose held, usable from a tick (or ns in realtime)}}
-        self.inbox: dict[int, dict[int, Held]] = {}
+        # {neighbour: {tick: its pose as it came (noise aside)}}, in tick order, and when
+        # each may be used (usable_at, the same keys: a tick, or ns in realtime)
+        self.inbox: dict[int, dict[int, Pose]] = {}
+        self.usable_at: dict[int, dict[int, int]] = {}
         self.links = links_into(config)
-        # network.model a channel: poses that came before the world told their fate
-        self.parked: dict[int, dict[int, tuple[Pose, int]]] = {}
+        # network.model a channel: poses that came before the world told their fate, and
+        # when each came (parked_ns, the same keys: ns)
+        self.parked: dict[int, dict[int, Pose]] = {}
+        self.parked_ns: dict[int, dict[int, int]] = {}
         self.reordering = {j for j, f in config.link_faults.items() if f.reorder}
         # a pose waits in the inbox for its emulated delay: room for that many ticks of
         # poses and more (a pose dropped here for room would be waited for for ever)
@@ -133,8 +136,7 @@ class AgentCore:
             link.radio_decide(seq, None if delay_us < 0 else tick - 1 - seq, delay_us / 1000.0)
             box = self.parked.get(src)
             if box and seq in box:
-                pose, now_ns = box.pop(seq)
-                self.receive(pose, now_ns)
+                self.receive(box.pop(seq), self.parked_ns[src].pop(seq))
 
     def age_ms(self, j: int, state: RobotState, now_ns: int) -> float:
         """Age of the pose held from j, in simulated time (the scenario stand-in counts
@@ -163,9 +165,12 @@ class AgentCore:
         seq = pose.tick
         if not link.decided(seq):           # the world has not told the channel's decision yet
             box = self.parked.setdefault(pose.robot_id, {})
+            came = self.parked_ns.setdefault(pose.robot_id, {})
             if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):
-                del box[next(iter(box))]
-            box[seq] = (pose, now_ns)
+                oldest = next(iter(box))
+                del box[oldest], came[oldest]
+            box[seq] = pose
+            came[seq] = now_ns
             return False
         duplicated = link.duplicated(seq)
         if link.faulty:
@@ -203,14 +208,20 @@ class AgentCore:
             return False
         usable = pose.tick + 1 if usable_from_tick is None else usable_from_tick
         box = self.inbox.setdefault(pose.robot_id, {})
+        when = self.usable_at.setdefault(pose.robot_id, {})
         if len(box) >= self.inbox_cap.get(pose.robot_id, INBOX_POSES):   # bounded: the newest
-            del box[next(iter(box))]
+            oldest = next(iter(box))
+            del box[oldest], when[oldest]
         newest = next(reversed(box), -1)
-        box[pose.tick] = Held(kin=pose.kin, usable=usable, stamp_ns=pose.stamp_ns)
-        if pose.tick < newest:          # came out of order: the box stays in tick order
+        box[pose.tick] = pose
+        when[pose.tick] = usable
+        if pose.tick < newest:          # came out of order: both stay in tick order
             held = sorted(box.items())
             box.clear()
             box.update(held)
+            times = sorted(when.items())
+            when.clear()
+            when.update(times)
         return True
 
     def _promote(self, bound: int) -> None:
@@ -218,28 +229,30 @@ class AgentCore:
         A box holds its poses in tick order (``offer``); on a FIFO link their usable times
         rise with the tick too, so the usable ones are the first few (a long delay holds
         many poses back: they are not walked every tick)."""
-        for j, box in self.inbox.items():
-            if not box:
+        for j, when in self.usable_at.items():
+            if not when:
                 continue
             best = None
             if j in self.reordering:
-                ready = [t for t, held in box.items() if held.usable <= bound]
+                ready = [t for t, at in when.items() if at <= bound]
                 best = max(ready) if ready else None
             else:
-                for t, held in box.items():
-                    if held.usable > bound:
+                for t, at in when.items():
+                    if at > bound:
                         break
                     best = t
             if best is None:
                 continue
+            box = self.inbox[j]
             if best > self.known[j].tick:
-                self.known[j] = box[best].kin
-                self.stamp_ns[j] = box[best].stamp_ns
-            while box:                        # the poses up to it: the box's first ones
-                t = next(iter(box))
+                pose = box[best]
+                self.known[j] = pose.kin
+                self.stamp_ns[j] = pose.stamp_ns
+            while when:                       # the poses up to it: the box's first ones
+                t = next(iter(when))
                 if t > best:
                     break
-                del box[t]
+                del when[t], box[t]
 
     def expected_tick(self, j: int, tick: int) -> int:
         """The tick of the pose from j that must be in hand to decide ``tick``: tick - 1,

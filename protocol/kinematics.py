@@ -8,8 +8,9 @@ old the pose it was reckoned from is (``age_s``). The state and pose messages em
 (``RobotState.kin``, ``Pose.kin``, zswarm.protocol.messages) and it goes on the wire as
 an array in that field order (array-like: an unstamped pose is 106 bytes, against
 133 with the fields named), checked as every wire field is (finite floats, bounded ints). The
-estimator keeps a neighbour's ``Kin`` as it was decoded, in a ``Held`` (the ``Kin``
-and when it may be used), dead-reckons it, and the law and the filter read it. A robot
+estimator keeps a neighbour's pose as it was decoded (zswarm.agents.core: its inbox holds
+the ``Pose`` itself, when it may be used beside it), dead-reckons its ``Kin``, and the law
+and the filter read that. A robot
 builds some thirty a tick; a Struct is built in a sixth of a named tuple's time (0.11
 against 0.72 us, measured here). The world's state arrays hold the same five numbers per
 row in the order of ``STATE_FIELDS`` (zswarm.world.physics indexes them by these names
@@ -61,12 +62,3 @@ class Kin(msgspec.Struct, frozen=True, kw_only=True, gc=False, array_like=True):
         """The same kinematics, reckoned from a pose ``age_s`` old."""
         return msgspec.structs.replace(self, age_s=age_s)
 
-
-class Held(msgspec.Struct, frozen=True, kw_only=True, gc=False):
-    """A neighbour's pose as a robot's inbox holds it (zswarm.agents.core): its ``Kin`` as
-    the pose brought it (noise aside), when it may be used (``usable``: the tick, or in
-    realtime the wall time in ns) and its publisher's stamp (ns since the epoch, 0: not
-    stamped)."""
-    kin: Kin
-    usable: int
-    stamp_ns: int = 0

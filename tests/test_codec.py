@@ -243,7 +243,7 @@ def test_a_law_sees_the_range_sensors_robots_in_its_observation():
 def test_one_kin_from_the_world_through_the_wire_to_a_neighbours_law():
     """The Kin a law reads of a neighbour is the one the world put in that neighbour's
     state: the state and the pose carry it through their bytes bit for bit, the inbox keeps
-    the decoded Kin itself (no copy), and the law sees it dead-reckoned by the pose's age
+    the decoded pose itself (no copy), and the law sees it dead-reckoned by the pose's age
     (one tick); its own Kin is its decoded state's."""
     from conftest import SCENARIOS
 
@@ -277,7 +277,52 @@ def test_one_kin_from_the_world_through_the_wire_to_a_neighbours_law():
             agent = agents[s.robot_id]
             for j in agent.watch:
                 assert agent.receive(poses[j])
-                assert agent.inbox[j][poses[j].tick].kin is poses[j].kin
+                assert agent.inbox[j][poses[j].tick] is poses[j]      # the pose as it came
+                assert list(agent.usable_at[j]) == list(agent.inbox[j])
         before = poses
         world.step(cmds)
     assert seen >= 3 * len(agents)
+
+
+@pytest.mark.parametrize("reorder", [False, True])
+def test_the_inbox_holds_each_pose_as_it_came_with_when_it_is_usable_under_the_same_tick(reorder):
+    """Poses offered out of order, each with when it becomes usable: the inbox keeps the
+    Pose objects themselves in tick order with their usable ticks under the same keys (after
+    every offer, every promotion and past its bound); what is used is the newest pose usable
+    by then (on a FIFO link: the newest of the usable ones before the first one not yet
+    usable), and every pose up to it goes."""
+    from conftest import SCENARIOS
+
+    from zswarm.agents.core import INBOX_POSES, AgentCore
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.config import robot_config
+    sc = scn.load(f"{SCENARIOS}/paper_potential.toml",
+                  ["network.jitter_ms=300", f"network.reorder={'true' if reorder else 'false'}"])
+    agent = AgentCore(robot_config(sc, 1))
+    j = agent.watch[0]
+    start = agent.known[j]
+
+    def pose(tick: int) -> Pose:
+        return Pose(robot_id=j, t_s=tick * 0.05, kin=Kin(x_m=start.x_m + tick, y_m=start.y_m,
+                    theta_rad=0.0, v_mps=0.0, omega_radps=0.0, tick=tick))
+
+    def in_step() -> None:
+        assert list(agent.usable_at[j]) == list(agent.inbox[j]) == sorted(agent.inbox[j])
+
+    sent = {t: pose(t) for t in (5, 3, 4, 8, 6)}
+    usable = {5: 9, 3: 7, 4: 12, 8: 10, 6: 11}          # tick 4's pose is held back longest
+    for t, p in sent.items():
+        assert agent.offer(p, usable[t])
+        in_step()
+    assert all(agent.inbox[j][t] is sent[t] for t in sent)
+    agent.missing(10)                                    # promotes what is usable by tick 10
+    in_step()
+    if reorder:      # usable by 10: 3, 5 and 8; the newest is 8, and every pose up to it goes
+        assert agent.known[j] is sent[8].kin and list(agent.inbox[j]) == []
+    else:            # in tick order 3 (7), 4 (12): 4 holds the rest back
+        assert agent.known[j] is sent[3].kin and list(agent.inbox[j]) == [4, 5, 6, 8]
+    for t in range(20, 20 + agent.inbox_cap[j] + 5):     # past the bound: the newest stay
+        assert agent.offer(pose(t), 10**6)
+        in_step()
+    assert len(agent.inbox[j]) == agent.inbox_cap[j] >= INBOX_POSES
+    assert max(agent.inbox[j]) == 20 + agent.inbox_cap[j] + 4

@@ -20,6 +20,7 @@ each add one).
 """
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import pkgutil
@@ -36,8 +37,10 @@ ENGINES = ("faults", "models", "draws", "dcf")     # not models nor faults: not 
 DECISIONS = ("loses", "delay_ms", "duplicates", "noise")
 
 
+@functools.cache
 def _members() -> tuple[ModuleType, ...]:
-    """The modules here (from their sources) but the engines, imported, by name."""
+    """The modules here (from their sources) but the engines, imported, by name; listed
+    once a process (faults and models both ask)."""
     names = sorted(m.name for m in pkgutil.iter_modules([HERE])
                    if m.name not in ENGINES and os.path.exists(os.path.join(HERE, f"{m.name}.py")))
     return tuple(importlib.import_module(f"{__name__}.{n}") for n in names)
