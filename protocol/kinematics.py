@@ -6,15 +6,14 @@ collector (it holds numbers only): x_m, y_m [m], theta_rad [rad], v_mps [m/s],
 omega_radps [rad/s], the tick it was taken at, and, where the safety filter reads it, how
 old the pose it was reckoned from is (``age_s``). The state and pose messages embed it
 (``RobotState.kin``, ``Pose.kin``, zswarm.protocol.messages) and it goes on the wire as
-an array in that field order (array-like: an unstamped pose is 106 bytes, against
-133 with the fields named), checked as every wire field is (finite floats, bounded ints). The
-estimator keeps a neighbour's pose as it was decoded (zswarm.agents.core: its inbox holds
-the ``Pose`` itself, when it may be used beside it), dead-reckons its ``Kin``, and the law
-and the filter read that. A robot
-builds some thirty a tick; a Struct is built in a sixth of a named tuple's time (0.11
-against 0.72 us, measured here). The world's state arrays hold the same five numbers per
-row in the order of ``STATE_FIELDS`` (zswarm.world.physics indexes them by these names
-too).
+an array in that field order (array-like: an unstamped pose is 106 bytes, against 133
+with the fields named), checked as every wire field is (finite floats, bounded ints).
+The estimator keeps a neighbour's pose as it was decoded (zswarm.agents.core: its inbox
+holds the ``Pose`` itself, when it may be used beside it), dead-reckons its ``Kin``, and
+the law and the filter read that. A robot builds some thirty a tick; a Struct is built
+in a sixth of a named tuple's time (0.11 against 0.72 us, measured here). The world's
+state arrays hold the same five numbers per row in the order of ``STATE_FIELDS``
+(zswarm.world.physics indexes them by these names too).
 """
 from __future__ import annotations
 
