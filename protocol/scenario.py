@@ -6,6 +6,7 @@ Every process of a run reads the same resolved ``scenario.toml``. Validation err
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -294,9 +295,33 @@ def read_toml(path: str, what: str = "scenario") -> dict[str, Any]:
         raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
 
 
+# a scenario loaded before the process forked (zswarm.launching.forkserver): {its real
+# path: (its bytes, the scenario)}, given back once by ``load``
+_LOADED_BEFORE_FORK: dict[str, tuple[bytes, dict[str, Any]]] = {}
+
+
+def load_before_fork(path: str) -> None:
+    """Load a scenario for the processes forked after this: in each, ``load`` of the same
+    file with no overrides gives it back once while the file's bytes are the same (the fork
+    server loads a run's scenario once, not each of its robots: at 100 robots 0.07 s of CPU
+    a robot). A file that does not load is not kept: each robot then says why itself."""
+    try:
+        with open(path, "rb") as fh:
+            text = fh.read()
+        _LOADED_BEFORE_FORK[os.path.realpath(path)] = (text, validate(tomllib.loads(text.decode())))
+    except Exception:       # whatever it is, each robot meets it again in its own load
+        return
+
+
 def load(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict[str, Any]:
     """Read, override and validate a scenario file."""
     from zswarm.protocol.overrides import apply_override
+    if not overrides and seed is None and _LOADED_BEFORE_FORK:
+        kept = _LOADED_BEFORE_FORK.pop(os.path.realpath(path), None)
+        if kept is not None:
+            with open(path, "rb") as fh:
+                if fh.read() == kept[0]:
+                    return kept[1]
     raw = read_toml(path)
     for item in overrides:
         apply_override(raw, item)

@@ -1,5 +1,6 @@
 import math
 import os
+import re
 
 import pytest
 
@@ -199,3 +200,33 @@ def test_a_formation_that_cannot_rest_at_the_target_is_refused_and_one_that_can_
     # without the filter the bodies alone: 1 + 0.2 = 1.2 m, still more than a 1.0 m half-gap
     with pytest.raises(scn.ScenarioError, match="its radius \\+ robot.radius_m\\)"):
         scn.load(SWARM, with_disc(radius) + ["safety.filter=\"off\"", "robot.sensing_radius_m=2"])
+
+
+def test_a_scenario_loaded_before_the_fork_is_given_back_once_and_only_while_its_file_is_the_same(
+        tmp_path, monkeypatch):
+    """The fork server loads a run's scenario once for all its robots
+    (scn.load_before_fork): ``load`` of that file with no overrides gives it back once, equal
+    to a fresh load; a second load, a load with overrides, or a file whose bytes changed
+    since reads the file; a file that does not load is not kept, and its load still refuses
+    it in one line."""
+    monkeypatch.setattr(scn, "_LOADED_BEFORE_FORK", {})
+    path = tmp_path / "scenario.toml"
+    path.write_text(scn.dumps(scn.load(os.path.join(SCENARIOS, "swarm_10.toml"))))
+    scn.load_before_fork(str(path))
+    kept = scn._LOADED_BEFORE_FORK[os.path.realpath(path)][1]
+    first = scn.load(str(tmp_path / "." / "scenario.toml"))      # the same file by another name
+    assert first is kept and first == scn.load(str(path))         # once, then read again
+    assert not scn._LOADED_BEFORE_FORK
+    scn.load_before_fork(str(path))
+    assert scn.load(str(path), ["max_time_s=3"])["max_time_s"] == 3    # overrides: read
+    scn.load_before_fork(str(path))
+    assert kept["max_time_s"] != 7.5
+    path.write_text(re.sub(r"^max_time_s = .*$", "max_time_s = 7.5", path.read_text(), count=1,
+                           flags=re.M))
+    assert scn.load(str(path))["max_time_s"] == 7.5                  # the file as it is now
+    bad = tmp_path / "bad.toml"
+    bad.write_text("max_time_s = [")
+    scn.load_before_fork(str(bad))
+    assert os.path.realpath(bad) not in scn._LOADED_BEFORE_FORK
+    with pytest.raises(scn.ScenarioError, match="not valid TOML"):
+        scn.load(str(bad))

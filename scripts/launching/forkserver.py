@@ -3,7 +3,8 @@ the maths) once, then forks one child per robot on request. It never opens a Zen
 session, so every fork happens before any session exists (docs/design.md: a fork after
 ``zenoh.open`` hangs). Each child starts its own session as a normal robot process.
 
-Protocol on stdin/stdout, one JSON object per line:
+Its argument: the run's scenario file, loaded once here for every robot (they fork with
+it loaded). Protocol on stdin/stdout, one JSON object per line:
   in:  {"name": "robot-2", "argv": [...agents.process args...], "log": "/path/robot-2.log"}
   out: {"started": "robot-2", "pid": 1234}     and later   {"exited": 1234, "code": 0}
 End of stdin: no more children; the server exits once all of them have.
@@ -54,8 +55,9 @@ class Forked:
 
 
 class ForkServer:
-    def __init__(self, env: dict) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "zswarm.launching.forkserver"], env=env,
+    def __init__(self, env: dict, scenario: str) -> None:
+        """``scenario``: the run's scenario file, which the server loads once for every robot."""
+        self.proc = subprocess.Popen([sys.executable, "-m", "zswarm.launching.forkserver", scenario], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, start_new_session=True)
         self.codes: dict[int, int] = {}
@@ -145,6 +147,9 @@ def main() -> int:
     import scipy.optimize  # noqa: F401
 
     import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
+    from zswarm.protocol import scenario as scn
+    for path in sys.argv[1:]:        # each robot's `scn.load` of it: loaded once, here
+        scn.load_before_fork(path)
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()
     open_in = True

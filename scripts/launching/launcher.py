@@ -157,7 +157,8 @@ class Launch:
         if self.view_url:
             world_args += ["--view-url", self.view_url]
         self.spawn("world", world_args + self.world_extra)
-        self.server = ForkServer(self.child_env())   # imports while the world starts
+        # imports and loads the scenario while the world starts
+        self.server = ForkServer(self.child_env(), os.path.join(self.run_dir, "scenario.toml"))
 
     def start_robots(self) -> None:
         """After the world's hub is up (so that a hundred robots starting at once do not
