@@ -313,16 +313,22 @@ def load_before_fork(path: str) -> None:
         return
 
 
+def _bytes_or_none(path: str) -> bytes | None:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError:
+        return None
+
+
 def load(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict[str, Any]:
     """Read, override and validate a scenario file."""
     from zswarm.protocol.overrides import apply_override
     if not overrides and seed is None and _LOADED_BEFORE_FORK:
         kept = _LOADED_BEFORE_FORK.pop(os.path.realpath(path), None)
-        if kept is not None:
-            with open(path, "rb") as fh:
-                if fh.read() == kept[0]:
-                    return kept[1]
-    raw = read_toml(path)
+        if kept is not None and _bytes_or_none(path) == kept[0]:
+            return kept[1]
+    raw = read_toml(path)           # a file gone since says so here, in one line
     for item in overrides:
         apply_override(raw, item)
     if seed is not None:

@@ -224,6 +224,10 @@ def test_a_scenario_loaded_before_the_fork_is_given_back_once_and_only_while_its
     path.write_text(re.sub(r"^max_time_s = .*$", "max_time_s = 7.5", path.read_text(), count=1,
                            flags=re.M))
     assert scn.load(str(path))["max_time_s"] == 7.5                  # the file as it is now
+    scn.load_before_fork(str(path))
+    path.unlink()                                                    # gone since: one line
+    with pytest.raises(scn.ScenarioError, match="scenario file not found"):
+        scn.load(str(path))
     bad = tmp_path / "bad.toml"
     bad.write_text("max_time_s = [")
     scn.load_before_fork(str(bad))
