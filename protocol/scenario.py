@@ -295,6 +295,14 @@ def read_toml(path: str, what: str = "scenario") -> dict[str, Any]:
         raise ScenarioError(f"cannot read {what} {path}: {exc.strerror}") from None
 
 
+def _bytes_or_none(path: str) -> bytes | None:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError:
+        return None
+
+
 # a scenario loaded before the process forked (zswarm.launching.forkserver): {its real
 # path: (its bytes, the scenario)}, given back once by ``load``
 _LOADED_BEFORE_FORK: dict[str, tuple[bytes, dict[str, Any]]] = {}
@@ -305,20 +313,13 @@ def load_before_fork(path: str) -> None:
     file with no overrides gives it back once while the file's bytes are the same (the fork
     server loads a run's scenario once, not each of its robots: at 100 robots 0.07 s of CPU
     a robot). A file that does not load is not kept: each robot then says why itself."""
+    text = _bytes_or_none(path)
+    if text is None:
+        return
     try:
-        with open(path, "rb") as fh:
-            text = fh.read()
         _LOADED_BEFORE_FORK[os.path.realpath(path)] = (text, validate(tomllib.loads(text.decode())))
     except Exception:       # whatever it is, each robot meets it again in its own load
         return
-
-
-def _bytes_or_none(path: str) -> bytes | None:
-    try:
-        with open(path, "rb") as fh:
-            return fh.read()
-    except OSError:
-        return None
 
 
 def load(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict[str, Any]:
