@@ -139,7 +139,11 @@ def area_triangles(slot: Mapping[int, Sequence[float]], linked: set[tuple[int, i
     collinear ones (0 < |A*| < 5 % of S), whose mirror image is nearly themselves (a term
     that tells almost nothing apart), are left out."""
     ids = sorted({i for e in linked for i in e})
-    nb = {i: sorted({b for a, b in linked if a == i} | {a for a, b in linked if b == i}) for i in ids}
+    near: dict[int, set[int]] = {i: set() for i in ids}
+    for a, b in linked:              # one pass over the pairs (not one per robot)
+        near[a].add(b)
+        near[b].add(a)
+    nb = {i: sorted(near[i]) for i in ids}
     found = []
     for a in ids:
         for x, b in enumerate(nb[a]):

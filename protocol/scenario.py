@@ -308,18 +308,21 @@ def _bytes_or_none(path: str) -> bytes | None:
 _LOADED_BEFORE_FORK: dict[str, tuple[bytes, dict[str, Any]]] = {}
 
 
-def load_before_fork(path: str) -> None:
+def load_before_fork(path: str) -> dict[str, Any] | None:
     """Load a scenario for the processes forked after this: in each, ``load`` of the same
     file with no overrides gives it back once while the file's bytes are the same (the fork
     server loads a run's scenario once, not each of its robots: at 100 robots 0.07 s of CPU
-    a robot). A file that does not load is not kept: each robot then says why itself."""
+    a robot). Returns it (None: a file that does not load, which is not kept: each robot
+    then says why itself)."""
     text = _bytes_or_none(path)
     if text is None:
-        return
+        return None
     try:
-        _LOADED_BEFORE_FORK[os.path.realpath(path)] = (text, validate(tomllib.loads(text.decode())))
+        sc = validate(tomllib.loads(text.decode()))
     except Exception:       # whatever it is, each robot meets it again in its own load
-        return
+        return None
+    _LOADED_BEFORE_FORK[os.path.realpath(path)] = (text, sc)
+    return sc
 
 
 def load(path: str, overrides: Sequence[str] = (), seed: int | None = None) -> dict[str, Any]:

@@ -1,10 +1,13 @@
 import math
 import os
 import re
+import subprocess
+import sys
 
 import pytest
 
 from tests.conftest import SCENARIOS
+from zswarm import IMPORT_ROOT
 from zswarm.protocol import formation
 from zswarm.protocol import scenario as scn
 
@@ -234,3 +237,51 @@ def test_a_scenario_loaded_before_the_fork_is_given_back_once_and_only_while_its
     assert os.path.realpath(bad) not in scn._LOADED_BEFORE_FORK
     with pytest.raises(scn.ScenarioError, match="not valid TOML"):
         scn.load(str(bad))
+
+
+WARMED_START = """
+import os, sys
+from zswarm.launching import forkserver
+from zswarm.protocol import scenario as scn
+forkserver.prepare([sys.argv[1]])
+kept = scn._LOADED_BEFORE_FORK[os.path.realpath(sys.argv[1])][1]
+assert kept == scn.validate(scn.read_toml(sys.argv[1])), "the warm-up changed the scenario"
+before = set(sys.modules)
+# a robot's start-up after the fork (zswarm.agents.process.main, short of its session)
+from zswarm.agents.process import AgentShell
+from zswarm.protocol import security  # noqa: F401
+from zswarm.protocol.config import robot_config
+from zswarm.protocol.keys import Keys
+sc = scn.load(sys.argv[1])
+assert sc is kept
+AgentShell(robot_config(sc, scn.robot_ids(sc)[-1]), Keys("warm"))
+print(sorted(set(sys.modules) - before))
+"""
+
+
+@pytest.mark.parametrize("name", ["swarm_10.toml", "paper_leader_follower.toml"])
+def test_the_fork_server_warms_what_every_robot_imports_and_leaves_the_scenario_as_loaded(name):
+    """The fork server builds one robot's config and core before it forks (``prepare``):
+    the scenario stays as loaded, and a robot's start-up after it (its load, its config,
+    its shell: another robot than the warmed one) imports no module of its own (each one
+    compiled from source in every robot where no bytecode is written)."""
+    out = subprocess.run([sys.executable, "-c", WARMED_START, os.path.join(SCENARIOS, name)],
+                         capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, PYTHONPATH=IMPORT_ROOT))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_the_fork_server_never_imports_a_users_law(tmp_path):
+    """A user's law module may do anything as it is imported (this one never returns): the
+    fork server's warm-up leaves it to each robot."""
+    path = tmp_path / "mine.toml"
+    path.write_text(scn.dumps(scn.load(os.path.join(SCENARIOS, "paper_potential.toml"),
+                                       ['formation.law="tests.laws.never_ready:law"'])))
+    out = subprocess.run([sys.executable, "-c", "import sys; from zswarm.launching import forkserver; "
+                          "from zswarm.protocol import scenario as scn; forkserver.prepare([sys.argv[1]]); "
+                          "print(len(scn._LOADED_BEFORE_FORK), 'tests.laws.never_ready' in sys.modules)",
+                          str(path)], capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, PYTHONPATH=IMPORT_ROOT), cwd=os.path.dirname(SCENARIOS))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "1 False"        # loaded for the robots, its law not imported

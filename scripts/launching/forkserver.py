@@ -134,12 +134,38 @@ def _child(req: dict) -> None:
         os._exit(code)
 
 
+def _warm(sc: dict) -> None:
+    """What a robot's start-up imports and computes for any robot of the run, done once
+    here so that every child inherits it: the modules it imports on first use (its law's,
+    the overrides', the credentials', the fingerprint's TOML writer: each compiled from
+    source in every robot when no bytecode is written, PYTHONDONTWRITEBYTECODE) and the
+    formation's cached solves (the slot assignment, the rigid graph). Pure: the first
+    robot's config and core are built and dropped; the scenario is only read. A failure is
+    left for each robot to meet and say itself. A user's law (``module:function``) is never
+    imported here: its import may start threads or open files, which a fork does not carry
+    into the children; each robot imports it itself."""
+    import zswarm.protocol.overrides  # noqa: F401  (scn.load's, in every robot)
+    import zswarm.protocol.security  # noqa: F401  (a closed run's credentials)
+    from zswarm.agents.core import core_for
+    from zswarm.protocol import laws
+    from zswarm.protocol import scenario as scn
+    from zswarm.protocol.config import robot_config
+    try:
+        config = robot_config(sc, scn.robot_ids(sc)[0])
+        if config.law in laws.declared():
+            core_for(config)
+    except Exception:
+        pass
+
+
 def _say(obj: dict) -> None:
     sys.stdout.write(json.dumps(obj) + "\n")
     sys.stdout.flush()
 
 
-def main() -> int:
+def prepare(paths: list[str]) -> None:
+    """What every child inherits: the robot's imports, and each scenario of ``paths``
+    loaded (and warmed) once."""
     import daqp  # noqa: F401
 
     # and what a robot imports on first use: the slot assignment's solver (0.3-0.4 s of
@@ -148,8 +174,14 @@ def main() -> int:
 
     import zswarm.agents.process  # noqa: F401  (the expensive imports, done once, before any fork)
     from zswarm.protocol import scenario as scn
-    for path in sys.argv[1:]:        # each robot's `scn.load` of it: loaded once, here
-        scn.load_before_fork(path)
+    for path in paths:               # each robot's `scn.load` of it: loaded once, here
+        sc = scn.load_before_fork(path)
+        if sc is not None:
+            _warm(sc)
+
+
+def main() -> int:
+    prepare(sys.argv[1:])
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # the launcher decides when children stop
     live: set[int] = set()
     open_in = True
