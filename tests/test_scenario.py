@@ -6,8 +6,7 @@ import sys
 
 import pytest
 
-from tests.conftest import SCENARIOS
-from zswarm import IMPORT_ROOT
+from tests.conftest import ROOT, SCENARIOS
 from zswarm.protocol import formation
 from zswarm.protocol import scenario as scn
 
@@ -266,8 +265,7 @@ def test_the_fork_server_warms_what_every_robot_imports_and_leaves_the_scenario_
     its shell: another robot than the warmed one) imports no module of its own (each one
     compiled from source in every robot where no bytecode is written)."""
     out = subprocess.run([sys.executable, "-c", WARMED_START, os.path.join(SCENARIOS, name)],
-                         capture_output=True, text=True, timeout=120,
-                         env=dict(os.environ, PYTHONPATH=IMPORT_ROOT))
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
 
@@ -281,7 +279,6 @@ def test_the_fork_server_never_imports_a_users_law(tmp_path):
     out = subprocess.run([sys.executable, "-c", "import sys; from zswarm.launching import forkserver; "
                           "from zswarm.protocol import scenario as scn; forkserver.prepare([sys.argv[1]]); "
                           "print(len(scn._LOADED_BEFORE_FORK), 'tests.laws.never_ready' in sys.modules)",
-                          str(path)], capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ, PYTHONPATH=IMPORT_ROOT), cwd=os.path.dirname(SCENARIOS))
+                          str(path)], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "1 False"        # loaded for the robots, its law not imported
