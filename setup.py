@@ -3,7 +3,8 @@
 The groups of ``zswarm.protocol.compiled.GROUPS`` run every tick: a robot's force pass
 (force_rate), safety filter (barrier), law (11) (control), report book (report) and loop
 logic (core); the safety envelope's constants the filter calls (protocol/envelope); the
-world's radio event loop (protocol/links/dcf). mypyc is mypy's
+world's radio event loop (protocol/links/dcf); the world's physics step and checks on
+floats (world/physics, world/checks). mypyc is mypy's
 compiler: it compiles them to C from their type annotations, which mypy checks strictly
 here; they give the same floats to the bit (``python -m zswarm.benches.refhash`` and
 tests/test_compiled.py).

@@ -34,6 +34,9 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
     "zswarm.agents": ("agents", ("force_rate", "barrier", "control", "report", "core")),
     # the embedded radio's event loop (network.model = "radio"), run by the world each tick
     "zswarm.protocol.links": (os.path.join("protocol", "links"), ("dcf",)),
+    # the world's per-tick maths on Python floats (up to physics.SCALAR_UP_TO robots): the
+    # physics step and the collision and formation checks
+    "zswarm.world": ("world", ("physics", "checks")),
 }
 
 

@@ -40,7 +40,7 @@ def test_trace_prints_where_a_tick_goes():
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = {ln.split()[0]: ln.split()[1:3] for ln in proc.stdout.splitlines()[2:] if ln.strip()}
     for segment in ("world_step", "state_puts", "state_to_robot", "law", "command_to_world",
-                    "recording", "tick"):
+                    "world_alone", "recording", "tick"):
         p50, p99 = map(float, lines[segment])
         assert 0 < p50 <= p99, segment
 

@@ -1,7 +1,7 @@
 """The per-tick maths compiled by mypyc (setup.py): the robot's hot modules, the safety
-envelope and the radio's event loop, in use after the install, the same floats as their
-Python source to the bit, and never used once a source of their group (or of a group it
-calls) has changed (zswarm.protocol.compiled)."""
+envelope, the radio's event loop and the world's physics step and checks, in use after the
+install, the same floats as their Python source to the bit, and never used once a source
+of their group (or of a group it calls) has changed (zswarm.protocol.compiled)."""
 import importlib.util
 import math
 import os
@@ -38,6 +38,68 @@ def test_the_install_compiled_the_hot_modules():
     assert [name for name in _compiled.HOT if not _compiled.compiled(name)] == []
     assert group.compiled("zswarm.protocol.links", "dcf")
     assert group.compiled("zswarm.protocol", "envelope")
+    assert group.compiled("zswarm.world", "physics") and group.compiled("zswarm.world", "checks")
+
+
+def random_world(rng, n: int):
+    """A state of n robots (some touching, some far), applied inputs beyond the limits."""
+    import numpy as np
+    spread = float(rng.choice([0.3, 2.0, 8.0]))
+    state = np.column_stack([rng.normal(0, spread, (n, 2)), rng.uniform(-4, 4, n),
+                             rng.normal(0, 1.5, n), rng.normal(0, 3, n)])
+    return state, rng.normal(0, 4, n), rng.normal(0, 8, n)
+
+
+def test_the_compiled_physics_step_gives_the_sources_floats():
+    """The world's step on Python floats (every robot count it serves), compiled and from
+    its source: the same state and applied inputs to the bit, headings past pi wrapped."""
+    import numpy as np
+
+    from zswarm.world import physics
+    pure = source_of("physics", "world")
+    sc = scn.load(f"{SCENARIOS}/swarm_10.toml")
+    from zswarm.protocol.config import limits_of
+    limits = limits_of(sc)
+    rng = np.random.default_rng(5)
+    wrapped = 0
+    for _ in range(600):
+        state, alpha, beta = random_world(rng, int(rng.integers(1, physics.SCALAR_UP_TO + 1)))
+        state[:, 2] = rng.choice([-1.0, 1.0], len(state)) * rng.uniform(3.0, math.pi, len(state))
+        got = physics.step_scalar(state, alpha, beta, 0.05, limits)
+        want = pure.step_scalar(state, alpha, beta, 0.05, limits)
+        assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want, strict=True))
+        wrapped += int(np.sum(np.abs(state[:, 2] + 0.05 * state[:, 4]) >= math.pi))
+    assert wrapped > 100                        # the wrap's branch taken
+
+
+def test_the_compiled_checks_give_the_sources_episodes_and_metrics():
+    """The monitor on Python floats, compiled and from its source, over ticks of the same
+    robots: the same collisions begun, minima, clearances and formation errors to the bit."""
+    import numpy as np
+
+    from zswarm.protocol.config import Obstacle
+    from zswarm.world import checks, physics
+    pure = source_of("checks", "world")
+    rng = np.random.default_rng(9)
+    began = 0
+    for _ in range(200):
+        n = int(rng.integers(1, physics.SCALAR_UP_TO + 1))
+        ids = [int(i) for i in rng.permutation(40)[:n] + 1]
+        obstacles = [Obstacle(center_m=tuple(rng.normal(0, 3, 2).tolist()),
+                              radius_m=float(rng.uniform(0.2, 1.5))) for _ in range(int(rng.integers(0, 4)))]
+        edges = [(a, b, float(rng.uniform(0.5, 3.0))) for a in ids for b in ids
+                 if a < b and rng.random() < 0.4]
+        mons = [m.Monitor(ids, obstacles, edges, 0.2, (3.0, 4.0)) for m in (checks, pure)]
+        for tick in range(5):
+            state, _, _ = random_world(rng, n)
+            live = None if rng.random() < 0.5 else set(ids[:int(rng.integers(0, n + 1))])
+            got, want = (m.observe_floats(tick, 0.05 * tick, state, live) for m in mons)
+            assert got == want
+            began += len(got)
+            for name in ("min_pair_m", "min_clearance_m", "min_clearance_by_robot", "contacts",
+                         "collisions", "last_formation_error_m", "sq_err_sum", "sq_err_count"):
+                assert getattr(mons[0], name) == getattr(mons[1], name), name
+    assert began > 50                           # contacts among them
 
 
 def test_the_compiled_radio_decides_as_its_source():
@@ -169,3 +231,25 @@ def test_an_unedited_copy_keeps_its_compiled_modules(tmp_path):
     name, *flags = proc.stdout.split()
     assert name.startswith("core.cpython-") and flags == ["True"] * (1 + len(_compiled.HOT))
     assert "changed since" not in proc.stderr
+
+
+def test_an_edited_world_check_sends_the_worlds_group_to_its_sources(tmp_path):
+    """The world's group is all or nothing too: with checks.py edited after the install,
+    physics loads from its source beside it (and the robot's groups stay compiled)."""
+    files = {}
+    with open(os.path.join(ROOT, "world", "checks.py"), encoding="utf-8") as fh:
+        files["world/checks.py"] = fh.read() + "\n# edited after the install\n"
+    env = package_copy(tmp_path, ("world",), files)
+    code = ("import zswarm.world.core\n"
+            "from zswarm.protocol.compiled import compiled\n"
+            "print(*(compiled('zswarm.world', n) for n in ('physics', 'checks')),"
+            " compiled('zswarm.agents', 'core'))")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == ["False", "False", "True"]
+    assert "zswarm.world: compiled modules changed since they were compiled" in proc.stderr
+    unedited = package_copy(tmp_path / "again", ("world",), {})
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                          env=unedited, timeout=120)
+    assert proc.stdout.split() == ["True", "True", "True"], proc.stderr[-2000:]

@@ -27,3 +27,20 @@ def test_memory_series_keeps_each_windows_peak():
     # the 200 MB held between samples of one window shows in that window's entry only
     assert with_peak - first > 150 and with_peak - after > 150
     assert all(w > 0 for w in m["world_rss_mb"])
+
+
+def test_the_trace_times_the_world_alone_from_the_last_command_to_the_next_first_state():
+    """``world_alone``: the tick's last command in to the next tick's first state put (the
+    part of a lockstep tick no robot works in), in ms, from the stamps the world keeps."""
+    from zswarm.world.trace import TickTrace
+    tr = TickTrace()
+    ms = 1_000_000
+    for rid, at in ((1, 10 * ms), (2, 14 * ms), (3, 12 * ms)):      # tick 5's commands in
+        tr.command_in(5, rid, at)
+    tr.command_in(5, 2, 30 * ms)                   # a repeat is not its arrival
+    for rid, at in ((1, 17 * ms), (2, 16 * ms), (3, 18 * ms)):      # tick 6's states out
+        tr.state_put(6, rid, at)
+    tr.world_tick_done(5)
+    tr.world_tick_done(6)                          # no commands of tick 6 yet: no value
+    s = tr.summary()["world_alone"]
+    assert s["n"] == 1 and s["p50_ms"] == 2.0      # 16 ms (first put) - 14 ms (last command)

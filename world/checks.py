@@ -20,9 +20,6 @@ from zswarm.protocol.config import Obstacle
 from zswarm.world.physics import SCALAR_UP_TO
 
 Contact = tuple[str, int, int | None, int | None]
-# the monitor's pairs grow as n^2: on floats it took 15 us against the arrays' 52 at 3
-# robots (3 obstacles, 3n edges), 43 against 55 at 8, even at 10, 67 against 57 at 12
-MONITOR_FLOATS_UP_TO = 8
 
 
 @dataclass
@@ -65,9 +62,11 @@ class Monitor:
     def observe(self, tick: int, t_s: float, state: np.ndarray, live: Collection[int] | None = None
                 ) -> list[dict[str, Any]]:
         """Update metrics with the state of one tick; return the collisions that began.
-        Up to MONITOR_FLOATS_UP_TO robots on Python floats (``observe_floats``), else on
-        arrays: the same result bit for bit (tests/test_checks.py)."""
-        if len(self.ids) <= MONITOR_FLOATS_UP_TO:
+        Up to SCALAR_UP_TO robots on Python floats (``observe_floats``), else on arrays:
+        the same result bit for bit (tests/test_checks.py). Compiled (zswarm.protocol.compiled),
+        the floats took 8 us against the arrays' 43 at 3 robots (2 obstacles, 3n edges), 32
+        against 52 at 10 and 40 against 54 at 12; from source 14, 60 and 77 us."""
+        if len(self.ids) <= SCALAR_UP_TO:
             return self.observe_floats(tick, t_s, state, live)
         return self.observe_arrays(tick, t_s, state, live)
 
@@ -93,39 +92,47 @@ class Monitor:
         ``abs(complex(dx, dy))``, the C library's hypot as numpy's (math.hypot rounds
         otherwise, in about 2 of 1,000 cases)."""
         self._geometry()
-        pos = [(row[0], row[1]) for row in state.tolist()]
-        n, ids, contact_m = len(self.ids), self.ids, 2 * self.robot_radius_m
+        rows: list[list[float]] = state.tolist()
+        xs: list[float] = [row[0] for row in rows]
+        ys: list[float] = [row[1] for row in rows]
+        n, ids = len(self.ids), self.ids
+        contact_m: float = 2 * self.robot_radius_m
         now: set[Contact] = set()
+        least: float
         if n > 1:
             least = math.inf
             for a in range(n):
-                ax, ay = pos[a]
+                ax, ay = xs[a], ys[a]
                 for b in range(a + 1, n):
-                    d = abs(complex(ax - pos[b][0], ay - pos[b][1]))
+                    d: float = abs(complex(ax - xs[b], ay - ys[b]))
                     least = min(least, d)
                     if d < contact_m:
                         now.add(("robot-robot", ids[a], ids[b], None))
             self.min_pair_m = min(self.min_pair_m, least)
         if self._obstacles:
-            r = self.robot_radius_m
+            r: float = self.robot_radius_m
             least = math.inf
-            for a, (x, y) in enumerate(pos):
-                closest = math.inf
+            by_robot = self.min_clearance_by_robot
+            for a in range(n):
+                x, y = xs[a], ys[a]
+                closest: float = math.inf
                 for o_idx, (cx, cy, radius) in enumerate(self._obstacles):
-                    g = abs(complex(x - cx, y - cy)) - radius - r
+                    g: float = abs(complex(x - cx, y - cy)) - radius - r
                     closest = min(closest, g)
                     if g < 0:
                         now.add(("robot-obstacle", ids[a], None, o_idx))
                 least = min(least, closest)
-                if closest < self.min_clearance_by_robot.get(ids[a], math.inf):
-                    self.min_clearance_by_robot[ids[a]] = closest
+                if closest < by_robot.get(ids[a], math.inf):
+                    by_robot[ids[a]] = closest
             self.min_clearance_m = min(self.min_clearance_m, least)
         began = self._began(tick, t_s, now)
         if self._edges_k:
             keep_all = live is None or len(live) >= n
-            self._edge_errors([abs(abs(complex(pos[a][0] - pos[b][0], pos[a][1] - pos[b][1])) - d)
-                               for (a, b, d), (i, j, _) in zip(self._edges_k, self._e_ids, strict=True)
-                               if keep_all or (live is not None and i in live and j in live)])
+            errs: list[float] = []
+            for (a, b, d_m), (i, j, _) in zip(self._edges_k, self._e_ids, strict=True):
+                if keep_all or (live is not None and i in live and j in live):
+                    errs.append(abs(abs(complex(xs[a] - xs[b], ys[a] - ys[b])) - d_m))
+            self._edge_errors(errs)
         return began
 
     def observe_arrays(self, tick: int, t_s: float, state: np.ndarray,
@@ -141,7 +148,7 @@ class Monitor:
             pair = np.hypot(dx, dy)
             self.min_pair_m = min(self.min_pair_m, float(pair.min()))
             for k in np.flatnonzero(pair < 2 * self.robot_radius_m):
-                now.add(("robot-robot", self.ids[iu[0][k]], self.ids[iu[1][k]], None))
+                now.add(("robot-robot", self.ids[int(iu[0][k])], self.ids[int(iu[1][k])], None))
         if len(self._orad):
             gaps = (np.hypot(pos[:, None, 0] - self._oc[None, :, 0], pos[:, None, 1] - self._oc[None, :, 1])
                     - self._orad[None, :] - self.robot_radius_m)          # robots x obstacles
@@ -151,8 +158,8 @@ class Monitor:
                 g = float(closest[a])
                 if g < self.min_clearance_by_robot.get(rid, math.inf):
                     self.min_clearance_by_robot[rid] = g
-            for a, o_idx in zip(*np.nonzero(gaps < 0), strict=False):
-                now.add(("robot-obstacle", self.ids[a], None, int(o_idx)))
+            for row, o_idx in zip(*np.nonzero(gaps < 0), strict=False):
+                now.add(("robot-obstacle", self.ids[int(row)], None, int(o_idx)))
         began = self._began(tick, t_s, now)
         if len(self._ed):
             errs = np.abs(np.hypot(pos[self._ei, 0] - pos[self._ej, 0],

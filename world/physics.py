@@ -42,9 +42,10 @@ def limit_inputs(state: Arr, alpha: Arr, beta: Arr, dt_s: float, limits: Limits)
     return (v_next - state[:, V]) / dt_s, (w_next - state[:, W]) / dt_s
 
 
-# up to this many robots the step runs on Python floats (numpy's cost per call, about 50 us
-# for the whole step, is most of it for a few robots); the same operations in the same
-# order: bit for bit the numpy step's result (tests/test_physics.py)
+# up to this many robots the step (and the world's checks and range sensor) run on Python
+# floats: numpy's cost per call is most of it for a few robots. The same operations in the
+# same order: bit for bit the numpy step's result (tests/test_physics.py). At 10 robots the
+# step on arrays took 37 us, on floats 40 from source and 6 compiled (zswarm.protocol.compiled)
 SCALAR_UP_TO = 12
 
 
@@ -88,18 +89,34 @@ def step_arrays(state: Arr, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: flo
 
 def step_scalar(state: Arr, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: float,
                 limits: Limits) -> tuple[Arr, Arr, Arr]:
-    """``step`` robot by robot on Python floats: ``step_arrays``' operations in its order."""
-    amax, bmax = limits.max_accel_mps2, limits.max_angular_accel_radps2
-    vmax, wmax = limits.max_speed_mps, limits.max_omega_radps
-    al = np.asarray(alpha, float).tolist()
-    be = np.asarray(beta, float).tolist()
-    rows, out_a, out_b = [], [], []
-    k, h = dt_s / 6.0, 0.5 * dt_s
-    for (x, y, th, v, w), a0, b0 in zip(state.tolist(), al, be, strict=True):
-        a0 = min(max(a0, -amax), amax)
-        b0 = min(max(b0, -bmax), bmax)
-        a = (min(max(v + a0 * dt_s, -vmax), vmax) - v) / dt_s
-        b = (min(max(w + b0 * dt_s, -wmax), wmax) - w) / dt_s
+    """``step`` robot by robot on Python floats: ``step_arrays``' operations in its order
+    (the locals typed as floats: compiled, they are C doubles, the same IEEE operations)."""
+    amax: float = limits.max_accel_mps2
+    bmax: float = limits.max_angular_accel_radps2
+    vmax: float = limits.max_speed_mps
+    wmax: float = limits.max_omega_radps
+    rows_in: list[list[float]] = state.tolist()
+    al: list[float] = np.asarray(alpha, float).tolist()
+    be: list[float] = np.asarray(beta, float).tolist()
+    if len(al) != len(rows_in) or len(be) != len(rows_in):
+        raise ValueError(f"{len(rows_in)} robots but {len(al)} alpha and {len(be)} beta")
+    rows: list[tuple[float, float, float, float, float]] = []
+    out_a: list[float] = []
+    out_b: list[float] = []
+    k: float = dt_s / 6.0
+    h: float = 0.5 * dt_s
+    pi: float = math.pi
+    for i in range(len(rows_in)):
+        row = rows_in[i]
+        x: float = row[0]
+        y: float = row[1]
+        th: float = row[2]
+        v: float = row[3]
+        w: float = row[4]
+        a0: float = min(max(al[i], -amax), amax)
+        b0: float = min(max(be[i], -bmax), bmax)
+        a: float = (min(max(v + a0 * dt_s, -vmax), vmax) - v) / dt_s
+        b: float = (min(max(w + b0 * dt_s, -wmax), wmax) - w) / dt_s
         v_mid, v_end = v + h * a, v + dt_s * a
         w_mid, w_end = w + h * b, w + dt_s * b
         th2, th3, th4 = th + h * w, th + h * w_mid, th + dt_s * w_mid
@@ -107,10 +124,10 @@ def step_scalar(state: Arr, alpha: npt.ArrayLike, beta: npt.ArrayLike, dt_s: flo
         c2, s2 = math.cos(th2), math.sin(th2)
         c3, s3 = math.cos(th3), math.sin(th3)
         c4, s4 = math.cos(th4), math.sin(th4)
-        nth = th + k * (w + 2 * w_mid + 2 * w_mid + w_end)
+        nth: float = th + k * (w + 2 * w_mid + 2 * w_mid + w_end)
         rows.append((x + k * (v * c1 + 2 * (v_mid * c2) + 2 * (v_mid * c3) + v_end * c4),
                      y + k * (v * s1 + 2 * (v_mid * s2) + 2 * (v_mid * s3) + v_end * s4),
-                     wrap_rad(nth) if abs(nth) >= math.pi else nth, v_end, w_end))
+                     wrap_rad(nth) if abs(nth) >= pi else nth, v_end, w_end))
         out_a.append(a)
         out_b.append(b)
     return (np.array(rows, dtype=float).reshape(len(rows), 5), np.array(out_a, dtype=float),

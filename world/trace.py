@@ -22,6 +22,7 @@ SEGMENTS = (
     ("law", "the robot's law"),
     ("law_to_command_put", "the law's end to the command's put (report, encode)"),
     ("command_to_world", "a command's put to its arrival at the world"),
+    ("world_alone", "the tick's last command in to the next tick's first state put"),
     ("recording", "the world records the tick (trajectory, diagnostics, replay buffer)"),
     ("tick", "the world's tick: its state puts to the end of its step"),
 )
@@ -50,6 +51,10 @@ class TickTrace:
         for name, a, b in pairs:
             if a in w and b in w:
                 self.values[name].append((w[b] - w[a]) / 1e6)
+        # the world alone on the tick's path: every robot waits for its next state meanwhile
+        last_in, next_out = self.cmd_ns.get(tick), self.put_ns.get(tick + 1)
+        if last_in and next_out:
+            self.values["world_alone"].append((min(next_out.values()) - max(last_in.values())) / 1e6)
         self.world.pop(tick - 1, None)          # puts of tick k are stamped at the end of k - 1
 
     def robot_rows(self, rid: int, rows: np.ndarray) -> None:
