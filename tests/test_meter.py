@@ -44,3 +44,25 @@ def test_the_trace_times_the_world_alone_from_the_last_command_to_the_next_first
     tr.world_tick_done(6)                          # no commands of tick 6 yet: no value
     s = tr.summary()["world_alone"]
     assert s["n"] == 1 and s["p50_ms"] == 2.0      # 16 ms (first put) - 14 ms (last command)
+
+
+def test_each_state_goes_out_before_the_next_is_built(monkeypatch):
+    """The world puts a robot's state as soon as it is built (``WorldCore.each_state``), so
+    the first robots start while the rest are built; the states are ``states()``'s."""
+    from zswarm.protocol.messages import RobotState, decode
+    from zswarm.world import core as world_core
+    core = world_core.WorldCore(world_config(scn.load(os.path.join(HERE, "scenarios", "swarm_10.toml"))))
+    order = []
+
+    def record(**fields):                      # the core's RobotState, its building seen
+        order.append(("built", fields["robot_id"]))
+        return RobotState(**fields)
+
+    class Put:                                 # what the meter calls on a publisher
+        def put(self, data):
+            order.append(("put", decode(data, RobotState).robot_id))
+    want = core.states()
+    monkeypatch.setattr(world_core, "RobotState", record)
+    Meter(core.config).publish(core.tick, core.each_state(), {rid: Put() for rid in core.ids})
+    assert order == [(kind, rid) for rid in core.ids for kind in ("built", "put")]
+    assert [st.robot_id for st in want] == core.ids

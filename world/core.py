@@ -6,6 +6,7 @@ The process shell (zswarm.world.process) moves the messages; the in-process refe
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from itertools import chain
 from typing import Any
 
@@ -97,10 +98,14 @@ class WorldCore:
     def states(self, *, final: bool = False) -> list[RobotState]:
         """The state message of every live robot for the current tick (``final``: the run
         ended here; robots answer with their final report, no command)."""
+        return list(self.each_state(final=final))
+
+    def each_state(self, *, final: bool = False) -> Iterator[RobotState]:
+        """``states`` one robot at a time, in the same order, each as soon as it is built
+        (the world puts each before it builds the next: the first robots start sooner)."""
         lost = tuple(rid for rid in self.ids if rid not in self.live)
         lost_xy = tuple(float(v) for k, rid in enumerate(self.ids) if rid not in self.live
                         for v in self.state[k, :2])
-        out = []
         sense = self.config.limits.sensing_radius_m
         rows = self.state.tolist()
         sensed = None
@@ -125,12 +130,11 @@ class WorldCore:
             x, y, th, v, w = rows[k]
             told = self.ledger.told.get(rid, ((), (), ()))
             kin = Kin(x_m=x, y_m=y, theta_rad=th, v_mps=v, omega_radps=w, tick=self.tick)
-            out.append(RobotState(robot_id=rid, t_s=t_s, kin=kin, lost=lost, lost_xy_m=lost_xy, near=near,
-                                  near_xy_m=near_xy, near_motion=near_motion,
-                                  scenario_fp=self.fingerprint, final=final,
-                                  radio_from=told[0], radio_seq=told[1], radio_delay_us=told[2],
-                                  target_m=self.moved_target))
-        return out
+            yield RobotState(robot_id=rid, t_s=t_s, kin=kin, lost=lost, lost_xy_m=lost_xy, near=near,
+                             near_xy_m=near_xy, near_motion=near_motion,
+                             scenario_fp=self.fingerprint, final=final,
+                             radio_from=told[0], radio_seq=told[1], radio_delay_us=told[2],
+                             target_m=self.moved_target)
 
     def set_target(self, x_m: float, y_m: float) -> dict[str, Any]:
         """A goal: the target moves to (x_m, y_m) from this tick on (the robots learn it

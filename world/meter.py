@@ -7,7 +7,7 @@ between runs."""
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 from zswarm.protocol.config import WorldConfig
@@ -86,8 +86,9 @@ class Meter:
             m["recorder_rss_mb"].append(self._peak[1])
             self._peak = (0.0, 0.0)
 
-    def publish(self, tick: int, states: Sequence[RobotState], pubs: Mapping[int, zenoh.Publisher]) -> None:
-        """Put each state; traced, with the time of each put."""
+    def publish(self, tick: int, states: Iterable[RobotState], pubs: Mapping[int, zenoh.Publisher]) -> None:
+        """Put each state as it comes (``WorldCore.each_state`` builds the next after this
+        one is out); traced, with the time of each put."""
         tr = self.trace
         if tr is None:
             for st in states:

@@ -339,7 +339,7 @@ class WorldShell:
         return status
 
     def publish_states(self, pubs: dict[int, zenoh.Publisher], *, final: bool = False) -> None:
-        self.meter.publish(self.core.tick, self.core.states(final=final), pubs)
+        self.meter.publish(self.core.tick, self.core.each_state(final=final), pubs)
 
     def release(self, diag: record.DiagnosticsWriter, *, everything: bool = False) -> None:
         """Hand on the ticks every live robot has reported, in order: diagnostics.csv, the
