@@ -45,7 +45,7 @@ class Monitor:
         if getattr(self, "_geo_edges", None) is not self.edges:
             n = len(self.ids)
             index = {rid: k for k, rid in enumerate(self.ids)}
-            self._iu = np.triu_indices(n, 1)
+            self._iu: tuple[Any, ...] = np.triu_indices(n, 1)
             self._oc = np.array([o.center_m for o in self.obstacles], dtype=float).reshape(-1, 2)
             self._orad = np.array([o.radius_m for o in self.obstacles], dtype=float)
             known = [(i, j, d) for i, j, d in self.edges if i in index and j in index]

@@ -11,7 +11,7 @@ of the step (so the bounded speed is reached exactly, never overshot).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -22,7 +22,9 @@ from zswarm.protocol.kinematics import STATE_FIELDS
 if TYPE_CHECKING:
     from zswarm.protocol.config import Limits
 
-Arr = npt.NDArray[np.float64]
+# an explicit alias: mypyc's compile at install type-checks this module where numpy may
+# not be installed yet, and there an unannotated alias of an unknown module is no type
+Arr: TypeAlias = npt.NDArray[np.float64]
 
 X, Y, TH, V, W = (STATE_FIELDS.index(f) for f in ("x_m", "y_m", "theta_rad", "v_mps", "omega_radps"))
 
