@@ -7,7 +7,9 @@ from zswarm.world import checks
 from zswarm.world.physics import SCALAR_UP_TO
 
 
-def monitors(rng, n):
+def monitors(rng, n, kinds=(checks.Monitor, checks.Monitor)):
+    """One monitor of each of ``kinds`` (Monitor classes) over the same random robots,
+    obstacles and edges (one edge to a robot not in the run)."""
     ids = [int(i) for i in rng.choice(np.arange(1, 40), size=n, replace=False)]
     obstacles = [Obstacle(center_m=(float(x), float(y)), radius_m=float(r))
                  for x, y, r in zip(rng.uniform(-5, 5, 3), rng.uniform(-5, 5, 3), rng.uniform(0.2, 1.5, 3),
@@ -16,7 +18,7 @@ def monitors(rng, n):
     picked = rng.permutation(len(pairs))[:int(rng.integers(0, len(pairs) + 1))] if pairs else []
     edges = [(pairs[k][0], pairs[k][1], float(rng.uniform(0.5, 3.0))) for k in picked]
     edges.append((ids[0], 999, 1.0))                 # an edge to a robot not in the run
-    return [checks.Monitor(ids, obstacles, edges, 0.2, (3.0, 4.0)) for _ in range(2)]
+    return [kind(ids, obstacles, edges, 0.2, (3.0, 4.0)) for kind in kinds]
 
 
 def test_the_float_checks_are_the_array_checks_bit_for_bit():

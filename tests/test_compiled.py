@@ -76,20 +76,16 @@ def test_the_compiled_checks_give_the_sources_episodes_and_metrics():
     """The monitor on Python floats, compiled and from its source, over ticks of the same
     robots: the same collisions begun, minima, clearances and formation errors to the bit."""
     import numpy as np
+    from test_checks import monitors
 
-    from zswarm.protocol.config import Obstacle
     from zswarm.world import checks, physics
     pure = source_of("checks", "world")
     rng = np.random.default_rng(9)
     began = 0
     for _ in range(200):
         n = int(rng.integers(1, physics.SCALAR_UP_TO + 1))
-        ids = [int(i) for i in rng.permutation(40)[:n] + 1]
-        obstacles = [Obstacle(center_m=tuple(rng.normal(0, 3, 2).tolist()),
-                              radius_m=float(rng.uniform(0.2, 1.5))) for _ in range(int(rng.integers(0, 4)))]
-        edges = [(a, b, float(rng.uniform(0.5, 3.0))) for a in ids for b in ids
-                 if a < b and rng.random() < 0.4]
-        mons = [m.Monitor(ids, obstacles, edges, 0.2, (3.0, 4.0)) for m in (checks, pure)]
+        mons = monitors(rng, n, (checks.Monitor, pure.Monitor))
+        ids = mons[0].ids
         for tick in range(5):
             state, _, _ = random_world(rng, n)
             live = None if rng.random() < 0.5 else set(ids[:int(rng.integers(0, n + 1))])

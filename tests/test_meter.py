@@ -58,11 +58,14 @@ def test_each_state_goes_out_before_the_next_is_built(monkeypatch):
         order.append(("built", fields["robot_id"]))
         return RobotState(**fields)
 
+    sent = []
+
     class Put:                                 # what the meter calls on a publisher
         def put(self, data):
-            order.append(("put", decode(data, RobotState).robot_id))
+            sent.append(decode(data, RobotState))
+            order.append(("put", sent[-1].robot_id))
     want = core.states()
     monkeypatch.setattr(world_core, "RobotState", record)
     Meter(core.config).publish(core.tick, core.each_state(), {rid: Put() for rid in core.ids})
     assert order == [(kind, rid) for rid in core.ids for kind in ("built", "put")]
-    assert [st.robot_id for st in want] == core.ids
+    assert sent == want
